@@ -1,0 +1,5 @@
+"""Cloud controllers: LQR (python-control) and any callable ``u = policy(x, t)``."""
+
+from neuroedge.control.lqr import LQRController, Policy, lqr
+
+__all__ = ["LQRController", "Policy", "lqr"]

@@ -1,0 +1,6 @@
+"""Plants: what the edge network drives (seed eq. 11, 16)."""
+
+from neuroedge.plants.base import Plant
+from neuroedge.plants.lti import LTIPlant, zoh
+
+__all__ = ["Plant", "LTIPlant", "zoh"]
