@@ -1,0 +1,175 @@
+"""The closed loop: cloud, link schedule, edge network, plant.
+
+The loop talks to the cloud only through a :class:`~neuroedge.link.Link`. It walks the run in
+blocks between link events (a threshold check, the cut); inside a block the compiled kernel
+steps network and plant together when the plant is LTI and the teacher comes from the cloud's
+model, and step by step (plant and link in Python) otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from neuroedge.link.base import Link
+from neuroedge.link.schedule import Schedule
+from neuroedge.snn.network import EdgeNetwork
+
+
+@dataclass
+class Records:
+    """Per-step records of one run (index n: control step n, at t = n dt)."""
+
+    t: np.ndarray  # (n,)
+    x: np.ndarray  # (n+1, nx) plant state
+    u_hat: np.ndarray  # (n, m) the network's output, applied to the plant
+    u_teacher: np.ndarray  # (n, m) the u the edge received (0 where none)
+    taught: np.ndarray  # (n,) uint8: feedback and learning on
+    received: np.ndarray  # (n,) uint8: a u from the cloud arrived at this step
+    checks: np.ndarray  # (n,) uint8: a threshold check was made at this step
+    k: np.ndarray  # (n,) feedback gain in force
+    spikes: np.ndarray  # (n, N) spikes per neuron and step
+    omega_row: np.ndarray  # (n, Nb) first row of Omega_s at the end of each step
+
+    def kernel_view(self) -> dict:
+        return {"x": self.x, "u_hat": self.u_hat, "spikes": self.spikes,
+                "omega_row": self.omega_row}
+
+
+def allocate(n: int, nx: int, m: int, N: int, Nb: int, dt: float, x0) -> Records:
+    x = np.zeros((n + 1, nx))
+    x[0] = x0
+    return Records(
+        t=np.arange(n) * dt, x=x, u_hat=np.zeros((n, m)), u_teacher=np.zeros((n, m)),
+        taught=np.zeros(n, np.uint8), received=np.zeros(n, np.uint8),
+        checks=np.zeros(n, np.uint8), k=np.zeros(n), spikes=np.zeros((n, N), np.int16),
+        omega_row=np.zeros((n, Nb)),
+    )
+
+
+def closed_loop(
+    net: EdgeNetwork, plant, link: Link, schedule: Schedule, *, n_steps: int, dt: float,
+    e_th: np.ndarray, cloud_mode: str, k_anneal=None, progress=None,
+) -> Records:
+    """Run the edge network on ``plant`` for ``n_steps`` control steps.
+
+    Parameters
+    ----------
+    net : EdgeNetwork
+    plant : Plant
+        LTI plants (with ``Ad``, ``Bd``) are stepped inside the kernel.
+    link : Link
+        The only way to the cloud.
+    schedule : Schedule
+    e_th : ndarray (m,)
+        Per-input error thresholds of the periodic check.
+    cloud_mode : {"model", "measured"}
+        Where the cloud's teacher comes from (see :class:`~neuroedge.link.CloudService`).
+    progress : callable, optional
+        ``progress(n_done, n_total)``.
+    """
+    m, nx = net.m, net.n_states
+    rec = allocate(n_steps, nx, m, net.params.N, net.params.nb, dt, plant.state)
+    rec.k[:] = net.k_schedule(rec.t, k_anneal)
+    c_in = np.zeros((n_steps, m))
+    lti = hasattr(plant, "Ad") and hasattr(plant, "Bd")
+    Ad = plant.Ad if lti else np.zeros((nx, nx))
+    Bd = plant.Bd if lti else np.zeros((nx, m))
+    fast = lti and cloud_mode == "model"
+    kv = rec.kernel_view()
+    cut = schedule.cut_step(dt)
+    L = link.latency_steps
+
+    def run_block(n0: int, n1: int, teach: bool) -> None:
+        """Step [n0, n1) with the teacher on or off."""
+        if teach and cloud_mode == "model":
+            u, ok = link.stream(n0, n1, n0 * dt, dt)
+            rec.u_teacher[n0:n1] = u
+            rec.taught[n0:n1] = ok
+            rec.received[n0:n1] |= ok
+        if fast:
+            net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
+                    taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
+            plant.state = rec.x[n1].copy()
+            return
+        for n in range(n0, n1):
+            rec.x[n] = plant.state
+            if teach and cloud_mode == "measured":
+                u = link.exchange(n, n * dt, rec.x[n])
+                if u is not None:
+                    rec.u_teacher[n] = u
+                    rec.taught[n] = rec.received[n] = 1
+            net.run(n, n + 1, lti=False, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
+                    taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
+            rec.x[n + 1] = plant.step(rec.u_hat[n])
+
+    def check(n: int) -> bool | None:
+        """The periodic threshold check at step n; None if no reply arrived."""
+        sent = max(n - L, 0)
+        state = rec.x[sent] if cloud_mode == "measured" else None
+        if not fast and cloud_mode == "measured" and sent == n:
+            state = plant.state
+        u = link.request(sent, sent * dt, state)
+        rec.checks[n] = 1
+        if u is None:
+            return None
+        rec.received[n] = 1
+        uh = net.readout() if sent == n else rec.u_hat[sent]
+        return bool(np.any(np.abs(np.asarray(u) - uh) > e_th))
+
+    n = 0
+    teaching = False
+    while n < n_steps:
+        if cut is not None and n >= cut:
+            if teaching:
+                teaching = False  # the link is gone: no unsubscribe can be sent
+            run_block(n, n_steps, False)
+            n = n_steps
+            break
+        if schedule.kind == "always":
+            n1 = n_steps
+            if not teaching:
+                link.subscribe(n, n * dt)
+                teaching = True
+        elif n == 0:
+            n1 = schedule.first_steps
+            link.subscribe(0, 0.0)
+            teaching = True
+        else:
+            n1 = n + schedule.check_every
+            if teaching:
+                # the edge has u at step n from the stream: compare it with u_hat(t_n)
+                u_n, ok = link.stream(n, n + 1, n * dt, dt) if cloud_mode == "model" else (
+                    None, None)
+                if cloud_mode == "model":
+                    rec.checks[n] = 1
+                    above = bool(ok[0]) and bool(
+                        np.any(np.abs(u_n[0] - (net.readout() if L == 0 else
+                                                rec.u_hat[max(n - L, 0)])) > e_th))
+                    if ok[0]:
+                        rec.received[n] = 1
+                    if above:
+                        rec.u_teacher[n] = u_n[0]
+                        rec.taught[n] = 1
+                else:
+                    above = check(n)
+                if not above:
+                    link.unsubscribe(n, n * dt)
+                    teaching = False
+                elif cloud_mode == "model":
+                    run_block(n, n + 1, False)  # step n is taught with the u just received
+                    n += 1
+            else:
+                above = check(n)
+                if above:
+                    link.subscribe(n, n * dt)
+                    teaching = True
+        n1 = min(n1, n_steps, cut if (cut is not None and cut > n) else n_steps)
+        run_block(n, n1, teaching)
+        n = n1
+        if progress is not None:
+            progress(n, n_steps)
+    if progress is not None:
+        progress(n_steps, n_steps)
+    return rec

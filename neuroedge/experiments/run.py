@@ -1,0 +1,208 @@
+"""``neuroedge.run``: one scenario, end to end. The CLI calls exactly this."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from neuroedge.errors import NeuroedgeError
+from neuroedge.experiments.build import build_controller, build_plant
+from neuroedge.experiments.loop import Records, closed_loop
+from neuroedge.experiments.metrics import summarize
+from neuroedge.experiments.scenario import Scenario, load_scenario
+from neuroedge.link import CloudService, InProcessLink
+from neuroedge.plants.lti import as_vector
+from neuroedge.snn import EdgeNetwork
+
+
+@dataclass
+class RunResult:
+    """What one run produced: the labelled dataset and its summary."""
+
+    scenario: Scenario
+    dataset: xr.Dataset
+    summary: dict
+    records: Records
+
+    def write(self, out: str | Path, figures: bool = True) -> Path:
+        """Write ``result.nc``, the figures and, last, ``summary.json`` into ``out``."""
+        return write_result(self, out, figures=figures)
+
+
+def run(
+    scenario: Scenario | str | Path,
+    *,
+    plant=None,
+    controller=None,
+    cloud_model=None,
+    overrides: dict | None = None,
+    link=None,
+    progress=None,
+) -> RunResult:
+    """Run one scenario: the cloud teaches the edge network, which drives the plant.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        A scenario, a built-in name (``"linear"``) or a TOML file.
+    plant : Plant, optional
+        Your own plant (default: the scenario's ``[plant]``). Plants exposing exact ``Ad``,
+        ``Bd`` are stepped inside the compiled kernel; others from Python through ``step``.
+    controller : callable, optional
+        Your own cloud controller ``u = policy(x, t)`` (default: the scenario's).
+    cloud_model : LTIPlant, optional
+        The cloud's model of the plant, used for its reference trajectory (default: ``plant``
+        when it is LTI, else the scenario's ``[plant]``).
+    overrides : dict, optional
+        Dotted scenario keys to replace (``{"network.N": 50}``).
+    link : callable, optional
+        ``link(cloud, faults, seed) -> Link``; default: :class:`~neuroedge.link.InProcessLink`.
+    progress : callable, optional
+        ``progress(n_done, n_total)``.
+    """
+    scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if overrides:
+        scn = scn.with_overrides(overrides)
+    dt, n_steps = scn.dt, scn.n_steps
+    if plant is None:
+        plant = build_plant(scn.plant, dt)
+    if not np.all(np.isfinite(np.asarray(plant.state, dtype=float))):
+        raise NeuroedgeError("the plant's initial state contains NaN or inf")
+    if abs(float(plant.dt) - dt) > 1e-12:
+        raise NeuroedgeError(f"plant.dt ({plant.dt}) differs from simulation.dt ({dt})")
+    if cloud_model is None:
+        cloud_model = plant if hasattr(plant, "Ad") else build_plant(scn.plant, dt)
+    policy = controller if controller is not None else build_controller(scn.controller,
+                                                                        cloud_model)
+    x0 = as_vector("x0", plant.state, plant.n_states).copy()
+    m = plant.n_inputs
+    e_th = np.asarray(scn.e_th if len(scn.e_th) == m else scn.e_th * m, dtype=float)
+    if e_th.size != m:
+        raise NeuroedgeError(f"link.e_th has {len(scn.e_th)} entries, the plant has {m} inputs")
+
+    cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, scn.cloud)
+    make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
+    lk = make_link(cloud, scn.faults, scn.network.seed)
+    net = EdgeNetwork(scn.network, m, plant.n_states, dt)
+    t0 = time.perf_counter()
+    try:
+        rec = closed_loop(
+            net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
+            cloud_mode=scn.cloud, k_anneal=scn.network.k_anneal, progress=progress,
+        )
+    finally:
+        lk.close()
+    wall = time.perf_counter() - t0
+    if not np.all(np.isfinite(rec.x)):
+        raise NeuroedgeError("the plant state became NaN or inf during the run")
+    # what the cloud would have sent at every step: the error reference for the metrics
+    if scn.cloud == "model":
+        u_eval = cloud.u_ref
+    else:
+        u_eval = np.array([cloud.control(i, rec.x[i]) for i in range(n_steps)])
+    summary = summarize(scenario=scn, rec=rec, u_eval=u_eval, x_ref=cloud.x_ref, net=net,
+                        link=lk, wall_s=wall, energy_model=scn.energy)
+    ds = to_dataset(scn, rec, u_eval, cloud.x_ref, net, lk, summary)
+    return RunResult(scn, ds, summary, rec)
+
+
+def _attr(v):
+    """netCDF attributes hold numbers and strings; everything else goes as JSON."""
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, int | float | str):
+        return v
+    return json.dumps(v, default=float)
+
+
+def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
+    """The run as a labelled dataset, every parameter in its attributes."""
+    n = rec.t.size
+    p = net.params
+    e_step = rec.spikes.sum(axis=1) * scn.energy.pJ_per_spike
+    log = link.log.table()
+    up = np.isin(log["kind"], [1, 2, 3, 4])
+    msg_up = np.bincount(log["step"][up], minlength=n)[:n]
+    msg_down = np.bincount(log["step"][~up], minlength=n)[:n]
+    ds = xr.Dataset(
+        {
+            "x": (("time", "state"), rec.x[:-1], {"long_name": "plant state"}),
+            "x_ref": (("time", "state"), x_ref[:-1], {"long_name": "cloud reference state"}),
+            "x_final": (("state",), rec.x[-1]),
+            "x_ref_final": (("state",), x_ref[-1]),
+            "u": (("time", "input"), u_eval, {"long_name": "cloud control u"}),
+            "u_hat": (("time", "input"), rec.u_hat, {"long_name": "edge output u_hat (eq. 1)"}),
+            "u_received": (("time", "input"), rec.u_teacher),
+            "taught": (("time",), rec.taught, {"long_name": "feedback and learning on"}),
+            "received": (("time",), rec.received, {"long_name": "u arrived from the cloud"}),
+            "checks": (("time",), rec.checks),
+            "k": (("time",), rec.k, {"long_name": "feedback gain k (eq. 9)"}),
+            "spikes": (("time", "neuron"), rec.spikes),
+            "energy_per_step_pJ": (("time",), e_step),
+            "energy_cumulative_pJ": (("time",), np.cumsum(e_step)),
+            "omega_s_row0": (("time", "basis"), rec.omega_row,
+                             {"long_name": "first row of Omega_s (eq. 10)"}),
+            "omega_s": (("neuron", "basis"), net.Omega_s.copy()),
+            "decoder": (("input", "neuron"), net.D),
+            "threshold": (("neuron",), net.T),
+            "messages_up": (("time",), msg_up.astype(np.int32)),
+            "messages_down": (("time",), msg_down.astype(np.int32)),
+        },
+        coords={
+            "time": ("time", rec.t, {"units": "s"}),
+            "neuron": np.arange(p.N),
+            "basis": np.arange(p.nb),
+            "input": np.arange(rec.u_hat.shape[1]),
+            "state": np.arange(rec.x.shape[1]),
+        },
+    )
+    ds.attrs["scenario"] = scn.name
+    ds.attrs["scenario_toml_json"] = json.dumps(scn.raw, default=float)
+    for k, v in p.to_dict().items():
+        ds.attrs[f"network.{k}"] = _attr(v)
+    ds.attrs["link.schedule"] = str(scn.schedule)
+    ds.attrs["simulation.cloud"] = scn.cloud
+    for k, v in summary.items():
+        ds.attrs[f"summary.{k}"] = _attr(v)
+    return ds
+
+
+def _atomic_write_bytes(path: Path, write) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_result(res: RunResult, out: str | Path, figures: bool = True) -> Path:
+    """Write a run: ``result.nc`` and figures first, ``summary.json`` last (its presence
+    marks a complete result). A stale ``summary.json`` is removed before anything is written.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary_path = out / "summary.json"
+    if summary_path.exists():
+        summary_path.unlink()
+    _atomic_write_bytes(out / "result.nc",
+                        lambda p: res.dataset.to_netcdf(p, engine="h5netcdf"))
+    if figures:
+        from neuroedge.report.figures import run_figures
+
+        run_figures(res.dataset, out)
+    _atomic_write_bytes(
+        summary_path,
+        lambda p: Path(p).write_text(json.dumps(res.summary, indent=2, default=float) + "\n"),
+    )
+    return out

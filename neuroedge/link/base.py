@@ -1,0 +1,50 @@
+"""The link interface the closed loop talks to. Implementations: in-process (here), network."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from neuroedge.link.messages import LinkStats, MessageLog
+
+
+class Link(ABC):
+    """Edge-side view of the cloud link.
+
+    Every call sends real messages (sequence-numbered, time-stamped) and counts them in
+    :attr:`stats`; what crossed is in :attr:`log`. ``latency_steps`` is the one-way delay of the
+    cloud's ``u`` in control steps: what the edge receives at step ``j`` was computed for step
+    ``j - latency_steps``.
+    """
+
+    stats: LinkStats
+    log: MessageLog
+    latency_steps: int = 0
+    n_inputs: int
+
+    @abstractmethod
+    def request(self, step: int, t: float, state=None) -> np.ndarray | None:
+        """A threshold check: ask for ``u`` at ``step``; the reply, or None if it was lost."""
+
+    @abstractmethod
+    def subscribe(self, step: int, t: float) -> None:
+        """Ask the cloud to stream ``u`` every step (teaching on)."""
+
+    @abstractmethod
+    def unsubscribe(self, step: int, t: float) -> None:
+        """Stop the stream (teaching off)."""
+
+    @abstractmethod
+    def stream(self, n0: int, n1: int, t0: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The streamed ``u`` received at steps ``n0..n1-1`` (cloud's model mode).
+
+        Returns ``u`` (n1 - n0, m) and ``delivered`` (bool, n1 - n0).
+        """
+
+    @abstractmethod
+    def exchange(self, step: int, t: float, state) -> np.ndarray | None:
+        """Send the measured state up, receive ``u`` (measured mode); None if nothing arrived."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the transport."""

@@ -1,0 +1,58 @@
+"""The cloud side: a controller and the cloud's own model of the plant."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from neuroedge.errors import NeuroedgeError
+
+CLOUD_MODES = ("model", "measured")
+
+
+class CloudService:
+    """What the cloud computes: the teacher ``u``.
+
+    Parameters
+    ----------
+    policy : callable
+        ``u = policy(x, t)``.
+    Ad, Bd : ndarray
+        The cloud's model of the plant (exact ZOH matrices at ``dt``).
+    x0 : ndarray
+        Initial state of the cloud's model.
+    dt : float
+    n_steps : int
+    mode : {"model", "measured"}
+        ``model``: the teacher is the cloud's own closed loop on its model (the seed's "cloud"
+        states), open loop as far as the plant is concerned. ``measured``: the cloud computes
+        ``u = policy(x, t)`` from the plant's measured state sent up the link.
+    """
+
+    def __init__(self, policy, Ad, Bd, x0, dt, n_steps, mode="model"):
+        if mode not in CLOUD_MODES:
+            raise NeuroedgeError(f"cloud mode must be one of {CLOUD_MODES}, got {mode!r}")
+        self.policy, self.Ad, self.Bd = policy, Ad, Bd
+        self.dt, self.n_steps, self.mode = float(dt), int(n_steps), mode
+        self.x_ref, self.u_ref = self.reference(np.asarray(x0, dtype=float))
+
+    def reference(self, x0):
+        """The cloud's closed loop on its own model: ``x_ref`` (n+1, nx), ``u_ref`` (n, m)."""
+        n, m = self.n_steps, self.Bd.shape[1]
+        x = np.empty((n + 1, x0.size))
+        u = np.empty((n, m))
+        x[0] = x0
+        for i in range(n):
+            ui = np.asarray(self.policy(x[i], i * self.dt), dtype=float).reshape(-1)
+            if ui.size != m:
+                raise NeuroedgeError(f"the controller returned {ui.size} inputs, expected {m}")
+            if not np.all(np.isfinite(ui)):
+                raise NeuroedgeError(f"the controller returned a non-finite u at t={i * self.dt}")
+            u[i] = ui
+            x[i + 1] = self.Ad @ x[i] + self.Bd @ ui
+        return x, u
+
+    def control(self, step: int, state=None) -> np.ndarray:
+        """The teacher ``u`` at ``step`` (from the plant's ``state`` in measured mode)."""
+        if self.mode == "model" or state is None:
+            return self.u_ref[step]
+        return np.asarray(self.policy(np.asarray(state), step * self.dt), dtype=float).reshape(-1)

@@ -1,0 +1,50 @@
+"""When the edge talks to the cloud (seed section 3.2, Fig. 2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from neuroedge.errors import NeuroedgeError
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """A link schedule.
+
+    ``seed``: taught at every step for the first ``first_steps`` steps; then every
+    ``check_every`` steps the edge asks the cloud for ``u`` and compares: if any
+    ``|e_j| > e_th_j`` it is taught (feedback and learning on, ``u`` received every step) until a
+    later check finds the error below threshold; otherwise it runs on its own until the next
+    check. ``always``: the teacher every step. ``cut:T``: the seed schedule until time ``T`` (s),
+    then no link at all.
+    """
+
+    kind: str
+    cut_time: float = math.inf
+    first_steps: int = 50
+    check_every: int = 50
+
+    @classmethod
+    def parse(cls, text: str, first_steps: int = 50, check_every: int = 50) -> Schedule:
+        s = str(text).strip()
+        if first_steps < 1 or check_every < 1:
+            raise NeuroedgeError("link.first_steps and link.check_every must be >= 1")
+        if s in ("seed", "always"):
+            return cls(s, math.inf, first_steps, check_every)
+        if s.startswith("cut:"):
+            try:
+                T = float(s[4:])
+            except ValueError:
+                T = math.nan
+            if not (math.isfinite(T) and T >= 0):
+                raise NeuroedgeError(f"link schedule {s!r}: T in 'cut:T' must be a time >= 0")
+            return cls("cut", T, first_steps, check_every)
+        raise NeuroedgeError(f"unknown link schedule {s!r}; expected 'seed', 'always' or 'cut:T'")
+
+    def __str__(self) -> str:
+        return f"cut:{self.cut_time:g}" if self.kind == "cut" else self.kind
+
+    def cut_step(self, dt: float) -> int | None:
+        """First control step with no link (cut schedules)."""
+        return math.ceil(self.cut_time / dt - 1e-9) if self.kind == "cut" else None

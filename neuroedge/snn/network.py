@@ -1,0 +1,241 @@
+"""The edge learner: an efficient balanced network (EBN) with the local rule of Alemi et al.
+
+The description (:class:`NetworkParams`, frozen and validated) is kept apart from the state and
+the compiled kernel that steps it (:class:`EdgeNetwork`, :mod:`neuroedge.snn.kernel`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from neuroedge.errors import NeuroedgeError
+from neuroedge.snn import kernel as K
+
+SPIKE_RULES = {"one": K.SPIKE_ONE, "all": K.SPIKE_ALL, "greedy": K.SPIKE_GREEDY}
+MAX_GREEDY_SPIKES = 10_000  # per sub-step; with mu > 0 every spike lowers V, so this is a guard
+BASIS_INPUTS = {"rate": K.BASIS_RATE, "state": K.BASIS_STATE}
+DECODERS = ("gaussian", "fixed-norm")
+SCHEMES = ("substep", "seed-literal")
+
+
+@dataclass(frozen=True)
+class NetworkParams:
+    """Parameters of the edge network (seed section 3.1, Tables 1-2; SPEC.md section 2).
+
+    Parameters
+    ----------
+    N : int
+        Number of LIF neurons.
+    n_basis : int or None
+        Number of dendritic basis functions ``Nb`` (columns of ``Omega_s``); None: ``N``.
+    lam : float
+        Leak rate lambda of ``V`` and ``r`` (1/s), eq. (2), (9).
+    mu, nu : float
+        Quadratic and linear spike costs, eq. (3), (5); ``Omega_f = D^T D + mu I``.
+    k : float
+        Gain of the error feedback ``k D^T e``, eq. (9).
+    eta : float
+        Learning rate of the slow weights, eq. (10).
+    decoder : {"gaussian", "fixed-norm"}
+        ``gaussian``: entries of ``D`` drawn from N(0, ``decoder_var``) (the seed's "covariance").
+        ``fixed-norm``: every column ``D_i`` has norm ``decoder_norm`` and a random direction
+        (random sign when m = 1).
+    decoder_var, decoder_norm : float
+        See ``decoder``. ``|D_i| * spike_increment * output_scale`` is the step a spike moves
+        ``u_hat`` by: it sets the quantisation floor (rms error ~ 0.3-0.4 of it).
+    substeps : int
+        Network sub-steps per control step (default 10: 1 ms at dt = 10 ms). ``k h`` must stay
+        well below 1 for the feedback loop to be stable.
+    spike_rule : {"one", "greedy", "all"}
+        ``one`` (default): at most one spike per sub-step, the neuron furthest above threshold
+        (Boerlin et al. 2013). ``greedy``: the neuron furthest above threshold fires, its reset
+        is applied, and the choice repeats until none is above threshold (no rate limit; each
+        spike still lowers the cost). ``all``: every neuron above threshold fires at once
+        (overshoots and "ping-pongs" when several share a direction).
+    spike_increment : float or "dt"
+        What one spike adds to ``r_i``: 1 (delta spikes) or ``"dt"``, the control step (the seed
+        authors' 0/1 spike held over a step). Thresholds follow: eq. (5) generalised to an
+        increment ``a`` is ``T_i = (a |D_i|^2 + nu + a mu) / 2`` (a spike fires only if it
+        lowers the cost (3)).
+    scheme : {"substep", "seed-literal"}
+        ``seed-literal`` forces one Euler step per control step and ``spike_rule = "all"``: the
+        seed's scheme, kept to show its behaviour (with k = 500, k dt = 5 it is unstable).
+    basis_input : {"rate", "state"}
+        ``rate``: ``psi = tanh(M^T r + theta)`` (the seed). ``state``: ``psi = tanh(W_x^T
+        (x / x_s) + theta)`` from the plant's measured state (never K, A or B).
+    basis_gain_var, basis_bias_var : float
+        Variances of the entries of ``M`` (or ``W_x``) and of ``theta``.
+    state_scale : tuple of float or None
+        ``x_s`` (state mode); None: ones.
+    output_scale : float
+        ``u_s``: the network encodes ``u / u_s``.
+    k_anneal : tuple (t0, t1) or None
+        Ramp ``k`` linearly from its value at ``t0`` to 0 at ``t1`` (s); 0 after.
+    seed : int
+        Seed of the random decoder, basis and faults.
+    """
+
+    N: int = 30
+    n_basis: int | None = None
+    lam: float = 1e-3
+    mu: float = 1e-3
+    nu: float = 1e-3
+    k: float = 500.0
+    eta: float = 1e-3
+    decoder: str = "gaussian"
+    decoder_var: float = 10.0
+    decoder_norm: float = 0.1
+    substeps: int = 10
+    spike_rule: str = "one"
+    spike_increment: float | str = "dt"
+    scheme: str = "substep"
+    basis_input: str = "rate"
+    basis_gain_var: float = 1.0
+    basis_bias_var: float = 1.0
+    state_scale: tuple[float, ...] | None = None
+    output_scale: float = 1.0
+    k_anneal: tuple[float, float] | None = None
+    seed: int = 0
+
+    def __post_init__(self):
+        def bad(name, why):
+            raise NeuroedgeError(f"network.{name} {why}")
+
+        if not isinstance(self.N, int) or isinstance(self.N, bool) or self.N < 1:
+            bad("N", f"must be a positive integer, got {self.N!r}")
+        if self.n_basis is not None and (not isinstance(self.n_basis, int) or self.n_basis < 1):
+            bad("n_basis", f"must be a positive integer, got {self.n_basis!r}")
+        for name in ("lam", "mu", "nu", "k", "eta", "basis_gain_var", "basis_bias_var"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+                bad(name, f"must be a finite number >= 0, got {v!r}")
+        for name in ("decoder_var", "decoder_norm", "output_scale"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+                bad(name, f"must be a finite number > 0, got {v!r}")
+        if self.decoder not in DECODERS:
+            bad("decoder", f"must be one of {DECODERS}, got {self.decoder!r}")
+        if not isinstance(self.substeps, int) or self.substeps < 1:
+            bad("substeps", f"must be a positive integer, got {self.substeps!r}")
+        if self.spike_rule not in SPIKE_RULES:
+            bad("spike_rule", f"must be one of {tuple(SPIKE_RULES)}, got {self.spike_rule!r}")
+        if self.spike_increment != "dt" and not (
+            isinstance(self.spike_increment, int | float) and self.spike_increment > 0
+        ):
+            bad("spike_increment", f"must be 'dt' or a number > 0, got {self.spike_increment!r}")
+        if self.scheme not in SCHEMES:
+            bad("scheme", f"must be one of {SCHEMES}, got {self.scheme!r}")
+        if self.basis_input not in BASIS_INPUTS:
+            bad("basis_input", f"must be one of {tuple(BASIS_INPUTS)}, got {self.basis_input!r}")
+        if self.k_anneal is not None:
+            ka = tuple(self.k_anneal)
+            if len(ka) != 2 or not all(isinstance(v, int | float) for v in ka) or ka[1] < ka[0]:
+                bad("k_anneal", f"must be [t0, t1] with t0 <= t1, got {self.k_anneal!r}")
+            object.__setattr__(self, "k_anneal", (float(ka[0]), float(ka[1])))
+        if self.state_scale is not None:
+            xs = tuple(float(v) for v in self.state_scale)
+            if not all(math.isfinite(v) and v > 0 for v in xs):
+                bad("state_scale", f"entries must be finite and > 0, got {self.state_scale!r}")
+            object.__setattr__(self, "state_scale", xs)
+
+    @property
+    def nb(self) -> int:
+        return self.N if self.n_basis is None else self.n_basis
+
+    @property
+    def effective_substeps(self) -> int:
+        return 1 if self.scheme == "seed-literal" else self.substeps
+
+    @property
+    def effective_spike_rule(self) -> str:
+        return "all" if self.scheme == "seed-literal" else self.spike_rule
+
+    def increment(self, dt: float) -> float:
+        return float(dt) if self.spike_increment == "dt" else float(self.spike_increment)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def field_names(cls) -> set[str]:
+        return {f.name for f in fields(cls)}
+
+
+class EdgeNetwork:
+    """State and fixed matrices of one edge network, stepped by :func:`kernel.run_steps`.
+
+    Parameters
+    ----------
+    params : NetworkParams
+    n_inputs : int
+        Control dimension ``m``.
+    n_states : int
+        Plant state dimension (state-input basis).
+    dt : float
+        Control period (s).
+    """
+
+    def __init__(self, params: NetworkParams, n_inputs: int, n_states: int, dt: float):
+        self.params = p = params
+        self.m, self.n_states, self.dt = n_inputs, n_states, float(dt)
+        rng = np.random.default_rng(p.seed)
+        N, Nb = p.N, p.nb
+        if p.decoder == "gaussian":
+            D = rng.normal(0.0, math.sqrt(p.decoder_var), size=(n_inputs, N))
+        else:
+            D = rng.normal(size=(n_inputs, N))
+            D *= p.decoder_norm / np.linalg.norm(D, axis=0, keepdims=True)
+        self.D = D  # decoder, eq. (1)
+        self.G = D.T @ D
+        self.Omega_f = self.G + p.mu * np.eye(N)  # fast weights, eq. (6)
+        a = p.increment(dt)
+        self.incr = a
+        self.T = 0.5 * (a * np.sum(D * D, axis=0) + p.nu + a * p.mu)  # thresholds, eq. (5)
+        if p.basis_input == "rate":
+            self.M = rng.normal(0.0, math.sqrt(p.basis_gain_var), size=(N, Nb))
+            self.x_scale = np.ones(n_states)
+        else:
+            self.M = rng.normal(0.0, math.sqrt(p.basis_gain_var), size=(n_states, Nb))
+            xs = p.state_scale if p.state_scale is not None else (1.0,) * n_states
+            if len(xs) != n_states:
+                raise NeuroedgeError(
+                    f"network.state_scale has {len(xs)} entries, the plant has {n_states} states"
+                )
+            self.x_scale = np.asarray(xs, dtype=float)
+        self.theta = rng.normal(0.0, math.sqrt(p.basis_bias_var), size=Nb)
+        self.Omega_s = np.zeros((N, Nb))  # slow weights, learned by eq. (10)
+        self.V = np.zeros(N)
+        self.r = np.zeros(N)
+        self.h = self.dt / p.effective_substeps
+        self.counters = np.zeros(2, dtype=np.int64)
+
+    def readout(self) -> np.ndarray:
+        """``u_hat = u_s D r`` now (eq. 1)."""
+        return self.params.output_scale * (self.D @ self.r)
+
+    def k_schedule(self, t: np.ndarray, k_anneal: tuple[float, float] | None) -> np.ndarray:
+        """Per-step feedback gain: ``k`` until t0, linear ramp to 0 at t1, 0 after."""
+        k = np.full(t.shape, float(self.params.k))
+        if k_anneal is not None:
+            t0, t1 = k_anneal
+            if t1 > t0:
+                k *= np.clip((t1 - t) / (t1 - t0), 0.0, 1.0)
+            else:
+                k[t >= t0] = 0.0
+        return k
+
+    def run(self, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in, rec) -> None:
+        """Step control steps ``n0 <= n < n1`` through the compiled kernel."""
+        p = self.params
+        K.run_steps(
+            n0, n1, p.effective_substeps, self.h, float(p.lam), self.incr,
+            SPIKE_RULES[p.effective_spike_rule], MAX_GREEDY_SPIKES, BASIS_INPUTS[p.basis_input],
+            float(p.output_scale),
+            self.D, self.G, self.Omega_f, self.Omega_s, self.T, self.M, self.theta,
+            self.x_scale, self.V, self.r,
+            lti, Ad, Bd, u_teacher, taught, k_step, float(p.eta), c_in,
+            rec["x"], rec["u_hat"], rec["spikes"], rec["omega_row"], self.counters,
+        )
