@@ -1,0 +1,129 @@
+"""The ``neuroedge`` command line. Every command calls the public Python API."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from neuroedge.errors import NeuroedgeError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    help="Neuromorphic cloud-edge control: reproduce and extend the seed's experiments.",
+)
+console = Console()
+
+SUMMARY_ROWS = [
+    ("normalized_control_error", "normalized control error ||u-u_hat||/||u||", "{:.4f}"),
+    ("normalized_control_error_taught", "  ... at taught steps", "{:.4f}"),
+    ("normalized_control_error_untaught", "  ... at steps without the teacher", "{:.4f}"),
+    ("normalized_control_error_after_cut", "  ... after the cut", "{:.4f}"),
+    ("control_mse", "control MSE", "{:.3e}"),
+    ("state_deviation_max", "max plant deviation from the cloud", "{:.4f}"),
+    ("state_deviation_max_after_cut", "  ... after the cut", "{:.4f}"),
+    ("state_deviation_rel", "relative plant deviation", "{:.4f}"),
+    ("spikes", "spikes", "{:d}"),
+    ("spike_fraction", "spikes / (N x steps)", "{:.4%}"),
+    ("spike_fraction_substeps", "spikes / (N x sub-steps)", "{:.4%}"),
+    ("energy_pJ", "energy at 23.6 pJ/spike (pJ)", "{:.4g}"),
+    ("energy_loihi_ops_pJ", "energy, Loihi op level (pJ)", "{:.4g}"),
+    ("energy_conventional_pJ", "energy, conventional fp32 (pJ)", "{:.4g}"),
+    ("energy_radio_pJ", "radio energy of the link's bytes (pJ)", "{:.4g}"),
+    ("messages_down", "messages cloud -> edge", "{:d}"),
+    ("messages_up", "messages edge -> cloud", "{:d}"),
+    ("link_duty_cycle", "link duty cycle", "{:.1%}"),
+    ("learning_windows", "learning windows", "{:d}"),
+    ("weight_updates", "weight updates (sub-steps with learning)", "{:d}"),
+    ("wall_s", "wall time of the loop (s)", "{:.3f}"),
+]
+
+
+def print_summary(summary: dict, title: str) -> None:
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key, label, fmt in SUMMARY_ROWS:
+        if key in summary:
+            v = summary[key]
+            try:
+                table.add_row(label, fmt.format(v))
+            except (ValueError, TypeError):
+                table.add_row(label, str(v))
+    console.print(table)
+
+
+@app.command("run")
+def run_cmd(
+    scenario: str = typer.Argument(..., help="built-in scenario name (e.g. linear) or TOML file"),
+    N: int | None = typer.Option(None, "--N", help="number of neurons"),
+    seed: int | None = typer.Option(None, "--seed", help="random seed of the network"),
+    eta: float | None = typer.Option(None, "--eta", help="learning rate (0: plasticity off)"),
+    link: str | None = typer.Option(None, "--link", help="schedule: seed, always or cut:T"),
+    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    scenario_file: Path | None = typer.Option(None, "--scenario", help="scenario TOML file"),
+    out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="write the figures"),
+) -> None:
+    """Run one scenario; print a summary; write result.nc, summary.json and figures."""
+    from neuroedge.experiments.run import run
+    from neuroedge.experiments.scenario import load_scenario, parse_set
+
+    overrides = parse_set(set_)
+    if N is not None:
+        overrides["network.N"] = N
+    if seed is not None:
+        overrides["network.seed"] = seed
+    if eta is not None:
+        overrides["network.eta"] = eta
+    if link is not None:
+        overrides["link.schedule"] = link
+    scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
+    res = run(scn)
+    out = out or Path("results") / scn.name
+    res.write(out, figures=figures)
+    print_summary(res.summary, f"{scn.name}: N={scn.network.N}, seed={scn.network.seed}, "
+                  f"link={scn.schedule}, eta={scn.network.eta}")
+    console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
+                                                                     else ""))
+
+
+@app.command("scenarios")
+def scenarios_cmd() -> None:
+    """List the built-in scenarios."""
+    from neuroedge.experiments.scenario import builtin_names, load_scenario
+
+    for name in builtin_names():
+        first = load_scenario(name).description.strip().splitlines()
+        console.print(f"{name:24s} {first[0] if first else ''}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: bad input becomes one line on stderr and exit code 2."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except NeuroedgeError as exc:
+        print(f"neuroedge: error: {exc}", file=sys.stderr)
+        return 2
+    except typer.Exit as exc:
+        return exc.exit_code
+    except typer.TyperException as exc:  # usage errors: unknown option, missing argument
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            app(args=["--help"], standalone_mode=False)
+            return 2
+        print(f"neuroedge: error: {exc.format_message()}", file=sys.stderr)
+        return 2
+    except typer.Abort:
+        print("neuroedge: aborted", file=sys.stderr)
+        return 130
+    return 0
+
+
+def entry() -> None:
+    sys.exit(main())

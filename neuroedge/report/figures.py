@@ -1,0 +1,128 @@
+"""Figures of one run, in the seed's layout, drawn from the run's dataset alone."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import xarray as xr  # noqa: E402
+
+CLOUD = dict(color="tab:blue", lw=1.6, label="cloud")
+EDGE = dict(color="tab:red", lw=1.2, ls="--", label="plant (SNN)")
+
+
+def _save(fig, path: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def _shade_untaught(ax, ds: xr.Dataset) -> None:
+    """Grey where the edge ran on its own (no teacher); a line at the cut."""
+    t = ds.time.values
+    taught = ds.taught.values.astype(bool)
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    start = None
+    for i, on in enumerate(np.r_[~taught, False]):
+        if on and start is None:
+            start = i
+        elif not on and start is not None:
+            ax.axvspan(t[start], t[i - 1] + dt, color="0.9", lw=0, zorder=0)
+            start = None
+    cut = ds.attrs.get("summary.cut_time")
+    if cut is not None:
+        ax.axvline(float(cut), color="k", ls=":", lw=1)
+
+
+def fig_states(ds: xr.Dataset, path: Path, labels=None) -> Path:
+    """Seed Fig. 3 / 9: plant states under u_hat against the cloud's reference."""
+    nx = ds.sizes["state"]
+    fig, axes = plt.subplots(nx, 1, figsize=(7, 1.9 * nx + 0.5), sharex=True, squeeze=False)
+    for q, ax in enumerate(axes[:, 0]):
+        ax.plot(ds.time, ds.x_ref[:, q], **CLOUD)
+        ax.plot(ds.time, ds.x[:, q], **EDGE)
+        ax.set_ylabel(labels[q] if labels else f"$x_{q + 1}$")
+        _shade_untaught(ax, ds)
+    axes[0, 0].legend(loc="best", fontsize=8)
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[0, 0].set_title(f"{ds.attrs['scenario']}: plant states (grey: edge on its own)")
+    return _save(fig, path)
+
+
+def fig_control(ds: xr.Dataset, path: Path) -> Path:
+    """Seed Fig. 4 / 10: u from the cloud against u_hat from the edge network, and the error."""
+    m = ds.sizes["input"]
+    fig, axes = plt.subplots(2, m, figsize=(4.5 * m + 2, 5), sharex=True, squeeze=False)
+    for j in range(m):
+        ax = axes[0, j]
+        ax.plot(ds.time, ds.u[:, j], **{**CLOUD, "label": "u (cloud)"})
+        ax.plot(ds.time, ds.u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
+        ax.set_ylabel(f"$u_{j + 1}$")
+        _shade_untaught(ax, ds)
+        ax2 = axes[1, j]
+        ax2.plot(ds.time, ds.u[:, j] - ds.u_hat[:, j], color="k", lw=0.8)
+        ax2.set_ylabel(f"$e_{j + 1}$")
+        ax2.set_xlabel("time (s)")
+        _shade_untaught(ax2, ds)
+    axes[0, 0].legend(fontsize=8)
+    nce = ds.attrs.get("summary.normalized_control_error", float("nan"))
+    axes[0, 0].set_title(f"control signal, normalized error {float(nce):.3f}")
+    return _save(fig, path)
+
+
+def fig_raster(ds: xr.Dataset, path: Path) -> Path:
+    """Seed Fig. 5a / 11a: spike raster, with energy per step and cumulative energy."""
+    spk = ds.spikes.values
+    n_idx, i_idx = np.nonzero(spk)
+    t = ds.time.values
+    fig, axes = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True,
+                             gridspec_kw={"height_ratios": [3, 1, 1]})
+    axes[0].scatter(t[n_idx], i_idx, s=2, marker="|", color="k")
+    axes[0].set_ylabel("neuron")
+    total = int(spk.sum())
+    frac = total / spk.size
+    axes[0].set_title(f"{total} spikes ({100 * frac:.2f} % of N x steps)")
+    axes[1].plot(t, ds.energy_per_step_pJ, color="tab:orange", lw=0.8)
+    axes[1].set_ylabel("pJ / step")
+    axes[2].plot(t, ds.energy_cumulative_pJ, color="tab:green")
+    axes[2].set_ylabel("cumulative pJ")
+    axes[2].set_xlabel("time (s)")
+    for ax in axes:
+        _shade_untaught(ax, ds)
+    return _save(fig, path)
+
+
+def fig_weights(ds: xr.Dataset, path: Path) -> Path:
+    """Seed Fig. 6: the first row of Omega_s over time."""
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.plot(ds.time, ds.omega_s_row0, lw=0.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(r"$\Omega_s[0, :]$")
+    ax.set_title(f"slow weights of neuron 0 (N = {ds.sizes['neuron']}, "
+                 f"eta = {ds.attrs.get('network.eta')})")
+    _shade_untaught(ax, ds)
+    return _save(fig, path)
+
+
+def run_figures(ds: xr.Dataset, out: Path) -> list[Path]:
+    """All figures of one run into ``out``."""
+    out = Path(out)
+    return [
+        fig_states(ds, out / "fig3_states.png"),
+        fig_control(ds, out / "fig4_control.png"),
+        fig_raster(ds, out / "fig5a_raster_energy.png"),
+        fig_weights(ds, out / "fig6_weights.png"),
+    ]
