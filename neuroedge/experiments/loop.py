@@ -127,7 +127,7 @@ def closed_loop(
             run_block(n, n_steps, False)
             n = n_steps
             break
-        if schedule.kind == "always":
+        if schedule.teaches_every_step:
             n1 = n_steps
             if not teaching:
                 link.subscribe(n, n * dt)

@@ -32,19 +32,28 @@ class Schedule:
             raise NeuroedgeError("link.first_steps and link.check_every must be >= 1")
         if s in ("seed", "always"):
             return cls(s, math.inf, first_steps, check_every)
-        if s.startswith("cut:"):
+        kind, _, arg = s.partition(":")
+        if kind in ("cut", "teach") and arg:
             try:
-                T = float(s[4:])
+                T = float(arg)
             except ValueError:
                 T = math.nan
             if not (math.isfinite(T) and T >= 0):
-                raise NeuroedgeError(f"link schedule {s!r}: T in 'cut:T' must be a time >= 0")
-            return cls("cut", T, first_steps, check_every)
-        raise NeuroedgeError(f"unknown link schedule {s!r}; expected 'seed', 'always' or 'cut:T'")
+                raise NeuroedgeError(f"link schedule {s!r}: T in '{kind}:T' must be a time >= 0")
+            return cls(kind, T, first_steps, check_every)
+        raise NeuroedgeError(
+            f"unknown link schedule {s!r}; expected 'seed', 'always', 'cut:T' or 'teach:T'"
+        )
+
+    @property
+    def teaches_every_step(self) -> bool:
+        return self.kind in ("always", "teach")
 
     def __str__(self) -> str:
-        return f"cut:{self.cut_time:g}" if self.kind == "cut" else self.kind
+        return f"{self.kind}:{self.cut_time:g}" if self.kind in ("cut", "teach") else self.kind
 
     def cut_step(self, dt: float) -> int | None:
         """First control step with no link (cut schedules)."""
-        return math.ceil(self.cut_time / dt - 1e-9) if self.kind == "cut" else None
+        if self.kind in ("cut", "teach"):
+            return math.ceil(self.cut_time / dt - 1e-9)
+        return None

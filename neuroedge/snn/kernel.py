@@ -17,7 +17,7 @@ C_SPIKES = 0
 C_LEARN_SUBSTEPS = 1
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit(cache=True, fastmath={"reassoc", "contract", "nsz"}, error_model="numpy", nogil=True)
 def run_steps(
     n0, n1, substeps, h, lam, incr, spike_rule, max_greedy, basis_mode, u_scale,
     D, G, Omega_f, Omega_s, T, M, theta, x_scale,
