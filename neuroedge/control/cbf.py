@@ -51,7 +51,8 @@ closing too fast for the chosen :math:`\alpha_1`) is outside that set and carrie
 
 Sampled data: the plant holds ``u`` for one period ``dt`` (zero-order hold) while the constraint
 is imposed at the sampling instant. Over one period :math:`h` can then fall below zero by
-:math:`O(dt^3)` (about 1e-9 m for the rendezvous). ``margin`` inflates the radius used in the
+:math:`O(dt^3)`: about 1e-7 m in the worst case found (on the boundary, 1 m/s tangential,
+a 1 m/s^2 nominal pushing inward, dt = 0.01). ``margin`` inflates the radius used in the
 barrier so that the true sphere is never entered; the requirement
 :math:`(\alpha_1 + \alpha_2) dt < 1` is enforced at construction so the sampled condition keeps
 :math:`h(t_k + dt) \ge h(t_k) + \dot h\, dt\,(1 - (\alpha_1+\alpha_2) dt / 2) + O(dt^3)`.
@@ -64,13 +65,15 @@ Solvers
 The QP is set up **once** at construction: OSQP with ``setup`` and then
 ``update(q=..., l=..., u=..., Ax=...)`` each step (the constraint matrix keeps a fixed dense
 sparsity pattern, explicit zeros included); Clarabel likewise with ``DefaultSolver(...)`` and
-``update(q=..., A=..., b=...)`` each step (presolve off so that data updates are allowed).
+``update(q=..., A=..., b=...)`` each step (presolve off so that data updates are allowed;
+Clarabel 0.11 has this data-update API, so it is not rebuilt either).
 
 Fallback
 --------
-A QP that is infeasible (e.g. the braking needed exceeds ``u_max``), fails, or returns a point
-violating its constraints never raises. :attr:`qp_failures` is incremented and the filter
-returns, for the *critical* obstacle (the one whose constraint ``u_nom`` violates most):
+A QP that is infeasible (e.g. the braking needed exceeds ``u_max``), fails, raises inside the
+solver, or returns a point violating its constraints never raises. :attr:`qp_failures` is
+incremented and the filter returns, for the *critical* obstacle (the one whose constraint
+``u_nom`` violates most):
 
 * with ``u_max``: maximum thrust along its outward normal :math:`\hat g` inside the box,
   :math:`u = u_{max}\, \hat g / \|\hat g\|_\infty` (for CW, :math:`\hat g = d/\|d\|`: full
@@ -114,8 +117,8 @@ class CBFSafetyFilter:
     Parameters
     ----------
     nominal : Policy
-        Nominal controller ``u_nom = nominal(x, t)`` (e.g. :class:`~neuroedge.control.lqr.
-        LQRController`).
+        Nominal controller ``u_nom = nominal(x, t)``, e.g.
+        :class:`~neuroedge.control.lqr.LQRController`.
     obstacles : sequence of SphereObstacle
         Keep-out spheres (a single obstacle is accepted too). May be empty (then the filter
         returns ``u_nom``).
@@ -137,6 +140,8 @@ class CBFSafetyFilter:
         any tracking error of whatever finally drives the plant. Default 0.
     active_tol : float, optional
         The filter counts as active at a call when ``max|u - u_nom| > active_tol`` (m/s^2).
+        The default 1e-5 sits above both solvers' error on an inactive constraint (OSQP about
+        1e-11, Clarabel up to about 1e-6 near the activation boundary) and far below |u|.
 
     Attributes
     ----------
@@ -152,6 +157,8 @@ class CBFSafetyFilter:
         The time ``t`` of each call.
     last_u_nom : ndarray or None
         ``u_nom`` of the latest call.
+    last_status : str or None
+        The solver's status string of the latest call (or why no solve was attempted).
 
     Examples
     --------
@@ -167,7 +174,7 @@ class CBFSafetyFilter:
 
     def __init__(self, nominal: Policy, obstacles: Sequence[SphereObstacle], A, B, dt: float,
                  alpha1: float, alpha2: float, u_max: float | None = None,
-                 solver: str = "osqp", margin: float = 0.0, active_tol: float = 1e-6):
+                 solver: str = "osqp", margin: float = 0.0, active_tol: float = 1e-5):
         if not callable(nominal):
             raise NeuroedgeError("nominal must be a callable policy u = nominal(x, t)")
         self.nominal = nominal
@@ -390,7 +397,14 @@ class CBFSafetyFilter:
         # an unactuated row (d = 0) with psi2 < 0 cannot be satisfied: no QP will fix it
         hopeless = bool(np.any(~ok & (f < 0)))
         t0 = time.perf_counter()
-        u = None if hopeless else self._solve_qp(u_nom, Gn, lo)
+        u = None
+        if hopeless:
+            self.last_status = "unactuated constraint violated"
+        else:
+            try:
+                u = self._solve_qp(u_nom, Gn, lo)
+            except Exception as exc:  # a solver error must not stop the control loop
+                self.last_status = f"solver error: {exc}"
         self.solve_times.append(time.perf_counter() - t0)
         self.n_solves += 1
         if u is not None:

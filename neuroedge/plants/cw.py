@@ -49,7 +49,8 @@ def _check_n(n) -> float:
     return n
 
 
-def mean_motion(mu_earth_km3s2: float = MU_EARTH_KM3S2, radius_km: float = TARGET_RADIUS_KM) -> float:
+def mean_motion(mu_earth_km3s2: float = MU_EARTH_KM3S2,
+                radius_km: float = TARGET_RADIUS_KM) -> float:
     """Mean motion of a circular orbit, ``n = sqrt(mu / R^3)``.
 
     Parameters
