@@ -5,11 +5,23 @@ from __future__ import annotations
 import numpy as np
 
 from neuroedge.control import LQRController
+from neuroedge.control.apf import PotentialFieldController
+from neuroedge.control.cbf import CBFSafetyFilter
+from neuroedge.control.obstacles import SphereObstacle
 from neuroedge.errors import NeuroedgeError
 from neuroedge.plants import LTIPlant
+from neuroedge.plants.cw import CWPlant, mean_motion
 
-PLANT_KEYS = {"lti": {"kind", "A", "B", "x0"}}
-CONTROLLER_KEYS = {"lqr": {"kind", "Q", "R"}}
+PLANT_KEYS = {
+    "lti": {"kind", "A", "B", "x0"},
+    "cw": {"kind", "x0", "variant", "mu_earth_km3s2", "radius_km"},
+}
+CONTROLLER_KEYS = {
+    "lqr": {"kind", "Q", "R"},
+    "cbf": {"kind", "Q", "R", "alpha1", "alpha2", "margin", "u_max", "solver"},
+    "apf": {"kind", "Q", "R", "gain", "influence_radius", "u_max"},
+}
+OBSTACLE_KEYS = {"center", "radius", "velocity", "motion"}
 
 
 def _check_keys(section: str, d: dict, allowed: set[str]) -> None:
@@ -38,14 +50,42 @@ def build_plant(plant: dict, dt: float) -> LTIPlant:
     if kind not in PLANT_KEYS:
         raise NeuroedgeError(f"plant.kind must be one of {tuple(PLANT_KEYS)}, got {kind!r}")
     _check_keys("plant", plant, PLANT_KEYS[kind])
+    if kind == "cw":
+        n = mean_motion(plant.get("mu_earth_km3s2", 398600.0), plant.get("radius_km", 6771.0))
+        return CWPlant(dt=dt, x0=plant["x0"], n=n, variant=plant.get("variant", "hill"))
     for req in ("A", "B"):
         if req not in plant:
             raise NeuroedgeError(f"plant.{req} is required for kind 'lti'")
     return LTIPlant(plant["A"], plant["B"], dt=dt, x0=plant["x0"])
 
 
-def build_controller(controller: dict, plant: LTIPlant):
-    """The cloud's ``policy(x, t)`` of a scenario's ``[controller]`` table."""
+def build_obstacles(obstacles: list, plant) -> list[SphereObstacle]:
+    """The scenario's ``[[obstacles]]``: keep-out spheres (static, linear or CW drift)."""
+    out = []
+    for i, ob in enumerate(obstacles):
+        if not isinstance(ob, dict):
+            raise NeuroedgeError(f"obstacles[{i}] must be a table")
+        for key in ob:
+            if key not in OBSTACLE_KEYS:
+                raise NeuroedgeError(f"unknown scenario key 'obstacles[{i}].{key}'")
+        for req in ("center", "radius"):
+            if req not in ob:
+                raise NeuroedgeError(f"obstacles[{i}].{req} is required")
+        try:
+            out.append(SphereObstacle(ob["center"], ob["radius"], ob.get("velocity", (0, 0, 0)),
+                                      ob.get("motion", "linear"), getattr(plant, "n", None)))
+        except NeuroedgeError as exc:
+            raise NeuroedgeError(f"obstacles[{i}]: {exc}") from None
+    return out
+
+
+def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
+    """The cloud's ``policy(x, t)`` of a scenario's ``[controller]`` table.
+
+    ``lqr``: ``u = -K x``. ``cbf``: LQR nominal through the CBF-QP safety filter that keeps the
+    chaser outside every keep-out sphere (the filter's sphere is ``radius + margin``). ``apf``:
+    LQR plus an artificial potential field (no guarantee).
+    """
     kind = controller.get("kind", "lqr")
     if kind not in CONTROLLER_KEYS:
         raise NeuroedgeError(
@@ -55,4 +95,23 @@ def build_controller(controller: dict, plant: LTIPlant):
     n, m = plant.n_states, plant.n_inputs
     Q = _weight("controller.Q", controller.get("Q", 1.0), n)
     R = _weight("controller.R", controller.get("R", 1.0), m)
-    return LQRController(plant.A, plant.B, Q, R)
+    lqr = LQRController(plant.A, plant.B, Q, R)
+    if kind == "lqr":
+        return lqr
+    if not obstacles:
+        raise NeuroedgeError(f"controller.kind = {kind!r} needs at least one [[obstacles]]")
+    try:
+        if kind == "cbf":
+            return CBFSafetyFilter(
+                lqr, list(obstacles), plant.A, plant.B, plant.dt,
+                alpha1=controller.get("alpha1", 0.12), alpha2=controller.get("alpha2", 0.27),
+                u_max=controller.get("u_max"), solver=controller.get("solver", "osqp"),
+                margin=controller.get("margin", 0.0),
+            )
+        return PotentialFieldController(
+            lqr, list(obstacles), gain=controller.get("gain", 0.05),
+            influence_radius=controller.get("influence_radius", 10.0),
+            u_max=controller.get("u_max"),
+        )
+    except NeuroedgeError as exc:
+        raise NeuroedgeError(f"controller: {exc}") from None

@@ -91,3 +91,25 @@ def summarize(*, scenario, rec, u_eval, x_ref, net, link, wall_s, energy_model) 
             float(dev[cut:].max() / x0n) if x0n > 0 else float("nan"))
         s["control_rmse_after_cut"] = float(np.sqrt(np.mean(err[cut:] ** 2)))
     return s
+
+
+def obstacle_metrics(obstacles, dt: float, x: np.ndarray, x_ref: np.ndarray):
+    """Closest approach of the plant and of the cloud's path to the obstacles' centres.
+
+    Returns the metrics and the obstacle positions (n+1, n_obstacles, 3).
+    """
+    t = np.arange(x.shape[0]) * dt
+    pos = np.stack([np.array([ob.position(ti) for ti in t]) for ob in obstacles], axis=1)
+    d_plant = np.linalg.norm(x[:, None, :3] - pos, axis=2)
+    d_cloud = np.linalg.norm(x_ref[:, None, :3] - pos, axis=2)
+    radius = np.array([ob.radius for ob in obstacles])
+    j = int(np.argmin(d_plant.min(axis=0) - radius))  # the obstacle approached most closely
+    return {
+        "keepout_radius": float(radius[j]),
+        "min_obstacle_distance_plant": float(d_plant[:, j].min()),
+        "min_obstacle_distance_cloud": float(d_cloud[:, j].min()),
+        "min_obstacle_clearance_plant": float((d_plant - radius).min()),
+        "min_obstacle_clearance_cloud": float((d_cloud - radius).min()),
+        "keepout_entered_plant": bool(np.any(d_plant < radius)),
+        "keepout_entered_cloud": bool(np.any(d_cloud < radius)),
+    }, pos

@@ -13,10 +13,10 @@ import numpy as np
 import xarray as xr
 
 from neuroedge.errors import NeuroedgeError
-from neuroedge.experiments.build import build_controller, build_plant
+from neuroedge.experiments.build import build_controller, build_obstacles, build_plant
 from neuroedge.experiments.loop import Records, closed_loop
-from neuroedge.experiments.metrics import summarize
-from neuroedge.experiments.scenario import Scenario, load_scenario
+from neuroedge.experiments.metrics import obstacle_metrics, summarize
+from neuroedge.experiments.scenario import Scenario, from_dict, load_scenario
 from neuroedge.link import CloudService, InProcessLink
 from neuroedge.plants.lti import as_vector
 from neuroedge.snn import EdgeNetwork
@@ -45,6 +45,7 @@ def run(
     overrides: dict | None = None,
     link=None,
     progress=None,
+    compare_free: bool = True,
 ) -> RunResult:
     """Run one scenario: the cloud teaches the edge network, which drives the plant.
 
@@ -66,6 +67,9 @@ def run(
         ``link(cloud, faults, seed) -> Link``; default: :class:`~neuroedge.link.InProcessLink`.
     progress : callable, optional
         ``progress(n_done, n_total)``.
+    compare_free : bool
+        With obstacles: also run the same scenario without them (same seed and N) and report
+        ``energy_increase_vs_free``.
     """
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if overrides:
@@ -79,8 +83,9 @@ def run(
         raise NeuroedgeError(f"plant.dt ({plant.dt}) differs from simulation.dt ({dt})")
     if cloud_model is None:
         cloud_model = plant if hasattr(plant, "Ad") else build_plant(scn.plant, dt)
-    policy = controller if controller is not None else build_controller(scn.controller,
-                                                                        cloud_model)
+    obstacles = build_obstacles(scn.obstacles, cloud_model)
+    policy = controller if controller is not None else build_controller(
+        scn.controller, cloud_model, obstacles)
     x0 = as_vector("x0", plant.state, plant.n_states).copy()
     m = plant.n_inputs
     e_th = np.asarray(scn.e_th if len(scn.e_th) == m else scn.e_th * m, dtype=float)
@@ -88,6 +93,7 @@ def run(
         raise NeuroedgeError(f"link.e_th has {len(scn.e_th)} entries, the plant has {m} inputs")
 
     cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, scn.cloud)
+    window = policy.interaction_window() if hasattr(policy, "interaction_window") else None
     make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
     lk = make_link(cloud, scn.faults, scn.network.seed)
     net = EdgeNetwork(scn.network, m, plant.n_states, dt)
@@ -109,8 +115,40 @@ def run(
         u_eval = np.array([cloud.control(i, rec.x[i]) for i in range(n_steps)])
     summary = summarize(scenario=scn, rec=rec, u_eval=u_eval, x_ref=cloud.x_ref, net=net,
                         link=lk, wall_s=wall, energy_model=scn.energy)
+    obst_pos = None
+    if obstacles:
+        om, obst_pos = obstacle_metrics(obstacles, dt, rec.x, cloud.x_ref)
+        summary.update(om)
+        summary["interaction_start_s"] = window[0] if window else float("nan")
+        summary["interaction_end_s"] = window[1] if window else float("nan")
+        summary["qp_failures"] = int(getattr(policy, "qp_failures", 0))
+        summary["qp_mean_solve_time_s"] = float(getattr(policy, "mean_solve_time_s", 0.0)
+                                                or 0.0)
+        if compare_free and controller is None:
+            free = run(free_scenario(scn), compare_free=False)
+            summary["energy_pJ_free"] = free.summary["energy_pJ"]
+            summary["spikes_free"] = free.summary["spikes"]
+            summary["energy_increase_vs_free"] = (
+                summary["energy_pJ"] / free.summary["energy_pJ"] - 1.0
+                if free.summary["energy_pJ"] > 0 else float("nan"))
+    if rec.x.shape[1] == 6:
+        summary["final_position_error_m"] = float(np.linalg.norm(rec.x[-1, :3]))
+        summary["final_position_error_cloud_m"] = float(np.linalg.norm(cloud.x_ref[-1, :3]))
     ds = to_dataset(scn, rec, u_eval, cloud.x_ref, net, lk, summary)
+    if obst_pos is not None:
+        ds["obstacle_position"] = (("time", "obstacle", "axis"), obst_pos[:-1])
+        ds["obstacle_radius"] = (("obstacle",), np.array([o.radius for o in obstacles]))
     return RunResult(scn, ds, summary, rec)
+
+
+def free_scenario(scn: Scenario) -> Scenario:
+    """The same scenario without obstacles, its cloud the nominal LQR."""
+    raw = dict(scn.raw)
+    raw.pop("obstacles", None)
+    ctl = scn.controller
+    raw["controller"] = {"kind": "lqr", **{k: ctl[k] for k in ("Q", "R") if k in ctl}}
+    raw["name"] = f"{scn.name}-free"
+    return from_dict(raw)
 
 
 def _attr(v):
