@@ -61,13 +61,15 @@ def print_summary(summary: dict, title: str) -> None:
 
 @app.command("run")
 def run_cmd(
-    scenario: str = typer.Argument(..., help="built-in scenario name (e.g. linear) or TOML file"),
+    scenario: str | None = typer.Argument(
+        None, help="built-in scenario name (e.g. linear) or TOML file"),
     N: int | None = typer.Option(None, "--N", help="number of neurons"),
     seed: int | None = typer.Option(None, "--seed", help="random seed of the network"),
     eta: float | None = typer.Option(None, "--eta", help="learning rate (0: plasticity off)"),
     link: str | None = typer.Option(None, "--link", help="schedule: seed, always or cut:T"),
     set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
-    scenario_file: Path | None = typer.Option(None, "--scenario", help="scenario TOML file"),
+    scenario_file: Path | None = typer.Option(
+        None, "--scenario", help="scenario TOML file (takes the place of SCENARIO)"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the figures"),
 ) -> None:
@@ -84,6 +86,8 @@ def run_cmd(
         overrides["network.eta"] = eta
     if link is not None:
         overrides["link.schedule"] = link
+    if scenario is None and scenario_file is None:
+        raise NeuroedgeError("give a SCENARIO name or --scenario FILE")
     scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
     res = run(scn)
     out = out or Path("results") / scn.name
@@ -92,6 +96,26 @@ def run_cmd(
                   f"link={scn.schedule}, eta={scn.network.eta}")
     console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
                                                                      else ""))
+
+
+@app.command("animate")
+def animate_cmd(
+    run_dir: Path = typer.Argument(..., help="folder written by `neuroedge run`"),
+    out: Path | None = typer.Option(None, "--out", help="output file"),
+    frames: int = typer.Option(120, "--frames", help="number of frames"),
+    fps: int = typer.Option(15, "--fps"),
+    fmt: str = typer.Option("gif", "--format", help="gif (Pillow) or mp4 (imageio-ffmpeg)"),
+) -> None:
+    """Render a run as the seed's supplementary video: 3-D motion, raster, energy."""
+    from rich.progress import Progress
+
+    from neuroedge.report.animation import animate
+
+    with Progress(console=console, transient=True) as bar:
+        task = bar.add_task("rendering", total=frames)
+        path = animate(run_dir, out, frames=frames, fps=fps, fmt=fmt,
+                       progress=lambda d, n: bar.update(task, completed=d, total=n))
+    console.print(f"wrote {path}")
 
 
 @app.command("scenarios")

@@ -88,6 +88,8 @@ def closed_loop(
             rec.u_teacher[n0:n1] = u
             rec.taught[n0:n1] = ok
             rec.received[n0:n1] |= ok
+        elif not teach and (cut is None or n0 < cut):
+            link.discard(n0, min(n1, cut if cut is not None else n1), dt)
         if fast:
             net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
                     taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
@@ -110,7 +112,7 @@ def closed_loop(
         state = rec.x[sent] if cloud_mode == "measured" else None
         if not fast and cloud_mode == "measured" and sent == n:
             state = plant.state
-        u = link.request(sent, sent * dt, state)
+        u = link.request(sent, sent * dt, state, arrival_t=n * dt)
         rec.checks[n] = 1
         if u is None:
             return None

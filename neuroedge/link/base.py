@@ -24,8 +24,9 @@ class Link(ABC):
     n_inputs: int
 
     @abstractmethod
-    def request(self, step: int, t: float, state=None) -> np.ndarray | None:
-        """A threshold check: ask for ``u`` at ``step``; the reply, or None if it was lost."""
+    def request(self, step: int, t: float, state=None, arrival_t=None) -> np.ndarray | None:
+        """A threshold check: ask for ``u`` at ``step``; the reply (arriving at ``arrival_t``),
+        or None if it was lost."""
 
     @abstractmethod
     def subscribe(self, step: int, t: float) -> None:
@@ -34,6 +35,9 @@ class Link(ABC):
     @abstractmethod
     def unsubscribe(self, step: int, t: float) -> None:
         """Stop the stream (teaching off)."""
+
+    def discard(self, n0: int, n1: int, dt: float) -> None:  # noqa: B027 - optional hook
+        """Steps [n0, n1) untaught: count what the cloud still sends after a lost UNSUBSCRIBE."""
 
     @abstractmethod
     def stream(self, n0: int, n1: int, t0: float, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -32,13 +32,20 @@ class InProcessLink(Link):
         self._seq_up = 0
         self._seq_down = 0
         self._pending: dict[int, np.ndarray] = {}
+        self._streaming = False  # the cloud's view: has a SUBSCRIBE arrived (and no UNSUBSCRIBE)
 
     # -- bookkeeping -------------------------------------------------------------------------
-    def _send(self, kind: Kind, steps, t, payload_len: int) -> np.ndarray:
-        """Count and log messages of one kind; return which were lost."""
+    def _send(self, kind: Kind, steps, t, payload_len: int, arrival_t=None) -> np.ndarray:
+        """Count and log messages of one kind; return which were lost.
+
+        A message is lost at random, in an outage when it is sent, or in an outage when it
+        arrives (``arrival_t``, with latency).
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         steps = np.atleast_1d(steps)
         lost = self.faults.lost(t, self.rng)
+        if arrival_t is not None:
+            lost |= self.faults.in_outage(arrival_t)
         nb = message_bytes(payload_len)
         up = kind != Kind.CONTROL
         seq0 = self._seq_up if up else self._seq_down
@@ -57,20 +64,32 @@ class InProcessLink(Link):
         return lost
 
     # -- Link --------------------------------------------------------------------------------
-    def request(self, step, t, state=None):
+    def request(self, step, t, state=None, arrival_t=None):
         nx = 0 if state is None else np.size(state)
         if self._send(Kind.REQUEST, step, t, nx)[0]:
             return None
+        self._streaming = False  # a check request means the edge is not being taught
         u = self.cloud.control(step, state)
-        if self._send(Kind.CONTROL, step, t, self.n_inputs)[0]:
+        if self._send(Kind.CONTROL, step, t, self.n_inputs, arrival_t)[0]:
             return None
         return u
 
     def subscribe(self, step, t):
-        self._send(Kind.SUBSCRIBE, step, t, 0)
+        if not self._send(Kind.SUBSCRIBE, step, t, 0)[0]:
+            self._streaming = True
 
     def unsubscribe(self, step, t):
-        self._send(Kind.UNSUBSCRIBE, step, t, 0)
+        if not self._send(Kind.UNSUBSCRIBE, step, t, 0)[0]:
+            self._streaming = False
+
+    def discard(self, n0, n1, dt):
+        """Steps [n0, n1) while the edge is not taught: if the UNSUBSCRIBE was lost the cloud
+        still streams, and every such message is counted (the edge ignores them)."""
+        if self._streaming and n1 > n0:
+            s = np.arange(n0, n1) - self.latency_steps
+            s = s[s >= 0]
+            if s.size:
+                self._send(Kind.CONTROL, s, s * dt, self.n_inputs)
 
     def stream(self, n0, n1, t0, dt):
         L = self.latency_steps
@@ -79,11 +98,9 @@ class InProcessLink(Link):
         ok = sent >= 0
         u = np.zeros((n1 - n0, self.n_inputs))
         delivered = np.zeros(n1 - n0, dtype=bool)
-        if ok.any():
+        if ok.any() and self._streaming:
             s = sent[ok]
-            lost = self._send(Kind.CONTROL, s, s * dt, self.n_inputs)
-            # an outage at the arrival time loses the message too
-            lost |= self.faults.in_outage(recv[ok] * dt)
+            lost = self._send(Kind.CONTROL, s, s * dt, self.n_inputs, recv[ok] * dt)
             u[ok] = self.cloud.u_ref[s]
             delivered[ok] = ~lost
         return u, delivered
@@ -92,6 +109,7 @@ class InProcessLink(Link):
         x = np.asarray(state, dtype=float)
         if not self._send(Kind.STATE, step, t, x.size)[0]:
             u = self.cloud.control(step, x)
-            if not self._send(Kind.CONTROL, step, t, self.n_inputs)[0]:
+            arrival = (step + self.latency_steps) * self.cloud.dt
+            if not self._send(Kind.CONTROL, step, t, self.n_inputs, arrival)[0]:
                 self._pending[step + self.latency_steps] = u
         return self._pending.pop(step, None)

@@ -22,6 +22,7 @@ def _save(fig, path: Path) -> Path:
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=120, bbox_inches="tight")
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         plt.close(fig)
@@ -117,12 +118,90 @@ def fig_weights(ds: xr.Dataset, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _sphere(ax, c, r, **kw):
+    uu, vv = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
+    ax.plot_wireframe(c[0] + r * np.cos(uu) * np.sin(vv), c[1] + r * np.sin(uu) * np.sin(vv),
+                      c[2] + r * np.cos(vv), lw=0.4, **kw)
+
+
+def fig_trajectory3d(ds: xr.Dataset, path: Path) -> Path:
+    """Seed Fig. 8 / 12 / 16: the chaser's path in 3D, cloud against plant, with obstacles."""
+    fig = plt.figure(figsize=(6.5, 5.5))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*ds.x_ref.values[:, :3].T, **CLOUD)
+    ax.plot(*ds.x.values[:, :3].T, **EDGE)
+    ax.scatter([0], [0], [0], color="k", marker="*", s=60, label="target")
+    if "obstacle_position" in ds:
+        win = _interaction_index(ds)
+        for j in range(ds.sizes["obstacle"]):
+            c = ds.obstacle_position.values[win, j]
+            _sphere(ax, c, float(ds.obstacle_radius[j]), color="0.4")
+            path_c = ds.obstacle_position.values[:, j]
+            if np.ptp(path_c, axis=0).max() > 1e-9:
+                ax.plot(*path_c.T, color="0.5", lw=0.8, ls=":", label="obstacle centre")
+    _equal_box(ax, np.vstack([ds.x_ref.values[:, :3], ds.x.values[:, :3]]))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{ds.attrs['scenario']}: trajectory")
+    return _save(fig, path)
+
+
+def _equal_box(ax, pts: np.ndarray) -> None:
+    """Equal scale on the three axes (a flat axis is stretched to 35 % of the longest)."""
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    span = np.maximum(hi - lo, 1e-9)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(np.maximum(span / span.max(), 0.35))  # flat paths stay readable
+
+
+def _interaction_index(ds: xr.Dataset) -> int:
+    """Step of closest approach of the plant to the first obstacle."""
+    d = np.linalg.norm(ds.x.values[:, None, :3] - ds.obstacle_position.values, axis=2)
+    return int(np.argmin(d[:, 0]))
+
+
+def _shade_interaction(ax, ds: xr.Dataset) -> None:
+    a = ds.attrs.get("summary.interaction_start_s")
+    b = ds.attrs.get("summary.interaction_end_s")
+    if a is not None and b is not None and np.isfinite(float(a)):
+        ax.axvspan(float(a), float(b), color="tab:orange", alpha=0.15, lw=0)
+
+
+def fig_control_window(ds: xr.Dataset, path: Path) -> Path:
+    """Seed Fig. 10 / 14 / 18: u and u_hat with the interaction window shaded, and the error
+    over the first 5 s (error convergence)."""
+    m = ds.sizes["input"]
+    fig, axes = plt.subplots(2, m, figsize=(4.2 * m + 1, 5.5), squeeze=False)
+    early = ds.time.values <= 5.0
+    for j in range(m):
+        ax = axes[0, j]
+        ax.plot(ds.time, ds.u[:, j], **{**CLOUD, "label": "u (cloud)"})
+        ax.plot(ds.time, ds.u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
+        _shade_interaction(ax, ds)
+        ax.set_title(f"$u_{j + 1}$ (m/s$^2$)")
+        ax.set_xlabel("time (s)")
+        ax2 = axes[1, j]
+        ax2.plot(ds.time[early], (ds.u[:, j] - ds.u_hat[:, j])[early], color="k", lw=0.8)
+        ax2.set_xlabel("time (s)")
+        ax2.set_ylabel(f"$e_{j + 1}$, first 5 s")
+    axes[0, 0].legend(fontsize=8)
+    return _save(fig, path)
+
+
 def run_figures(ds: xr.Dataset, out: Path) -> list[Path]:
     """All figures of one run into ``out``."""
     out = Path(out)
-    return [
+    figs = [
         fig_states(ds, out / "fig3_states.png"),
         fig_control(ds, out / "fig4_control.png"),
         fig_raster(ds, out / "fig5a_raster_energy.png"),
         fig_weights(ds, out / "fig6_weights.png"),
     ]
+    if ds.sizes["state"] == 6:
+        figs.append(fig_trajectory3d(ds, out / "fig_trajectory3d.png"))
+        figs.append(fig_control_window(ds, out / "fig_control_window.png"))
+    return figs
