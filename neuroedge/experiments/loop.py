@@ -50,7 +50,7 @@ def allocate(n: int, nx: int, m: int, N: int, Nb: int, dt: float, x0) -> Records
 
 def closed_loop(
     net: EdgeNetwork, plant, link: Link, schedule: Schedule, *, n_steps: int, dt: float,
-    e_th: np.ndarray, cloud_mode: str, k_anneal=None, progress=None,
+    e_th: np.ndarray, cloud_mode: str, k_anneal=None, progress=None, u_probe=None,
 ) -> Records:
     """Run the edge network on ``plant`` for ``n_steps`` control steps.
 
@@ -68,6 +68,9 @@ def closed_loop(
         Where the cloud's teacher comes from (see :class:`~neuroedge.link.CloudService`).
     progress : callable, optional
         ``progress(n_done, n_total)``.
+    u_probe : ndarray (n_steps, m), optional
+        Probing input added to the plant's input at taught steps (the ``probe`` teaching
+        design); the plant is then stepped from Python.
     """
     m, nx = net.m, net.n_states
     rec = allocate(n_steps, nx, m, net.params.N, net.params.nb, dt, plant.state)
@@ -76,7 +79,7 @@ def closed_loop(
     lti = hasattr(plant, "Ad") and hasattr(plant, "Bd")
     Ad = plant.Ad if lti else np.zeros((nx, nx))
     Bd = plant.Bd if lti else np.zeros((nx, m))
-    fast = lti and cloud_mode == "model"
+    fast = lti and cloud_mode == "model" and u_probe is None
     kv = rec.kernel_view()
     cut = schedule.cut_step(dt)
     L = link.latency_steps
@@ -104,7 +107,9 @@ def closed_loop(
                     rec.taught[n] = rec.received[n] = 1
             net.run(n, n + 1, lti=False, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
                     taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
-            rec.x[n + 1] = plant.step(rec.u_hat[n])
+            u_in = rec.u_hat[n] if (u_probe is None or not rec.taught[n]) else (
+                rec.u_hat[n] + u_probe[n])
+            rec.x[n + 1] = plant.step(u_in)
 
     def check(n: int) -> bool | None:
         """The periodic threshold check at step n; None if no reply arrived."""

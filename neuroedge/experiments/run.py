@@ -17,7 +17,9 @@ from neuroedge.experiments.build import build_controller, build_obstacles, build
 from neuroedge.experiments.loop import Records, closed_loop
 from neuroedge.experiments.metrics import obstacle_metrics, summarize
 from neuroedge.experiments.scenario import Scenario, from_dict, load_scenario
+from neuroedge.experiments.teaching import probe_signal, rehearse
 from neuroedge.link import CloudService, InProcessLink
+from neuroedge.link.messages import UP_KINDS
 from neuroedge.plants.lti import as_vector
 from neuroedge.snn import EdgeNetwork
 
@@ -97,15 +99,29 @@ def run(
     make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
     lk = make_link(cloud, scn.faults, scn.network.seed)
     net = EdgeNetwork(scn.network, m, plant.n_states, dt)
+    tp = scn.teaching
+    if tp.design == "probe" and scn.cloud != "measured":
+        raise NeuroedgeError("teaching.design = 'probe' needs simulation.cloud = 'measured' "
+                             "(only then does the cloud's u react to the probed state)")
+    phase = {}
     t0 = time.perf_counter()
     try:
+        if tp.design == "rehearsal":
+            phase = rehearse(net, lk, cloud, tp, x0, scn.network.seed)
+        spikes_rehearsal = int(net.counters[0])
+        net.counters[:] = 0
+        probe = (probe_signal(tp, n_steps, dt, cloud.u_ref, scn.network.seed)
+                 if tp.design == "probe" else None)
+        t_live = time.perf_counter()
         rec = closed_loop(
             net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
             cloud_mode=scn.cloud, k_anneal=scn.network.k_anneal, progress=progress,
+            u_probe=probe,
         )
     finally:
         lk.close()
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t_live
+    wall_total = time.perf_counter() - t0
     if not np.all(np.isfinite(rec.x)):
         raise NeuroedgeError("the plant state became NaN or inf during the run")
     # what the cloud would have sent at every step: the error reference for the metrics
@@ -115,6 +131,18 @@ def run(
         u_eval = np.array([cloud.control(i, rec.x[i]) for i in range(n_steps)])
     summary = summarize(scenario=scn, rec=rec, u_eval=u_eval, x_ref=cloud.x_ref, net=net,
                         link=lk, wall_s=wall, energy_model=scn.energy)
+    summary["teaching_design"] = tp.design
+    if phase:
+        # the rehearsal's spikes cost energy too: count them in the totals
+        summary.update(phase)
+        summary["spikes_live"] = summary["spikes"]
+        summary["energy_pJ_live"] = summary["energy_pJ"]
+        summary["spikes"] = summary["spikes_live"] + spikes_rehearsal
+        summary["energy_pJ"] = summary["spikes"] * scn.energy.pJ_per_spike
+        summary["wall_s_total"] = wall_total
+        summary["radio_over_spike_energy"] = (
+            summary["energy_radio_pJ"] / summary["energy_pJ"] if summary["energy_pJ"] > 0
+            else float("inf"))
     obst_pos = None
     if obstacles:
         om, obst_pos = obstacle_metrics(obstacles, dt, rec.x, cloud.x_ref)
@@ -166,7 +194,7 @@ def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
     p = net.params
     e_step = rec.spikes.sum(axis=1) * scn.energy.pJ_per_spike
     log = link.log.table()
-    up = np.isin(log["kind"], [1, 2, 3, 4])
+    up = np.isin(log["kind"], [int(k) for k in UP_KINDS])
     msg_up = np.bincount(log["step"][up], minlength=n)[:n]
     msg_down = np.bincount(log["step"][~up], minlength=n)[:n]
     ds = xr.Dataset(

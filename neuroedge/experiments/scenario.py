@@ -14,6 +14,7 @@ import numpy as np
 
 from neuroedge.energy import EnergyModel
 from neuroedge.errors import NeuroedgeError
+from neuroedge.experiments.teaching import TeachingParams
 from neuroedge.link import LinkFaults, Schedule
 from neuroedge.link.cloud import CLOUD_MODES
 from neuroedge.snn import NetworkParams
@@ -29,6 +30,7 @@ SECTIONS = {
              "outages"},
     "energy": set(EnergyModel.__dataclass_fields__),
     "obstacles": None,
+    "teaching": TeachingParams.field_names(),
 }
 
 
@@ -49,6 +51,7 @@ class Scenario:
     faults: LinkFaults
     energy: EnergyModel
     obstacles: list = field(default_factory=list)
+    teaching: TeachingParams = field(default_factory=TeachingParams)
     raw: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -206,6 +209,11 @@ def from_dict(raw: dict) -> Scenario:
     x0 = np.asarray(plant["x0"], dtype=float) if _is_numeric_list(plant["x0"]) else None
     if x0 is None or not np.all(np.isfinite(x0)):
         raise NeuroedgeError(f"plant.x0 must be a list of finite numbers, got {plant['x0']!r}")
+    teach = dict(raw.get("teaching", {}))
+    for key in ("state_range", "probe_freqs"):
+        if key in teach and teach[key] is not None:
+            teach[key] = tuple(teach[key])
+    teaching = TeachingParams(**teach)
     if not isinstance(raw["controller"], dict):
         raise NeuroedgeError("scenario section [controller] must be a table")
     return Scenario(
@@ -222,6 +230,7 @@ def from_dict(raw: dict) -> Scenario:
         faults=faults,
         energy=energy,
         obstacles=list(raw.get("obstacles", [])),
+        teaching=teaching,
         raw=copy.deepcopy(raw),
     )
 

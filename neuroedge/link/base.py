@@ -36,6 +36,13 @@ class Link(ABC):
     def unsubscribe(self, step: int, t: float) -> None:
         """Stop the stream (teaching off)."""
 
+    def rehearsal(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Stream rehearsal samples (state, u) down; which arrived (bool per sample).
+
+        Each sample is one message. The default sends nothing and delivers nothing.
+        """
+        return np.zeros(len(t), dtype=bool)
+
     def discard(self, n0: int, n1: int, dt: float) -> None:  # noqa: B027 - optional hook
         """Steps [n0, n1) untaught: count what the cloud still sends after a lost UNSUBSCRIBE."""
 

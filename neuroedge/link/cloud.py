@@ -51,6 +51,27 @@ class CloudService:
             x[i + 1] = self.Ad @ x[i] + self.Bd @ ui
         return x, u
 
+    def episodes(self, x0s: np.ndarray, duration: float, sample_dt: float):
+        """Rehearsal episodes of the cloud's closed loop on its own model.
+
+        Returns the sample times (s, within an episode), states (E, S, nx) and u (E, S, m),
+        sampled every ``sample_dt`` from 0 to ``duration`` inclusive.
+        """
+        n = int(round(duration / self.dt))
+        every = max(int(round(sample_dt / self.dt)), 1)
+        idx = np.arange(0, n + 1, every)
+        xs, us = [], []
+        saved = self.n_steps
+        try:
+            self.n_steps = n + 1
+            for x0 in np.atleast_2d(x0s):
+                x, u = self.reference(np.asarray(x0, dtype=float))
+                xs.append(x[idx])
+                us.append(u[idx])
+        finally:
+            self.n_steps = saved
+        return idx * self.dt, np.array(xs), np.array(us)
+
     def control(self, step: int, state=None) -> np.ndarray:
         """The teacher ``u`` at ``step`` (from the plant's ``state`` in measured mode)."""
         if self.mode == "model" or state is None:

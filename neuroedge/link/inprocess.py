@@ -7,7 +7,7 @@ import numpy as np
 from neuroedge.link.base import Link
 from neuroedge.link.cloud import CloudService
 from neuroedge.link.faults import LinkFaults
-from neuroedge.link.messages import Kind, LinkStats, MessageLog, message_bytes
+from neuroedge.link.messages import UP_KINDS, Kind, LinkStats, MessageLog, message_bytes
 
 
 class InProcessLink(Link):
@@ -47,7 +47,7 @@ class InProcessLink(Link):
         if arrival_t is not None:
             lost |= self.faults.in_outage(arrival_t)
         nb = message_bytes(payload_len)
-        up = kind != Kind.CONTROL
+        up = kind in UP_KINDS
         seq0 = self._seq_up if up else self._seq_down
         seq = np.arange(seq0, seq0 + t.size)
         self.log.append(int(kind), seq, steps, t, nb, lost)
@@ -81,6 +81,12 @@ class InProcessLink(Link):
     def unsubscribe(self, step, t):
         if not self._send(Kind.UNSUBSCRIBE, step, t, 0)[0]:
             self._streaming = False
+
+    def rehearsal(self, t, x, u):
+        t = np.asarray(t, dtype=float)
+        steps = np.zeros(t.size, dtype=np.int64)  # before the manoeuvre
+        lost = self._send(Kind.REHEARSAL, steps, t, x.shape[1] + u.shape[1])
+        return ~lost
 
     def discard(self, n0, n1, dt):
         """Steps [n0, n1) while the edge is not taught: if the UNSUBSCRIBE was lost the cloud

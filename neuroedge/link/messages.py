@@ -19,6 +19,7 @@ class Kind(IntEnum):
     SUBSCRIBE = 3  # edge -> cloud: start streaming u every step (teaching on)
     UNSUBSCRIBE = 4  # edge -> cloud: stop streaming (teaching off)
     CONTROL = 5  # cloud -> edge: u for a step
+    REHEARSAL = 6  # cloud -> edge: one (state, u) sample of a rehearsal episode
 
 
 UP_KINDS = (Kind.REQUEST, Kind.STATE, Kind.SUBSCRIBE, Kind.UNSUBSCRIBE)

@@ -227,8 +227,10 @@ class EdgeNetwork:
                 k[t >= t0] = 0.0
         return k
 
-    def run(self, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in, rec) -> None:
-        """Step control steps ``n0 <= n < n1`` through the compiled kernel."""
+    def run(self, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in, rec,
+            eta: float | None = None) -> None:
+        """Step control steps ``n0 <= n < n1`` through the compiled kernel (``eta``: override
+        the learning rate, e.g. during rehearsal)."""
         p = self.params
         K.run_steps(
             n0, n1, p.effective_substeps, self.h, float(p.lam), self.incr,
@@ -236,6 +238,6 @@ class EdgeNetwork:
             float(p.output_scale),
             self.D, self.G, self.Omega_f, self.Omega_s, self.T, self.M, self.theta,
             self.x_scale, self.V, self.r,
-            lti, Ad, Bd, u_teacher, taught, k_step, float(p.eta), c_in,
+            lti, Ad, Bd, u_teacher, taught, k_step, float(p.eta if eta is None else eta), c_in,
             rec["x"], rec["u_hat"], rec["spikes"], rec["omega_row"], self.counters,
         )

@@ -1,0 +1,169 @@
+"""Teaching designs: how the cloud gives the local rule enough to learn (beyond the seed).
+
+* ``live``: the edge is taught on the live manoeuvre only (the seed's design).
+* ``rehearsal``: before the manoeuvre the cloud streams (state, u) samples of episodes of its
+  own closed loop from varied initial states; the edge interpolates them to its control step
+  and learns from them faster than real time with the same local rule (eq. 10), with its own
+  feedback gain (``k = 0`` by default: feedback amplifies spike-quantisation noise into the
+  learning signal) and learning paused for a while after each jump between episodes. Every
+  sample is a message on the link.
+* ``probe``: small probing inputs are added to the plant's input while the edge is taught, so
+  that the states visited excite the learning; the cloud then computes u from the plant's
+  measured state (``simulation.cloud = "measured"``), since only then does its u react.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from neuroedge.errors import NeuroedgeError
+
+DESIGNS = ("live", "rehearsal", "probe")
+
+
+@dataclass(frozen=True)
+class TeachingParams:
+    """The scenario's ``[teaching]`` table.
+
+    Parameters
+    ----------
+    design : {"live", "rehearsal", "probe"}
+    episodes : int
+        Rehearsal: number of episodes.
+    episode_duration : float
+        Rehearsal: length of one episode (s).
+    sample_hz : float
+        Rehearsal: samples per second sent down the link.
+    state_range : list of float
+        Rehearsal: initial states drawn uniformly in ``[-range_i, range_i]`` per state.
+    pause_after_jump : float
+        Rehearsal: learning is off for this long after the start of each episode (s).
+    rehearsal_k, rehearsal_eta : float
+        Rehearsal: feedback gain and learning rate (None: the network's eta).
+    probe_amplitude : float
+        Probe: amplitude of the probing input, as a fraction of max |u| of the cloud's
+        reference.
+    probe_freqs : list of float
+        Probe: frequencies (Hz) of the multisine, each component with a random phase.
+    """
+
+    design: str = "live"
+    episodes: int = 40
+    episode_duration: float = 60.0
+    sample_hz: float = 1.0
+    state_range: tuple[float, ...] | None = None
+    pause_after_jump: float = 3.0
+    rehearsal_k: float = 0.0
+    rehearsal_eta: float | None = None
+    probe_amplitude: float = 0.5
+    probe_freqs: tuple[float, ...] = (0.05, 0.13, 0.31)
+
+    def __post_init__(self):
+        def bad(name, why):
+            raise NeuroedgeError(f"teaching.{name} {why}")
+
+        if self.design not in DESIGNS:
+            bad("design", f"must be one of {DESIGNS}, got {self.design!r}")
+        if not isinstance(self.episodes, int) or self.episodes < 1:
+            bad("episodes", f"must be a positive integer, got {self.episodes!r}")
+        for name in ("episode_duration", "sample_hz"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                bad(name, f"must be a number > 0, got {v!r}")
+        for name in ("pause_after_jump", "rehearsal_k", "probe_amplitude"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                bad(name, f"must be a number >= 0, got {v!r}")
+        if self.rehearsal_eta is not None and not (
+                isinstance(self.rehearsal_eta, int | float) and self.rehearsal_eta >= 0):
+            bad("rehearsal_eta", f"must be a number >= 0, got {self.rehearsal_eta!r}")
+        if self.state_range is not None:
+            object.__setattr__(self, "state_range", tuple(float(v) for v in self.state_range))
+        object.__setattr__(self, "probe_freqs", tuple(float(v) for v in self.probe_freqs))
+
+    @classmethod
+    def field_names(cls) -> set[str]:
+        return {f.name for f in fields(cls)}
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def rehearsal_initial_states(tp: TeachingParams, x0: np.ndarray,
+                             rng: np.random.Generator) -> np.ndarray:
+    """Initial states of the rehearsal episodes, uniform in ``[-range, range]``."""
+    rng_ = np.asarray(tp.state_range if tp.state_range is not None else np.abs(x0) * 1.2)
+    if rng_.size != x0.size:
+        raise NeuroedgeError(
+            f"teaching.state_range has {rng_.size} entries, the plant has {x0.size} states")
+    return rng.uniform(-rng_, rng_, size=(tp.episodes, x0.size))
+
+
+def rehearse(net, link, cloud, tp: TeachingParams, x0: np.ndarray, seed: int) -> dict:
+    """Teach ``net`` from rehearsal episodes streamed by the cloud over ``link``.
+
+    Returns counters of the phase: spikes, messages, learning sub-steps, wall time.
+    """
+    from neuroedge.experiments.loop import allocate
+
+    t_start = time.perf_counter()
+    dt = cloud.dt
+    rng = np.random.default_rng([seed, 11])
+    x0s = rehearsal_initial_states(tp, x0, rng)
+    ts, xs, us = cloud.episodes(x0s, tp.episode_duration, 1.0 / tp.sample_hz)
+    n = int(round(tp.episode_duration / dt))
+    grid = np.arange(n) * dt
+    m, nx = us.shape[2], xs.shape[2]
+    spikes0, learn0 = int(net.counters[0]), int(net.counters[1])
+    rec = allocate(n, nx, m, net.params.N, net.params.nb, dt, xs[0, 0])
+    kv = rec.kernel_view()
+    k_step = np.full(n, float(tp.rehearsal_k))
+    c_in = np.zeros((n, m))
+    taught = np.ones(n, np.uint8)
+    taught[grid < tp.pause_after_jump] = 0
+    dummy_A, dummy_B = np.zeros((nx, nx)), np.zeros((nx, m))
+    eta = tp.rehearsal_eta
+    delivered = 0
+    for e in range(xs.shape[0]):
+        ok = link.rehearsal(ts, xs[e], us[e])
+        delivered += int(ok.sum())
+        if ok.sum() < 2:
+            continue  # nothing to interpolate between
+        t_ok = ts[ok]
+        # the edge interpolates the samples it received to its own control step
+        for q in range(nx):
+            rec.x[:n, q] = np.interp(grid, t_ok, xs[e][ok, q])
+        rec.x[n] = rec.x[n - 1]
+        for j in range(m):
+            rec.u_teacher[:, j] = np.interp(grid, t_ok, us[e][ok, j])
+        rec.spikes[:] = 0
+        net.run(0, n, lti=False, Ad=dummy_A, Bd=dummy_B, u_teacher=rec.u_teacher,
+                taught=taught, k_step=k_step, c_in=c_in, rec=kv, eta=eta)
+    return {
+        "rehearsal_episodes": int(xs.shape[0]),
+        "rehearsal_messages": int(xs.shape[0] * ts.size),
+        "rehearsal_samples_delivered": delivered,
+        "rehearsal_spikes": int(net.counters[0]) - spikes0,
+        "rehearsal_weight_updates": int(net.counters[1]) - learn0,
+        "rehearsal_steps": int(xs.shape[0]) * n,
+        "rehearsal_wall_s": time.perf_counter() - t_start,
+    }
+
+
+def probe_signal(tp: TeachingParams, n_steps: int, dt: float, u_ref: np.ndarray,
+                 seed: int) -> np.ndarray:
+    """A multisine probing input (n_steps, m) of amplitude ``probe_amplitude * max|u|``."""
+    rng = np.random.default_rng([seed, 13])
+    m = u_ref.shape[1]
+    t = np.arange(n_steps) * dt
+    amp = tp.probe_amplitude * np.max(np.abs(u_ref), axis=0)
+    out = np.zeros((n_steps, m))
+    for j in range(m):
+        for f in tp.probe_freqs:
+            out[:, j] += np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    out /= max(len(tp.probe_freqs), 1)
+    return out * amp
