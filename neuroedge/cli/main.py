@@ -19,6 +19,8 @@ app = typer.Typer(
     help="Neuromorphic cloud-edge control: reproduce and extend the seed's experiments.",
 )
 console = Console()
+if not console.is_terminal:  # files and pipes: room for the wide tables
+    console = Console(width=160)
 
 SUMMARY_ROWS = [
     ("normalized_control_error", "normalized control error ||u-u_hat||/||u||", "{:.4f}"),
@@ -96,6 +98,58 @@ def run_cmd(
                   f"link={scn.schedule}, eta={scn.network.eta}")
     console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
                                                                      else ""))
+
+
+@app.command("autonomy")
+def autonomy_cmd(
+    scenario: str = typer.Argument(..., help="linear, rendezvous or rendezvous-static"),
+    cut: float = typer.Option(..., "--cut", help="time (s) at which the link is cut"),
+    design: list[str] = typer.Option([], "--design",
+                                     help="live, rehearsal, probe (repeatable; default all)"),
+    seeds: int = typer.Option(10, "--seeds", help="seeds 0..K-1"),
+    schedule: str = typer.Option("teach", "--schedule",
+                                 help="before the cut: teach (every step) or cut (seed checks)"),
+    nengo: bool = typer.Option(True, "--nengo/--no-nengo", help="include Nengo PES if installed"),
+    out: Path | None = typer.Option(None, "--out", help="output folder"),
+) -> None:
+    """Cut the link at T; compare a cloud-only plant, the seed's network, the state network
+    with each teaching design and Nengo PES. Writes autonomy.json and autonomy.png."""
+    from rich.progress import Progress
+
+    from neuroedge.experiments import autonomy as au
+
+    designs = tuple(design) or ("live", "rehearsal", "probe")
+    out = out or Path("results") / f"autonomy-{scenario}"
+    with Progress(console=console, transient=True) as bar:
+        task = bar.add_task("autonomy", total=None)
+        records, examples = au.compare(
+            scenario, cut, designs=designs, seeds=seeds, schedule=schedule, nengo=nengo,
+            progress=lambda d, n, what: bar.update(task, completed=d, total=n,
+                                                   description=what))
+    out.mkdir(parents=True, exist_ok=True)
+    au.figure(examples, cut, out / "autonomy.png")
+    rows = au.table(records)
+    table = Table(title=f"{scenario}: link cut at {cut:g} s, {seeds} seeds (median / worst)")
+    cols = [("normalized_control_error_after_cut", "ctrl err after cut", "{:.3f}"),
+            ("state_deviation_max_after_cut", "max dev after cut", "{:.3g}"),
+            ("state_deviation_rel_max_after_cut", "max dev / |x0|", "{:.2%}"),
+            ("final_position_error_m", "final pos err (m)", "{:.3g}"),
+            ("min_obstacle_distance_plant", "min obst dist (m)", "{:.3g}"),
+            ("spikes", "spikes", "{:.0f}"), ("messages_down", "msgs down", "{:.0f}"),
+            ("link_duty_cycle", "duty", "{:.0%}")]
+    table.add_column("controller")
+    table.add_column("design")
+    for _, label, _ in cols:
+        table.add_column(label, justify="right")
+    for r in rows:
+        cells = []
+        for key, _, fmt in cols:
+            a, b = r[f"{key}_median"], r[f"{key}_max"]
+            cells.append("-" if a != a else f"{fmt.format(a)} / {fmt.format(b)}")
+        table.add_row(r["controller"], r["design"], *cells)
+    console.print(table)
+    au.write_json(out / "autonomy.json", records)
+    console.print(f"wrote {out}/autonomy.json and {out}/autonomy.png")
 
 
 @app.command("animate")

@@ -1,0 +1,221 @@
+"""``neuroedge autonomy``: cut the link at T and compare who keeps the plant.
+
+Controllers, on the same plant, teacher and cut:
+
+(i)   ``cloud-only``: a plain cloud-controlled plant that holds the last u it received;
+(ii)  ``seed-network``: the seed's network (rate basis, seed parameters), seed schedule until T;
+(iii) ``state-network``: the state-input network (``{scenario}-autonomy``) with each teaching
+      design (live, rehearsal, probe);
+(iv)  ``nengo-pes``: Nengo's PES-learned controller (optional extra ``neuroedge[peers]``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from neuroedge.errors import NeuroedgeError
+from neuroedge.experiments.build import build_controller, build_obstacles, build_plant
+from neuroedge.experiments.metrics import normalized_error, obstacle_metrics
+from neuroedge.experiments.run import run
+from neuroedge.experiments.scenario import builtin_names, load_scenario
+from neuroedge.link import CloudService
+
+KEYS = (
+    "controller", "design", "seed", "normalized_control_error_after_cut",
+    "state_deviation_max_after_cut", "state_deviation_rel_max_after_cut",
+    "state_deviation_final", "final_position_error_m", "min_obstacle_distance_plant",
+    "keepout_radius", "spikes", "energy_pJ", "messages_down", "messages_up", "link_duty_cycle",
+    "wall_s",
+)
+
+
+def _record(controller: str, design: str, seed: int, s: dict) -> dict:
+    rec = {"controller": controller, "design": design, "seed": seed}
+    for k in KEYS[3:]:
+        v = s.get(k, float("nan"))
+        rec[k] = v if not isinstance(v, np.generic) else v.item()
+    return rec
+
+
+def cloud_only(base, cut: float) -> tuple[dict, dict]:
+    """A plant driven by the cloud's u directly; after the cut it holds the last u received.
+
+    Returns the metrics and the trajectories (for the figure).
+    """
+    dt, n = base.dt, base.n_steps
+    plant = build_plant(base.plant, dt)
+    obstacles = build_obstacles(base.obstacles, plant)
+    policy = build_controller(base.controller, plant, obstacles)
+    x0 = plant.state.copy()
+    cloud = CloudService(policy, plant.Ad, plant.Bd, x0, dt, n, "model")
+    c = min(int(np.ceil(cut / dt - 1e-9)), n)
+    u = cloud.u_ref.copy()
+    if c > 0:
+        u[c:] = u[c - 1]
+    else:
+        u[:] = 0.0
+    x = np.empty_like(cloud.x_ref)
+    x[0] = x0
+    for i in range(n):
+        x[i + 1] = plant.Ad @ x[i] + plant.Bd @ u[i]
+    dev = np.linalg.norm(x - cloud.x_ref, axis=1)
+    x0n = float(np.linalg.norm(x0))
+    s = {
+        "normalized_control_error_after_cut": normalized_error(cloud.u_ref[c:], u[c:]),
+        "state_deviation_max_after_cut": float(dev[c:].max()),
+        "state_deviation_rel_max_after_cut": float(dev[c:].max() / x0n),
+        "state_deviation_final": float(dev[-1]),
+        "spikes": 0, "energy_pJ": 0.0, "messages_down": c, "messages_up": 0,
+        "link_duty_cycle": c / n, "wall_s": 0.0,
+    }
+    if x.shape[1] == 6:
+        s["final_position_error_m"] = float(np.linalg.norm(x[-1, :3]))
+    if obstacles:
+        om, _ = obstacle_metrics(obstacles, dt, x, cloud.x_ref)
+        s.update(om)
+    return s, {"t": np.arange(n) * dt, "x": x[:-1], "x_ref": cloud.x_ref[:-1], "u": cloud.u_ref,
+               "u_hat": u}
+
+
+def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe"), seeds=10,
+            schedule: str = "teach", nengo: bool = True, progress=None) -> tuple[list, dict]:
+    """Run every controller and design over ``seeds`` seeds with the link cut at ``cut`` s.
+
+    Parameters
+    ----------
+    scenario : str
+        A base scenario (``linear``, ``rendezvous``, ``rendezvous-static``); its state-input
+        companion is ``{scenario}-autonomy``.
+    schedule : {"teach", "cut"}
+        Before the cut the state network is taught at every step (``teach``) or with the
+        seed's periodic checks (``cut``).
+
+    Returns the records (one per controller, design and seed) and example trajectories
+    (seed 0) for the figure.
+    """
+    if schedule not in ("teach", "cut"):
+        raise NeuroedgeError(f"--schedule must be 'teach' or 'cut', got {schedule!r}")
+    base = load_scenario(scenario)
+    companion = f"{scenario}-autonomy"
+    if companion not in builtin_names():
+        raise NeuroedgeError(f"scenario {scenario!r} has no state-input companion "
+                             f"{companion!r}; built-in: {', '.join(builtin_names())}")
+    if not (0 <= cut <= base.duration):
+        raise NeuroedgeError(f"--cut must lie in [0, {base.duration}] s, got {cut}")
+    for d in designs:
+        if d not in ("live", "rehearsal", "probe"):
+            raise NeuroedgeError(f"unknown design {d!r}; expected live, rehearsal or probe")
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    records, examples = [], {}
+    s, tr = cloud_only(base, cut)
+    for seed in seed_list:
+        records.append(_record("cloud-only", "hold-last-u", seed, s))
+    examples["cloud-only"] = tr
+    jobs = [("seed-network", "live", scenario, {"link.schedule": f"cut:{cut}"})]
+    k_ramp = [cut / 2, cut]
+    for d in designs:
+        ov = {"teaching.design": d, "link.schedule": f"{schedule}:{cut}",
+              "network.k_anneal": k_ramp}
+        if d == "probe":
+            ov["simulation.cloud"] = "measured"
+        jobs.append(("state-network", d, companion, ov))
+    total = len(jobs) * len(seed_list) + (len(seed_list) if nengo else 0)
+    done = 0
+    for controller, design, name, ov in jobs:
+        for seed in seed_list:
+            res = run(name, overrides={**ov, "network.seed": seed}, compare_free=False)
+            records.append(_record(controller, design, seed, res.summary))
+            if seed == seed_list[0]:
+                ds = res.dataset
+                examples[f"{controller}:{design}"] = {
+                    "t": ds.time.values, "x": ds.x.values, "x_ref": ds.x_ref.values,
+                    "u": ds.u.values, "u_hat": ds.u_hat.values}
+            done += 1
+            if progress:
+                progress(done, total, f"{controller} {design} seed {seed}")
+    if nengo:
+        from neuroedge.peers import nengo_pes
+
+        if not nengo_pes.available():
+            if progress:
+                progress(done, total - len(seed_list), "nengo not installed: skipped")
+        else:
+            for seed in seed_list:
+                out = nengo_pes.run_pes(base, seed=seed, cut_time=cut)
+                records.append(_record("nengo-pes", "live", seed, out["metrics"]))
+                if seed == seed_list[0]:
+                    examples["nengo-pes:live"] = {k: out[k] for k in
+                                                  ("t", "x", "x_ref", "u_teacher", "u_hat")}
+                    examples["nengo-pes:live"]["u"] = examples["nengo-pes:live"].pop(
+                        "u_teacher")
+                done += 1
+                if progress:
+                    progress(done, total, f"nengo-pes seed {seed}")
+    return records, examples
+
+
+def table(records: list[dict]) -> list[dict]:
+    """Median (and worst) over seeds per controller and design."""
+    groups: dict[tuple, list] = {}
+    for r in records:
+        groups.setdefault((r["controller"], r["design"]), []).append(r)
+    rows = []
+    for (c, d), rs in groups.items():
+        row = {"controller": c, "design": d, "seeds": len(rs)}
+        for k in KEYS[3:]:
+            v = np.array([r[k] for r in rs], dtype=float)
+            row[f"{k}_median"] = float(np.nanmedian(v)) if np.isfinite(v).any() else float("nan")
+            row[f"{k}_max"] = float(np.nanmax(v)) if np.isfinite(v).any() else float("nan")
+        rows.append(row)
+    return rows
+
+
+def write_json(path: Path, obj) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        Path(tmp).write_text(json.dumps(obj, indent=2, default=float) + "\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def figure(examples: dict, cut: float, path: Path) -> Path:
+    """u against u_hat and the plant's path against the cloud's, the cut marked (seed 0)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from neuroedge.report.figures import _save
+
+    names = list(examples)
+    fig, axes = plt.subplots(len(names), 2, figsize=(11, 2.3 * len(names) + 0.6),
+                             squeeze=False)
+    for row, name in enumerate(names):
+        e = examples[name]
+        t = e["t"]
+        ax = axes[row, 0]
+        ax.plot(t, e["u"][:, 0], color="tab:blue", lw=1.4, label="u (cloud)")
+        ax.plot(t, e["u_hat"][:, 0], color="tab:red", lw=1, ls="--", label="u_hat")
+        ax.axvline(cut, color="k", ls=":", lw=1)
+        ax.set_ylabel(name, fontsize=8)
+        ax2 = axes[row, 1]
+        dev = np.linalg.norm(e["x"] - e["x_ref"], axis=1)
+        ax2.semilogy(t, np.maximum(dev, 1e-6), color="k", lw=1)
+        ax2.axvline(cut, color="k", ls=":", lw=1)
+        ax2.set_ylabel("|x - x_cloud|", fontsize=8)
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].set_title("first control input: cloud u against the controller's (cut dotted)")
+    axes[0, 1].set_title("plant's deviation from the cloud's path")
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[-1, 1].set_xlabel("time (s)")
+    return _save(fig, Path(path))
