@@ -152,6 +152,33 @@ def autonomy_cmd(
     console.print(f"wrote {out}/autonomy.json and {out}/autonomy.png")
 
 
+@app.command("reproduce")
+def reproduce_cmd(
+    out: Path = typer.Option(Path("results/reproduce"), "--out", help="output folder"),
+    quick: bool = typer.Option(False, "--quick", help="fewer sizes and seeds (about 2 min)"),
+    jobs: int = typer.Option(2, "--jobs", help="parallel jobs for the N-sweep"),
+) -> None:
+    """Every experiment of the seed; report.html, report.md and claims.json beside it.
+
+    The full run (N-sweep 20 sizes x 10 seeds, 12 rendezvous runs, a 150-frame video) takes
+    about 5 minutes on 2 cores; --quick about 2.
+    """
+    from neuroedge.experiments.reproduce import reproduce
+
+    console.print(f"neuroedge reproduce{' --quick' if quick else ''}: expected duration "
+                  f"{'about 2' if quick else 'about 5'} minutes on 2 cores")
+    res = reproduce(out, quick=quick, jobs=jobs, progress=console.print)
+    table = Table(title="the seed's claims beside ours")
+    for col in ("claim", "seed", "ours", "verdict"):
+        table.add_column(col)
+    from neuroedge.report.report import fmt
+
+    for c in res["claims"]:
+        table.add_row(c["claim"], fmt(c["seed_value"]), fmt(c["measured_value"]), c["verdict"])
+    console.print(table)
+    console.print(f"wrote {out}/report.html, {out}/report.md, {out}/claims.json")
+
+
 @app.command("animate")
 def animate_cmd(
     run_dir: Path = typer.Argument(..., help="folder written by `neuroedge run`"),

@@ -1,0 +1,102 @@
+"""The reproduction report: one table of the seed's claims beside ours, and every figure."""
+
+from __future__ import annotations
+
+import html
+import os
+import tempfile
+from pathlib import Path
+
+VERDICT_COLOR = {"reproduced": "#d8f0d8", "differs": "#f8e0c0",
+                 "not reproducible as stated": "#f4c8c8"}
+
+
+def fmt(v) -> str:
+    if isinstance(v, bool) or v is None:
+        return str(v)
+    if isinstance(v, int):
+        return f"{v:,}"
+    if isinstance(v, float):
+        if v != v:
+            return "nan"
+        return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.4g}"
+    return str(v)
+
+
+def _write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        Path(tmp).write_text(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+COLS = ("claim", "seed_value", "measured_value", "verdict", "link_duty_cycle",
+        "normalized_control_error", "normalized_control_error_eta0", "cause")
+HEAD = ("claim", "seed", "ours", "verdict", "link duty cycle", "norm. error",
+        "norm. error, eta = 0", "cause of the difference / context")
+
+
+def write_report(out: Path, claims: list[dict], figures: dict, meta: dict) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.html`` into ``out`` (figures linked relatively)."""
+    out = Path(out)
+    rel = {k: os.path.relpath(Path(v), out) for k, v in figures.items()}
+    counts = {v: sum(c["verdict"] == v for c in claims) for v in VERDICT_COLOR}
+    mode = "quick" if meta.get("quick") else "full"
+    intro = (
+        f"Reproduction of Ahmadvand, Sharif & Banad ({mode} run: N-sweep over "
+        f"{len(meta['sweep_grid'])} sizes x {meta['sweep_seeds']} seeds; total "
+        f"{meta['timings_s']['total']:.0f} s). Verdicts: "
+        + ", ".join(f"{n} {v}" for v, n in counts.items())
+        + ". Every row also shows the link duty cycle (fraction of control steps at which the "
+        "edge needed the cloud's u) and the same run with the plasticity off (eta = 0), so "
+        "that what the learning contributes is visible."
+    )
+    # markdown
+    md = ["# neuroedge: the seed's claims beside our measurements", "", intro, "",
+          "| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]
+    for c in claims:
+        md.append("| " + " | ".join(fmt(c.get(k, "")).replace("|", "/") for k in COLS) + " |")
+    md += ["", "## Figures", ""]
+    for title, path in rel.items():
+        if path.endswith((".png", ".gif")):
+            md += [f"### {title}", "", f"![{title}]({path})", ""]
+    md += ["Reproduce: `neuroedge reproduce" + (" --quick" if meta.get("quick") else "") +
+           "`.", ""]
+    _write(out / "report.md", "\n".join(md))
+    # html
+    rows = []
+    for c in claims:
+        tds = "".join(f"<td>{html.escape(fmt(c.get(k, '')))}</td>" for k in COLS)
+        color = VERDICT_COLOR.get(c["verdict"], "#fff")
+        rows.append(f'<tr style="background:{color}">{tds}</tr>')
+    figs = "".join(
+        f"<figure><img src=\"{html.escape(p)}\" alt=\"{html.escape(t)}\">"
+        f"<figcaption>{html.escape(t)}</figcaption></figure>"
+        for t, p in rel.items() if p.endswith((".png", ".gif")))
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>neuroedge reproduction report</title>
+<style>
+body {{ font-family: sans-serif; margin: 2em; max-width: 1400px; }}
+table {{ border-collapse: collapse; font-size: 13px; }}
+td, th {{ border: 1px solid #bbb; padding: 4px 6px; vertical-align: top; }}
+th {{ background: #eee; }}
+figure {{ display: inline-block; margin: 1em; max-width: 680px; }}
+img {{ max-width: 100%; }}
+</style></head><body>
+<h1>neuroedge: the seed's claims beside our measurements</h1>
+<p>{html.escape(intro)}</p>
+<table><thead><tr>{''.join(f'<th>{html.escape(h)}</th>' for h in HEAD)}</tr></thead>
+<tbody>{''.join(rows)}</tbody></table>
+<h2>Figures</h2>
+{figs}
+<p>Reproduce: <code>neuroedge reproduce{' --quick' if meta.get('quick') else ''}</code></p>
+</body></html>
+"""
+    _write(out / "report.html", page)
+    return out / "report.md", out / "report.html"
