@@ -209,6 +209,11 @@ def scenarios_cmd() -> None:
         console.print(f"{name:24s} {first[0] if first else ''}")
 
 
+from neuroedge.cli.sweep_cmd import register as _register_sweep  # noqa: E402
+
+_register_sweep(app)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: bad input becomes one line on stderr and exit code 2."""
     try:

@@ -32,7 +32,13 @@ def _check_keys(section: str, d: dict, allowed: set[str]) -> None:
 
 def _weight(name: str, v, n: int) -> np.ndarray:
     """A weight matrix given as a matrix, a diagonal list or a scalar (times identity)."""
-    arr = np.asarray(v, dtype=float)
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise NeuroedgeError(f"{name} must be a number, a list or a matrix of numbers, got "
+                             f"{v!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise NeuroedgeError(f"{name} contains NaN or inf")
     if arr.ndim == 0:
         return float(arr) * np.eye(n)
     if arr.ndim == 1:

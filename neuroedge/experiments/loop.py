@@ -84,15 +84,17 @@ def closed_loop(
     cut = schedule.cut_step(dt)
     L = link.latency_steps
 
-    def run_block(n0: int, n1: int, teach: bool) -> None:
-        """Step [n0, n1) with the teacher on or off."""
-        if teach and cloud_mode == "model":
-            u, ok = link.stream(n0, n1, n0 * dt, dt)
-            rec.u_teacher[n0:n1] = u
-            rec.taught[n0:n1] = ok
-            rec.received[n0:n1] |= ok
-        elif not teach and (cut is None or n0 < cut):
-            link.discard(n0, min(n1, cut if cut is not None else n1), dt)
+    def run_block(n0: int, n1: int, teach: bool, link_on: bool = True) -> None:
+        """Step [n0, n1) with the teacher on or off. ``link_on=False``: the u of these steps
+        has already been received (or nothing is to be sent), so the link is not asked."""
+        if link_on and cloud_mode == "model":
+            if teach:
+                u, ok = link.stream(n0, n1, n0 * dt, dt)
+                rec.u_teacher[n0:n1] = u
+                rec.taught[n0:n1] = ok
+                rec.received[n0:n1] |= ok
+            elif cut is None or n0 < cut:
+                link.discard(n0, min(n1, cut if cut is not None else n1), dt)
         if fast:
             net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
                     taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
@@ -100,7 +102,7 @@ def closed_loop(
             return
         for n in range(n0, n1):
             rec.x[n] = plant.state
-            if teach and cloud_mode == "measured":
+            if link_on and teach and cloud_mode == "measured":
                 u = link.exchange(n, n * dt, rec.x[n])
                 if u is not None:
                     rec.u_teacher[n] = u
@@ -111,70 +113,82 @@ def closed_loop(
                 rec.u_hat[n] + u_probe[n])
             rec.x[n + 1] = plant.step(u_in)
 
-    def check(n: int) -> bool | None:
-        """The periodic threshold check at step n; None if no reply arrived."""
+    def above_threshold(u, sent: int, n: int) -> bool:
+        uh = net.readout() if sent == n else rec.u_hat[sent]
+        return bool(np.any(np.abs(np.asarray(u) - uh) > e_th))
+
+    def check(n: int):
+        """The periodic threshold check decided at step n: (above, u) or (None, None) if no
+        reply arrived. With latency the request left at step n - L."""
         sent = max(n - L, 0)
-        state = rec.x[sent] if cloud_mode == "measured" else None
-        if not fast and cloud_mode == "measured" and sent == n:
-            state = plant.state
+        if cloud_mode == "model":
+            state = None
+        else:
+            state = plant.state.copy() if sent == n else rec.x[sent]
         u = link.request(sent, sent * dt, state, arrival_t=n * dt)
         rec.checks[n] = 1
         if u is None:
-            return None
+            return None, None
         rec.received[n] = 1
-        uh = net.readout() if sent == n else rec.u_hat[sent]
-        return bool(np.any(np.abs(np.asarray(u) - uh) > e_th))
+        return above_threshold(u, sent, n), u
+
+    def check_while_taught(n: int):
+        """While taught the edge already receives u: compare the one of step n."""
+        rec.checks[n] = 1
+        if cloud_mode == "model":
+            u, ok = link.stream(n, n + 1, n * dt, dt)
+            if not ok[0]:
+                return None, None
+            rec.received[n] = 1
+            return above_threshold(u[0], max(n - L, 0), n), u[0]
+        u = link.exchange(n, n * dt, plant.state.copy())
+        if u is None:
+            return None, None
+        rec.received[n] = 1
+        return above_threshold(u, max(n - L, 0), n), u
 
     n = 0
     teaching = False
     while n < n_steps:
         if cut is not None and n >= cut:
-            if teaching:
-                teaching = False  # the link is gone: no unsubscribe can be sent
-            run_block(n, n_steps, False)
+            run_block(n, n_steps, False)  # the link is gone: nothing is sent any more
             n = n_steps
             break
+        stop = cut if (cut is not None and cut > n) else n_steps
         if schedule.teaches_every_step:
-            n1 = n_steps
             if not teaching:
                 link.subscribe(n, n * dt)
                 teaching = True
+            n1 = stop
         elif n == 0:
-            n1 = schedule.first_steps
             link.subscribe(0, 0.0)
             teaching = True
+            n1 = min(schedule.first_steps, stop)
         else:
-            n1 = n + schedule.check_every
-            if teaching:
-                # the edge has u at step n from the stream: compare it with u_hat(t_n)
-                u_n, ok = link.stream(n, n + 1, n * dt, dt) if cloud_mode == "model" else (
-                    None, None)
-                if cloud_mode == "model":
-                    rec.checks[n] = 1
-                    above = bool(ok[0]) and bool(
-                        np.any(np.abs(u_n[0] - (net.readout() if L == 0 else
-                                                rec.u_hat[max(n - L, 0)])) > e_th))
-                    if ok[0]:
-                        rec.received[n] = 1
-                    if above:
-                        rec.u_teacher[n] = u_n[0]
-                        rec.taught[n] = 1
-                else:
-                    above = check(n)
-                if not above:
-                    link.unsubscribe(n, n * dt)
-                    teaching = False
-                elif cloud_mode == "model":
-                    run_block(n, n + 1, False)  # step n is taught with the u just received
-                    n += 1
-            else:
-                above = check(n)
-                if above:
+            n1 = min(n + schedule.check_every, stop, n_steps)
+            above, u = check_while_taught(n) if teaching else check(n)
+            if above is None:
+                # no u arrived: the edge cannot compare and keeps its mode; step n untaught
+                run_block(n, n + 1, False, link_on=False)
+                n += 1
+            elif above:
+                if not teaching:
                     link.subscribe(n, n * dt)
                     teaching = True
-        n1 = min(n1, n_steps, cut if (cut is not None and cut > n) else n_steps)
-        run_block(n, n1, teaching)
-        n = n1
+                # step n is taught with the u just received; the stream goes on from n + 1
+                rec.u_teacher[n] = u
+                rec.taught[n] = 1
+                run_block(n, n + 1, True, link_on=False)
+                n += 1
+            else:
+                if teaching:
+                    link.unsubscribe(n, n * dt)
+                    teaching = False
+                run_block(n, n + 1, False, link_on=False)
+                n += 1
+        if n < n1:
+            run_block(n, n1, teaching)
+        n = max(n, n1)
         if progress is not None:
             progress(n, n_steps)
     if progress is not None:

@@ -176,10 +176,10 @@ def from_dict(raw: dict) -> Scenario:
     net = dict(raw["network"])
     for key in ("state_scale", "k_anneal"):
         if key in net and net[key] is not None:
-            net[key] = tuple(net[key])
+            net[key] = _numbers("network", key, net[key])
     try:
         network = NetworkParams(**net)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise NeuroedgeError(f"network: {exc}") from None
 
     link = raw["link"]
@@ -191,10 +191,13 @@ def from_dict(raw: dict) -> Scenario:
     e_th = link.get("e_th", [0.1])
     e_th = (e_th,) if isinstance(e_th, int | float) else tuple(e_th)
     e_th = tuple(_number("link", "e_th", v, positive=True) for v in e_th)
+    outages = link.get("outages", [])
+    if not isinstance(outages, list) or not all(isinstance(w, list) for w in outages):
+        raise NeuroedgeError(f"link.outages must be a list of [t0, t1] pairs, got {outages!r}")
     faults = LinkFaults(
         loss=link.get("loss", 0.0),
         latency_steps=link.get("latency_steps", 0),
-        outages=tuple(tuple(w) for w in link.get("outages", [])),
+        outages=tuple(_numbers("link", "outages", w) for w in outages),
     )
     try:
         energy = EnergyModel(**raw.get("energy", {}))
@@ -212,8 +215,14 @@ def from_dict(raw: dict) -> Scenario:
     teach = dict(raw.get("teaching", {}))
     for key in ("state_range", "probe_freqs"):
         if key in teach and teach[key] is not None:
-            teach[key] = tuple(teach[key])
-    teaching = TeachingParams(**teach)
+            teach[key] = _numbers("teaching", key, teach[key])
+    try:
+        teaching = TeachingParams(**teach)
+    except (TypeError, ValueError) as exc:
+        raise NeuroedgeError(f"teaching: {exc}") from None
+    obstacles = raw.get("obstacles", [])
+    if not isinstance(obstacles, list):
+        raise NeuroedgeError(f"obstacles must be a list of [[obstacles]] tables, got {obstacles!r}")
     if not isinstance(raw["controller"], dict):
         raise NeuroedgeError("scenario section [controller] must be a table")
     return Scenario(
@@ -229,10 +238,19 @@ def from_dict(raw: dict) -> Scenario:
         e_th=e_th,
         faults=faults,
         energy=energy,
-        obstacles=list(raw.get("obstacles", [])),
+        obstacles=list(obstacles),
         teaching=teaching,
         raw=copy.deepcopy(raw),
     )
+
+
+def _numbers(sec: str, key: str, v) -> tuple[float, ...]:
+    """A list of finite numbers, or a one-line error naming the field."""
+    if not isinstance(v, list | tuple) or not all(
+            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+            for x in v):
+        raise NeuroedgeError(f"{sec}.{key} must be a list of finite numbers, got {v!r}")
+    return tuple(float(x) for x in v)
 
 
 def _is_numeric_list(v) -> bool:

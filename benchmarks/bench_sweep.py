@@ -1,0 +1,109 @@
+"""Sweep speed: the workbench sweep ``linear`` over N = 5:100:5 x 10 seeds (200 full 10 s runs),
+with 1 and 2 jobs (loky), side by side in one process, through
+:func:`neuroedge.experiments.sweep.sweep` with every run stored as in the CLI.
+
+    .venv/bin/python benchmarks/bench_sweep.py [--grid 5:100:5] [--seeds 10]
+
+Three timings: ``jobs=1`` (in this process), ``jobs=2`` with a cold loky pool (worker processes
+started, neuroedge imported and the numba kernel loaded from its on-disk cache inside the timed
+call) and ``jobs=2`` again with the pool warm (loky keeps its workers between calls). The three
+datasets must agree. Also prints the seed Fig. 5b numbers of the sweep: the region boundary and
+the N = 5 -> N = 30 changes of the normalized control error and of the MSE. Writes
+benchmarks/results/bench_sweep.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import xarray as xr
+
+from neuroedge.experiments.run import run
+from neuroedge.experiments.sweep import parse_grid, sweep, without_timing
+from neuroedge.report.sweep_figures import nearest_N, plateau, reduction, region_boundary
+
+OUT = Path(__file__).parent / "results"
+TARGET_S = 60.0
+
+
+def timed(grid, seeds, jobs, scratch: Path, label: str) -> tuple[float, xr.Dataset]:
+    """Wall time of one sweep into a fresh folder (nothing to resume)."""
+    out = scratch / label
+    t0 = time.perf_counter()
+    ds = sweep("linear", grid, seeds, jobs=jobs, backend="loky", out=out)
+    wall = time.perf_counter() - t0
+    print(f"  {label:22s} {wall:7.2f} s   (sum of per-run times "
+          f"{ds.attrs['run_time_total_s']:.2f} s)")
+    return wall, ds
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--grid", default="5:100:5", help="N grid (default 5:100:5)")
+    ap.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
+    args = ap.parse_args()
+    grid = parse_grid(args.grid)
+    n_runs = len(grid) * args.seeds
+
+    t0 = time.perf_counter()
+    run("linear", overrides={"simulation.duration": 0.1}, compare_free=False)
+    warm = time.perf_counter() - t0
+    print(f"sweep linear: N = {args.grid} ({len(grid)} sizes) x {args.seeds} seeds = "
+          f"{n_runs} runs of 1,000 control steps; {os.cpu_count()} CPUs")
+    print(f"  warm-up in this process (numba cache load or compile): {warm:.2f} s")
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
+        scratch = Path(tmp)
+        wall1, ds1 = timed(grid, args.seeds, 1, scratch, "jobs=1")
+        wall2, ds2 = timed(grid, args.seeds, 2, scratch, "jobs=2 (cold pool)")
+        wall2w, ds2w = timed(grid, args.seeds, 2, scratch, "jobs=2 (warm pool)")
+    xr.testing.assert_identical(without_timing(ds1), without_timing(ds2))
+    xr.testing.assert_identical(without_timing(ds1), without_timing(ds2w))
+    print(f"  speed-up jobs=2 vs jobs=1: {wall1 / wall2:.2f}x (cold pool), "
+          f"{wall1 / wall2w:.2f}x (warm pool); target jobs=2 < {TARGET_S:.0f} s: "
+          f"{'met' if wall2 < TARGET_S else 'MISSED'}")
+
+    n0, n30 = min(grid), nearest_N(ds1, 30)
+    fig5 = {
+        "region_boundary_N": region_boundary(ds1),
+        "plateau_normalized_control_error": plateau(ds1),
+        "from_N": n0, "to_N": n30,
+        "change_normalized_control_error": reduction(ds1, "normalized_control_error", n0, n30),
+        "change_control_mse": reduction(ds1, "control_mse", n0, n30),
+        "change_energy_pJ": reduction(ds1, "energy_pJ", n0, n30),
+    }
+    print(f"\nseed Fig. 5b on this sweep: region boundary N = {fig5['region_boundary_N']} "
+          f"(plateau of the normalized error {fig5['plateau_normalized_control_error']:.4f}); "
+          f"N={n0} -> N={n30}: normalized error {fig5['change_normalized_control_error']:+.2%}, "
+          f"MSE {fig5['change_control_mse']:+.2%}, energy {fig5['change_energy_pJ']:+.2%}")
+
+    results = {
+        "machine": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "scenario": "linear",
+        "grid_N": grid,
+        "seeds": args.seeds,
+        "runs": n_runs,
+        "warmup_s": warm,
+        "wall_s": {"jobs1": wall1, "jobs2_cold": wall2, "jobs2_warm": wall2w},
+        "sum_run_time_s": {"jobs1": ds1.attrs["run_time_total_s"],
+                           "jobs2_cold": ds2.attrs["run_time_total_s"],
+                           "jobs2_warm": ds2w.attrs["run_time_total_s"]},
+        "speedup": {"cold": wall1 / wall2, "warm": wall1 / wall2w},
+        "target_s": TARGET_S,
+        "target_met": wall2 < TARGET_S,
+        "fig5b": fig5,
+    }
+    OUT.mkdir(exist_ok=True)
+    (OUT / "bench_sweep.json").write_text(json.dumps(results, indent=2) + "\n")
+    print(f"\nwrote {OUT / 'bench_sweep.json'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""``neuroedge sweep``: a scenario over a grid of network sizes and seeds (seed Fig. 5b-c).
+
+:func:`register` adds the command to a typer app; ``cli/main.py`` wires it in.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from neuroedge.errors import NeuroedgeError
+
+console = Console()
+
+TABLE_COLUMNS = [
+    ("normalized_control_error", "norm. control error", "{:.4f}"),
+    ("spikes", "spikes", "{:,.0f}"),
+    ("energy_pJ", "energy (pJ)", "{:.4g}"),
+    ("link_duty_cycle", "link duty cycle", "{:.1%}"),
+]
+FIG_ERROR = "fig5b_error_vs_N.png"
+FIG_ENERGY = "fig5c_energy_vs_N.png"
+
+
+def print_sweep_table(ds, title: str) -> None:
+    """Median over seeds per N of the main metrics, as a rich table.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep (dimensions ``N``, ``seed``).
+    title : str
+    """
+    from neuroedge.experiments.sweep import median_over_seeds
+
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("N", justify="right")
+    cols = [(k, label, fmt) for k, label, fmt in TABLE_COLUMNS if k in ds.data_vars]
+    for _, label, _ in cols:
+        table.add_column(label, justify="right")
+    meds = {k: median_over_seeds(ds, k).values for k, _, _ in cols}
+    for i, n in enumerate(ds.N.values):
+        row = [str(int(n))]
+        for k, _, fmt in cols:
+            v = float(meds[k][i])
+            row.append(fmt.format(v) if math.isfinite(v) else "-")
+        table.add_row(*row)
+    console.print(table)
+
+
+def sweep_cmd(
+    scenario: str = typer.Argument(..., help="built-in scenario name (e.g. linear) or TOML file"),
+    N: str = typer.Option(..., "--N", help="network sizes: START:STOP:STEP, a list 5,10,30 "
+                                          "or one integer"),
+    seeds: int = typer.Option(..., "--seeds", help="number of seeds (0 .. SEEDS-1)"),
+    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
+    backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
+    out: Path | None = typer.Option(
+        None, "--out", help="output folder (default results/sweep-NAME); rerun to resume"),
+) -> None:
+    """Run SCENARIO for every N and seed; print medians; write sweep.nc and figures 5b, 5c."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from neuroedge.experiments.scenario import load_scenario, parse_set
+    from neuroedge.experiments.sweep import BACKENDS, parse_grid, parse_seeds, sweep
+
+    overrides = parse_set(set_)
+    grid = parse_grid(N)
+    parse_seeds(seeds)
+    if backend not in BACKENDS:
+        raise NeuroedgeError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    scn = load_scenario(scenario)
+    out = out or Path("results") / f"sweep-{scn.name}"
+    with Progress("[progress.description]{task.description}", BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                  transient=True) as bar:
+        task = bar.add_task(f"sweep {scn.name}", total=len(grid) * seeds)
+        try:
+            ds = sweep(scn, grid, seeds, overrides=overrides, jobs=jobs, backend=backend,
+                       out=out, progress=lambda d, n: bar.update(task, completed=d, total=n),
+                       log=lambda msg: bar.console.print(msg))
+        except KeyboardInterrupt:
+            bar.console.print(f"interrupted: the finished runs are in {out}/runs; "
+                              "run the same command again to resume")
+            raise
+    from neuroedge.report.sweep_figures import (
+        ERROR,
+        MSE,
+        fig_energy_vs_N,
+        fig_error_vs_N,
+        nearest_N,
+        reduction,
+        region_boundary,
+    )
+
+    print_sweep_table(ds, f"{scn.name}: median over {ds.sizes['seed']} seeds per N")
+    failed = ds.attrs.get("failed_runs", "[]")
+    if failed != "[]":
+        console.print(f"failed runs (NaN in the dataset): {failed}")
+    if ERROR in ds.data_vars and bool(ds[ERROR].notnull().any()):
+        n0, n30 = int(ds.N.values.min()), nearest_N(ds, 30)
+        parts = [f"region boundary N = {region_boundary(ds)}"]
+        for metric in (ERROR, MSE):
+            if metric in ds.data_vars:
+                parts.append(f"{metric} N={n0} -> N={n30}: {reduction(ds, metric, n0, n30):+.2%}")
+        console.print("; ".join(parts))
+        fig_error_vs_N(ds, out / FIG_ERROR)
+        fig_energy_vs_N(ds, out / FIG_ENERGY)
+        figs = f", {out / FIG_ERROR}, {out / FIG_ENERGY}"
+    else:
+        figs = " (no figures: no finite control error)"
+    console.print(f"{ds.attrs['runs_computed']} runs computed, {ds.attrs['runs_resumed']} "
+                  f"reused, {ds.attrs['wall_time_s']:.1f} s; wrote {out / 'sweep.nc'}{figs}")
+
+
+def register(app: typer.Typer) -> typer.Typer:
+    """Add the ``sweep`` command to ``app``.
+
+    Parameters
+    ----------
+    app : typer.Typer
+
+    Returns
+    -------
+    typer.Typer
+        The same app.
+    """
+    app.command("sweep")(sweep_cmd)
+    return app

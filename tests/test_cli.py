@@ -1,0 +1,201 @@
+"""The command line end to end: files written, and one-line errors on bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+from importlib import resources
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from neuroedge.cli.main import main
+
+SUMMARY_KEYS = {
+    "scenario", "N", "seed", "steps", "substeps", "normalized_control_error", "control_mse",
+    "state_deviation_rel", "state_deviation_max", "spikes", "spike_fraction", "energy_pJ",
+    "messages_down", "messages_up", "link_duty_cycle", "weight_updates", "wall_s",
+}
+CUT_KEYS = {"normalized_control_error_after_cut", "state_deviation_max_after_cut"}
+FIGURES = ["fig3_states.png", "fig4_control.png", "fig5a_raster_energy.png", "fig6_weights.png"]
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SHORT = ["--set", "simulation.duration=1.0"]
+
+
+def test_run_writes_dataset_summary_and_figures(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["run", "linear", *SHORT, "--N", "12", "--seed", "3", "--out", str(out)])
+    assert rc == 0
+    captured = capsys.readouterr()
+    assert "spikes" in captured.out and captured.err == ""
+    summary = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= set(summary)
+    assert (summary["scenario"], summary["N"], summary["seed"], summary["steps"],
+            summary["substeps"]) == ("linear", 12, 3, 100, 10)
+    assert summary["energy_pJ"] == pytest.approx(23.6 * summary["spikes"])
+    with xr.open_dataset(out / "result.nc", engine="h5netcdf") as ds:
+        assert {"time", "neuron", "input", "state"} <= set(ds.sizes)
+        assert (ds.sizes["time"], ds.sizes["neuron"], ds.sizes["input"],
+                ds.sizes["state"]) == (100, 12, 1, 2)
+        assert int(ds.attrs["network.N"]) == 12 and int(ds.attrs["network.seed"]) == 3
+        assert int(ds.spikes.values.sum()) == summary["spikes"]
+        u, uh = ds.u.values, ds.u_hat.values
+        assert summary["normalized_control_error"] == pytest.approx(
+            np.linalg.norm(u - uh) / np.linalg.norm(u), rel=1e-9)
+    for name in FIGURES:
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG_MAGIC) and len(data) > 5000
+    # nothing left behind by the atomic writes
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["result.nc", "summary.json", *FIGURES])
+
+
+@pytest.mark.parametrize("schedule", ["cut:0.5", "teach:0.5"])
+def test_cut_runs_report_after_cut_metrics(tmp_path, schedule):
+    out = tmp_path / "cut"
+    rc = main(["run", "linear-autonomy", *SHORT, "--link", schedule, "--no-figures",
+               "--out", str(out)])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert (SUMMARY_KEYS | CUT_KEYS) <= set(summary)
+    assert all(math.isfinite(summary[k]) for k in CUT_KEYS)
+    assert not any((out / f).exists() for f in FIGURES)
+    with xr.open_dataset(out / "result.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["link.schedule"] == schedule
+        assert int(ds.messages_down.values[50:].sum()) == 0
+
+
+def test_eta_and_link_options_reach_the_scenario(tmp_path):
+    out = tmp_path / "o"
+    assert main(["run", "linear", *SHORT, "--eta", "0", "--link", "always", "--no-figures",
+                 "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["eta"] == 0 and s["weight_updates"] == 0 and s["link_schedule"] == "always"
+    assert s["messages_down"] == 100 and s["link_duty_cycle"] == 1.0
+
+
+def test_scenario_file_as_positional_argument(tmp_path):
+    text = (resources.files("neuroedge.experiments") / "scenarios" / "linear.toml").read_text()
+    f = tmp_path / "mine.toml"
+    f.write_text(text.replace('name = "linear"', 'name = "mine"'))
+    out = tmp_path / "o"
+    assert main(["run", str(f), *SHORT, "--no-figures", "--out", str(out)]) == 0
+    assert json.loads((out / "summary.json").read_text())["scenario"] == "mine"
+
+
+def test_scenarios_command_lists_builtins(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    assert "linear" in out and "linear-autonomy" in out
+
+
+def _bad_toml(tmp_path):
+    f = tmp_path / "broken.toml"
+    f.write_text('name = "broken"\n[plant\nA = [[0.0, 1.0]]\n')
+    return f
+
+
+BAD = {
+    "A-not-square": (["--set", "plant.A=[[0.0, 1.0]]"], "A must be square"),
+    "B-rows": (["--set", "plant.B=[[0.0], [1.0], [2.0]]"], "B has shape"),
+    "x0-nan": (["--set", "plant.x0=[nan, 2.0]"], "plant.x0"),
+    "x0-length": (["--set", "plant.x0=[1.0, 2.0, 3.0]"], "x0 has length 3"),
+    "dt-zero": (["--set", "simulation.dt=0"], "simulation.dt"),
+    "dt-negative": (["--set", "simulation.dt=-0.01"], "simulation.dt"),
+    "unknown-key": (["--set", "network.bogus=1"], "network.bogus"),
+    "unknown-section": (["--set", "bogus.key=1"], "bogus.key"),
+    "unknown-schedule": (["--link", "sometimes"], "sometimes"),
+    "unknown-option": (["--bogus"], "--bogus"),
+    "bad-int": (["--N", "many"], "--N"),
+    "bad-N": (["--N", "0"], "network.N"),
+    "set-syntax": (["--set", "network.N"], "KEY=VALUE"),
+    "bad-loss": (["--set", "link.loss=2"], "link.loss"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD))
+def test_bad_input_is_one_line_on_stderr_and_no_summary(name, tmp_path, capsys):
+    args, what = BAD[name]
+    out = tmp_path / "out"
+    rc = main(["run", "linear", *SHORT, *args, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc != 0
+    lines = err.strip("\n").split("\n")
+    assert len(lines) == 1, err
+    assert lines[0].startswith("neuroedge: error:")
+    assert what in lines[0]
+    assert not (out / "summary.json").exists()
+
+
+MALFORMED = [
+    pytest.param("link.outages=[1.0, 2.0]", "outages"),
+    pytest.param("link.outages=[[1.0, 'a']]", "outages"),
+    pytest.param("network.state_scale=5", "state_scale"),
+    pytest.param("network.state_scale=['a', 1.0]", "state_scale"),
+    pytest.param("network.k_anneal=5", "k_anneal"),
+    pytest.param("controller.Q=[[1.0, 2.0], [3.0]]", "Q"),
+    pytest.param("controller.R='a'", "R"),
+    pytest.param("obstacles=3", "obstacles"),
+]
+
+
+@pytest.mark.parametrize("setting, what", MALFORMED)
+def test_malformed_values_are_one_line_errors(setting, what, tmp_path, capsys):
+    out = tmp_path / "out"
+    try:
+        rc = main(["run", "linear", *SHORT, "--set", setting, "--no-figures", "--out", str(out)])
+    except Exception as exc:  # a traceback is a bug: report it as a failed assertion
+        pytest.fail(f"main() raised {type(exc).__name__}: {exc}")
+    err = capsys.readouterr().err.strip().split("\n")
+    assert rc != 0 and len(err) == 1, err
+    assert err[0].startswith("neuroedge: error:") and what in err[0]
+    assert not (out / "summary.json").exists()
+
+
+def test_unknown_scenario_name(tmp_path, capsys):
+    rc = main(["run", "no-such-scenario", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().split("\n")
+    assert rc != 0 and len(err) == 1
+    assert err[0].startswith("neuroedge: error:") and "no-such-scenario" in err[0]
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_malformed_toml_file(tmp_path, capsys):
+    f = _bad_toml(tmp_path)
+    for argv in (["run", str(f)], ["run", "linear", "--scenario", str(f)]):
+        rc = main([*argv, "--out", str(tmp_path / "o")])
+        err = capsys.readouterr().err.strip().split("\n")
+        assert rc != 0 and len(err) == 1, err
+        assert err[0].startswith("neuroedge: error:")
+        assert "malformed TOML" in err[0] and "broken.toml" in err[0]
+        assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_scenario_option_takes_the_place_of_the_positional(tmp_path, capsys):
+    f = _bad_toml(tmp_path)
+    rc = main(["run", "--scenario", str(f), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().split("\n")
+    assert rc != 0 and len(err) == 1, err
+    assert err[0].startswith("neuroedge: error:") and "malformed TOML" in err[0]
+    text = (resources.files("neuroedge.experiments") / "scenarios" / "linear.toml").read_text()
+    good = tmp_path / "good.toml"
+    good.write_text(text.replace('name = "linear"', 'name = "good"'))
+    out = tmp_path / "g"
+    assert main(["run", "--scenario", str(good), *SHORT, "--no-figures", "--out", str(out)]) == 0
+    assert json.loads((out / "summary.json").read_text())["scenario"] == "good"
+
+
+def test_run_without_a_scenario_is_an_error(tmp_path, capsys):
+    rc = main(["run", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().split("\n")
+    assert rc != 0 and len(err) == 1 and err[0].startswith("neuroedge: error:"), err
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_stale_summary_is_removed_before_a_new_result_is_written(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "summary.json").write_text('{"stale": true}')
+    assert main(["run", "linear", *SHORT, "--no-figures", "--out", str(out)]) == 0
+    assert "stale" not in json.loads((out / "summary.json").read_text())

@@ -1,0 +1,99 @@
+"""LQR cloud controller against the closed form and SciPy's Riccati solver."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_continuous_are
+
+from neuroedge import LQRController, NeuroedgeError, lqr
+from neuroedge.experiments.build import build_controller, build_plant
+
+A_WB = np.array([[0.0, 1.0], [-2.0, 0.0]])
+B_WB = np.array([[0.0], [1.0]])
+
+
+def test_workbench_gain_matches_the_seed_and_the_closed_form():
+    K = lqr(A_WB, B_WB, np.eye(2), np.eye(1))
+    assert K.shape == (1, 2)
+    np.testing.assert_allclose(K[0], [0.2361, 1.2133], atol=1e-4)
+    # by hand from A'P + PA - PBB'P + Q = 0 with P = [[p1, p2], [p2, p3]], K = [p2, p3]:
+    # (1,1): 1 - 4 p2 - p2^2 = 0 -> p2 = sqrt(5) - 2;  (2,2): 1 + 2 p2 - p3^2 = 0
+    p2 = np.sqrt(5.0) - 2.0
+    p3 = np.sqrt(1.0 + 2.0 * p2)
+    np.testing.assert_allclose(K[0], [p2, p3], rtol=1e-10)
+
+
+def _random_problem(seed, n, m):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    B = rng.normal(size=(n, m))
+    Lq = rng.normal(size=(n, n))
+    Lr = rng.normal(size=(m, m))
+    Q = Lq @ Lq.T + 0.1 * np.eye(n)
+    R = Lr @ Lr.T + 0.5 * np.eye(m)
+    # a random (A, B) is controllable with probability one; check it anyway
+    ctrb = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(n)])
+    assert np.linalg.matrix_rank(ctrb) == n
+    return A, B, Q, R
+
+
+@pytest.mark.parametrize("seed, n, m", [(0, 2, 1), (1, 3, 1), (2, 4, 2), (3, 6, 3)])
+def test_random_controllable_system_matches_scipy_care(seed, n, m):
+    A, B, Q, R = _random_problem(seed, n, m)
+    K = lqr(A, B, Q, R)
+    P = solve_continuous_are(A, B, Q, R)
+    K_ref = np.linalg.solve(R, B.T @ P)
+    np.testing.assert_allclose(K, K_ref, rtol=1e-8, atol=1e-10)
+    # the closed loop is stable
+    assert np.max(np.linalg.eigvals(A - B @ K).real) < 0
+
+
+def test_controller_is_minus_K_x_as_a_policy():
+    A, B, Q, R = _random_problem(5, 4, 2)
+    c = LQRController(A, B, Q, R)
+    x = np.array([1.0, -2.0, 0.5, 3.0])
+    np.testing.assert_allclose(c(x, 0.7), -lqr(A, B, Q, R) @ x, rtol=1e-14)
+    np.testing.assert_allclose(c(x), c(x, 123.0))  # time-invariant
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        ((A_WB, B_WB, np.eye(3), np.eye(1)), "Q has shape"),
+        ((A_WB, B_WB, np.eye(2), np.eye(2)), "R has shape"),
+        ((A_WB, [[0.0], [1.0], [0.0]], np.eye(2), np.eye(1)), "B has shape"),
+        ((A_WB, B_WB, np.eye(2), [[np.nan]]), "NaN"),
+        # unstable mode that B cannot reach: no stabilising solution
+        (([[1.0, 0.0], [0.0, 1.0]], [[1.0], [0.0]], np.eye(2), np.eye(1)), "LQR design failed"),
+    ],
+)
+def test_bad_problems_raise_a_named_error(args, match):
+    with pytest.raises(NeuroedgeError, match=match):
+        lqr(*args)
+
+
+@pytest.mark.parametrize(
+    "Q, R, Q_full, R_full",
+    [
+        (2.0, 3.0, 2.0 * np.eye(2), 3.0 * np.eye(1)),
+        ([1.0, 4.0], [0.5], np.diag([1.0, 4.0]), np.array([[0.5]])),
+        ([[1.0, 0.2], [0.2, 2.0]], [[1.0]], np.array([[1.0, 0.2], [0.2, 2.0]]), np.eye(1)),
+    ],
+)
+def test_scenario_weights_scalar_diagonal_or_matrix(Q, R, Q_full, R_full):
+    plant = build_plant({"kind": "lti", "A": A_WB.tolist(), "B": B_WB.tolist(),
+                         "x0": [5.0, 2.0]}, 0.01)
+    c = build_controller({"kind": "lqr", "Q": Q, "R": R}, plant)
+    P = solve_continuous_are(A_WB, B_WB, Q_full, R_full)
+    np.testing.assert_allclose(c.K, np.linalg.solve(R_full, B_WB.T @ P), rtol=1e-8)
+
+
+def test_scenario_controller_rejects_unknown_keys_and_kinds():
+    plant = build_plant({"A": A_WB.tolist(), "B": B_WB.tolist(), "x0": [5.0, 2.0]}, 0.01)
+    with pytest.raises(NeuroedgeError, match="controller.gain"):
+        build_controller({"kind": "lqr", "gain": 1.0}, plant)
+    with pytest.raises(NeuroedgeError, match="controller.kind"):
+        build_controller({"kind": "mpc"}, plant)
+    with pytest.raises(NeuroedgeError, match="controller.Q"):
+        build_controller({"kind": "lqr", "Q": [1.0, 2.0, 3.0]}, plant)

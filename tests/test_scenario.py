@@ -1,0 +1,191 @@
+"""Scenarios as validated data, and the metrics every run reports (SPEC.md section 4)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+
+import numpy as np
+import pytest
+
+import neuroedge as ne
+from neuroedge import NeuroedgeError, builtin_names, load_scenario
+from neuroedge.experiments.metrics import count_windows, normalized_error
+from neuroedge.experiments.scenario import parse_set, parse_value
+
+SUMMARY_KEYS = {
+    "scenario", "N", "seed", "steps", "substeps", "normalized_control_error", "control_mse",
+    "state_deviation_rel", "state_deviation_max", "spikes", "spike_fraction", "energy_pJ",
+    "messages_down", "messages_up", "link_duty_cycle", "weight_updates", "wall_s",
+}
+
+
+def test_builtin_scenarios_load_and_match_the_spec():
+    assert {"linear", "linear-autonomy"} <= set(builtin_names())
+    s = load_scenario("linear")
+    assert s.name == "linear" and s.dt == 0.01 and s.duration == 10.0 and s.n_steps == 1000
+    assert s.plant["A"] == [[0.0, 1.0], [-2.0, 0.0]] and s.plant["x0"] == [5.0, 2.0]
+    n = s.network
+    assert (n.N, n.lam, n.mu, n.nu, n.k, n.eta, n.decoder_var) == (
+        30, 1e-3, 1e-3, 1e-3, 500.0, 1e-3, 10.0)
+    assert str(s.schedule) == "seed" and s.e_th == (0.1,)
+    a = load_scenario("linear-autonomy")
+    assert a.schedule.kind in ("cut", "teach") and a.schedule.cut_step(a.dt) == 300
+    assert a.network.basis_input == "state"
+    assert a.network.k_anneal == (1.5, 3.0)
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_every_builtin_file_is_the_scenario_it_loads(name, tmp_path):
+    text = (resources.files("neuroedge.experiments") / "scenarios" / f"{name}.toml").read_text()
+    f = tmp_path / "copy.toml"
+    f.write_text(text)
+    assert load_scenario(f) == load_scenario(name)
+    assert load_scenario(f).raw == tomllib.loads(text)
+
+
+def test_overrides_replace_dotted_keys_and_are_validated_again():
+    s = load_scenario("linear", {"network.N": 7, "link.schedule": "cut:2.5",
+                                 "simulation.duration": 1.0})
+    assert s.network.N == 7 and str(s.schedule) == "cut:2.5" and s.n_steps == 100
+    t = s.with_overrides({"network.k": 3.0})
+    assert t.network.k == 3.0 and t.network.N == 7
+    with pytest.raises(NeuroedgeError, match="network.N"):
+        s.with_overrides({"network.N": -1})
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        ({"bogus.key": 1}, "unknown scenario key 'bogus.key'"),
+        ({"network.bogus": 1}, "unknown scenario key 'network.bogus'"),
+        ({"simulation.speed": 1}, "unknown scenario key 'simulation.speed'"),
+        ({"link.schedule": "weekly"}, "unknown link schedule"),
+        ({"simulation.dt": 0.0}, "simulation.dt"),
+        ({"simulation.dt": -0.01}, "simulation.dt"),
+        ({"simulation.dt": "fast"}, "simulation.dt"),
+        ({"simulation.duration": 0.001}, "shorter than dt"),
+        ({"simulation.cloud": "edge"}, "simulation.cloud"),
+        ({"plant.x0": [5.0, math.nan]}, "plant.x0"),
+        ({"plant.x0": "origin"}, "plant.x0"),
+        ({"link.e_th": [0.0]}, "link.e_th"),
+        ({"link.first_steps": 0}, "link.first_steps"),
+        ({"link.check_every": 2.5}, "link.check_every"),
+        ({"link.loss": 1.5}, "link.loss"),
+        ({"energy.pJ_per_spike": -1.0}, "energy.pJ_per_spike"),
+        ({"energy.bogus": 1.0}, "unknown scenario key 'energy.bogus'"),
+        ({"network.spike_rule": "best"}, "network.spike_rule"),
+        ({"network.N.x": 1}, "not a section"),
+    ],
+)
+def test_bad_scenarios_name_the_field(overrides, match):
+    with pytest.raises(NeuroedgeError, match=match.replace(".", r"\.")):
+        load_scenario("linear", overrides)
+
+
+def test_missing_sections_and_files(tmp_path):
+    with pytest.raises(NeuroedgeError, match="unknown scenario 'nope'"):
+        load_scenario("nope")
+    with pytest.raises(NeuroedgeError, match="does not exist"):
+        load_scenario(tmp_path / "missing.toml")
+    f = tmp_path / "bad.toml"
+    f.write_text("name = 'x'\n[plant\n")
+    with pytest.raises(NeuroedgeError, match="malformed TOML"):
+        load_scenario(f)
+    f.write_text("name = 'x'\n[plant]\nA = [[0.0]]\n")
+    with pytest.raises(NeuroedgeError, match=r"missing \[controller\]"):
+        load_scenario(f)
+
+
+@pytest.mark.parametrize("text, value", [("3", 3), ("1e-3", 1e-3), ("[1, 2]", [1, 2]),
+                                         ("true", True), ("cut:3", "cut:3"), ("'a b'", "a b")])
+def test_parse_value(text, value):
+    assert parse_value(text) == value
+
+
+def test_parse_set():
+    assert parse_set(["network.N=5", "link.schedule = cut:1"]) == {
+        "network.N": 5, "link.schedule": "cut:1"}
+    with pytest.raises(NeuroedgeError, match="KEY=VALUE"):
+        parse_set(["network.N"])
+
+
+# ------------------------------------------------------------------ metrics
+
+
+def test_normalized_error_and_windows_by_hand():
+    u = np.array([[3.0], [4.0]])
+    assert normalized_error(u, np.zeros_like(u)) == 1.0
+    assert normalized_error(u, u) == 0.0
+    assert normalized_error(u, np.array([[0.0], [4.0]])) == pytest.approx(3.0 / 5.0)
+    assert math.isnan(normalized_error(np.zeros((3, 1)), np.ones((3, 1))))
+    assert count_windows([]) == 0
+    assert count_windows([0, 0, 0]) == 0
+    assert count_windows([1, 1, 1]) == 1
+    assert count_windows([1, 0, 1, 1, 0, 0, 1]) == 3
+    assert count_windows([0, 1, 1, 0]) == 1
+
+
+@pytest.fixture(scope="module")
+def linear_run():
+    return ne.run("linear", overrides={"simulation.duration": 1.0})
+
+
+def test_summary_has_every_key(linear_run):
+    assert SUMMARY_KEYS <= set(linear_run.summary)
+
+
+def test_summary_recomputed_from_the_dataset(linear_run):
+    s, ds = linear_run.summary, linear_run.dataset
+    u, uh = ds.u.values, ds.u_hat.values
+    x = np.vstack([ds.x.values, ds.x_final.values[None]])
+    xr_ = np.vstack([ds.x_ref.values, ds.x_ref_final.values[None]])
+    n, N = u.shape[0], ds.sizes["neuron"]
+    assert (s["steps"], s["N"], s["substeps"], s["scenario"]) == (100, 30, 10, "linear")
+    assert s["normalized_control_error"] == pytest.approx(
+        np.sqrt(np.sum((u - uh) ** 2) / np.sum(u**2)), rel=1e-12)
+    assert s["control_mse"] == pytest.approx(np.mean((u - uh) ** 2), rel=1e-12)
+    dev = np.linalg.norm(x - xr_, axis=1)
+    assert s["state_deviation_max"] == pytest.approx(dev.max(), rel=1e-12)
+    assert s["state_deviation_rel"] == pytest.approx(
+        np.linalg.norm(x - xr_) / np.linalg.norm(xr_), rel=1e-12)
+    spikes = int(ds.spikes.values.sum())
+    assert s["spikes"] == spikes
+    assert s["spike_fraction"] == pytest.approx(spikes / (N * n), rel=1e-12)
+    assert s["spike_fraction_substeps"] == pytest.approx(spikes / (N * n * 10), rel=1e-12)
+    assert s["link_duty_cycle"] == pytest.approx(np.mean(ds.received.values > 0))
+    assert s["learning_windows"] == count_windows(ds.taught.values)
+    assert s["silent_neurons"] == int(np.sum(ds.spikes.values.sum(axis=0) == 0))
+    assert s["wall_s"] > 0
+
+
+def test_reference_trajectory_is_the_cloud_closed_loop(linear_run):
+    from scipy.linalg import expm
+
+    ds = linear_run.dataset
+    A = np.array([[0.0, 1.0], [-2.0, 0.0]])
+    K = np.array([[np.sqrt(5.0) - 2.0, np.sqrt(2.0 * np.sqrt(5.0) - 3.0)]])
+    # u = -K x held over each step: x[n+1] = e^{(A) dt} x + int e^{A s} B u ds. The closed
+    # loop of a ZOH controller is the discrete system [[Ad, Bd], [0, I]] acting on [x; u].
+    blk = np.zeros((3, 3))
+    blk[:2, :2] = A
+    blk[1, 2] = 1.0
+    E = expm(blk * 0.01)
+    x = np.array([5.0, 2.0])
+    for i in range(100):
+        np.testing.assert_allclose(ds.x_ref.values[i], x, rtol=1e-10, atol=1e-12)
+        u = -K @ x
+        np.testing.assert_allclose(ds.u.values[i], u, rtol=1e-4, atol=1e-6)
+        x = E[:2, :2] @ x + E[:2, 2:] @ u
+    # the plant starts where the cloud does
+    np.testing.assert_array_equal(ds.x.values[0], [5.0, 2.0])
+
+
+def test_dataset_labels(linear_run):
+    ds = linear_run.dataset
+    assert dict(ds.sizes) == {"time": 100, "state": 2, "input": 1, "neuron": 30, "basis": 30}
+    np.testing.assert_allclose(ds.time.values, np.arange(100) * 0.01)
+    assert ds.attrs["network.N"] == 30 and ds.attrs["link.schedule"] == "seed"
+    assert ds.attrs["scenario"] == "linear"
+    np.testing.assert_array_equal(ds.omega_s_row0.values[-1], ds.omega_s.values[0])
