@@ -132,11 +132,14 @@ def test_own_nonlinear_plant_and_controller():
     res = ne.run("linear", plant=plant, controller=policy, cloud_model=cloud_model,
                  overrides={"simulation.duration": 1.0, "link.schedule": "always"})
     rec = res.records
-    # the plant was stepped with u_hat held over each step: re-integrate it independently
-    np.testing.assert_allclose(plant.inputs, rec.u_hat[:, 0], rtol=0, atol=0)
+    # the plant was stepped with the output read at the start of each step held over it
+    # (u_applied[n] is the end-of-step output u_hat[n-1]): re-integrate it independently
+    np.testing.assert_allclose(plant.inputs, rec.u_applied[:, 0], rtol=0, atol=0)
+    np.testing.assert_allclose(rec.u_applied[1:, 0], rec.u_hat[:-1, 0], rtol=1e-12,
+                               atol=1e-14)
     np.testing.assert_array_equal(rec.x[0], [0.5, 0.0])
     for i in range(100):
-        sol = solve_ivp(lambda t, y, u=rec.u_hat[i, 0]: Pendulum.f(y, u), (0.0, DT), rec.x[i],
+        sol = solve_ivp(lambda t, y, u=rec.u_applied[i, 0]: Pendulum.f(y, u), (0.0, DT), rec.x[i],
                         rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(rec.x[i + 1], sol.y[:, -1], rtol=0, atol=1e-9)
     # the teacher is the user's controller on the cloud's model (model mode)

@@ -19,7 +19,8 @@ from neuroedge.plants import zoh
 
 def _rec(n, nx, m, N, Nb):
     return {"x": np.zeros((n + 1, nx)), "u_hat": np.zeros((n, m)),
-            "spikes": np.zeros((n, N), np.int16), "omega_row": np.zeros((n, Nb))}
+            "u_applied": np.zeros((n, m)), "spikes": np.zeros((n, N), np.int16),
+            "omega_row": np.zeros((n, Nb))}
 
 
 def _run(net, n0, n1, rec, u, taught, k, c=None, lti=False, Ad=None, Bd=None):
@@ -156,7 +157,7 @@ def test_ebn_without_learning_tracks_a_slow_sine(rule, m, seed):
     assert net.counters[1] == 0
 
 
-def test_readout_is_decoder_times_rates_at_the_start_of_each_step():
+def test_readout_is_decoder_times_rates_at_the_start_and_end_of_each_step():
     dt, N, m, n = 0.01, 20, 2, 60
     p = NetworkParams(N=N, lam=5.0, k=50.0, eta=0.0, decoder="fixed-norm", decoder_norm=0.2,
                       spike_increment=1.0, output_scale=0.5, seed=3)
@@ -168,11 +169,14 @@ def test_readout_is_decoder_times_rates_at_the_start_of_each_step():
         want = 0.5 * net.D @ net.r
         np.testing.assert_allclose(net.readout(), want, rtol=1e-14)
         _run(net, i, i + 1, rec, u, taught, ks)
-        np.testing.assert_allclose(rec["u_hat"][i], want, rtol=1e-12, atol=1e-15)
+        # held on the plant: the output at the start of the step; u_hat: at its end
+        np.testing.assert_allclose(rec["u_applied"][i], want, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(rec["u_hat"][i], 0.5 * net.D @ net.r, rtol=1e-12,
+                                   atol=1e-15)
     assert rec["spikes"].sum() > 0
 
 
-def test_kernel_steps_the_lti_plant_with_zero_order_hold_on_u_hat():
+def test_kernel_steps_the_lti_plant_with_zero_order_hold_on_the_applied_output():
     dt, N, m, n = 0.01, 30, 1, 200
     A = np.array([[0.0, 1.0], [-2.0, 0.0]])
     B = np.array([[0.0], [1.0]])
@@ -187,7 +191,7 @@ def test_kernel_steps_the_lti_plant_with_zero_order_hold_on_u_hat():
     _run(net, 0, n, rec, u, np.ones(n, np.uint8), np.full(n, 100.0), lti=True, Ad=Ad, Bd=Bd)
     x = np.array([5.0, 2.0])
     for i in range(n):
-        x = Ad @ x + Bd @ rec["u_hat"][i]
+        x = Ad @ x + Bd @ rec["u_applied"][i]
         np.testing.assert_allclose(rec["x"][i + 1], x, rtol=1e-12, atol=1e-12)
 
 

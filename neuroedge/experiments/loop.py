@@ -23,7 +23,8 @@ class Records:
 
     t: np.ndarray  # (n,)
     x: np.ndarray  # (n+1, nx) plant state
-    u_hat: np.ndarray  # (n, m) the network's output, applied to the plant
+    u_hat: np.ndarray  # (n, m) the network's output at the end of step n: its reproduction of u
+    u_applied: np.ndarray  # (n, m) its output at the start of step n, held on the plant
     u_teacher: np.ndarray  # (n, m) the u the edge received (0 where none)
     taught: np.ndarray  # (n,) uint8: feedback and learning on
     received: np.ndarray  # (n,) uint8: a u from the cloud arrived at this step
@@ -33,7 +34,8 @@ class Records:
     omega_row: np.ndarray  # (n, Nb) first row of Omega_s at the end of each step
 
     def kernel_view(self) -> dict:
-        return {"x": self.x, "u_hat": self.u_hat, "spikes": self.spikes,
+        return {"x": self.x, "u_hat": self.u_hat, "u_applied": self.u_applied,
+                "spikes": self.spikes,
                 "omega_row": self.omega_row}
 
 
@@ -41,7 +43,8 @@ def allocate(n: int, nx: int, m: int, N: int, Nb: int, dt: float, x0) -> Records
     x = np.zeros((n + 1, nx))
     x[0] = x0
     return Records(
-        t=np.arange(n) * dt, x=x, u_hat=np.zeros((n, m)), u_teacher=np.zeros((n, m)),
+        t=np.arange(n) * dt, x=x, u_hat=np.zeros((n, m)), u_applied=np.zeros((n, m)),
+        u_teacher=np.zeros((n, m)),
         taught=np.zeros(n, np.uint8), received=np.zeros(n, np.uint8),
         checks=np.zeros(n, np.uint8), k=np.zeros(n), spikes=np.zeros((n, N), np.int16),
         omega_row=np.zeros((n, Nb)),
@@ -109,12 +112,12 @@ def closed_loop(
                     rec.taught[n] = rec.received[n] = 1
             net.run(n, n + 1, lti=False, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
                     taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
-            u_in = rec.u_hat[n] if (u_probe is None or not rec.taught[n]) else (
-                rec.u_hat[n] + u_probe[n])
+            u_in = rec.u_applied[n] if (u_probe is None or not rec.taught[n]) else (
+                rec.u_applied[n] + u_probe[n])
             rec.x[n + 1] = plant.step(u_in)
 
     def above_threshold(u, sent: int, n: int) -> bool:
-        uh = net.readout() if sent == n else rec.u_hat[sent]
+        uh = net.readout() if sent == n else rec.u_applied[sent]
         return bool(np.any(np.abs(np.asarray(u) - uh) > e_th))
 
     def check(n: int):

@@ -44,6 +44,7 @@ def summarize(*, scenario, rec, u_eval, x_ref, net, link, wall_s, energy_model) 
         "link_schedule": str(scenario.schedule),
         "eta": p.eta,
         "normalized_control_error": normalized_error(u_eval, rec.u_hat),
+        "normalized_control_error_applied": normalized_error(u_eval, rec.u_applied),
         "control_mse": float(np.mean(err**2)),
         "control_rmse": float(np.sqrt(np.mean(err**2))),
         "normalized_control_error_taught": normalized_error(u_eval[taught], rec.u_hat[taught])

@@ -7,11 +7,11 @@ The network, built the way a Nengo user would build it with Nengo's own objects 
           `--- error = (u_hat - u_teacher)/u_s, 0 after cut ---> conn.learning_rule
 
 * **Ensemble**: ``n_neurons`` ``nengo.LIF()`` neurons with Nengo's defaults (tau_rc = 20 ms,
-  tau_ref = 2 ms, intercepts Uniform(-1, 1), random unit encoders, radius 1) representing the
-  scaled plant state ``x / x_s``. Only ``max_rates`` departs from the default, see below.
+  tau_ref = 2 ms, intercepts Uniform(-1, 1), random unit encoders, radius 1, max rates
+  Uniform(200, 400) Hz) representing the scaled plant state ``x / x_s``.
 * **Decoded connection** ensemble -> output node, started at zero (``function`` = 0) and
-  learned online by ``nengo.PES(learning_rate)`` (Nengo's default ``pre_synapse``, 5 ms
-  lowpass). Its ``synapse`` (Nengo's default 5 ms lowpass) smooths ``u_hat``.
+  learned online by ``nengo.PES(learning_rate)`` (Nengo's default ``pre_synapse``, a 5 ms
+  lowpass on the activities). Its ``synapse`` (a lowpass) smooths ``u_hat``.
 * **Error**: Nengo's sign convention, ``error = actual - target = (u_hat - u_teacher) / u_s``,
   so PES moves the decoders by ``-learning_rate * dt / N * error * activities``. After
   ``cut_time`` the error input is zero: no teacher and no learning.
@@ -26,17 +26,31 @@ The network, built the way a Nengo user would build it with Nengo's own objects 
   plant with the previous control step's ``u``, samples the current ``u_hat`` as ``u_k`` (held
   over the control step, the plant's ZOH) and evaluates the teacher on ``x_k``; during the
   control step it outputs the measured ``x_k`` and the error ``u_hat(t) - u_teacher_k``.
-* **Max rates**. Nengo's LIF emits at most one spike per step (its output is ``1/dt`` for a
-  spike), so at ``dt`` = 10 ms it cannot fire above 100 Hz and Nengo's default max rates
-  (Uniform(200, 400) Hz) saturate: neurons with rates above 100 Hz fire every step and carry no
-  information about ``x``. The default here is ``Uniform(0.2 / dt, 0.4 / dt)`` capped at the
-  Nengo default: Uniform(20, 40) Hz at 10 ms, Nengo's own Uniform(200, 400) Hz at 1 ms, i.e. at
-  most 0.4 spikes per step so that rate still encodes ``x``. Pass ``max_rates=(200, 400)`` to
-  get the saturated default at 10 ms.
-* **Scales**. ``x_s`` (``state_scale``) defaults to ``sqrt(nx) * max_t |x_ref,i(t)|`` per
+  ``u_hat`` reaches the plant one Nengo step after the spikes that made it (the synapse is
+  Nengo's only way to close the loop).
+
+Choices, measured on the rendezvous (N = 100, teacher on for the whole run, 10 ms steps unless
+said; seed 0 for the sweeps, seeds 0-4 for the values picked):
+
+* **Max rates.** Nengo's LIF emits at most one spike per step (its output is ``1/dt`` for a
+  spike), so at ``dt`` = 10 ms no neuron fires above 100 Hz and Nengo's default 200-400 Hz
+  neurons saturate where their current is high: about 40-50 % of the N x steps slots carry a
+  spike. Saturated neurons are a constant, noise-free output, and the default rates were the
+  most accurate of those tried: Uniform(20, 40) Hz, i.e. at most 0.4 spikes per step, gave 5x
+  fewer spikes but >= 10 % error at every learning rate and synapse tried; (50, 100) and
+  (100, 200) were worse than (200, 400) and less stable. The default is therefore Nengo's.
+* **Synapse.** Nengo's 5 ms default is shorter than a 10 ms step and leaves the spike noise in
+  ``u_hat``: 14 % error at learning rate 1e-4, no tracking at all (error >= 100 %) from 3e-4.
+  150 ms (``synapse``) is the default: 2.6-2.7 % at 10 ms steps with learning rate 3e-3
+  (100 ms: 3.0-3.2 % at 1e-3; 200 ms: 2.9 % at 3e-3). At 1 ms steps the same settings give
+  2.3 % (seed 0), Nengo's 5 ms synapse 6 % at 3e-4.
+* **Learning rate** 3e-3. Nengo's default 1e-4 learns too slowly (10-11 %); from 5e-3 some
+  seeds oscillate once ``u`` is near zero (5e-3: 2.6-3.5 %; 1e-2: 3.5 % to 1,400 %).
+* **Scales.** ``x_s`` (``state_scale``) defaults to ``sqrt(nx) * max_t |x_ref,i(t)|`` per
   component, so that ``|x / x_s| <= 1`` on the cloud's reference path (inside the ensemble's
-  radius). ``u_s`` (``u_scale``) defaults to ``max_t |u_ref,i(t)|`` per component, so that the
-  decoded quantity is of order 1.
+  radius); 1x or 4x ``max_t |x_ref,i|`` changed the error by < 0.1 percentage point.
+  ``u_s`` (``u_scale``) defaults to ``max_t |u_ref,i(t)|`` per component, so that the decoded
+  quantity is of order 1 (the learning rate is then in those units).
 
 The reference backend runs every step through Python (``nengo.Simulator``,
 ``progress_bar=False``); ``wall_s`` is the simulator's build plus run.
@@ -51,13 +65,17 @@ import numpy as np
 
 from neuroedge.errors import NeuroedgeError
 from neuroedge.experiments.build import build_controller, build_obstacles, build_plant
-from neuroedge.experiments.metrics import normalized_error
+from neuroedge.experiments.metrics import normalized_error, obstacle_metrics
 from neuroedge.experiments.scenario import Scenario, load_scenario
 from neuroedge.link.cloud import CloudService
 
 INSTALL_HINT = "nengo is not installed: pip install 'neuroedge[peers]'"
-DEFAULT_LEARNING_RATE = 3e-4
-"""PES learning rate chosen on the rendezvous at dt = 10 ms (see the benchmark's report)."""
+DEFAULT_LEARNING_RATE = 3e-3
+"""PES learning rate chosen on the rendezvous (module docstring)."""
+DEFAULT_SYNAPSE = 0.15
+"""Lowpass time constant (s) of the learned connection (module docstring)."""
+DEFAULT_MAX_RATES = (200.0, 400.0)
+"""Nengo's default ``max_rates`` distribution, Uniform(200, 400) Hz."""
 
 
 def available() -> bool:
@@ -75,12 +93,6 @@ def _nengo():
     except ImportError:
         raise NeuroedgeError(INSTALL_HINT) from None
     return nengo
-
-
-def default_max_rates(dt: float) -> tuple[float, float]:
-    """Max firing rates (Hz) suited to Nengo step ``dt``: ``(0.2/dt, 0.4/dt)`` capped at
-    Nengo's default ``(200, 400)``, i.e. at most 0.4 spikes per step."""
-    return min(200.0, 0.2 / dt), min(400.0, 0.4 / dt)
 
 
 def _scale(name: str, value, default: np.ndarray) -> np.ndarray:
@@ -105,8 +117,8 @@ def run_pes(
     state_scale=None,
     u_scale=None,
     progress=None,
-    max_rates: tuple[float, float] | None = None,
-    synapse: float | None = 0.005,
+    max_rates: tuple[float, float] = DEFAULT_MAX_RATES,
+    synapse: float | None = DEFAULT_SYNAPSE,
     weights_every: float | None = None,
 ) -> dict:
     """Run Nengo's PES-learned controller on ``scenario`` (see the module docstring).
@@ -127,17 +139,17 @@ def run_pes(
         Time (s) after which the error input is zero (no teacher, no learning). Default: the
         teacher is on for the whole run.
     learning_rate : float
-        PES learning rate (Nengo's default is 1e-4).
+        PES learning rate (Nengo's default is 1e-4; see the module docstring).
     state_scale : float or array_like, optional
         ``x_s``: the ensemble represents ``x / x_s``. Default ``sqrt(nx) max_t |x_ref,i|``.
     u_scale : float or array_like, optional
         ``u_s``: the decoders produce ``u / u_s``. Default ``max_t |u_ref,i|``.
     progress : callable, optional
         ``progress(n_done, n_total)`` in control steps.
-    max_rates : (low, high), optional
-        Uniform max-rate distribution (Hz); default :func:`default_max_rates`.
+    max_rates : (low, high)
+        Uniform max-rate distribution (Hz); default Nengo's (200, 400).
     synapse : float or None
-        Lowpass time constant (s) of the learned connection (Nengo's default 0.005).
+        Lowpass time constant (s) of the learned connection (default 0.15; Nengo's is 0.005).
     weights_every : float, optional
         Also probe the learned connection's decoders every ``weights_every`` seconds
         (``result["weights"]``, shape (samples, m, N), at ``result["weights_t"]``).
@@ -145,8 +157,9 @@ def run_pes(
     Returns
     -------
     dict
-        ``t`` (n,) control-step times; ``x``, ``x_ref`` (n+1, nx) plant and cloud reference,
-        final state included; ``u_teacher`` (n, m) the cloud's u for the plant's state at every
+        ``t`` (n,) control-step times; ``x``, ``x_ref`` (n, nx) plant and cloud reference at
+        those times, ``x_final``, ``x_ref_final`` (nx,) after the last step (as in neuroedge's
+        dataset); ``u_teacher`` (n, m) the cloud's u for the plant's state at every
         step (fed to PES only before ``cut_time``); ``u_hat`` (n, m) the u applied to the plant;
         ``spikes`` (int), ``spikes_per_neuron`` (N,); ``metrics`` (neuroedge summary keys);
         ``params`` (every choice made).
@@ -170,12 +183,13 @@ def run_pes(
     if not (np.isfinite(learning_rate) and learning_rate >= 0):
         raise NeuroedgeError(f"learning_rate must be >= 0, got {learning_rate!r}")
     cut = n if cut_time is None else int(np.clip(round(float(cut_time) / ctrl_dt), 0, n))
-    rates = default_max_rates(sim_dt) if max_rates is None else tuple(map(float, max_rates))
+    rates = tuple(float(r) for r in max_rates)
     if not (len(rates) == 2 and 0 < rates[0] <= rates[1]):
         raise NeuroedgeError(f"max_rates must be (low, high) with 0 < low <= high, got {rates}")
 
     plant = build_plant(scn.plant, ctrl_dt)
-    policy = build_controller(scn.controller, plant, build_obstacles(scn.obstacles, plant))
+    obstacles = build_obstacles(scn.obstacles, plant)
+    policy = build_controller(scn.controller, plant, obstacles)
     nx, m = plant.n_states, plant.n_inputs
     x0 = np.asarray(plant.state, dtype=float).copy()
     cloud = CloudService(policy, plant.Ad, plant.Bd, x0, ctrl_dt, n, "model")
@@ -226,21 +240,33 @@ def run_pes(
     t0 = time.perf_counter()
     with nengo.Simulator(model, dt=sim_dt, progress_bar=False, seed=seed) as sim:
         t_build = time.perf_counter() - t0
-        sim.run_steps(n * hold)
+        try:
+            sim.run_steps(n * hold)
+        except nengo.exceptions.SimulationError as exc:
+            raise NeuroedgeError(f"the Nengo run diverged (learning_rate={learning_rate}): "
+                                 f"{exc}") from None
         wall = time.perf_counter() - t0
         spk = np.asarray(sim.data[p_spikes])
         weights = np.asarray(sim.data[p_w]) if p_w is not None else None
         weights_t = sim.trange(sample_every=weights_every) if p_w is not None else None
     x_rec[n] = plant.step(u_hat[n - 1]) if n > 0 else x0
-    per_neuron = np.rint(spk.sum(axis=0) * sim_dt).astype(np.int64)  # output is 1/dt a spike
+    counts = spk.sum(axis=0) * sim_dt  # Nengo's spike output is amplitude / dt for one step
+    per_neuron = np.rint(counts).astype(np.int64)
+    if np.any(np.abs(counts - per_neuron) > 1e-6):
+        raise NeuroedgeError("Nengo's spike output did not convert to whole counts")
     spikes = int(per_neuron.sum())
 
+    if not np.all(np.isfinite(x_rec)):
+        raise NeuroedgeError("the plant state became NaN or inf during the run")
     metrics = _metrics(scn, x_rec, cloud.x_ref, u_teacher, u_hat, cut, spikes, wall)
+    if obstacles:
+        metrics.update(obstacle_metrics(obstacles, ctrl_dt, x_rec, cloud.x_ref)[0])
     metrics.update({"build_s": t_build, "nengo_steps": n * hold,
                     "nengo_steps_per_s": n * hold / (wall - t_build) if wall > t_build else 0.0,
                     "spike_fraction": spikes / (int(n_neurons) * n * hold)})
     res = {
-        "t": np.arange(n) * ctrl_dt, "x": x_rec, "x_ref": cloud.x_ref, "u_teacher": u_teacher,
+        "t": np.arange(n) * ctrl_dt, "x": x_rec[:-1], "x_ref": cloud.x_ref[:-1],
+        "x_final": x_rec[-1], "x_ref_final": cloud.x_ref[-1], "u_teacher": u_teacher,
         "u_hat": u_hat, "u_ref": cloud.u_ref, "spikes": spikes, "spikes_per_neuron": per_neuron,
         "metrics": metrics,
         "params": {"scenario": scn.name, "seed": seed, "n_neurons": int(n_neurons),

@@ -24,7 +24,7 @@ def run_steps(
     V, r,
     lti, Ad, Bd,
     u_teacher, taught, k_step, eta, c_in,
-    rec_x, rec_uhat, rec_spikes, rec_omega_row, counters,
+    rec_x, rec_uhat, rec_uapp, rec_spikes, rec_omega_row, counters,
 ):
     """Step the edge network and the plant over control steps ``n0 <= n < n1``.
 
@@ -34,8 +34,10 @@ def run_steps(
 
     Equations stepped (seed numbering):
 
-    * (1)  ``u_hat = u_scale * D r``: read out at the start of the control step and held
-      (zero-order hold) on the plant over the step.
+    * (1)  ``u_hat = u_scale * D r``: read out at the start of control step n and held
+      (zero-order hold) on the plant over the step (``rec_uapp[n]``, causal: the network has
+      seen the teacher up to step n - 1), and at the end of the step (``rec_uhat[n]``: the
+      network's reproduction of the u of step n, what the seed's error figures compare).
     * (2)  ``dr/dt = -lam r + s``: exact exponential decay over a sub-step; a spike of neuron i
       adds ``incr`` to ``r_i`` (``incr = 1``: delta spikes; ``incr = dt``: the seed authors'
       0/1 spike held over a control step).
@@ -56,7 +58,7 @@ def run_steps(
     above threshold (at most ``max_greedy`` spikes per sub-step): every spike still lowers the
     coding cost, and the output is not rate-limited to one spike per sub-step.
 
-    The plant: if ``lti`` is true, ``x[n+1] = Ad x[n] + Bd u_hat[n]`` (exact ZOH); otherwise the
+    The plant: if ``lti`` is true, ``x[n+1] = Ad x[n] + Bd u_app[n]`` (exact ZOH); otherwise the
     caller steps the plant and writes ``rec_x[n]`` before calling with ``n1 = n0 + 1``.
 
     State ``V``, ``r``, ``Omega_s`` and ``counters`` are updated in place; per-step records
@@ -87,7 +89,7 @@ def run_steps(
             for i in range(N):
                 s_ += D[j, i] * r[i]
             uhat[j] = s_
-            rec_uhat[n, j] = u_scale * s_
+            rec_uapp[n, j] = u_scale * s_
         for i in range(N):
             s_ = 0.0
             for l in range(N):
@@ -212,12 +214,17 @@ def run_steps(
                     Omega_s[i, b] += g * psi[b]
         for b in range(Nb):
             rec_omega_row[n, b] = Omega_s[0, b]
-        # ---- plant, exact zero-order hold on u_hat(t_n)
+        for j in range(m):
+            s_ = 0.0
+            for i in range(N):
+                s_ += D[j, i] * r[i]
+            rec_uhat[n, j] = u_scale * s_
+        # ---- plant, exact zero-order hold on the output read at t_n
         if lti:
             for q in range(nx):
                 s_ = 0.0
                 for p in range(nx):
                     s_ += Ad[q, p] * rec_x[n, p]
                 for j in range(m):
-                    s_ += Bd[q, j] * rec_uhat[n, j]
+                    s_ += Bd[q, j] * rec_uapp[n, j]
                 rec_x[n + 1, q] = s_

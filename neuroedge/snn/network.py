@@ -239,5 +239,6 @@ class EdgeNetwork:
             self.D, self.G, self.Omega_f, self.Omega_s, self.T, self.M, self.theta,
             self.x_scale, self.V, self.r,
             lti, Ad, Bd, u_teacher, taught, k_step, float(p.eta if eta is None else eta), c_in,
-            rec["x"], rec["u_hat"], rec["spikes"], rec["omega_row"], self.counters,
+            rec["x"], rec["u_hat"], rec["u_applied"], rec["spikes"], rec["omega_row"],
+            self.counters,
         )

@@ -27,7 +27,7 @@ def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in
     dec = np.exp(-lam * h)
     phi = h if lam * h < 1e-12 else -np.expm1(-lam * h) / lam
     for n in range(n0, n1):
-        rec["u_hat"][n] = us * (D @ r)  # eq. (1)
+        rec["u_applied"][n] = us * (D @ r)  # eq. (1), held on the plant over step n
         teach = bool(taught[n])
         x = rec["x"][n]
         for _ in range(p.effective_substeps):
@@ -69,5 +69,6 @@ def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in
                 rec["spikes"][n, i] += 1
             net.counters[0] += fire.size
         rec["omega_row"][n] = Os[0]
+        rec["u_hat"][n] = us * (D @ r)  # the reproduction of u at the end of step n
         if lti:
-            rec["x"][n + 1] = Ad @ x + Bd @ rec["u_hat"][n]
+            rec["x"][n + 1] = Ad @ x + Bd @ rec["u_applied"][n]
