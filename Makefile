@@ -15,8 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/neuroedge run linear --out results/linear
-	$(BIN)/neuroedge run linear-autonomy --out results/linear-autonomy
+	$(BIN)/neuroedge reproduce --quick --out results/reproduce
 
 lint: $(STAMP)
 	$(BIN)/ruff check neuroedge tests benchmarks
@@ -26,6 +25,8 @@ test: $(STAMP) lint
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_loop.py
+	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/bench_peers.py
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

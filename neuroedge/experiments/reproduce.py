@@ -109,13 +109,17 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     # -- N-sweep --------------------------------------------------------------------------------
     grid = [5, 10, 15, 20, 30, 40, 50] if quick else list(range(5, 101, 5))
     n_seeds = 3 if quick else 10
-    step(f"N-sweep of the workbench: {len(grid)} sizes x {n_seeds} seeds, {jobs} jobs")
+    step(f"N-sweeps of the workbench (seed schedule and teacher always): {len(grid)} sizes x "
+         f"{n_seeds} seeds, {jobs} jobs")
     t0 = time.perf_counter()
-    sw = sweep("linear", grid, n_seeds, jobs=jobs, out=out / "sweep")
-    figures["Fig. 5b (normalized error and MSE against N)"] = sf.fig_error_vs_N(
-        sw, out / "sweep" / "fig5b_error_vs_N.png")
-    figures["Fig. 5c (energy against N)"] = sf.fig_energy_vs_N(
-        sw, out / "sweep" / "fig5c_energy_vs_N.png")
+    sweeps = {}
+    for label, ov in {"seed": {}, "always": {"link.schedule": "always"}}.items():
+        d = out / f"sweep-{label}"
+        sweeps[label] = sweep("linear", grid, n_seeds, overrides=ov, jobs=jobs, out=d)
+        figures[f"Fig. 5b (normalized error and MSE against N, {label} schedule)"] = (
+            sf.fig_error_vs_N(sweeps[label], d / "fig5b_error_vs_N.png"))
+        figures[f"Fig. 5c (energy against N, {label} schedule)"] = sf.fig_energy_vs_N(
+            sweeps[label], d / "fig5c_energy_vs_N.png")
     timings["sweep"] = time.perf_counter() - t0
 
     # -- rendezvous ------------------------------------------------------------------------------
@@ -145,7 +149,7 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
 
     # -- claims ---------------------------------------------------------------------------------
     step("claims table and report")
-    claims = build_claims(wr, sw, rv, quick=quick)
+    claims = build_claims(wr, sweeps, rv, quick=quick)
     timings["total"] = time.perf_counter() - t_all
     meta = {"quick": quick, "jobs": jobs, "sweep_grid": grid, "sweep_seeds": n_seeds,
             "timings_s": timings}
@@ -155,10 +159,11 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     return {"claims": claims, "figures": figures, "meta": meta}
 
 
-def build_claims(wr: dict, sw, rv: dict, quick: bool) -> list[dict]:
+def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool) -> list[dict]:
     """One record per quantitative claim of the seed."""
     from neuroedge.report.sweep_figures import reduction, region_boundary
 
+    sw, swa = sweeps["seed"], sweeps["always"]
     C = []
     s, s0 = wr["seed"]
     a, a0 = wr["always"]
@@ -180,32 +185,36 @@ def build_claims(wr: dict, sw, rv: dict, quick: bool) -> list[dict]:
         f"{s['energy_conventional_pJ']:.3g} pJ; link radio at "
         f"{s['radio_J_per_bit'] * 1e9:.0f} nJ/bit: {s['energy_radio_pJ']:.3g} pJ.", **ctx))
     C.append(claim(
-        "workbench N = 30: the SNN tracks u (normalized control error)", "small (Fig. 4)",
-        s["normalized_control_error"],
-        "reproduced" if a["normalized_control_error"] < 0.15 else "differs",
-        f"With the teacher every step the error is {a['normalized_control_error']:.3f} "
-        f"({a0['normalized_control_error']:.3f} with eta = 0: the feedback, not the "
-        f"plasticity, tracks u). Under the seed's schedule the edge needs the cloud at "
-        f"{100 * s['link_duty_cycle']:.0f} % of the steps and the error is "
-        f"{s['normalized_control_error']:.3f}; plant deviation up to "
-        f"{s['state_deviation_max']:.2f}.", **ctx))
+        "workbench N = 30: the SNN reproduces u (Fig. 4), seed schedule",
+        "small (Fig. 4)", s["normalized_control_error"],
+        "reproduced" if s["normalized_control_error"] < 0.15 else "differs",
+        f"Under the seed's schedule the edge needs the cloud at "
+        f"{100 * s['link_duty_cycle']:.0f} % of the steps and the plant deviates up to "
+        f"{s['state_deviation_max']:.2f} from the cloud's path: the learned weights do not "
+        "carry the network between checks. With the teacher at every step the error is "
+        f"{a['normalized_control_error']:.4f} ({a0['normalized_control_error']:.4f} with "
+        "eta = 0: the error feedback, not the plasticity, tracks u).", **ctx))
     # N-sweep
     n_lo = int(sw.N.values.min())
     n_to = 30 if 30 in sw.N.values else int(sw.N.values[np.argmin(abs(sw.N.values - 30))])
     red = reduction(sw, "normalized_control_error", n_lo, n_to)
     red_mse = reduction(sw, "control_mse", n_lo, n_to)
+    red_a = reduction(swa, "normalized_control_error", n_lo, n_to)
+    red_a_mse = reduction(swa, "control_mse", n_lo, n_to)
     C.append(claim(
         "normalized tracking error falls 96 % from N = 5 to 30", -96.0, 100 * red,
         _verdict(100 * red, -96.0, 0.05),
-        f"Median over seeds, seed schedule. In MSE the reduction is {100 * red_mse:.0f} %: "
-        "the seed's -96 % depends on which error it means.",
+        f"Median over seeds, seed schedule (MSE: {100 * red_mse:.0f} %): the error is set by "
+        "the steps without the teacher, where the learned weights do not carry the network, "
+        f"whatever N. With the teacher every step: {100 * red_a:.0f} % ({100 * red_a_mse:.0f} "
+        "% in MSE). The seed's -96 % also depends on which error it means.",
         link_duty_cycle=float(np.nanmedian(sw["link_duty_cycle"].values))))
-    nb = region_boundary(sw)
+    nb, nb_a = region_boundary(sw), region_boundary(swa)
     C.append(claim(
         "error plateaus beyond N = 30 (region 1 / region 2 boundary)", 30, nb,
         "reproduced" if abs(nb - 30) <= 10 else "differs",
-        "Boundary: the smallest N whose median error is within 10 % of the plateau (median "
-        "over the largest third of N).",
+        "Boundary: the smallest N from which every median error is within 10 % of the plateau "
+        f"(median over the largest third of N); seed schedule {nb}, teacher always {nb_a}.",
         link_duty_cycle=float(np.nanmedian(sw["link_duty_cycle"].values))))
     # rendezvous
     free_energy = rv["rendezvous"]["seed"][0]["energy_pJ"]
@@ -234,7 +243,8 @@ def build_claims(wr: dict, sw, rv: dict, quick: bool) -> list[dict]:
             f"{name}: error converges in under 2-2.5 s", 2.5, max(conv),
             "reproduced" if max(conv) <= 2.5 else "differs",
             "Time after which the 0.2 s moving rms of e_j stays below 10 % of |u_j(0)| for the "
-            f"rest of the first 5 s, per input: {', '.join(f'{c:.2f}' for c in conv)} s.",
+            f"rest of the first 5 s, per input: {', '.join(f'{c:.2f}' for c in conv)} s (0: "
+            "below from the first 10 ms step on; the greedy spike rule is not rate-limited).",
             **ctx))
         if name in SEED_WINDOW:
             w = (s["interaction_start_s"], s["interaction_end_s"])
