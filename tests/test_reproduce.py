@@ -1,0 +1,86 @@
+"""``neuroedge reproduce --quick`` end to end: the claims table and the report it writes."""
+
+import json
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from neuroedge.cli.main import main
+
+CLAIMS = [
+    "workbench N = 30: spikes", "workbench N = 30: spikes as % of N x steps",
+    "workbench N = 30: energy (pJ, 23.6 pJ/spike)",
+    "normalized tracking error falls 96 % from N = 5 to 30",
+    "error plateaus beyond N = 30 (region 1 / region 2 boundary)",
+    "rendezvous: spikes", "rendezvous-static: spikes", "rendezvous-moving: spikes",
+    "rendezvous: spikes as % of 1.8 M potential",
+    "rendezvous-static: spikes as % of 1.8 M potential",
+    "rendezvous-moving: spikes as % of 1.8 M potential",
+    "rendezvous: energy (pJ)", "rendezvous-moving: energy (pJ)",
+    "rendezvous-static: energy increase over the obstacle-free run",
+    "rendezvous-moving: energy increase over the obstacle-free run",
+    "rendezvous: error converges in under 2-2.5 s",
+    "rendezvous-static: interaction window (s)", "rendezvous-moving: interaction window (s)",
+    "11.1e4 pJ is 0.3 % of conventional computing",
+]
+
+
+class _Page(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.imgs, self.rows, self.stack = [], 0, []
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "img":
+            self.imgs.append(dict(attrs)["src"])
+        if tag == "tr":
+            self.rows += 1
+        if tag not in ("img", "meta", "br"):
+            self.stack.append(tag)
+
+    def handle_endtag(self, tag):
+        assert self.stack and self.stack[-1] == tag, f"unbalanced </{tag}>"
+        self.stack.pop()
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    assert main(["reproduce", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+def test_claims_json_has_every_claim_with_a_number(report):
+    claims = json.loads((report / "claims.json").read_text())
+    names = [c["claim"] for c in claims]
+    for want in CLAIMS:
+        assert want in names, want
+    for c in claims:
+        assert set(c) >= {"claim", "seed_value", "measured_value", "verdict", "cause"}
+        assert c["verdict"] in ("reproduced", "differs", "not reproducible as stated")
+        assert c["cause"]
+        # every verdict is backed by a number the report shows
+        assert c["measured_value"] is not None
+
+
+def test_report_html_is_well_formed_and_every_image_exists(report):
+    page = _Page()
+    page.feed((report / "report.html").read_text())
+    assert not page.stack  # every element closed
+    claims = json.loads((report / "claims.json").read_text())
+    assert page.rows == len(claims) + 1  # the header and one row per claim
+    assert len(page.imgs) >= 10
+    for src in page.imgs:
+        assert (report / src).is_file(), src
+    md = (report / "report.md").read_text()
+    for c in claims:
+        assert c["claim"] in md
+    for link in [ln.split("](")[1].rstrip(")") for ln in md.splitlines() if "](" in ln]:
+        assert (report / link).is_file(), link
+
+
+def test_the_video_and_the_sweeps_are_written(report):
+    assert (report / "rendezvous-moving" / "seed" / "animation.gif").stat().st_size > 10_000
+    for label in ("seed", "always"):
+        assert Path(report / f"sweep-{label}" / "sweep.nc").is_file()
