@@ -386,3 +386,12 @@ def test_a_lost_unsubscribe_keeps_the_cloud_streaming_until_the_next_request():
     link.discard(101, 150, DT)
     assert link.stats.messages_down == 50 + 49 + 1
     assert link.stats.lost_up == 1
+
+
+@pytest.mark.parametrize("sched", ["teach:3.0", "cut:3.0"])
+def test_a_cut_after_the_end_of_the_run_is_no_cut(sched):
+    res, link = run_linear(scripted(lambda n: 1.0), {
+        "simulation.duration": 0.5, **QUIET, "link.schedule": sched})
+    assert res.summary["steps"] == 50
+    assert "normalized_control_error_after_cut" not in res.summary
+    assert res.records.received[:50].all() if sched.startswith("teach") else True

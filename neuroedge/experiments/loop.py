@@ -157,7 +157,7 @@ def closed_loop(
             run_block(n, n_steps, False)  # the link is gone: nothing is sent any more
             n = n_steps
             break
-        stop = cut if (cut is not None and cut > n) else n_steps
+        stop = min(cut, n_steps) if (cut is not None and cut > n) else n_steps
         if schedule.teaches_every_step:
             if not teaching:
                 link.subscribe(n, n * dt)
