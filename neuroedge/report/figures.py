@@ -139,23 +139,33 @@ def fig_trajectory3d(ds: xr.Dataset, path: Path) -> Path:
             path_c = ds.obstacle_position.values[:, j]
             if np.ptp(path_c, axis=0).max() > 1e-9:
                 ax.plot(*path_c.T, color="0.5", lw=0.8, ls=":", label="obstacle centre")
-    _equal_box(ax, np.vstack([ds.x_ref.values[:, :3], ds.x.values[:, :3]]))
+    pts = [ds.x_ref.values[:, :3], ds.x.values[:, :3]]
+    if "obstacle_position" in ds:
+        win = _interaction_index(ds)
+        for j in range(ds.sizes["obstacle"]):
+            c, r = ds.obstacle_position.values[win, j], float(ds.obstacle_radius[j])
+            pts.append(np.array([c - r, c + r]))
+    stretched = _equal_box(ax, np.vstack(pts))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
     ax.legend(fontsize=8)
-    ax.set_title(f"{ds.attrs['scenario']}: trajectory")
+    ax.set_title(f"{ds.attrs['scenario']}: trajectory"
+                 + (" (flat axis stretched)" if stretched else ""))
     return _save(fig, path)
 
 
-def _equal_box(ax, pts: np.ndarray) -> None:
-    """Equal scale on the three axes (a flat axis is stretched to 35 % of the longest)."""
+def _equal_box(ax, pts: np.ndarray) -> bool:
+    """Equal scale on the three axes, except that a flat axis is stretched to 35 % of the
+    longest; returns whether one was."""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     span = np.maximum(hi - lo, 1e-9)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
-    ax.set_box_aspect(np.maximum(span / span.max(), 0.35))  # flat paths stay readable
+    ratio = span / span.max()
+    ax.set_box_aspect(np.maximum(ratio, 0.35))  # flat paths stay readable
+    return bool(np.any(ratio < 0.35))
 
 
 def _interaction_index(ds: xr.Dataset) -> int:
