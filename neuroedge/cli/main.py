@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from neuroedge.errors import NeuroedgeError
+from neuroedge.io import write_json
 
 app = typer.Typer(
     add_completion=False,
@@ -148,7 +149,7 @@ def autonomy_cmd(
             cells.append("-" if a != a else f"{fmt.format(a)} / {fmt.format(b)}")
         table.add_row(r["controller"], r["design"], *cells)
     console.print(table)
-    au.write_json(out / "autonomy.json", records)
+    write_json(out / "autonomy.json", records)
     console.print(f"wrote {out}/autonomy.json and {out}/autonomy.png")
 
 

@@ -28,17 +28,9 @@ import numpy as np
 from neuroedge.control.lqr import Policy
 from neuroedge.control.obstacles import SphereObstacle
 from neuroedge.errors import NeuroedgeError
-from neuroedge.plants.lti import as_vector
+from neuroedge.plants.lti import as_positive, as_vector
 
-
-def _positive(name: str, value) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise NeuroedgeError(f"{name} must be a number, got {value!r}") from None
-    if not (np.isfinite(value) and value > 0):
-        raise NeuroedgeError(f"{name} must be a positive finite number, got {value}")
-    return value
+_positive = as_positive
 
 
 class PotentialFieldController:

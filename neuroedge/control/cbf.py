@@ -93,7 +93,7 @@ import scipy.sparse as sp
 from neuroedge.control.lqr import Policy
 from neuroedge.control.obstacles import SphereObstacle
 from neuroedge.errors import NeuroedgeError
-from neuroedge.plants.lti import as_matrix, as_vector
+from neuroedge.plants.lti import as_matrix, as_positive, as_vector
 
 SOLVERS = ("osqp", "clarabel")
 """Accepted values of ``solver`` in :class:`CBFSafetyFilter`."""
@@ -101,14 +101,7 @@ SOLVERS = ("osqp", "clarabel")
 _FEAS_TOL = 1e-6  # accepted constraint residual of a returned solution, m/s^2 (rows normalised)
 
 
-def _positive(name: str, value) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise NeuroedgeError(f"{name} must be a number, got {value!r}") from None
-    if not (np.isfinite(value) and value > 0):
-        raise NeuroedgeError(f"{name} must be a positive finite number, got {value}")
-    return value
+_positive = as_positive
 
 
 class CBFSafetyFilter:

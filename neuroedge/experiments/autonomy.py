@@ -11,9 +11,6 @@ Controllers, on the same plant, teacher and cut:
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +20,7 @@ from neuroedge.experiments.build import build_controller, build_obstacles, build
 from neuroedge.experiments.metrics import normalized_error, obstacle_metrics
 from neuroedge.experiments.run import run
 from neuroedge.experiments.scenario import builtin_names, load_scenario
+from neuroedge.io import save_figure, write_json  # noqa: F401 (write_json: API)
 from neuroedge.link import CloudService
 
 KEYS = (
@@ -175,19 +173,6 @@ def table(records: list[dict]) -> list[dict]:
     return rows
 
 
-def write_json(path: Path, obj) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        Path(tmp).write_text(json.dumps(obj, indent=2, default=float) + "\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def figure(examples: dict, cut: float, path: Path) -> Path:
     """u against u_hat and the plant's path against the cloud's, the cut marked (seed 0)."""
     import matplotlib
@@ -195,7 +180,6 @@ def figure(examples: dict, cut: float, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from neuroedge.report.figures import _save
 
     names = list(examples)
     fig, axes = plt.subplots(len(names), 2, figsize=(11, 2.3 * len(names) + 0.6),
@@ -218,4 +202,4 @@ def figure(examples: dict, cut: float, path: Path) -> Path:
     axes[0, 1].set_title("plant's deviation from the cloud's path")
     axes[-1, 0].set_xlabel("time (s)")
     axes[-1, 1].set_xlabel("time (s)")
-    return _save(fig, Path(path))
+    return save_figure(fig, Path(path))

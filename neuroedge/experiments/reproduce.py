@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroedge.experiments.autonomy import write_json
 from neuroedge.experiments.run import run
+from neuroedge.io import write_json
 
 # run plans: (label, scenario, overrides)
 WORKBENCH_N_FIG34 = (5, 15, 30)

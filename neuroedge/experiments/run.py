@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +16,7 @@ from neuroedge.experiments.loop import Records, closed_loop
 from neuroedge.experiments.metrics import obstacle_metrics, summarize
 from neuroedge.experiments.scenario import Scenario, from_dict, load_scenario
 from neuroedge.experiments.teaching import probe_signal, rehearse
+from neuroedge.io import atomic_write, write_json
 from neuroedge.link import CloudService, InProcessLink
 from neuroedge.link.messages import UP_KINDS
 from neuroedge.plants.lti import as_vector
@@ -243,19 +242,6 @@ def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
     return ds
 
 
-def _atomic_write_bytes(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_result(res: RunResult, out: str | Path, figures: bool = True) -> Path:
     """Write a run: ``result.nc`` and figures first, ``summary.json`` last (its presence
     marks a complete result). A stale ``summary.json`` is removed before anything is written.
@@ -265,14 +251,10 @@ def write_result(res: RunResult, out: str | Path, figures: bool = True) -> Path:
     summary_path = out / "summary.json"
     if summary_path.exists():
         summary_path.unlink()
-    _atomic_write_bytes(out / "result.nc",
-                        lambda p: res.dataset.to_netcdf(p, engine="h5netcdf"))
+    atomic_write(out / "result.nc", lambda p: res.dataset.to_netcdf(p, engine="h5netcdf"))
     if figures:
         from neuroedge.report.figures import run_figures
 
         run_figures(res.dataset, out)
-    _atomic_write_bytes(
-        summary_path,
-        lambda p: Path(p).write_text(json.dumps(res.summary, indent=2, default=float) + "\n"),
-    )
+    write_json(summary_path, res.summary)
     return out

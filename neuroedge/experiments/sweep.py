@@ -25,7 +25,6 @@ import contextlib
 import importlib
 import json
 import os
-import tempfile
 import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
@@ -40,6 +39,7 @@ import xarray as xr
 
 from neuroedge.errors import NeuroedgeError
 from neuroedge.experiments.scenario import Scenario, from_dict, load_scenario
+from neuroedge.io import atomic_write
 
 BACKENDS = ("loky", "dask", "ray")
 RUN_FORMAT = "neuroedge-sweep-run/1"
@@ -229,19 +229,6 @@ def _run_one(raw: dict, N: int, seed: int, overrides: dict, compare_free: bool) 
             "run_time_s": time.perf_counter() - t0}
 
 
-def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def _record(raw: dict, task: _Task, compare_free: bool, result: dict) -> dict:
     return {
         "format": RUN_FORMAT,
@@ -260,7 +247,7 @@ def _record(raw: dict, task: _Task, compare_free: bool, result: dict) -> dict:
 def _store(runs_dir: Path, rec: dict) -> None:
     path = runs_dir / run_file_name(rec["N"], rec["seed"])
     text = json.dumps(rec, indent=1) + "\n"
-    _atomic_write(path, lambda p: Path(p).write_text(text))
+    atomic_write(path, lambda p: Path(p).write_text(text))
 
 
 def _load_stored(runs_dir: Path, raw: dict, tasks: list[_Task], compare_free: bool
@@ -565,7 +552,7 @@ def sweep(
     })
     ds.attrs["wall_time_s"] = time.perf_counter() - t_start
     if out is not None:
-        _atomic_write(out / "sweep.nc", lambda p: ds.to_netcdf(p, engine="h5netcdf"))
+        atomic_write(out / "sweep.nc", lambda p: ds.to_netcdf(p, engine="h5netcdf"))
     return ds
 
 

@@ -37,6 +37,17 @@ def as_vector(name: str, value, n: int | None = None) -> np.ndarray:
     return arr
 
 
+def as_positive(name: str, value) -> float:
+    """A positive finite number, or a one-line error naming ``name``."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise NeuroedgeError(f"{name} must be a number, got {value!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise NeuroedgeError(f"{name} must be a positive finite number, got {value}")
+    return value
+
+
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation.
 

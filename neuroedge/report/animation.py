@@ -7,8 +7,6 @@ growing in time. GIF through Pillow by default; MP4 when imageio-ffmpeg is insta
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -20,6 +18,7 @@ import xarray as xr  # noqa: E402
 from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter  # noqa: E402
 
 from neuroedge.errors import NeuroedgeError  # noqa: E402
+from neuroedge.io import atomic_write  # noqa: E402
 from neuroedge.report.figures import _equal_box  # noqa: E402
 
 
@@ -121,14 +120,8 @@ def animate(run_dir: str | Path, out: str | Path | None = None, *, frames: int =
     writer = PillowWriter(fps=fps) if fmt == "gif" else FFMpegWriter(fps=fps)
     if ffmpeg:
         matplotlib.rcParams["animation.ffmpeg_path"] = ffmpeg
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=out.suffix)
-    os.close(fd)
     try:
-        anim.save(tmp, writer=writer, dpi=80)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
+        atomic_write(out, lambda p: anim.save(p, writer=writer, dpi=80))
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return out

@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from neuroedge.report.figures import _save  # noqa: E402
+from neuroedge.io import save_figure as _save  # noqa: E402
 
 COLORS = ["tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 

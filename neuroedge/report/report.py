@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import html
 import os
-import tempfile
 from pathlib import Path
+
+from neuroedge.io import write_text
 
 VERDICT_COLOR = {"reproduced": "#d8f0d8", "differs": "#f8e0c0",
                  "not reproducible as stated": "#f4c8c8"}
@@ -21,18 +22,6 @@ def fmt(v) -> str:
             return "nan"
         return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.4g}"
     return str(v)
-
-
-def _write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        Path(tmp).write_text(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 COLS = ("claim", "seed_value", "measured_value", "verdict", "link_duty_cycle",
@@ -67,7 +56,7 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict) -> tu
             md += [f"### {title}", "", f"![{title}]({path})", ""]
     md += ["Reproduce: `neuroedge reproduce" + (" --quick" if meta.get("quick") else "") +
            "`.", ""]
-    _write(out / "report.md", "\n".join(md))
+    write_text(out / "report.md", "\n".join(md))
     # html
     rows = []
     for c in claims:
@@ -98,5 +87,5 @@ img {{ max-width: 100%; }}
 <p>Reproduce: <code>neuroedge reproduce{' --quick' if meta.get('quick') else ''}</code></p>
 </body></html>
 """
-    _write(out / "report.html", page)
+    write_text(out / "report.html", page)
     return out / "report.md", out / "report.html"

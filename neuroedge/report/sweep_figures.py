@@ -20,8 +20,6 @@ roughly as the square of the normalized error.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import warnings
 from pathlib import Path
 
@@ -34,27 +32,12 @@ import xarray as xr  # noqa: E402
 
 from neuroedge.errors import NeuroedgeError  # noqa: E402
 from neuroedge.experiments.sweep import median_over_seeds  # noqa: E402
+from neuroedge.io import save_figure  # noqa: E402
 
 ERROR = "normalized_control_error"
 MSE = "control_mse"
 ENERGY = "energy_pJ"
 SEED_BOUNDARY_N = 30  # the seed's region 1 / region 2 boundary in Fig. 5b
-
-
-def _save(fig, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
 
 
 def seed_band(ds: xr.Dataset, metric: str, lo: float = 0.10, hi: float = 0.90):
@@ -257,7 +240,7 @@ def fig_error_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
                       f"within 10 % of the plateau from N = {boundary} on", fontsize=9)
     axes[1].set_xlabel("N (neurons)")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_energy_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
@@ -297,4 +280,4 @@ def fig_energy_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
     ax.legend(loc="upper left", fontsize=7)
     ax.set_title(f"{ds.attrs.get('scenario', '')}: energy vs N", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
