@@ -17,6 +17,18 @@ C_SPIKES = 0
 C_LEARN_SUBSTEPS = 1
 
 
+@njit(cache=True, inline="always")
+def _tanh(x):
+    """tanh through one exp (about twice as fast as libm's tanh here); absolute error
+    below 3e-16, which is all that matters for a basis function entering linearly."""
+    if x > 20.0:
+        return 1.0
+    if x < -20.0:
+        return -1.0
+    e = np.exp(2.0 * x)
+    return (e - 1.0) / (e + 1.0)
+
+
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"}, error_model="numpy", nogil=True)
 def run_steps(
     n0, n1, substeps, h, lam, incr, spike_rule, max_greedy, basis_mode, u_scale,
@@ -81,6 +93,9 @@ def run_steps(
     Fc = np.zeros(N)
     acc = np.zeros(N)  # sum over sub-steps of h * D^T e (state mode, lazy rank-1 update)
     z = np.zeros(N)
+    gpend = np.zeros(N)  # rate mode: eta h D^T e of the previous sub-step, not yet applied
+    psi_prev = np.zeros(Nb)
+    pending = False
 
     for n in range(n0, n1):
         # ---- read-out (1) and the state the sub-steps start from
@@ -133,12 +148,22 @@ def run_steps(
             # ---- dendritic basis and slow input Omega_s psi
             if basis_mode == BASIS_RATE:
                 for b in range(Nb):
-                    psi[b] = np.tanh(y[b] + theta[b])
+                    psi[b] = _tanh(y[b] + theta[b])
+                # one pass over Omega_s: the previous sub-step's update (10), deferred to here,
+                # then the slow input with the new basis
                 for i in range(N):
                     s_ = 0.0
-                    for b in range(Nb):
-                        s_ += Omega_s[i, b] * psi[b]
+                    if pending:
+                        g = gpend[i]
+                        for b in range(Nb):
+                            w = Omega_s[i, b] + g * psi_prev[b]
+                            Omega_s[i, b] = w
+                            s_ += w * psi[b]
+                    else:
+                        for b in range(Nb):
+                            s_ += Omega_s[i, b] * psi[b]
                     I_s[i] = s_
+                pending = False
             # ---- error projection D^T e = D^T u - D^T D r
             if teach:
                 for i in range(N):
@@ -153,10 +178,12 @@ def run_steps(
             if learn:
                 counters[C_LEARN_SUBSTEPS] += 1
                 if basis_mode == BASIS_RATE:
+                    # applied at the start of the next sub-step (or the end of the step)
                     for i in range(N):
-                        g = eta * h * DTe[i]
-                        for b in range(Nb):
-                            Omega_s[i, b] += g * psi[b]
+                        gpend[i] = eta * h * DTe[i]
+                    for b in range(Nb):
+                        psi_prev[b] = psi[b]
+                    pending = True
                 else:
                     # psi is fixed over the control step: Omega_s psi moves by eta h |psi|^2 D^T e
                     for i in range(N):
@@ -212,6 +239,12 @@ def run_steps(
                 g = eta * acc[i]
                 for b in range(Nb):
                     Omega_s[i, b] += g * psi[b]
+        if pending:  # rate mode: the last sub-step's update
+            for i in range(N):
+                g = gpend[i]
+                for b in range(Nb):
+                    Omega_s[i, b] += g * psi_prev[b]
+            pending = False
         for b in range(Nb):
             rec_omega_row[n, b] = Omega_s[0, b]
         for j in range(m):
