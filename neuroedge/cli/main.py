@@ -111,6 +111,8 @@ def autonomy_cmd(
     schedule: str = typer.Option("teach", "--schedule",
                                  help="before the cut: teach (every step) or cut (seed checks)"),
     nengo: bool = typer.Option(True, "--nengo/--no-nengo", help="include Nengo PES if installed"),
+    set_: list[str] = typer.Option([], "--set",
+                                   help="override a key of the state network's scenario"),
     out: Path | None = typer.Option(None, "--out", help="output folder"),
 ) -> None:
     """Cut the link at T; compare a cloud-only plant, the seed's network, the state network
@@ -118,6 +120,7 @@ def autonomy_cmd(
     from rich.progress import Progress
 
     from neuroedge.experiments import autonomy as au
+    from neuroedge.experiments.scenario import parse_set
 
     designs = tuple(design) or ("live", "rehearsal", "probe")
     out = out or Path("results") / f"autonomy-{scenario}"
@@ -125,6 +128,7 @@ def autonomy_cmd(
         task = bar.add_task("autonomy", total=None)
         records, examples = au.compare(
             scenario, cut, designs=designs, seeds=seeds, schedule=schedule, nengo=nengo,
+            overrides=parse_set(set_),
             progress=lambda d, n, what: bar.update(task, completed=d, total=n,
                                                    description=what))
     out.mkdir(parents=True, exist_ok=True)

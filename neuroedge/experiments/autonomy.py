@@ -81,7 +81,8 @@ def cloud_only(base, cut: float) -> tuple[dict, dict]:
 
 
 def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe"), seeds=10,
-            schedule: str = "teach", nengo: bool = True, progress=None) -> tuple[list, dict]:
+            schedule: str = "teach", nengo: bool = True, progress=None,
+            overrides: dict | None = None) -> tuple[list, dict]:
     """Run every controller and design over ``seeds`` seeds with the link cut at ``cut`` s.
 
     Parameters
@@ -92,6 +93,8 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     schedule : {"teach", "cut"}
         Before the cut the state network is taught at every step (``teach``) or with the
         seed's periodic checks (``cut``).
+    overrides : dict, optional
+        Scenario keys to change in the state network's scenario (e.g. ``network.N``).
 
     Returns the records (one per controller, design and seed) and example trajectories
     (seed 0) for the figure.
@@ -118,7 +121,7 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     k_ramp = [cut / 2, cut]
     for d in designs:
         ov = {"teaching.design": d, "link.schedule": f"{schedule}:{cut}",
-              "network.k_anneal": k_ramp}
+              "network.k_anneal": k_ramp, **(overrides or {})}
         if d == "probe":
             ov["simulation.cloud"] = "measured"
         jobs.append(("state-network", d, companion, ov))

@@ -1,0 +1,106 @@
+"""Edge autonomy: teaching designs, the cut, the comparison command."""
+
+import json
+
+import numpy as np
+import pytest
+
+import neuroedge as ne
+from neuroedge.cli.main import main
+from neuroedge.experiments import autonomy as au
+from neuroedge.link.messages import Kind
+
+SHORT = {"simulation.duration": 4.0}
+
+
+def test_the_network_never_reads_the_controller_gain_or_model():
+    """An opaque controller (a closure: no K, A or B to read) gives the same edge behaviour as
+    the LQR object with the same u."""
+    lqr = ne.LQRController([[0, 1], [-2, 0]], [[0], [1]], np.eye(2), np.eye(1))
+    K = lqr.K.copy()
+
+    def opaque(x, t):
+        return -(K @ x)
+
+    a = ne.run("linear-autonomy", overrides=SHORT)
+    b = ne.run("linear-autonomy", controller=opaque, overrides=SHORT)
+    np.testing.assert_allclose(a.records.u_hat, b.records.u_hat, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(a.records.spikes, b.records.spikes)
+
+
+def test_rehearsal_episodes_are_messages_and_the_cut_stops_all_traffic():
+    ov = {**SHORT, "teaching.design": "rehearsal", "teaching.episodes": 3,
+          "teaching.episode_duration": 5.0, "teaching.sample_hz": 2.0,
+          "link.schedule": "teach:2.0", "network.k_anneal": [1.0, 2.0]}
+    res = ne.run("linear-autonomy", overrides=ov)
+    s = res.summary
+    assert s["rehearsal_messages"] == 3 * 11  # 0..5 s at 2 Hz, both ends
+    assert s["rehearsal_spikes"] > 0 and s["spikes"] == s["spikes_live"] + s["rehearsal_spikes"]
+    assert s["energy_pJ"] == pytest.approx(23.6 * s["spikes"])
+    # every rehearsal sample is a down message; the live stream stops at the cut (step 200)
+    assert s["messages_down"] == 33 + 200
+    log = res.dataset.messages_down.values
+    assert log[200:].sum() == 0
+    assert s["rehearsal_weight_updates"] > 0
+
+
+def test_probe_design_needs_the_measured_cloud_and_probes_only_while_taught():
+    with pytest.raises(ne.NeuroedgeError, match="measured"):
+        ne.run("linear-autonomy", overrides={**SHORT, "teaching.design": "probe"})
+    ov = {**SHORT, "teaching.design": "probe", "simulation.cloud": "measured",
+          "link.schedule": "teach:2.0", "network.k_anneal": [1.0, 2.0]}
+    res = ne.run("linear-autonomy", overrides=ov)
+    rec = res.records
+    # the plant's input differs from the network's output exactly while taught
+    plant = ne.LTIPlant([[0, 1], [-2, 0]], [[0], [1]], 0.01, [5, 2])
+    u_in = np.array([np.linalg.lstsq(plant.Bd, rec.x[i + 1] - plant.Ad @ rec.x[i],
+                                     rcond=None)[0] for i in range(rec.t.size)])
+    probe = u_in - rec.u_applied
+    assert np.abs(probe[:200]).max() > 0.1
+    np.testing.assert_allclose(probe[200:], 0, atol=1e-9)
+    assert res.summary["messages_up"] >= 200  # a state message per taught step
+
+
+def test_cloud_only_holds_the_last_u():
+    base = ne.load_scenario("linear")
+    s, tr = au.cloud_only(base, 3.0)
+    np.testing.assert_array_equal(tr["u_hat"][300:], np.repeat(tr["u"][299:300], 700, axis=0))
+    assert s["messages_down"] == 300 and s["spikes"] == 0
+
+
+def test_compare_skips_nengo_cleanly_when_missing(monkeypatch, tmp_path):
+    from neuroedge.peers import nengo_pes
+
+    monkeypatch.setattr(nengo_pes, "available", lambda: False)
+    recs, ex = au.compare("linear", 3.0, designs=("live",), seeds=2, nengo=True)
+    ctrls = {r["controller"] for r in recs}
+    assert ctrls == {"cloud-only", "seed-network", "state-network"}
+    assert len(recs) == 3 * 2
+    for r in recs:
+        assert set(au.KEYS) <= set(r)
+
+
+def test_autonomy_cli_writes_the_table(tmp_path):
+    out = tmp_path / "a"
+    rc = main(["autonomy", "linear", "--cut", "3", "--seeds", "1", "--design", "live",
+               "--no-nengo", "--out", str(out)])
+    assert rc == 0
+    recs = json.loads((out / "autonomy.json").read_text())
+    assert {r["controller"] for r in recs} == {"cloud-only", "seed-network", "state-network"}
+    assert (out / "autonomy.png").is_file()
+    for r in recs:
+        for k in ("normalized_control_error_after_cut", "state_deviation_max_after_cut",
+                  "state_deviation_rel_max_after_cut", "spikes", "energy_pJ", "messages_down",
+                  "messages_up", "link_duty_cycle"):
+            assert k in r
+
+
+def test_autonomy_rejects_bad_input(capsys):
+    assert main(["autonomy", "linear", "--cut", "99"]) == 2
+    assert main(["autonomy", "linear", "--cut", "3", "--design", "magic"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(e.startswith("neuroedge: error:") for e in err)
+
+
+def test_rehearsal_message_kind_is_down():
+    assert Kind.REHEARSAL not in ne.link.messages.UP_KINDS
