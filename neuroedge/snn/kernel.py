@@ -63,6 +63,11 @@ def run_steps(
       (state mode, from the plant's measured state, once per control step).
     * (10) ``dOmega_s/dt = eta (D^T e) psi^T``: explicit Euler per sub-step. Row i changes only
       through neuron i's error projection ``(D^T e)_i`` and the presynaptic basis ``psi``.
+      In rate mode a sub-step's update is applied at the start of the next one, in the same
+      pass over ``Omega_s`` that forms ``Omega_s psi`` (the same arithmetic, one memory pass),
+      and flushed at the end of each control step. In state mode ``psi`` is fixed over the
+      control step, so ``Omega_s psi`` moves by ``eta h |psi|^2 D^T e`` per sub-step and the
+      rank-1 update of ``Omega_s`` is applied once at the end of the step (exactly equal).
 
     Spike rule: ``SPIKE_ONE`` lets at most one neuron (the one furthest above threshold) fire
     per sub-step; ``SPIKE_ALL`` fires every neuron above threshold; ``SPIKE_GREEDY`` fires the
