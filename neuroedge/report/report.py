@@ -49,7 +49,7 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict) -> tu
     md = ["# neuroedge: the seed's claims beside our measurements", "", intro, "",
           "| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]
     for c in claims:
-        md.append("| " + " | ".join(fmt(c.get(k, "")).replace("|", "/") for k in COLS) + " |")
+        md.append("| " + " | ".join(fmt(c.get(k, "")).replace("|", "\\|") for k in COLS) + " |")
     md += ["", "## Figures", ""]
     for title, path in rel.items():
         if path.endswith((".png", ".gif")):
