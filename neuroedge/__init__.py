@@ -8,6 +8,7 @@ then controls the plant on its own and calls the cloud only when its error cross
 from neuroedge.control import LQRController, lqr
 from neuroedge.errors import NeuroedgeError
 from neuroedge.experiments import RunResult, Scenario, builtin_names, load_scenario, run
+from neuroedge.experiments.sweep import sweep
 from neuroedge.link import InProcessLink, LinkFaults, Schedule
 from neuroedge.plants import LTIPlant
 from neuroedge.snn import EdgeNetwork, NetworkParams
@@ -16,5 +17,5 @@ __version__ = "0.1.0"
 __all__ = [
     "EdgeNetwork", "InProcessLink", "LQRController", "LTIPlant", "LinkFaults", "NetworkParams",
     "NeuroedgeError", "RunResult", "Scenario", "Schedule", "builtin_names", "load_scenario",
-    "lqr", "run",
+    "lqr", "run", "sweep",
 ]
