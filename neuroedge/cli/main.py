@@ -160,18 +160,18 @@ def autonomy_cmd(
 @app.command("reproduce")
 def reproduce_cmd(
     out: Path = typer.Option(Path("results/reproduce"), "--out", help="output folder"),
-    quick: bool = typer.Option(False, "--quick", help="fewer sizes and seeds (about 2 min)"),
+    quick: bool = typer.Option(False, "--quick", help="fewer sizes and seeds (about 1.5 min)"),
     jobs: int = typer.Option(2, "--jobs", help="parallel jobs for the N-sweep"),
 ) -> None:
     """Every experiment of the seed; report.html, report.md and claims.json beside it.
 
-    The full run (N-sweep 20 sizes x 10 seeds, 12 rendezvous runs, a 150-frame video) takes
-    about 5 minutes on 2 cores; --quick about 2.
+    The full run (two N-sweeps of 20 sizes x 10 seeds, 12 rendezvous runs, a 150-frame
+    video) takes about 2 minutes on 2 cores; --quick about 1.5.
     """
     from neuroedge.experiments.reproduce import reproduce
 
     console.print(f"neuroedge reproduce{' --quick' if quick else ''}: expected duration "
-                  f"{'about 2' if quick else 'about 5'} minutes on 2 cores")
+                  f"{'about 1.5' if quick else 'about 2'} minutes on 2 cores")
     res = reproduce(out, quick=quick, jobs=jobs, progress=console.print)
     table = Table(title="the seed's claims beside ours")
     for col in ("claim", "seed", "ours", "verdict"):
