@@ -101,6 +101,19 @@ def run_steps(
     gpend = np.zeros(N)  # rate mode: eta h D^T e of the previous sub-step, not yet applied
     psi_prev = np.zeros(Nb)
     pending = False
+    # D^T D r and M^T r at the start of the block; kept up to date through leak and spikes
+    for i in range(N):
+        s_ = 0.0
+        for l in range(N):
+            s_ += G[i, l] * r[l]
+        Gr[i] = s_
+    if basis_mode == BASIS_RATE:
+        for b in range(Nb):
+            y[b] = 0.0
+        for i in range(N):
+            ri = r[i]
+            for b in range(Nb):
+                y[b] += M[i, b] * ri
 
     for n in range(n0, n1):
         # ---- read-out (1) and the state the sub-steps start from
@@ -110,11 +123,6 @@ def run_steps(
                 s_ += D[j, i] * r[i]
             uhat[j] = s_
             rec_uapp[n, j] = u_scale * s_
-        for i in range(N):
-            s_ = 0.0
-            for l in range(N):
-                s_ += G[i, l] * r[l]
-            Gr[i] = s_
         teach = taught[n] != 0
         k = k_step[n]
         learn = teach and eta != 0.0
@@ -126,13 +134,7 @@ def run_steps(
                 c_ += D[j, i] * c_in[n, j]
             DTu[i] = s_ / u_scale
             Fc[i] = c_ / u_scale
-        if basis_mode == BASIS_RATE:
-            for b in range(Nb):
-                s_ = 0.0
-                for i in range(N):
-                    s_ += M[i, b] * r[i]
-                y[b] = s_
-        else:
+        if basis_mode == BASIS_STATE:
             for b in range(Nb):
                 s_ = theta[b]
                 for q in range(nx):
