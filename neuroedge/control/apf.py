@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from neuroedge.control.lqr import Policy
-from neuroedge.control.obstacles import SphereObstacle
+from neuroedge.control.obstacles import SphereObstacle, obstacle_list
 from neuroedge.errors import NeuroedgeError
 from neuroedge.plants.lti import as_positive, as_vector
 
@@ -75,13 +75,7 @@ class PotentialFieldController:
         if not callable(nominal):
             raise NeuroedgeError("nominal must be a callable policy u = nominal(x, t)")
         self.nominal = nominal
-        if isinstance(obstacles, SphereObstacle):
-            obstacles = [obstacles]
-        obstacles = list(obstacles)
-        for i, ob in enumerate(obstacles):
-            if not isinstance(ob, SphereObstacle):
-                raise NeuroedgeError(f"obstacles[{i}] must be a SphereObstacle, got {type(ob)}")
-        self.obstacles = obstacles
+        self.obstacles = obstacles = obstacle_list(obstacles)
         self.gain = _positive("gain", gain)
         self.influence_radius = _positive("influence_radius", influence_radius)
         self.u_max = None if u_max is None else _positive("u_max", u_max)

@@ -91,7 +91,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from neuroedge.control.lqr import Policy
-from neuroedge.control.obstacles import SphereObstacle
+from neuroedge.control.obstacles import SphereObstacle, obstacle_list
 from neuroedge.errors import NeuroedgeError
 from neuroedge.plants.lti import as_matrix, as_positive, as_vector
 
@@ -171,13 +171,7 @@ class CBFSafetyFilter:
         if not callable(nominal):
             raise NeuroedgeError("nominal must be a callable policy u = nominal(x, t)")
         self.nominal = nominal
-        if isinstance(obstacles, SphereObstacle):
-            obstacles = [obstacles]
-        obstacles = list(obstacles)
-        for i, ob in enumerate(obstacles):
-            if not isinstance(ob, SphereObstacle):
-                raise NeuroedgeError(f"obstacles[{i}] must be a SphereObstacle, got {type(ob)}")
-        self.obstacles = obstacles
+        self.obstacles = obstacles = obstacle_list(obstacles)
         A = as_matrix("A", A, (None, None))
         n = A.shape[0]
         if A.shape[1] != n or n < 3:

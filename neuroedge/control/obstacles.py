@@ -12,7 +12,7 @@ import numpy as np
 
 from neuroedge.errors import NeuroedgeError
 from neuroedge.plants.cw import cw_closed_form, cw_matrices, mean_motion
-from neuroedge.plants.lti import as_vector
+from neuroedge.plants.lti import as_positive, as_vector
 
 MOTIONS = ("linear", "cw")
 """Accepted values of ``motion`` in :class:`SphereObstacle`."""
@@ -47,13 +47,7 @@ class SphereObstacle:
     def __init__(self, center, radius: float, velocity=(0.0, 0.0, 0.0), motion: str = "linear",
                  n: float | None = None):
         self.center = as_vector("center", center, 3)
-        try:
-            radius = float(radius)
-        except (TypeError, ValueError):
-            raise NeuroedgeError(f"radius must be a number, got {radius!r}") from None
-        if not (np.isfinite(radius) and radius > 0):
-            raise NeuroedgeError(f"radius must be a positive finite number, got {radius}")
-        self.radius = radius
+        self.radius = as_positive("radius", radius)
         self.velocity = as_vector("velocity", velocity, 3)
         if motion not in MOTIONS:
             raise NeuroedgeError(f"motion must be one of {MOTIONS}, got {motion!r}")
@@ -110,3 +104,14 @@ class SphereObstacle:
         return (f"SphereObstacle(center={self.center.tolist()}, radius={self.radius}, "
                 f"velocity={self.velocity.tolist()}, motion={self.motion!r}"
                 + (f", n={self.n}" if self.n is not None else "") + ")")
+
+
+def obstacle_list(obstacles) -> list[SphereObstacle]:
+    """A list of :class:`SphereObstacle` (one obstacle alone is accepted), or an error."""
+    if isinstance(obstacles, SphereObstacle):
+        obstacles = [obstacles]
+    obstacles = list(obstacles)
+    for i, ob in enumerate(obstacles):
+        if not isinstance(ob, SphereObstacle):
+            raise NeuroedgeError(f"obstacles[{i}] must be a SphereObstacle, got {type(ob)}")
+    return obstacles

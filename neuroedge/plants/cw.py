@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from neuroedge.errors import NeuroedgeError
-from neuroedge.plants.lti import LTIPlant, as_vector
+from neuroedge.plants.lti import LTIPlant, as_positive, as_vector
 
 MU_EARTH_KM3S2 = 398600.0
 """Earth's gravitational parameter used by the seed (Table 2), km^3/s^2."""
@@ -40,13 +40,7 @@ CW_VARIANTS = ("hill", "seed-printed")
 
 
 def _check_n(n) -> float:
-    try:
-        n = float(n)
-    except (TypeError, ValueError):
-        raise NeuroedgeError(f"n (mean motion) must be a number, got {n!r}") from None
-    if not (np.isfinite(n) and n > 0):
-        raise NeuroedgeError(f"n (mean motion) must be a positive finite number, got {n}")
-    return n
+    return as_positive("n (mean motion)", n)
 
 
 def mean_motion(mu_earth_km3s2: float = MU_EARTH_KM3S2,
