@@ -113,9 +113,12 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
          f"{n_seeds} seeds, {jobs} jobs")
     t0 = time.perf_counter()
     sweeps = {}
-    for label, ov in {"seed": {}, "always": {"link.schedule": "always"}}.items():
+    plans = {"seed": {}, "always": {"link.schedule": "always"}, "seed-eta0": {"network.eta": 0.0}}
+    for label, ov in plans.items():
         d = out / f"sweep-{label}"
         sweeps[label] = sweep("linear", grid, n_seeds, overrides=ov, jobs=jobs, out=d)
+        if label == "seed-eta0":
+            continue  # its numbers go into the claims rows
         figures[f"Fig. 5b (normalized error and MSE against N, {label} schedule)"] = (
             sf.fig_error_vs_N(sweeps[label], d / "fig5b_error_vs_N.png"))
         figures[f"Fig. 5c (energy against N, {label} schedule)"] = sf.fig_energy_vs_N(
@@ -163,7 +166,7 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool) -> list[dict]:
     """One record per quantitative claim of the seed."""
     from neuroedge.report.sweep_figures import reduction, region_boundary
 
-    sw, swa = sweeps["seed"], sweeps["always"]
+    sw, swa, sw0 = sweeps["seed"], sweeps["always"], sweeps["seed-eta0"]
     C = []
     s, s0 = wr["seed"]
     a, a0 = wr["always"]
@@ -201,21 +204,30 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool) -> list[dict]:
     red_mse = reduction(sw, "control_mse", n_lo, n_to)
     red_a = reduction(swa, "normalized_control_error", n_lo, n_to)
     red_a_mse = reduction(swa, "control_mse", n_lo, n_to)
+    def sweep_ctx(n):
+        med = lambda d, k: float(d[k].sel(N=n).median())  # noqa: E731
+        return {"link_duty_cycle": med(sw, "link_duty_cycle"),
+                "normalized_control_error": med(sw, "normalized_control_error"),
+                "normalized_control_error_eta0": med(sw0, "normalized_control_error"),
+                "spikes_eta0": med(sw0, "spikes"), "energy_pJ_eta0": med(sw0, "energy_pJ")}
+
     C.append(claim(
         "normalized tracking error falls 96 % from N = 5 to 30", -96.0, 100 * red,
         _verdict(100 * red, -96.0, 0.05),
         f"Median over seeds, seed schedule (MSE: {100 * red_mse:.0f} %): the error is set by "
         "the steps without the teacher, where the learned weights do not carry the network, "
         f"whatever N. With the teacher every step: {100 * red_a:.0f} % ({100 * red_a_mse:.0f} "
-        "% in MSE). The seed's -96 % also depends on which error it means.",
-        link_duty_cycle=float(np.nanmedian(sw["link_duty_cycle"].values))))
+        "% in MSE). The seed's -96 % also depends on which error it means. Context columns: "
+        f"N = {n_to}; with eta = 0 the N = {n_lo} -> {n_to} change is "
+        f"{100 * reduction(sw0, 'normalized_control_error', n_lo, n_to):.0f} %.",
+        **sweep_ctx(n_to)))
     nb, nb_a = region_boundary(sw), region_boundary(swa)
     C.append(claim(
         "error plateaus beyond N = 30 (region 1 / region 2 boundary)", 30, nb,
         "reproduced" if abs(nb - 30) <= 10 else "differs",
         "Boundary: the smallest N from which every median error is within 10 % of the plateau "
-        f"(median over the largest third of N); seed schedule {nb}, teacher always {nb_a}.",
-        link_duty_cycle=float(np.nanmedian(sw["link_duty_cycle"].values))))
+        f"(median over the largest third of N); seed schedule {nb}, teacher always {nb_a}, "
+        f"eta = 0 {region_boundary(sw0)}. Context columns: N = {n_to}.", **sweep_ctx(n_to)))
     # rendezvous
     free_energy = rv["rendezvous"]["seed"][0]["energy_pJ"]
     for name in RENDEZVOUS:
