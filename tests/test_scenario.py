@@ -189,3 +189,11 @@ def test_dataset_labels(linear_run):
     assert ds.attrs["network.N"] == 30 and ds.attrs["link.schedule"] == "seed"
     assert ds.attrs["scenario"] == "linear"
     np.testing.assert_array_equal(ds.omega_s_row0.values[-1], ds.omega_s.values[0])
+
+
+def test_a_builtin_name_wins_over_a_folder_of_the_same_name(tmp_path, monkeypatch):
+    from neuroedge.experiments.scenario import load_scenario
+
+    (tmp_path / "linear").mkdir()  # e.g. an output folder left by `neuroedge run --out linear`
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario("linear").name == "linear"

@@ -69,7 +69,8 @@ def run_cmd(
     N: int | None = typer.Option(None, "--N", help="number of neurons"),
     seed: int | None = typer.Option(None, "--seed", help="random seed of the network"),
     eta: float | None = typer.Option(None, "--eta", help="learning rate (0: plasticity off)"),
-    link: str | None = typer.Option(None, "--link", help="schedule: seed, always or cut:T"),
+    link: str | None = typer.Option(None, "--link",
+                                     help="schedule: seed, always, cut:T or teach:T"),
     set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
     scenario_file: Path | None = typer.Option(
         None, "--scenario", help="scenario TOML file (takes the place of SCENARIO)"),

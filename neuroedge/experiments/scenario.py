@@ -85,12 +85,12 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
         Dotted keys to replace, e.g. ``{"network.N": 50, "link.schedule": "always"}``.
     """
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
+    names = builtin_names()
+    if p.suffix == ".toml" or (str(name_or_path) not in names and p.exists()):
         if not p.is_file():
             raise NeuroedgeError(f"scenario file {str(p)!r} does not exist")
         raw = _read_toml(p.read_text(), str(p))
     else:
-        names = builtin_names()
         if str(name_or_path) not in names:
             raise NeuroedgeError(
                 f"unknown scenario {str(name_or_path)!r}; built-in: {', '.join(names)}"
