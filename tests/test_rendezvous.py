@@ -87,3 +87,13 @@ def test_animate_refuses_an_incomplete_run(tmp_path, capsys):
     assert main(["animate", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no complete run" in err[0]
+
+
+def test_animation_as_mp4_when_imageio_ffmpeg_is_installed(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    out = tmp_path / "run"
+    assert main(["run", "rendezvous-moving", "--set", "simulation.duration=2",
+                 "--no-figures", "--out", str(out)]) == 0
+    assert main(["animate", str(out), "--frames", "6", "--format", "mp4"]) == 0
+    data = (out / "animation.mp4").read_bytes()
+    assert len(data) > 1000 and data[4:8] == b"ftyp"  # an MP4 container
