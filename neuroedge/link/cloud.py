@@ -41,14 +41,17 @@ class CloudService:
         x = np.empty((n + 1, x0.size))
         u = np.empty((n, m))
         x[0] = x0
+        Ad, Bd, dt, policy = self.Ad, self.Bd, self.dt, self.policy
         for i in range(n):
-            ui = np.asarray(self.policy(x[i], i * self.dt), dtype=float).reshape(-1)
+            ui = np.asarray(policy(x[i], i * dt), dtype=float).reshape(-1)
             if ui.size != m:
                 raise NeuroedgeError(f"the controller returned {ui.size} inputs, expected {m}")
-            if not np.all(np.isfinite(ui)):
-                raise NeuroedgeError(f"the controller returned a non-finite u at t={i * self.dt}")
             u[i] = ui
-            x[i + 1] = self.Ad @ x[i] + self.Bd @ ui
+            x[i + 1] = Ad @ x[i] + Bd @ ui
+        bad = ~np.isfinite(u).all(axis=1)  # checked once, after the loop (NaN propagates)
+        if bad.any():
+            raise NeuroedgeError(
+                f"the controller returned a non-finite u at t={np.argmax(bad) * dt:g}")
         return x, u
 
     def episodes(self, x0s: np.ndarray, duration: float, sample_dt: float):
