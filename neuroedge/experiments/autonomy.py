@@ -20,7 +20,7 @@ from neuroedge.experiments.build import build_controller, build_obstacles, build
 from neuroedge.experiments.metrics import normalized_error, obstacle_metrics
 from neuroedge.experiments.run import run
 from neuroedge.experiments.scenario import builtin_names, load_scenario
-from neuroedge.io import save_figure, write_json  # noqa: F401 (write_json: API)
+from neuroedge.io import save_figure
 from neuroedge.link import CloudService
 
 KEYS = (

@@ -70,13 +70,13 @@ def summarize(*, scenario, rec, u_eval, x_ref, net, link, wall_s, energy_model) 
         "taught_fraction": float(np.mean(taught)),
         "learning_windows": count_windows(taught),
         "checks": int(rec.checks.sum()),
-        "weight_updates": int(net.counters[1]),
-        "synapse_updates": int(net.counters[1]) * N * Nb,
+        "weight_updates": net.learning_substeps,
+        "synapse_updates": net.learning_substeps * N * Nb,
         "wall_s": wall_s,
     }
     s.update(energy_report(
         energy_model, spikes=spikes, N=N, Nb=Nb, m=m, nx=rec.x.shape[1], steps=n,
-        substeps=substeps, learn_substeps=int(net.counters[1]), basis_input=p.basis_input,
+        substeps=substeps, learn_substeps=net.learning_substeps, basis_input=p.basis_input,
         bytes_total=stats.bytes_up + stats.bytes_down,
     ))
     s["radio_over_spike_energy"] = (

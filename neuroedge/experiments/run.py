@@ -107,8 +107,8 @@ def run(
     try:
         if tp.design == "rehearsal":
             phase = rehearse(net, lk, cloud, tp, x0, scn.network.seed)
-        spikes_rehearsal = int(net.counters[0])
-        net.counters[:] = 0
+        spikes_rehearsal = net.spike_count
+        net.counters[:] = 0  # the live run's counts start here
         probe = (probe_signal(tp, n_steps, dt, cloud.u_ref, scn.network.seed)
                  if tp.design == "probe" else None)
         t_live = time.perf_counter()

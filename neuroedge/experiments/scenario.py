@@ -173,14 +173,7 @@ def from_dict(raw: dict) -> Scenario:
     if cloud not in CLOUD_MODES:
         raise NeuroedgeError(f"simulation.cloud must be one of {CLOUD_MODES}, got {cloud!r}")
 
-    net = dict(raw["network"])
-    for key in ("state_scale", "k_anneal"):
-        if key in net and net[key] is not None:
-            net[key] = _numbers("network", key, net[key])
-    try:
-        network = NetworkParams(**net)
-    except (TypeError, ValueError) as exc:
-        raise NeuroedgeError(f"network: {exc}") from None
+    network = _params(NetworkParams, "network", raw["network"], ("state_scale", "k_anneal"))
 
     link = raw["link"]
     schedule = Schedule.parse(
@@ -199,10 +192,7 @@ def from_dict(raw: dict) -> Scenario:
         latency_steps=link.get("latency_steps", 0),
         outages=tuple(_numbers("link", "outages", w) for w in outages),
     )
-    try:
-        energy = EnergyModel(**raw.get("energy", {}))
-    except TypeError as exc:
-        raise NeuroedgeError(f"energy: {exc}") from None
+    energy = _params(EnergyModel, "energy", raw.get("energy", {}))
     for k, v in energy.as_dict().items():
         _number("energy", k, v, positive=True)
 
@@ -212,14 +202,8 @@ def from_dict(raw: dict) -> Scenario:
     x0 = np.asarray(plant["x0"], dtype=float) if _is_numeric_list(plant["x0"]) else None
     if x0 is None or not np.all(np.isfinite(x0)):
         raise NeuroedgeError(f"plant.x0 must be a list of finite numbers, got {plant['x0']!r}")
-    teach = dict(raw.get("teaching", {}))
-    for key in ("state_range", "probe_freqs"):
-        if key in teach and teach[key] is not None:
-            teach[key] = _numbers("teaching", key, teach[key])
-    try:
-        teaching = TeachingParams(**teach)
-    except (TypeError, ValueError) as exc:
-        raise NeuroedgeError(f"teaching: {exc}") from None
+    teaching = _params(TeachingParams, "teaching", raw.get("teaching", {}),
+                       ("state_range", "probe_freqs"))
     obstacles = raw.get("obstacles", [])
     if not isinstance(obstacles, list):
         raise NeuroedgeError(f"obstacles must be a list of [[obstacles]] tables, got {obstacles!r}")
@@ -242,6 +226,19 @@ def from_dict(raw: dict) -> Scenario:
         teaching=teaching,
         raw=copy.deepcopy(raw),
     )
+
+
+def _params(cls, sec: str, table: dict, list_keys: tuple[str, ...] = ()):
+    """Build a validated parameter dataclass from a scenario table; list fields become tuples
+    of finite numbers; any error names the section."""
+    table = dict(table)
+    for key in list_keys:
+        if table.get(key) is not None:
+            table[key] = _numbers(sec, key, table[key])
+    try:
+        return cls(**table)
+    except (TypeError, ValueError) as exc:
+        raise NeuroedgeError(f"{sec}: {exc}") from None
 
 
 def _numbers(sec: str, key: str, v) -> tuple[float, ...]:

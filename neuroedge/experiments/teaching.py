@@ -118,7 +118,7 @@ def rehearse(net, link, cloud, tp: TeachingParams, x0: np.ndarray, seed: int) ->
     n = int(round(tp.episode_duration / dt))
     grid = np.arange(n) * dt
     m, nx = us.shape[2], xs.shape[2]
-    spikes0, learn0 = int(net.counters[0]), int(net.counters[1])
+    spikes0, learn0 = net.spike_count, net.learning_substeps
     rec = allocate(n, nx, m, net.params.N, net.params.nb, dt, xs[0, 0])
     kv = rec.kernel_view()
     k_step = np.full(n, float(tp.rehearsal_k))
@@ -147,8 +147,8 @@ def rehearse(net, link, cloud, tp: TeachingParams, x0: np.ndarray, seed: int) ->
         "rehearsal_episodes": int(xs.shape[0]),
         "rehearsal_messages": int(xs.shape[0] * ts.size),
         "rehearsal_samples_delivered": delivered,
-        "rehearsal_spikes": int(net.counters[0]) - spikes0,
-        "rehearsal_weight_updates": int(net.counters[1]) - learn0,
+        "rehearsal_spikes": net.spike_count - spikes0,
+        "rehearsal_weight_updates": net.learning_substeps - learn0,
         "rehearsal_steps": int(xs.shape[0]) * n,
         "rehearsal_wall_s": time.perf_counter() - t_start,
     }

@@ -212,6 +212,16 @@ class EdgeNetwork:
         self.h = self.dt / p.effective_substeps
         self.counters = np.zeros(2, dtype=np.int64)
 
+    @property
+    def spike_count(self) -> int:
+        """Spikes emitted so far (all neurons)."""
+        return int(self.counters[K.C_SPIKES])
+
+    @property
+    def learning_substeps(self) -> int:
+        """Sub-steps at which eq. (10) was applied (each updates all N x Nb slow weights)."""
+        return int(self.counters[K.C_LEARN_SUBSTEPS])
+
     def readout(self) -> np.ndarray:
         """``u_hat = u_s D r`` now (eq. 1)."""
         return self.params.output_scale * (self.D @ self.r)

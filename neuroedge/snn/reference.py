@@ -10,7 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from neuroedge.snn.kernel import BASIS_RATE, SPIKE_ALL, SPIKE_ONE
+from neuroedge.snn.kernel import (
+    BASIS_RATE,
+    C_LEARN_SUBSTEPS,
+    C_SPIKES,
+    SPIKE_ALL,
+    SPIKE_ONE,
+)
 
 
 def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in, rec,
@@ -41,13 +47,16 @@ def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in
                 drive = drive + k_step[n] * (D.T @ e)
             V[:] = dec * V + phi * drive  # eq. (9) between spikes
             if teach and eta != 0.0:
-                net.counters[1] += 1
+                net.counters[C_LEARN_SUBSTEPS] += 1
                 Os += eta * h * np.outer(D.T @ e, psi)  # eq. (10)
             r *= dec  # eq. (2)
             z = V - T
-            if rule == SPIKE_ALL:
-                fire = np.flatnonzero(z > 0)
-            else:
+            if rule == SPIKE_ALL:  # every neuron above threshold, all at once
+                fire = list(np.flatnonzero(z > 0))
+                for i in fire:
+                    V -= a * Of[:, i]
+                    r[i] += a
+            else:  # one, or greedy: each reset is felt before the next choice
                 fire = []
                 while len(fire) < (1 if rule == SPIKE_ONE else max_greedy):
                     i = int(np.argmax(z))
@@ -57,17 +66,9 @@ def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in
                     V -= a * Of[:, i]
                     r[i] += a
                     z = V - T
-                fire = np.asarray(fire, dtype=int)
-                # resets already applied
-                for i in fire:
-                    rec["spikes"][n, i] += 1
-                net.counters[0] += fire.size
-                continue
             for i in fire:
-                V -= a * Of[:, i]
-                r[i] += a
                 rec["spikes"][n, i] += 1
-            net.counters[0] += fire.size
+            net.counters[C_SPIKES] += len(fire)
         rec["omega_row"][n] = Os[0]
         rec["u_hat"][n] = us * (D @ r)  # the reproduction of u at the end of step n
         if lti:
