@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from neuroedge.errors import NeuroedgeError
+from neuroedge.experiments.monitor import EXIT_DIVERGED
 from neuroedge.io import write_json
 
 app = typer.Typer(
@@ -77,7 +78,8 @@ def run_cmd(
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the figures"),
 ) -> None:
-    """Run one scenario; print a summary; write result.nc, summary.json and figures."""
+    """Run one scenario; print a summary and its verdict; write result.nc, summary.json and
+    figures. Exit code 3 when the verdict is ``diverged`` (after writing the results)."""
     from neuroedge.experiments.run import run
     from neuroedge.experiments.scenario import load_scenario, parse_set
 
@@ -100,6 +102,22 @@ def run_cmd(
                   f"link={scn.schedule}, eta={scn.network.eta}")
     console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
                                                                      else ""))
+    print_verdict(res.summary)
+    if res.summary.get("verdict") == "diverged":
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+def print_verdict(summary: dict) -> None:
+    """One line: the run's verdict, with what the monitor did (a warning unless ``ok``)."""
+    v = summary.get("verdict", "?")
+    events = summary.get("monitor_events") or []
+    what = "; ".join(f"{e['reason']} at {e['t']:g} s -> {e.get('action', '-')}" for e in events)
+    extra = f" (monitor: {what})" if what else ""
+    if summary.get("ended_at_s") is not None and summary.get("verdict") == "diverged":
+        extra += f"; the run ended at {summary['ended_at_s']:g} s"
+    style = "green" if v == "ok" else ("yellow" if v in ("degraded", "not-ready") else "red")
+    prefix = "verdict" if v == "ok" else "warning: verdict"
+    console.print(f"[{style}]{prefix}: {v}[/{style}]{extra}")
 
 
 @app.command("autonomy")
@@ -223,7 +241,7 @@ _register_sweep(app)
 def main(argv: list[str] | None = None) -> int:
     """Entry point: bad input becomes one line on stderr and exit code 2."""
     try:
-        app(args=argv, standalone_mode=False)
+        rc = app(args=argv, standalone_mode=False)  # click returns the code of typer.Exit
     except NeuroedgeError as exc:
         print(f"neuroedge: error: {exc}", file=sys.stderr)
         return 2
@@ -238,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Abort:
         print("neuroedge: aborted", file=sys.stderr)
         return 130
-    return 0
+    return rc if isinstance(rc, int) else 0
 
 
 def entry() -> None:

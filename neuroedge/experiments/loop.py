@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from neuroedge.experiments.monitor import Monitor, first_nonfinite
 from neuroedge.link.base import Link
 from neuroedge.link.schedule import Schedule
 from neuroedge.snn.network import EdgeNetwork
@@ -32,6 +33,23 @@ class Records:
     k: np.ndarray  # (n,) feedback gain in force
     spikes: np.ndarray  # (n, N) spikes per neuron and step
     omega_row: np.ndarray  # (n, Nb) first row of Omega_s at the end of each step
+    n_end: int = -1  # steps actually run (< n when the run ended early: diverged)
+    safe_from: int | None = None  # first step in the edge's safe mode
+
+    @property
+    def n_run(self) -> int:
+        return self.t.size if self.n_end < 0 else self.n_end
+
+    def truncated(self) -> Records:
+        """The records of the steps actually run (all of them unless the run ended early)."""
+        n = self.n_run
+        if n == self.t.size:
+            return self
+        return Records(
+            t=self.t[:n], x=self.x[:n + 1], u_hat=self.u_hat[:n], u_applied=self.u_applied[:n],
+            u_teacher=self.u_teacher[:n], taught=self.taught[:n], received=self.received[:n],
+            checks=self.checks[:n], k=self.k[:n], spikes=self.spikes[:n],
+            omega_row=self.omega_row[:n], n_end=n, safe_from=self.safe_from)
 
     def kernel_view(self) -> dict:
         return {"x": self.x, "u_hat": self.u_hat, "u_applied": self.u_applied,
@@ -54,6 +72,7 @@ def allocate(n: int, nx: int, m: int, N: int, Nb: int, dt: float, x0) -> Records
 def closed_loop(
     net: EdgeNetwork, plant, link: Link, schedule: Schedule, *, n_steps: int, dt: float,
     e_th: np.ndarray, cloud_mode: str, k_anneal=None, progress=None, u_probe=None,
+    monitor: Monitor | None = None, safe_mode: str = "zero", stop=None,
 ) -> Records:
     """Run the edge network on ``plant`` for ``n_steps`` control steps.
 
@@ -74,6 +93,21 @@ def closed_loop(
     u_probe : ndarray (n_steps, m), optional
         Probing input added to the plant's input at taught steps (the ``probe`` teaching
         design); the plant is then stepped from Python.
+    monitor : Monitor, optional
+        The edge's divergence monitor: it learns the envelope at taught steps and reviews
+        the state whenever the edge drives the plant with no check scheduled (after the cut);
+        on an event the edge asks the cloud back while the link is up, else it enters
+        ``safe_mode``. Under the seed's schedule its periodic checks are the monitor.
+    safe_mode : {"zero", "hold"}
+    stop : callable, optional
+        ``stop(x_block, n0) -> index or None``: the simulator's end of a failed run (the
+        first state, counted from ``n0``, that is non-finite or too far from the cloud's
+        path). The run ends before it: ``rec.n_end`` is the number of steps run.
+
+    Returns
+    -------
+    Records
+        Full-length arrays; ``rec.truncated()`` keeps the steps actually run.
     """
     m, nx = net.m, net.n_states
     rec = allocate(n_steps, nx, m, net.params.N, net.params.nb, dt, plant.state)
@@ -102,6 +136,7 @@ def closed_loop(
             net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
                     taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
             plant.state = rec.x[n1].copy()
+            after_block(n0, n1, teach)
             return
         for n in range(n0, n1):
             rec.x[n] = plant.state
@@ -115,6 +150,58 @@ def closed_loop(
             u_in = rec.u_applied[n] if (u_probe is None or not rec.taught[n]) else (
                 rec.u_applied[n] + u_probe[n])
             rec.x[n + 1] = plant.step(u_in)
+        after_block(n0, n1, teach)
+
+    def after_block(n0: int, n1: int, teach: bool) -> None:
+        check_stop(n0, n1)
+        if monitor is not None and teach:
+            seen = rec.taught[n0:n1] > 0
+            monitor.taught(rec.x[n0:n1][seen])
+
+    def check_stop(n0: int, n1: int) -> None:
+        """The states x[n0+1 .. n1] just computed: end the run before the first bad one."""
+        xb = rec.x[n0 + 1:n1 + 1]
+        j = stop(xb, n0 + 1) if stop is not None else first_nonfinite(xb)
+        if j is not None:
+            rec.n_end = n0 + j  # steps [0, n0 + j) ran; x[n0 + j + 1] is the first bad state
+            raise _RunEnded
+
+    def run_auto(n0: int, n1: int) -> int:
+        """Autonomous steps [n0, n1) under the monitor. Returns the step reached: < n1 when
+        the monitor asked the cloud back (link up); on an event with the link down the edge
+        enters its safe mode for the rest of the run."""
+        if monitor is None or not monitor.params.monitor:
+            run_block(n0, n1, False)
+            return n1
+        every = monitor.params.monitor_every
+        c0 = n0
+        while c0 < n1:
+            c1 = min(c0 + every, n1)
+            run_block(c0, c1, False)
+            if monitor.review(rec.x[c0 + 1:c1 + 1], c0 + 1, dt) is not None:
+                if cut is None or c1 < cut:
+                    monitor.acted("cloud")
+                    return c1
+                monitor.acted(f"safe-mode:{safe_mode}")
+                run_safe(c1)
+                return n_steps
+            c0 = c1
+        return n1
+
+    def run_safe(n0: int) -> None:
+        """The edge's safe mode from step n0 to the end: u = 0 or the last u held."""
+        rec.safe_from = n0
+        u = (rec.u_applied[n0 - 1].copy() if safe_mode == "hold" and n0 > 0
+             else np.zeros(m))
+        if lti:
+            plant.state = rec.x[n0].copy()
+        every = monitor.params.monitor_every if monitor is not None else 10
+        for c0 in range(n0, n_steps, every):
+            c1 = min(c0 + every, n_steps)
+            for n in range(c0, c1):
+                rec.u_applied[n] = rec.u_hat[n] = u
+                rec.x[n + 1] = plant.step(u)
+            check_stop(c0, c1)
 
     def above_threshold(u, sent: int, n: int) -> bool:
         uh = net.readout() if sent == n else rec.u_applied[sent]
@@ -150,50 +237,60 @@ def closed_loop(
         rec.received[n] = 1
         return above_threshold(u, max(n - L, 0), n), u
 
-    n = 0
-    teaching = False
-    while n < n_steps:
-        if cut is not None and n >= cut:
-            run_block(n, n_steps, False)  # the link is gone: nothing is sent any more
-            n = n_steps
-            break
-        stop = min(cut, n_steps) if (cut is not None and cut > n) else n_steps
-        if schedule.teaches_every_step:
-            if not teaching:
-                link.subscribe(n, n * dt)
-                teaching = True
-            n1 = stop
-        elif n == 0:
-            link.subscribe(0, 0.0)
-            teaching = True
-            n1 = min(schedule.first_steps, stop)
-        else:
-            n1 = min(n + schedule.check_every, stop, n_steps)
-            above, u = check_while_taught(n) if teaching else check(n)
-            if above is None:
-                # no u arrived: the edge cannot compare and keeps its mode; step n untaught
-                run_block(n, n + 1, False, link_on=False)
-                n += 1
-            elif above:
+    def run_schedule() -> None:
+        n = 0
+        teaching = False
+        while n < n_steps:
+            if cut is not None and n >= cut:
+                run_auto(n, n_steps)  # the link is gone: nothing is sent any more
+                break
+            stop_at = min(cut, n_steps) if (cut is not None and cut > n) else n_steps
+            if schedule.teaches_every_step:
                 if not teaching:
                     link.subscribe(n, n * dt)
                     teaching = True
-                # step n is taught with the u just received; the stream goes on from n + 1
-                rec.u_teacher[n] = u
-                rec.taught[n] = 1
-                run_block(n, n + 1, True, link_on=False)
-                n += 1
+                n1 = stop_at
+            elif n == 0:
+                link.subscribe(0, 0.0)
+                teaching = True
+                n1 = min(schedule.first_steps, stop_at)
             else:
-                if teaching:
-                    link.unsubscribe(n, n * dt)
-                    teaching = False
-                run_block(n, n + 1, False, link_on=False)
-                n += 1
-        if n < n1:
-            run_block(n, n1, teaching)
-        n = max(n, n1)
-        if progress is not None:
-            progress(n, n_steps)
+                n1 = min(n + schedule.check_every, stop_at, n_steps)
+                above, u = check_while_taught(n) if teaching else check(n)
+                if above is None:
+                    # no u arrived: the edge cannot compare and keeps its mode; step n untaught
+                    run_block(n, n + 1, False, link_on=False)
+                    n += 1
+                elif above:
+                    if not teaching:
+                        link.subscribe(n, n * dt)
+                        teaching = True
+                    # step n is taught with the u just received; the stream goes on from n + 1
+                    rec.u_teacher[n] = u
+                    rec.taught[n] = 1
+                    run_block(n, n + 1, True, link_on=False)
+                    n += 1
+                else:
+                    if teaching:
+                        link.unsubscribe(n, n * dt)
+                        teaching = False
+                    run_block(n, n + 1, False, link_on=False)
+                    n += 1
+            if n < n1:
+                # between the seed's periodic checks the checks are the monitor
+                run_block(n, n1, teaching)
+            n = max(n, n1)
+            if progress is not None:
+                progress(n, n_steps)
+
+    try:
+        run_schedule()
+    except _RunEnded:
+        pass
     if progress is not None:
         progress(n_steps, n_steps)
     return rec
+
+
+class _RunEnded(Exception):
+    """Raised inside the loop when the run has failed and ends early (see ``stop``)."""

@@ -14,6 +14,7 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.experiments.build import build_controller, build_obstacles, build_plant
 from neuroedge.experiments.loop import Records, closed_loop
 from neuroedge.experiments.metrics import obstacle_metrics, summarize
+from neuroedge.experiments.monitor import Monitor, verdict
 from neuroedge.experiments.scenario import Scenario, from_dict, load_scenario
 from neuroedge.experiments.teaching import probe_signal, rehearse
 from neuroedge.io import atomic_write, write_json
@@ -94,11 +95,29 @@ def run(
         raise NeuroedgeError(f"link.e_th has {len(scn.e_th)} entries, the plant has {m} inputs")
 
     cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, scn.cloud)
+    if not np.all(np.isfinite(cloud.x_ref)):
+        bad = int(np.argmax(~np.all(np.isfinite(cloud.x_ref), axis=1)))
+        raise NeuroedgeError(
+            f"the cloud's own closed loop on its model becomes NaN or inf at t={bad * dt:g}: "
+            "the controller does not keep the cloud's model finite")
     window = policy.interaction_window() if hasattr(policy, "interaction_window") else None
     make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
     lk = make_link(cloud, scn.faults, scn.network.seed)
     net = EdgeNetwork(scn.network, m, plant.n_states, dt)
     tp = scn.teaching
+    safety = scn.safety
+    monitor = Monitor(safety, net.x_scale)
+    if tp.design == "rehearsal":  # the edge was taught in the rehearsal box too
+        monitor.widen(tp.state_range if tp.state_range is not None else np.abs(x0) * 1.2)
+    x0n = float(np.linalg.norm(x0))
+    bound = safety.divergence_factor * (x0n if x0n > 0 else 1.0)
+
+    def stop(xb, n0):
+        """The run has failed: a non-finite state, or too far from the cloud's path."""
+        with np.errstate(all="ignore"):
+            d = np.linalg.norm(xb - cloud.x_ref[n0:n0 + len(xb)], axis=1)
+        bad = ~np.isfinite(d) | (d > bound)
+        return int(np.argmax(bad)) if bad.any() else None
     if tp.design == "probe" and scn.cloud != "measured":
         raise NeuroedgeError("teaching.design = 'probe' needs simulation.cloud = 'measured' "
                              "(only then does the cloud's u react to the probed state)")
@@ -115,21 +134,25 @@ def run(
         rec = closed_loop(
             net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
             cloud_mode=scn.cloud, k_anneal=scn.network.k_anneal, progress=progress,
-            u_probe=probe,
+            u_probe=probe, monitor=monitor, safe_mode=safety.safe_mode, stop=stop,
         )
     finally:
         lk.close()
     wall = time.perf_counter() - t_live
     wall_total = time.perf_counter() - t0
-    if not np.all(np.isfinite(rec.x)):
-        raise NeuroedgeError("the plant state became NaN or inf during the run")
+    ended_early = rec.n_end >= 0
+    rec = rec.truncated()  # a failed run ends at its last good state: no NaN reaches a metric
+    n_run = rec.n_run
+    x_ref = cloud.x_ref[:n_run + 1]
     # what the cloud would have sent at every step: the error reference for the metrics
     if scn.cloud == "model":
-        u_eval = cloud.u_ref
+        u_eval = cloud.u_ref[:n_run]
     else:
-        u_eval = np.array([cloud.control(i, rec.x[i]) for i in range(n_steps)])
-    summary = summarize(scenario=scn, rec=rec, u_eval=u_eval, x_ref=cloud.x_ref, net=net,
+        u_eval = np.array([cloud.control(i, rec.x[i]) for i in range(n_run)]).reshape(
+            n_run, m)
+    summary = summarize(scenario=scn, rec=rec, u_eval=u_eval, x_ref=x_ref, net=net,
                         link=lk, wall_s=wall, energy_model=scn.energy)
+    summary.update(judge(scn, summary, rec, monitor, ended_early, x0n, ready=None))
     summary["teaching_design"] = tp.design
     if phase:
         # the rehearsal's spikes cost energy too: count them in the totals
@@ -144,7 +167,7 @@ def run(
             else float("inf"))
     obst_pos = None
     if obstacles:
-        om, obst_pos = obstacle_metrics(obstacles, dt, rec.x, cloud.x_ref)
+        om, obst_pos = obstacle_metrics(obstacles, dt, rec.x, x_ref)
         summary.update(om)
         summary["interaction_start_s"] = window[0] if window else float("nan")
         summary["interaction_end_s"] = window[1] if window else float("nan")
@@ -160,12 +183,52 @@ def run(
                 if free.summary["energy_pJ"] > 0 else float("nan"))
     if rec.x.shape[1] == 6:
         summary["final_position_error_m"] = float(np.linalg.norm(rec.x[-1, :3]))
-        summary["final_position_error_cloud_m"] = float(np.linalg.norm(cloud.x_ref[-1, :3]))
-    ds = to_dataset(scn, rec, u_eval, cloud.x_ref, net, lk, summary)
+        summary["final_position_error_cloud_m"] = float(np.linalg.norm(x_ref[-1, :3]))
+    ds = to_dataset(scn, rec, u_eval, x_ref, net, lk, summary)
     if obst_pos is not None:
         ds["obstacle_position"] = (("time", "obstacle", "axis"), obst_pos[:-1])
         ds["obstacle_radius"] = (("obstacle",), np.array([o.radius for o in obstacles]))
     return RunResult(scn, ds, summary, rec)
+
+
+def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_early: bool,
+          x0_norm: float, ready: bool | None) -> dict:
+    """The verdict of a run and what the monitor saw (see :mod:`neuroedge.experiments.monitor`).
+
+    Parameters
+    ----------
+    scn : Scenario
+    summary : dict
+        The metrics of the (truncated) run.
+    rec : Records
+        The steps actually run.
+    monitor : Monitor
+    ended_early : bool
+        The run ended before its duration (non-finite state or divergence).
+    x0_norm : float
+        ``|x0|``.
+    ready : bool or None
+        Whether the readiness check passed before the cut (None: no check).
+
+    Returns
+    -------
+    dict
+        ``verdict``, ``monitor_events``, ``safe_mode``, ``safe_mode_entered_at_s``,
+        ``ended_at_s``.
+    """
+    max_dev = summary["state_deviation_max"]
+    target = summary.get("state_deviation_max_after_cut", max_dev)
+    cut = scn.schedule.cut_step(scn.dt)
+    v = verdict(finite=not ended_early, max_dev=max_dev, max_dev_target=target,
+                x0_norm=x0_norm, params=scn.safety, safe_mode_entered=rec.safe_from is not None,
+                cut=cut is not None and cut < scn.n_steps, ready=ready)
+    return {
+        "verdict": v,
+        "monitor_events": list(monitor.events),
+        "safe_mode": scn.safety.safe_mode,
+        "safe_mode_entered_at_s": None if rec.safe_from is None else rec.safe_from * scn.dt,
+        "ended_at_s": rec.n_run * scn.dt,
+    }
 
 
 def free_scenario(scn: Scenario) -> Scenario:

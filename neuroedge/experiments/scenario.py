@@ -14,6 +14,7 @@ import numpy as np
 
 from neuroedge.energy import EnergyModel
 from neuroedge.errors import NeuroedgeError
+from neuroedge.experiments.monitor import SafetyParams
 from neuroedge.experiments.teaching import TeachingParams
 from neuroedge.link import LinkFaults, Schedule
 from neuroedge.link.cloud import CLOUD_MODES
@@ -31,6 +32,7 @@ SECTIONS = {
     "energy": set(EnergyModel.__dataclass_fields__),
     "obstacles": None,
     "teaching": TeachingParams.field_names(),
+    "safety": SafetyParams.field_names(),
 }
 
 
@@ -52,6 +54,7 @@ class Scenario:
     energy: EnergyModel
     obstacles: list = field(default_factory=list)
     teaching: TeachingParams = field(default_factory=TeachingParams)
+    safety: SafetyParams = field(default_factory=SafetyParams)
     raw: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -224,6 +227,7 @@ def from_dict(raw: dict) -> Scenario:
         energy=energy,
         obstacles=list(obstacles),
         teaching=teaching,
+        safety=_params(SafetyParams, "safety", raw.get("safety", {})),
         raw=copy.deepcopy(raw),
     )
 

@@ -1,0 +1,211 @@
+"""The edge's divergence monitor, its safe mode, and the run's verdict (beyond the seed).
+
+The monitor runs on the edge and sees only what the edge sees: its measured state ``x`` in
+the network's units ``z = x / x_s``. While the edge is taught it records the envelope of the
+states it was taught in (per component, ``env_i = max |z_i|``; the rehearsal box counts too).
+While it drives the plant on its own it reviews its state every ``monitor_every`` control
+steps and raises an event when
+
+* ``left-envelope``: some ``|z_i| > envelope_factor * env_i`` (the network is extrapolating
+  outside what it was taught), or
+* ``growing``: ``|z|`` has grown by more than ``growth_factor`` above the smallest ``|z|``
+  seen since the edge went autonomous, and is above ``growth_floor * |env|`` (under the
+  cloud's stabilising policy the state decays; a growing state is the error proxy that needs
+  no teacher).
+
+On an event the edge asks the cloud back if the link is up (teaching resumes), else it enters
+the scenario's safe mode: ``zero`` (u = 0; passively safe for the CW plant and any open-loop
+stable plant) or ``hold`` (the last u the edge applied is held).
+
+The verdict of a run (``summary["verdict"]``):
+
+* ``diverged``: the plant state became non-finite (the run ends at the last finite step) or
+  deviated from the cloud's path by more than ``divergence_factor * |x0|``;
+* ``not-ready``: the link was cut before the edge's readiness check passed;
+* ``degraded``: bounded, but outside the targets (the safe mode was entered, or the maximum
+  deviation after the cut, or over the run when there is no cut, exceeds
+  ``max_deviation_rel * |x0|``);
+* ``ok``: otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from neuroedge.errors import NeuroedgeError
+
+SAFE_MODES = ("zero", "hold")
+VERDICTS = ("ok", "degraded", "diverged", "not-ready")
+EXIT_DIVERGED = 3
+"""Exit code of ``neuroedge run`` for a run whose verdict is ``diverged`` (after writing)."""
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """The scenario's ``[safety]`` table: the edge monitor and the verdict's targets.
+
+    Parameters
+    ----------
+    safe_mode : {"zero", "hold"}
+        What the edge applies after a monitor event when the link is down.
+    monitor : bool
+        Run the monitor (False: events are never raised; the verdict is still computed).
+    monitor_every : int
+        Control steps between two reviews of the state by the monitor.
+    envelope_factor : float
+        ``left-envelope`` when some ``|z_i|`` exceeds this multiple of the taught envelope.
+    growth_factor, growth_floor : float
+        ``growing`` when ``|z| > growth_factor * min |z|`` since autonomy began and
+        ``|z| > growth_floor * |env|``.
+    max_deviation_rel : float
+        Target of the verdict ``ok``: maximum deviation from the cloud's path (after the cut,
+        or over the run) as a fraction of ``|x0|``.
+    divergence_factor : float
+        ``diverged`` when the deviation exceeds this multiple of ``|x0|``; the run ends there.
+    """
+
+    safe_mode: str = "zero"
+    monitor: bool = True
+    monitor_every: int = 10
+    envelope_factor: float = 1.5
+    growth_factor: float = 4.0
+    growth_floor: float = 0.1
+    max_deviation_rel: float = 0.05
+    divergence_factor: float = 10.0
+
+    def __post_init__(self):
+        if self.safe_mode not in SAFE_MODES:
+            raise NeuroedgeError(
+                f"safety.safe_mode must be one of {SAFE_MODES}, got {self.safe_mode!r}")
+        if not isinstance(self.monitor, bool):
+            raise NeuroedgeError(f"safety.monitor must be true or false, got {self.monitor!r}")
+        if (not isinstance(self.monitor_every, int) or isinstance(self.monitor_every, bool)
+                or self.monitor_every < 1):
+            raise NeuroedgeError(
+                f"safety.monitor_every must be a positive integer, got {self.monitor_every!r}")
+        for name in ("envelope_factor", "growth_factor", "growth_floor", "max_deviation_rel",
+                     "divergence_factor"):
+            v = getattr(self, name)
+            if (not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v)
+                    or v <= 0):
+                raise NeuroedgeError(f"safety.{name} must be a finite number > 0, got {v!r}")
+
+    @classmethod
+    def field_names(cls) -> set[str]:
+        return {f.name for f in fields(cls)}
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class Monitor:
+    """The edge's divergence monitor (see the module docstring).
+
+    Parameters
+    ----------
+    params : SafetyParams
+    x_scale : ndarray (nx,)
+        The network's state scale ``x_s``: the monitor works in ``z = x / x_s``.
+    """
+
+    def __init__(self, params: SafetyParams, x_scale):
+        self.params = params
+        self.x_scale = np.asarray(x_scale, dtype=float)
+        self.env = np.zeros(self.x_scale.size)
+        self.events: list[dict] = []
+        self._zmin = math.inf
+
+    def taught(self, x: np.ndarray) -> None:
+        """Widen the envelope by the states ``x`` (k, nx) the edge was taught at."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        if x.size:
+            z = np.abs(x / self.x_scale)
+            z = z[np.all(np.isfinite(z), axis=1)]
+            if z.size:
+                self.env = np.maximum(self.env, z.max(axis=0))
+        self._zmin = math.inf  # a new autonomous period starts after teaching
+
+    def widen(self, box) -> None:
+        """Widen the envelope by a box ``|x_i| <= box_i`` (the rehearsal box)."""
+        self.env = np.maximum(self.env, np.abs(np.asarray(box, dtype=float)) / self.x_scale)
+
+    def envelope(self) -> np.ndarray:
+        """The envelope in ``z`` units, each component floored at 10 % of the largest."""
+        top = float(self.env.max()) if self.env.size else 0.0
+        if top <= 0:
+            return np.ones_like(self.env)
+        return np.maximum(self.env, 0.1 * top)
+
+    def review(self, x: np.ndarray, n0: int, dt: float) -> tuple[int, str] | None:
+        """Review the autonomous states ``x`` (k, nx) of steps ``n0 .. n0 + k - 1``; the
+        first event ``(step, reason)`` or None. Only the last state of the block is judged
+        (the monitor looks every ``monitor_every`` steps), the running minimum uses all."""
+        p = self.params
+        if not p.monitor or len(x) == 0:
+            return None
+        env = self.envelope()
+        z = np.asarray(x, dtype=float) / self.x_scale
+        zn = np.linalg.norm(z, axis=1)
+        n = n0 + len(x) - 1
+        last = z[-1]
+        if not np.all(np.isfinite(last)):
+            return self._event(n, dt, "non-finite", math.inf)
+        ratio = float(np.max(np.abs(last) / env))
+        if ratio > p.envelope_factor:
+            return self._event(n, dt, "left-envelope", ratio)
+        self._zmin = min(self._zmin, float(np.min(zn[np.isfinite(zn)], initial=math.inf)))
+        floor = p.growth_floor * float(np.linalg.norm(env))
+        if zn[-1] > floor and zn[-1] > p.growth_factor * self._zmin:
+            return self._event(n, dt, "growing", float(zn[-1] / max(self._zmin, 1e-300)))
+        return None
+
+    def _event(self, n: int, dt: float, reason: str, value: float):
+        self.events.append({"step": int(n), "t": n * dt, "reason": reason,
+                            "value": value if math.isfinite(value) else None})
+        return n, reason
+
+    def acted(self, action: str) -> None:
+        """Record what the edge did on its last event (``cloud`` or ``safe-mode:<mode>``)."""
+        if self.events:
+            self.events[-1]["action"] = action
+
+
+def first_nonfinite(x: np.ndarray) -> int | None:
+    """Index of the first row of ``x`` with a NaN or inf, or None."""
+    bad = ~np.all(np.isfinite(x), axis=1)
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def verdict(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: float,
+            params: SafetyParams, safe_mode_entered: bool, cut: bool,
+            ready: bool | None) -> str:
+    """The run's verdict (see the module docstring).
+
+    Parameters
+    ----------
+    finite : bool
+        The plant state stayed finite to the end of the run.
+    max_dev : float
+        Maximum deviation from the cloud's path over the run.
+    max_dev_target : float
+        Maximum deviation judged against the target (after the cut if there is one).
+    x0_norm : float
+        ``|x0|``.
+    params : SafetyParams
+    safe_mode_entered : bool
+    cut : bool
+        The run had a link cut.
+    ready : bool or None
+        The readiness check passed before the cut (None: the schedule has no check).
+    """
+    scale = x0_norm if x0_norm > 0 else 1.0
+    if not finite or not math.isfinite(max_dev) or max_dev > params.divergence_factor * scale:
+        return "diverged"
+    if cut and ready is False:
+        return "not-ready"
+    if safe_mode_entered or max_dev_target > params.max_deviation_rel * scale:
+        return "degraded"
+    return "ok"
