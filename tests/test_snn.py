@@ -25,12 +25,11 @@ def _rec(n, nx, m, N, Nb):
 
 def _run(net, n0, n1, rec, u, taught, k, c=None, lti=False, Ad=None, Bd=None):
     m, nx = net.m, net.n_states
-    n = u.shape[0]
     net.run(n0, n1, lti=lti,
             Ad=np.zeros((nx, nx)) if Ad is None else Ad,
             Bd=np.zeros((nx, m)) if Bd is None else Bd,
             u_teacher=u, taught=taught, k_step=k,
-            c_in=np.zeros((n, m)) if c is None else c, rec=rec)
+            c_in=c, rec=rec)
 
 
 def _cost(u, D, r, nu, mu):
@@ -388,7 +387,7 @@ def test_compiled_kernel_agrees_with_the_dense_numpy_reference(rule, basis, incr
     U = np.stack([0.4 * np.sin(3 * t), 0.3 * np.cos(2 * t)], axis=1)
     taught = (np.arange(n) % 10 < 7).astype(np.uint8)
     ks = np.full(n, 60.0)
-    c = np.zeros((n, m))
+    c = 0.05 * np.stack([np.cos(5 * t), np.sin(4 * t)], axis=1)  # command input F c, eq. (9)
     Ad, Bd = zoh(np.array([[0.0, 1.0], [-2.0, 0.0]]), np.array([[0.0, 0.5], [1.0, 0.0]]), dt)
     out = []
     for stepper in ("kernel", "reference"):

@@ -1,6 +1,16 @@
-"""The compiled per-step kernel of the edge network. Everything hot lives in :func:`run_steps`."""
+"""The compiled per-step kernel of the edge network. Everything hot lives in :func:`run_steps`.
+
+The kernel's arguments are five named tuples, defined here and nowhere else: :class:`Net`
+(what is fixed for a run), :class:`State` (what the kernel updates in place), :class:`Inputs`
+(what arrives per control step), :class:`Plant` (the plant's exact zero-order hold) and
+:class:`Rec` (the per-step records it writes). Numba compiles one specialisation per tuple
+type; field access is resolved at compile time, so the hot loop is the same code as with
+positional arguments.
+"""
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -17,6 +27,148 @@ C_SPIKES = 0
 C_LEARN_SUBSTEPS = 1
 
 
+class Net(NamedTuple):
+    """What is fixed over a run: scalars of the scheme and the network's fixed matrices.
+
+    Parameters
+    ----------
+    substeps : int
+        Sub-steps per control step.
+    h : float
+        Sub-step (s).
+    lam : float
+        Leak rate lambda (1/s), eq. (2), (9).
+    incr : float
+        What one spike adds to ``r_i``.
+    spike_rule : int
+        ``SPIKE_ONE``, ``SPIKE_ALL`` or ``SPIKE_GREEDY``.
+    max_greedy : int
+        Guard on spikes per sub-step (greedy rule).
+    basis_mode : int
+        ``BASIS_RATE`` or ``BASIS_STATE``.
+    u_scale : float
+        ``u_s``: the network encodes ``u / u_s``.
+    D : ndarray (m, N)
+        Decoder, eq. (1).
+    G : ndarray (N, N)
+        ``D^T D``.
+    Omega_f : ndarray (N, N)
+        Fast weights ``D^T D + mu I``, eq. (6).
+    T : ndarray (N,)
+        Thresholds, eq. (5).
+    M : ndarray (N or nx, Nb)
+        Basis gains (``M`` in rate mode, ``W_x`` in state mode).
+    theta : ndarray (Nb,)
+        Basis biases.
+    x_scale : ndarray (nx,)
+        ``x_s`` (state mode).
+    """
+
+    substeps: int
+    h: float
+    lam: float
+    incr: float
+    spike_rule: int
+    max_greedy: int
+    basis_mode: int
+    u_scale: float
+    D: np.ndarray
+    G: np.ndarray
+    Omega_f: np.ndarray
+    T: np.ndarray
+    M: np.ndarray
+    theta: np.ndarray
+    x_scale: np.ndarray
+
+
+class State(NamedTuple):
+    """What the kernel updates in place.
+
+    Parameters
+    ----------
+    V : ndarray (N,)
+        Membrane potentials.
+    r : ndarray (N,)
+        Filtered spike trains (rates), eq. (2).
+    Omega_s : ndarray (N, Nb)
+        Slow weights, learned by eq. (10).
+    counters : ndarray (2,) int64
+        ``counters[C_SPIKES]``, ``counters[C_LEARN_SUBSTEPS]``.
+    """
+
+    V: np.ndarray
+    r: np.ndarray
+    Omega_s: np.ndarray
+    counters: np.ndarray
+
+
+class Inputs(NamedTuple):
+    """What arrives per control step ``n``.
+
+    Parameters
+    ----------
+    u_teacher : ndarray (n_steps, m)
+        The teacher's ``u`` (0 where none).
+    taught : ndarray (n_steps,) uint8
+        1 where feedback ``k D^T e`` and learning act.
+    k_step : ndarray (n_steps,)
+        Feedback gain per step.
+    eta : float
+        Learning rate of eq. (10).
+    c_in : ndarray (n_steps, m) or (0, m)
+        Command input ``c`` of eq. (9) (enters as ``F c``, ``F = D^T``); zero rows: none
+        (the closed loop has none; the term is then skipped).
+    """
+
+    u_teacher: np.ndarray
+    taught: np.ndarray
+    k_step: np.ndarray
+    eta: float
+    c_in: np.ndarray
+
+
+class Plant(NamedTuple):
+    """The plant stepped inside the kernel.
+
+    Parameters
+    ----------
+    lti : bool
+        True: ``x[n+1] = Ad x[n] + Bd u_app[n]`` in the kernel; False: the caller steps the plant.
+    Ad : ndarray (nx, nx)
+        Exact zero-order-hold state matrix.
+    Bd : ndarray (nx, m)
+        Exact zero-order-hold input matrix.
+    """
+
+    lti: bool
+    Ad: np.ndarray
+    Bd: np.ndarray
+
+
+class Rec(NamedTuple):
+    """Per-step records, written at index ``n``.
+
+    Parameters
+    ----------
+    x : ndarray (n_steps + 1, nx)
+        Plant state (read at ``n``; written at ``n + 1`` when the plant is LTI).
+    u_hat : ndarray (n_steps, m)
+        Output at the end of step ``n``.
+    u_applied : ndarray (n_steps, m)
+        Output at the start of step ``n``, held on the plant.
+    spikes : ndarray (n_steps, N) int16
+        Spikes per neuron and step.
+    omega_row : ndarray (n_steps, Nb)
+        First row of ``Omega_s`` at the end of each step.
+    """
+
+    x: np.ndarray
+    u_hat: np.ndarray
+    u_applied: np.ndarray
+    spikes: np.ndarray
+    omega_row: np.ndarray
+
+
 @njit(cache=True, inline="always")
 def _tanh(x):
     """tanh through one exp (about twice as fast as libm's tanh here); absolute error
@@ -30,14 +182,7 @@ def _tanh(x):
 
 
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"}, error_model="numpy", nogil=True)
-def run_steps(
-    n0, n1, substeps, h, lam, incr, spike_rule, max_greedy, basis_mode, u_scale,
-    D, G, Omega_f, Omega_s, T, M, theta, x_scale,
-    V, r,
-    lti, Ad, Bd,
-    u_teacher, taught, k_step, eta, c_in,
-    rec_x, rec_uhat, rec_uapp, rec_spikes, rec_omega_row, counters,
-):
+def run_steps(n0, n1, net, state, inputs, plant, rec):
     """Step the edge network and the plant over control steps ``n0 <= n < n1``.
 
     Each control step of length ``dt = substeps * h`` runs ``substeps`` sub-steps of the
@@ -79,8 +224,35 @@ def run_steps(
     caller steps the plant and writes ``rec_x[n]`` before calling with ``n1 = n0 + 1``.
 
     State ``V``, ``r``, ``Omega_s`` and ``counters`` are updated in place; per-step records
-    (``rec_*``) are written at index ``n``.
+    are written at index ``n``.
+
+    Parameters
+    ----------
+    n0, n1 : int
+        Control steps ``n0 <= n < n1``.
+    net : Net
+        Fixed scalars and matrices.
+    state : State
+        ``V``, ``r``, ``Omega_s``, ``counters`` (updated in place).
+    inputs : Inputs
+        Teacher, taught flags, gain, learning rate, optional command input.
+    plant : Plant
+        ``lti``, ``Ad``, ``Bd``.
+    rec : Rec
+        Per-step records (written in place).
     """
+    substeps, h, lam, incr = net.substeps, net.h, net.lam, net.incr
+    spike_rule, max_greedy, basis_mode, u_scale = (
+        net.spike_rule, net.max_greedy, net.basis_mode, net.u_scale)
+    D, G, Omega_f, T, M, theta, x_scale = (
+        net.D, net.G, net.Omega_f, net.T, net.M, net.theta, net.x_scale)
+    V, r, Omega_s, counters = state.V, state.r, state.Omega_s, state.counters
+    u_teacher, taught, k_step, eta, c_in = (
+        inputs.u_teacher, inputs.taught, inputs.k_step, inputs.eta, inputs.c_in)
+    has_c = c_in.shape[0] > 0
+    lti, Ad, Bd = plant.lti, plant.Ad, plant.Bd
+    rec_x, rec_uhat, rec_uapp, rec_spikes, rec_omega_row = (
+        rec.x, rec.u_hat, rec.u_applied, rec.spikes, rec.omega_row)
     N = D.shape[1]
     m = D.shape[0]
     Nb = Omega_s.shape[1]
@@ -128,12 +300,15 @@ def run_steps(
         learn = teach and eta != 0.0
         for i in range(N):
             s_ = 0.0
-            c_ = 0.0
             for j in range(m):
                 s_ += D[j, i] * u_teacher[n, j]
-                c_ += D[j, i] * c_in[n, j]
             DTu[i] = s_ / u_scale
-            Fc[i] = c_ / u_scale
+        if has_c:
+            for i in range(N):
+                c_ = 0.0
+                for j in range(m):
+                    c_ += D[j, i] * c_in[n, j]
+                Fc[i] = c_ / u_scale
         if basis_mode == BASIS_STATE:
             for b in range(Nb):
                 s_ = theta[b]

@@ -237,18 +237,50 @@ class EdgeNetwork:
                 k[t >= t0] = 0.0
         return k
 
-    def run(self, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in, rec,
-            eta: float | None = None) -> None:
-        """Step control steps ``n0 <= n < n1`` through the compiled kernel (``eta``: override
-        the learning rate, e.g. during rehearsal)."""
+    def kernel_net(self) -> K.Net:
+        """The fixed part of the kernel's arguments (:class:`kernel.Net`)."""
         p = self.params
-        K.run_steps(
-            n0, n1, p.effective_substeps, self.h, float(p.lam), self.incr,
+        return K.Net(
+            int(p.effective_substeps), float(self.h), float(p.lam), float(self.incr),
             SPIKE_RULES[p.effective_spike_rule], MAX_GREEDY_SPIKES, BASIS_INPUTS[p.basis_input],
-            float(p.output_scale),
-            self.D, self.G, self.Omega_f, self.Omega_s, self.T, self.M, self.theta,
-            self.x_scale, self.V, self.r,
-            lti, Ad, Bd, u_teacher, taught, k_step, float(p.eta if eta is None else eta), c_in,
-            rec["x"], rec["u_hat"], rec["u_applied"], rec["spikes"], rec["omega_row"],
-            self.counters,
+            float(p.output_scale), self.D, self.G, self.Omega_f, self.T, self.M, self.theta,
+            self.x_scale,
+        )
+
+    def kernel_state(self) -> K.State:
+        """The state the kernel updates in place (:class:`kernel.State`)."""
+        return K.State(self.V, self.r, self.Omega_s, self.counters)
+
+    def run(self, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, rec, c_in=None,
+            eta: float | None = None) -> None:
+        """Step control steps ``n0 <= n < n1`` through the compiled kernel.
+
+        Parameters
+        ----------
+        n0, n1 : int
+            Control steps ``n0 <= n < n1``.
+        lti : bool
+            Step the plant ``x[n+1] = Ad x[n] + Bd u_app[n]`` in the kernel.
+        Ad, Bd : ndarray
+            Zero-order-hold matrices (ignored unless ``lti``).
+        u_teacher : ndarray (n_steps, m)
+            The teacher's ``u``.
+        taught : ndarray (n_steps,) uint8
+            1 where feedback and learning act.
+        k_step : ndarray (n_steps,)
+            Feedback gain per step.
+        rec : dict
+            Records ``x``, ``u_hat``, ``u_applied``, ``spikes``, ``omega_row`` (written in place).
+        c_in : ndarray (n_steps, m), optional
+            Command input ``c`` of eq. (9); None: none.
+        eta : float, optional
+            Override the learning rate (e.g. during rehearsal).
+        """
+        p = self.params
+        c = np.zeros((0, self.m)) if c_in is None else np.asarray(c_in, dtype=float)
+        K.run_steps(
+            n0, n1, self.kernel_net(), self.kernel_state(),
+            K.Inputs(u_teacher, taught, k_step, float(p.eta if eta is None else eta), c),
+            K.Plant(bool(lti), Ad, Bd),
+            K.Rec(rec["x"], rec["u_hat"], rec["u_applied"], rec["spikes"], rec["omega_row"]),
         )

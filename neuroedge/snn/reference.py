@@ -19,9 +19,21 @@ from neuroedge.snn.kernel import (
 )
 
 
-def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in, rec,
+def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, rec, c_in=None,
                     max_greedy=10_000):
-    """Step ``net`` (an :class:`~neuroedge.snn.EdgeNetwork`) over control steps [n0, n1)."""
+    """Step ``net`` (an :class:`~neuroedge.snn.EdgeNetwork`) over control steps [n0, n1).
+
+    Parameters
+    ----------
+    net : EdgeNetwork
+        The network (its ``V``, ``r``, ``Omega_s``, ``counters`` are updated in place).
+    n0, n1 : int
+        Control steps ``n0 <= n < n1``.
+    lti, Ad, Bd, u_teacher, taught, k_step, rec, c_in
+        As in :meth:`EdgeNetwork.run`.
+    max_greedy : int
+        Guard on spikes per sub-step (greedy rule).
+    """
     from neuroedge.snn.network import BASIS_INPUTS, SPIKE_RULES
 
     p = net.params
@@ -42,7 +54,9 @@ def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, c_in
             else:
                 psi = np.tanh(M.T @ (x / net.x_scale) + th)
             e = u_teacher[n] / us - D @ r
-            drive = D.T @ (c_in[n] / us) + Os @ psi
+            drive = Os @ psi
+            if c_in is not None:
+                drive = D.T @ (c_in[n] / us) + drive
             if teach:
                 drive = drive + k_step[n] * (D.T @ e)
             V[:] = dec * V + phi * drive  # eq. (9) between spikes
