@@ -130,12 +130,16 @@ def autonomy_cmd(
     schedule: str = typer.Option("teach", "--schedule",
                                  help="before the cut: teach (every step) or cut (seed checks)"),
     nengo: bool = typer.Option(True, "--nengo/--no-nengo", help="include Nengo PES if installed"),
+    shield: bool | None = typer.Option(
+        None, "--shield/--no-shield",
+        help="also run the state network with the edge shield (default: with obstacles)"),
     set_: list[str] = typer.Option([], "--set",
                                    help="override a key of the state network's scenario"),
     out: Path | None = typer.Option(None, "--out", help="output folder"),
 ) -> None:
     """Cut the link at T; compare a cloud-only plant, the seed's network, the state network
-    with each teaching design and Nengo PES. Writes autonomy.json and autonomy.png."""
+    with each teaching design (and with the edge shield when there are obstacles) and Nengo
+    PES. Writes autonomy.json and autonomy.png."""
     from rich.progress import Progress
 
     from neuroedge.experiments import autonomy as au
@@ -147,7 +151,7 @@ def autonomy_cmd(
         task = bar.add_task("autonomy", total=None)
         records, examples = au.compare(
             scenario, cut, designs=designs, seeds=seeds, schedule=schedule, nengo=nengo,
-            overrides=parse_set(set_),
+            overrides=parse_set(set_), shield=shield,
             progress=lambda d, n, what: bar.update(task, completed=d, total=n,
                                                    description=what))
     out.mkdir(parents=True, exist_ok=True)
@@ -159,6 +163,8 @@ def autonomy_cmd(
             ("state_deviation_rel_max_after_cut", "max dev / |x0|", "{:.2%}"),
             ("final_position_error_m", "final pos err (m)", "{:.3g}"),
             ("min_obstacle_distance_plant", "min obst dist (m)", "{:.3g}"),
+            ("min_obstacle_clearance_plant", "min clearance (m)", "{:.3g}"),
+            ("shield_interventions", "shield steps", "{:.0f}"),
             ("spikes", "spikes", "{:.0f}"), ("messages_down", "msgs down", "{:.0f}"),
             ("link_duty_cycle", "duty", "{:.0%}")]
     table.add_column("controller")
@@ -168,7 +174,7 @@ def autonomy_cmd(
     for r in rows:
         cells = []
         for key, _, fmt in cols:
-            a, b = r[f"{key}_median"], r[f"{key}_max"]
+            a, b = r[f"{key}_median"], r[f"{key}_worst"]
             cells.append("-" if a != a else f"{fmt.format(a)} / {fmt.format(b)}")
         table.add_row(r["controller"], r["design"], *cells)
     console.print(table)

@@ -5,7 +5,8 @@ Controllers, on the same plant, teacher and cut:
 (i)   ``cloud-only``: a plain cloud-controlled plant that holds the last u it received;
 (ii)  ``seed-network``: the seed's network (rate basis, seed parameters), seed schedule until T;
 (iii) ``state-network``: the state-input network (``{scenario}-autonomy``) with each teaching
-      design (live, rehearsal, probe);
+      design (live, rehearsal, probe); with obstacles also ``state-network+shield``, the same
+      network with the edge shield (:mod:`neuroedge.control.shield`) on its output;
 (iv)  ``nengo-pes``: Nengo's PES-learned controller (optional extra ``neuroedge[peers]``).
 """
 
@@ -27,7 +28,8 @@ KEYS = (
     "controller", "design", "seed", "normalized_control_error_after_cut",
     "state_deviation_max_after_cut", "state_deviation_rel_max_after_cut",
     "state_deviation_final", "final_position_error_m", "min_obstacle_distance_plant",
-    "keepout_radius", "spikes", "energy_pJ", "messages_down", "messages_up", "link_duty_cycle",
+    "min_obstacle_clearance_plant", "keepout_entered_plant", "shield_interventions",
+    "shield_energy_pJ", "keepout_radius", "spikes", "energy_pJ", "messages_down", "messages_up", "link_duty_cycle",
     "wall_s",
 )
 
@@ -82,7 +84,7 @@ def cloud_only(base, cut: float) -> tuple[dict, dict]:
 
 def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe"), seeds=10,
             schedule: str = "teach", nengo: bool = True, progress=None,
-            overrides: dict | None = None) -> tuple[list, dict]:
+            overrides: dict | None = None, shield: bool | None = None) -> tuple[list, dict]:
     """Run every controller and design over ``seeds`` seeds with the link cut at ``cut`` s.
 
     Parameters
@@ -95,6 +97,9 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
         seed's periodic checks (``cut``).
     overrides : dict, optional
         Scenario keys to change in the state network's scenario (e.g. ``network.N``).
+    shield : bool, optional
+        Also run every state-network design with the edge shield on (``state-network+shield``).
+        None (default): when the scenario has obstacles.
 
     Returns the records (one per controller, design and seed) and example trajectories
     (seed 0) for the figure.
@@ -125,6 +130,11 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
         if d == "probe":
             ov["simulation.cloud"] = "measured"
         jobs.append(("state-network", d, companion, ov))
+    if shield is None:
+        shield = bool(base.obstacles)
+    if shield:
+        jobs += [("state-network+shield", d, name, {**ov, "shield.enabled": True})
+                 for c, d, name, ov in jobs if c == "state-network"]
     total = len(jobs) * len(seed_list) + (len(seed_list) if nengo else 0)
     done = 0
     for controller, design, name, ov in jobs:
@@ -160,8 +170,16 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     return records, examples
 
 
+# the worst seed is the smallest of these (closest approach), the largest of the others
+WORST_IS_MIN = {"min_obstacle_distance_plant", "min_obstacle_clearance_plant"}
+
+
 def table(records: list[dict]) -> list[dict]:
-    """Median (and worst) over seeds per controller and design."""
+    """Median and worst over seeds per controller and design (``{key}_median``,
+    ``{key}_worst``): the worst is the minimum over seeds for a closest approach
+    (``min_obstacle_distance_plant``, ``min_obstacle_clearance_plant``), the maximum for every
+    other key (errors, deviations, counts; ``keepout_entered_plant``: 1 if any seed entered).
+    """
     groups: dict[tuple, list] = {}
     for r in records:
         groups.setdefault((r["controller"], r["design"]), []).append(r)
@@ -171,7 +189,8 @@ def table(records: list[dict]) -> list[dict]:
         for k in KEYS[3:]:
             v = np.array([r[k] for r in rs], dtype=float)
             row[f"{k}_median"] = float(np.nanmedian(v)) if np.isfinite(v).any() else float("nan")
-            row[f"{k}_max"] = float(np.nanmax(v)) if np.isfinite(v).any() else float("nan")
+            worst = np.nanmin if k in WORST_IS_MIN else np.nanmax
+            row[f"{k}_worst"] = float(worst(v)) if np.isfinite(v).any() else float("nan")
         rows.append(row)
     return rows
 

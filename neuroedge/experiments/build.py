@@ -8,6 +8,8 @@ from neuroedge.control import LQRController
 from neuroedge.control.apf import PotentialFieldController
 from neuroedge.control.cbf import CBFSafetyFilter
 from neuroedge.control.obstacles import SphereObstacle
+from neuroedge.control.sensor import ObstacleSensor, SensorParams
+from neuroedge.control.shield import EdgeSensing, EdgeShield
 from neuroedge.errors import NeuroedgeError
 from neuroedge.plants import LTIPlant
 from neuroedge.plants.cw import CWPlant, mean_motion
@@ -121,3 +123,20 @@ def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
         )
     except NeuroedgeError as exc:
         raise NeuroedgeError(f"controller: {exc}") from None
+
+
+def build_sensing(scn, model, obstacles, seed: int) -> EdgeSensing | None:
+    """The edge's obstacle sensing of a scenario (``[sensor]``, ``[shield]``), or None.
+
+    The sensor samples the true ``obstacles``; the shield filters the edge's output with the
+    chaser's own dynamics (``model.A``, ``model.B``). No ``[shield]`` table (or
+    ``shield.enabled = false``): None, the edge's output goes to the plant as it is.
+    """
+    if scn.shield is None or not scn.shield.enabled:
+        return None
+    sensor = ObstacleSensor(scn.sensor or SensorParams(), obstacles, scn.dt, seed)
+    try:
+        shield = EdgeShield(scn.shield, model.A, model.B, scn.dt)
+    except NeuroedgeError as exc:
+        raise NeuroedgeError(f"shield: {exc}") from None
+    return EdgeSensing(sensor, shield)

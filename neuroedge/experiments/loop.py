@@ -33,6 +33,8 @@ class Records:
     k: np.ndarray  # (n,) feedback gain in force
     spikes: np.ndarray  # (n, N) spikes per neuron and step
     omega_row: np.ndarray  # (n, Nb) first row of Omega_s at the end of each step
+    u_plant: np.ndarray  # (n, m) what the plant received (u_applied after the edge shield)
+    obs: np.ndarray | None = None  # (n+1, nx + nf) the basis' observation (learned avoidance)
     n_end: int = -1  # steps actually run (< n when the run ended early: diverged)
     safe_from: int | None = None  # first step in the edge's safe mode
 
@@ -49,11 +51,13 @@ class Records:
             t=self.t[:n], x=self.x[:n + 1], u_hat=self.u_hat[:n], u_applied=self.u_applied[:n],
             u_teacher=self.u_teacher[:n], taught=self.taught[:n], received=self.received[:n],
             checks=self.checks[:n], k=self.k[:n], spikes=self.spikes[:n],
-            omega_row=self.omega_row[:n], n_end=n, safe_from=self.safe_from)
+            omega_row=self.omega_row[:n], u_plant=self.u_plant[:n],
+            obs=None if self.obs is None else self.obs[:n + 1], n_end=n,
+            safe_from=self.safe_from)
 
     def kernel_view(self) -> dict:
-        return {"x": self.x, "u_hat": self.u_hat, "u_applied": self.u_applied,
-                "spikes": self.spikes,
+        return {"x": self.x if self.obs is None else self.obs, "u_hat": self.u_hat,
+                "u_applied": self.u_applied, "spikes": self.spikes,
                 "omega_row": self.omega_row}
 
 
@@ -65,7 +69,7 @@ def allocate(n: int, nx: int, m: int, N: int, Nb: int, dt: float, x0) -> Records
         u_teacher=np.zeros((n, m)),
         taught=np.zeros(n, np.uint8), received=np.zeros(n, np.uint8),
         checks=np.zeros(n, np.uint8), k=np.zeros(n), spikes=np.zeros((n, N), np.int16),
-        omega_row=np.zeros((n, Nb)),
+        omega_row=np.zeros((n, Nb)), u_plant=np.zeros((n, m)),
     )
 
 
@@ -73,6 +77,7 @@ def closed_loop(
     net: EdgeNetwork, plant, link: Link, schedule: Schedule, *, n_steps: int, dt: float,
     e_th: np.ndarray, cloud_mode: str, k_anneal=None, progress=None, u_probe=None,
     monitor: Monitor | None = None, safe_mode: str = "zero", stop=None,
+    sensing=None,
 ) -> Records:
     """Run the edge network on ``plant`` for ``n_steps`` control steps.
 
@@ -103,6 +108,11 @@ def closed_loop(
         ``stop(x_block, n0) -> index or None``: the simulator's end of a failed run (the
         first state, counted from ``n0``, that is non-finite or too far from the cloud's
         path). The run ends before it: ``rec.n_end`` is the number of steps run.
+    sensing : EdgeSensing, optional
+        The edge's own obstacle sensing (:class:`~neuroedge.control.shield.EdgeSensing`): a
+        per-step hook that filters the u held on the plant (the edge shield, also in the safe
+        mode) and may add sensed obstacle features to the network's basis input; the plant is
+        then stepped from Python.
 
     Returns
     -------
@@ -112,11 +122,14 @@ def closed_loop(
     m, nx = net.m, net.n_states
     rec = allocate(n_steps, nx, m, net.params.N, net.params.nb, dt, plant.state)
     rec.k[:] = net.k_schedule(rec.t, k_anneal)
+    n_feat = 0 if sensing is None else sensing.n_features
+    if n_feat:
+        rec.obs = np.zeros((n_steps + 1, nx + n_feat))
     c_in = np.zeros((n_steps, m))
     lti = hasattr(plant, "Ad") and hasattr(plant, "Bd")
     Ad = plant.Ad if lti else np.zeros((nx, nx))
     Bd = plant.Bd if lti else np.zeros((nx, m))
-    fast = lti and cloud_mode == "model" and u_probe is None
+    fast = lti and cloud_mode == "model" and u_probe is None and sensing is None
     kv = rec.kernel_view()
     cut = schedule.cut_step(dt)
     L = link.latency_steps
@@ -135,6 +148,7 @@ def closed_loop(
         if fast:
             net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
                     taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
+            rec.u_plant[n0:n1] = rec.u_applied[n0:n1]
             plant.state = rec.x[n1].copy()
             after_block(n0, n1, teach)
             return
@@ -145,10 +159,18 @@ def closed_loop(
                 if u is not None:
                     rec.u_teacher[n] = u
                     rec.taught[n] = rec.received[n] = 1
+            if sensing is not None:
+                sensing.sense(n, rec.x[n])
+                if n_feat:
+                    rec.obs[n, :nx] = rec.x[n]
+                    sensing.features(n * dt, rec.x[n], rec.obs[n, nx:])
             net.run(n, n + 1, lti=False, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
                     taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
             u_in = rec.u_applied[n] if (u_probe is None or not rec.taught[n]) else (
                 rec.u_applied[n] + u_probe[n])
+            if sensing is not None:
+                u_in = sensing.filter(n * dt, rec.x[n], u_in)
+            rec.u_plant[n] = u_in
             rec.x[n + 1] = plant.step(u_in)
         after_block(n0, n1, teach)
 
@@ -200,7 +222,13 @@ def closed_loop(
             c1 = min(c0 + every, n_steps)
             for n in range(c0, c1):
                 rec.u_applied[n] = rec.u_hat[n] = u
-                rec.x[n + 1] = plant.step(u)
+                u_in = u
+                if sensing is not None:  # the shield guards the safe mode too
+                    rec.x[n] = plant.state
+                    sensing.sense(n, rec.x[n])
+                    u_in = sensing.filter(n * dt, rec.x[n], u)
+                rec.u_plant[n] = u_in
+                rec.x[n + 1] = plant.step(u_in)
             check_stop(c0, c1)
 
     def above_threshold(u, sent: int, n: int) -> bool:

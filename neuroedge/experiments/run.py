@@ -11,7 +11,12 @@ import numpy as np
 import xarray as xr
 
 from neuroedge.errors import NeuroedgeError
-from neuroedge.experiments.build import build_controller, build_obstacles, build_plant
+from neuroedge.experiments.build import (
+    build_controller,
+    build_obstacles,
+    build_plant,
+    build_sensing,
+)
 from neuroedge.experiments.loop import Records, closed_loop
 from neuroedge.experiments.metrics import obstacle_metrics, summarize
 from neuroedge.experiments.monitor import Monitor, verdict
@@ -103,6 +108,7 @@ def run(
     window = policy.interaction_window() if hasattr(policy, "interaction_window") else None
     make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
     lk = make_link(cloud, scn.faults, scn.network.seed)
+    sensing = build_sensing(scn, cloud_model, obstacles, scn.network.seed)
     net = EdgeNetwork(scn.network, m, plant.n_states, dt)
     tp = scn.teaching
     safety = scn.safety
@@ -135,6 +141,7 @@ def run(
             net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
             cloud_mode=scn.cloud, k_anneal=scn.network.k_anneal, progress=progress,
             u_probe=probe, monitor=monitor, safe_mode=safety.safe_mode, stop=stop,
+            sensing=sensing,
         )
     finally:
         lk.close()
@@ -165,6 +172,9 @@ def run(
         summary["radio_over_spike_energy"] = (
             summary["energy_radio_pJ"] / summary["energy_pJ"] if summary["energy_pJ"] > 0
             else float("inf"))
+    if sensing is not None:
+        summary.update(sensing.shield.summary(scn.energy))
+        summary["sensor_detections"] = sensing.sensor.detections
     obst_pos = None
     if obstacles:
         om, obst_pos = obstacle_metrics(obstacles, dt, rec.x, x_ref)
@@ -235,6 +245,8 @@ def free_scenario(scn: Scenario) -> Scenario:
     """The same scenario without obstacles, its cloud the nominal LQR."""
     raw = dict(scn.raw)
     raw.pop("obstacles", None)
+    raw.pop("shield", None)
+    raw.pop("sensor", None)
     ctl = scn.controller
     raw["controller"] = {"kind": "lqr", **{k: ctl[k] for k in ("Q", "R") if k in ctl}}
     raw["name"] = f"{scn.name}-free"
@@ -271,6 +283,8 @@ def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
             "u_applied": (("time", "input"), rec.u_applied,
                           {"long_name": "edge output held on the plant over each step"}),
             "u_received": (("time", "input"), rec.u_teacher),
+            "u_plant": (("time", "input"), rec.u_plant,
+                        {"long_name": "u held on the plant (u_applied after the edge shield)"}),
             "taught": (("time",), rec.taught, {"long_name": "feedback and learning on"}),
             "received": (("time",), rec.received, {"long_name": "u arrived from the cloud"}),
             "checks": (("time",), rec.checks),

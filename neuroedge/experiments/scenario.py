@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from neuroedge.control.sensor import SensorParams
+from neuroedge.control.shield import ShieldParams
 from neuroedge.energy import EnergyModel
 from neuroedge.errors import NeuroedgeError
 from neuroedge.experiments.monitor import SafetyParams
@@ -33,6 +35,8 @@ SECTIONS = {
     "obstacles": None,
     "teaching": TeachingParams.field_names(),
     "safety": SafetyParams.field_names(),
+    "sensor": SensorParams.field_names(),
+    "shield": ShieldParams.field_names(),
 }
 
 
@@ -55,6 +59,8 @@ class Scenario:
     obstacles: list = field(default_factory=list)
     teaching: TeachingParams = field(default_factory=TeachingParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    sensor: SensorParams | None = None  # the edge's obstacle sensor ([sensor]; None: none)
+    shield: ShieldParams | None = None  # the edge shield ([shield]; None: none)
     raw: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -207,6 +213,8 @@ def from_dict(raw: dict) -> Scenario:
         raise NeuroedgeError(f"plant.x0 must be a list of finite numbers, got {plant['x0']!r}")
     teaching = _params(TeachingParams, "teaching", raw.get("teaching", {}),
                        ("state_range", "probe_freqs"))
+    sensor = _params(SensorParams, "sensor", raw["sensor"]) if "sensor" in raw else None
+    shield = _params(ShieldParams, "shield", raw["shield"]) if "shield" in raw else None
     obstacles = raw.get("obstacles", [])
     if not isinstance(obstacles, list):
         raise NeuroedgeError(f"obstacles must be a list of [[obstacles]] tables, got {obstacles!r}")
@@ -228,6 +236,8 @@ def from_dict(raw: dict) -> Scenario:
         obstacles=list(obstacles),
         teaching=teaching,
         safety=_params(SafetyParams, "safety", raw.get("safety", {})),
+        sensor=sensor,
+        shield=shield,
         raw=copy.deepcopy(raw),
     )
 
