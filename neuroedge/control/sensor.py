@@ -104,12 +104,16 @@ class Track:
         Keep-out radius (m).
     t_meas : float
         Time of the measurement (s).
+    alpha1 : float or None
+        The barrier rate the edge shield chose for this obstacle when it first saw it (kept
+        while the obstacle stays tracked); None until then.
     """
 
     center: np.ndarray
     velocity: np.ndarray
     radius: float
     t_meas: float
+    alpha1: float | None = None
 
     def relative(self, p: np.ndarray, pdot: np.ndarray, t: float):
         """Estimated relative position and velocity ``(d, w)`` of the chaser at ``t``.
@@ -194,7 +198,9 @@ class ObstacleSensor:
             w = pdot - s[3:]
             d_m = d + (self.rng.normal(0.0, sd, 3) if sd > 0 else 0.0)
             w_m = w + (self.rng.normal(0.0, sw, 3) if sw > 0 else 0.0)
-            self.tracks[j] = Track(p - d_m, pdot - w_m, float(ob.radius), t)
+            prev = self.tracks[j]
+            self.tracks[j] = Track(p - d_m, pdot - w_m, float(ob.radius), t,
+                                   None if prev is None else prev.alpha1)
             self.detections += 1
         return True
 

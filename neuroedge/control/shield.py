@@ -19,6 +19,13 @@ chaser's own dynamics ``dx/dt = A x + B u`` (the plant's model on board; the net
 never given K, A or B). With ``g_j = 2 (A_p B)^T d`` and
 ``f_j = 2 w^T w + 2 d^T A_p A x + (alpha1 + alpha2) 2 d^T w + alpha1 alpha2 h``.
 
+First sight: the guarantee of the HOCBF holds inside its safe set ``h >= 0, psi_1 >= 0``.
+An obstacle first seen when the chaser is already close and closing fast (``psi_1 < 0`` with
+``alpha1``) would start outside it: the shield then gives that track its own first rate
+``alpha1' = 1.25 (-h_dot / h)`` (so that ``psi_1 > 0`` at first sight), kept while the
+obstacle stays tracked, capped so that ``(alpha1' + alpha2) dt <= 0.95``. Only a chaser
+already inside an inflated sphere when it first sees it (``h < 0``) is then beyond the filter.
+
 Methods
 -------
 ``projection`` (default): the closed-form solution for one sphere,
@@ -203,11 +210,17 @@ class EdgeShield:
         G = np.empty((k, self.m))
         f = np.empty(k)
         hp = np.empty((k, 2))
-        a1, a2 = p.alpha1, p.alpha2
+        a2 = p.alpha2
         for j, tr in enumerate(tracks):
             d, w = tr.relative(x[0:3], pdot, t)
             h = d @ d - (tr.radius + p.margin) ** 2
             hdot = 2.0 * (d @ w)
+            if tr.alpha1 is None:  # first sight: start inside the safe set if possible
+                a1 = p.alpha1
+                if h > 0 and hdot + a1 * h < 0:
+                    a1 = min(1.25 * (-hdot / h), 0.95 / self.dt - a2)
+                tr.alpha1 = a1
+            a1 = tr.alpha1
             G[j] = 2.0 * (self._ApB.T @ d)
             f[j] = 2.0 * (w @ w) + 2.0 * (d @ pdd0) + (a1 + a2) * hdot + a1 * a2 * h
             hp[j] = h, hdot + a1 * h

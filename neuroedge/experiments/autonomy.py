@@ -29,8 +29,8 @@ KEYS = (
     "state_deviation_max_after_cut", "state_deviation_rel_max_after_cut",
     "state_deviation_final", "final_position_error_m", "min_obstacle_distance_plant",
     "min_obstacle_clearance_plant", "keepout_entered_plant", "shield_interventions",
-    "shield_energy_pJ", "keepout_radius", "spikes", "energy_pJ", "messages_down", "messages_up", "link_duty_cycle",
-    "wall_s",
+    "shield_energy_pJ", "keepout_radius", "spikes", "energy_pJ", "messages_down", "messages_up",
+    "link_duty_cycle", "wall_s",
 )
 
 

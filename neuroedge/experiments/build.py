@@ -131,6 +131,22 @@ def build_sensing(scn, model, obstacles, seed: int) -> EdgeSensing | None:
     The sensor samples the true ``obstacles``; the shield filters the edge's output with the
     chaser's own dynamics (``model.A``, ``model.B``). No ``[shield]`` table (or
     ``shield.enabled = false``): None, the edge's output goes to the plant as it is.
+
+    Parameters
+    ----------
+    scn : Scenario
+        Its ``sensor`` (default :class:`~neuroedge.control.sensor.SensorParams` when absent)
+        and ``shield``.
+    model : LTIPlant
+        The chaser's dynamics known on board (``A``, ``B``).
+    obstacles : list of SphereObstacle
+        The true obstacles the sensor samples.
+    seed : int
+        Seed of the sensor noise.
+
+    Returns
+    -------
+    EdgeSafety or None
     """
     if scn.shield is None or not scn.shield.enabled:
         return None
