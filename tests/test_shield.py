@@ -185,7 +185,8 @@ def test_run_with_the_shield_keeps_the_seed_network_out():
                  compare_free=False)
     s = res.summary
     assert blind["keepout_entered_plant"] and blind["verdict"] == "keepout-entered"
-    assert not s["keepout_entered_plant"] and s["verdict"] == "ok"
+    # not entered; the blind seed network still drifts off its path: "degraded", not "ok"
+    assert not s["keepout_entered_plant"] and s["verdict"] == "degraded"
     assert s["min_obstacle_clearance_plant"] > 0
     assert s["shield_interventions"] > 0 and s["shield_energy_pJ"] > 0
     assert s["shield_calls"] == s["steps"]

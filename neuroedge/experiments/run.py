@@ -182,7 +182,8 @@ def run(
         summary["interaction_start_s"] = window[0] if window else float("nan")
         summary["interaction_end_s"] = window[1] if window else float("nan")
         # the run's verdict: entering a keep-out sphere is a failure whatever else went well
-        if summary["keepout_entered_plant"]:
+        # (only "diverged" says more)
+        if summary["keepout_entered_plant"] and summary["verdict"] != "diverged":
             summary["verdict"] = "keepout-entered"
         summary["qp_failures"] = int(getattr(policy, "qp_failures", 0))
         summary["qp_mean_solve_time_s"] = float(getattr(policy, "mean_solve_time_s", 0.0)
@@ -194,7 +195,6 @@ def run(
             summary["energy_increase_vs_free"] = (
                 summary["energy_pJ"] / free.summary["energy_pJ"] - 1.0
                 if free.summary["energy_pJ"] > 0 else float("nan"))
-    summary.setdefault("verdict", "ok")
     if rec.x.shape[1] == 6:
         summary["final_position_error_m"] = float(np.linalg.norm(rec.x[-1, :3]))
         summary["final_position_error_cloud_m"] = float(np.linalg.norm(x_ref[-1, :3]))
