@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from neuroedge.errors import NeuroedgeError
+from neuroedge.snn import event as EV
 from neuroedge.snn import kernel as K
 
 SPIKE_RULES = {"one": K.SPIKE_ONE, "all": K.SPIKE_ALL, "greedy": K.SPIKE_GREEDY}
@@ -19,6 +20,7 @@ MAX_GREEDY_SPIKES = 10_000  # per sub-step; with mu > 0 every spike lowers V, so
 BASIS_INPUTS = {"rate": K.BASIS_RATE, "state": K.BASIS_STATE}
 DECODERS = ("gaussian", "fixed-norm")
 SCHEMES = ("substep", "seed-literal")
+INTEGRATORS = ("substep", "event")
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,13 @@ class NetworkParams:
     scheme : {"substep", "seed-literal"}
         ``seed-literal`` forces one Euler step per control step and ``spike_rule = "all"``: the
         seed's scheme, kept to show its behaviour (with k = 500, k dt = 5 it is unstable).
+    integrator : {"substep", "event"}
+        ``substep`` (default): :func:`kernel.run_steps`, ``substeps`` sub-steps per control step
+        with ``spike_rule``. ``event``: :func:`event.run_events`, exact between spikes (the
+        closed form of eq. (2), (9), (10) with the basis held over a control step), each spike
+        at its threshold-crossing time; the first neuron to cross fires and its fast reset is
+        applied at that instant (``substeps`` and ``spike_rule`` are then unused). Needs
+        ``basis_input = "state"`` and ``scheme = "substep"``. See docs/integrators.md.
     basis_input : {"rate", "state"}
         ``rate``: ``psi = tanh(M^T r + theta)`` (the seed). ``state``: ``psi = tanh(W_x^T
         (x / x_s) + theta)`` from the plant's measured state (never K, A or B).
@@ -92,6 +101,7 @@ class NetworkParams:
     spike_rule: str = "one"
     spike_increment: float | str = "dt"
     scheme: str = "substep"
+    integrator: str = "substep"
     basis_input: str = "rate"
     basis_gain_var: float = 1.0
     basis_bias_var: float = 1.0
@@ -130,6 +140,13 @@ class NetworkParams:
             bad("scheme", f"must be one of {SCHEMES}, got {self.scheme!r}")
         if self.basis_input not in BASIS_INPUTS:
             bad("basis_input", f"must be one of {tuple(BASIS_INPUTS)}, got {self.basis_input!r}")
+        if self.integrator not in INTEGRATORS:
+            bad("integrator", f"must be one of {INTEGRATORS}, got {self.integrator!r}")
+        if self.integrator == "event" and self.basis_input != "state":
+            bad("integrator", "'event' needs basis_input = 'state' (the rate basis "
+                "psi = tanh(M^T r + theta) moves between spikes: no closed form)")
+        if self.integrator == "event" and self.scheme != "substep":
+            bad("integrator", f"'event' cannot be combined with scheme = {self.scheme!r}")
         if self.k_anneal is not None:
             ka = tuple(self.k_anneal)
             if len(ka) != 2 or not all(isinstance(v, int | float) for v in ka) or ka[1] < ka[0]:
@@ -278,7 +295,8 @@ class EdgeNetwork:
         """
         p = self.params
         c = np.zeros((0, self.m)) if c_in is None else np.asarray(c_in, dtype=float)
-        K.run_steps(
+        step = EV.run_events if p.integrator == "event" else K.run_steps
+        step(
             n0, n1, self.kernel_net(), self.kernel_state(),
             K.Inputs(u_teacher, taught, k_step, float(p.eta if eta is None else eta), c),
             K.Plant(bool(lti), Ad, Bd),

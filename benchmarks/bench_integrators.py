@@ -1,0 +1,106 @@
+"""The event-driven integrator against the sub-stepped kernel as its sub-step shrinks.
+
+    .venv/bin/python benchmarks/bench_integrators.py          # linear- and rendezvous-autonomy
+    .venv/bin/python benchmarks/bench_integrators.py --quick  # linear-autonomy only
+
+For each scenario (state basis, where ``network.integrator = "event"`` applies), runs the whole
+scenario (rehearsal included where it has one) with the sub-stepped kernel at h = 1, 0.1 and
+0.01 ms (``network.substeps`` = 10, 100, 1000 at dt = 10 ms) and with the event integrator, and
+prints one markdown table: spikes (live run and rehearsal), final position error, normalized
+control error, the learned weights' relative distance to the event run's, and the wall and CPU
+time of the live closed loop and of the rehearsal (measured one after the other in this
+process; the machine is shared, so read the ratios, not the absolute times). Writes
+benchmarks/results/bench_integrators.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+import neuroedge as ne
+
+OUT = Path(__file__).parent / "results"
+CASES = [("substep, h = 1 ms", {"network.substeps": 10}),
+         ("substep, h = 0.1 ms", {"network.substeps": 100}),
+         ("substep, h = 0.01 ms", {"network.substeps": 1000}),
+         ("event", {"network.integrator": "event"})]
+
+
+def one(name: str, ov: dict) -> dict:
+    c0 = time.process_time()
+    res = ne.run(name, overrides=ov)
+    cpu = time.process_time() - c0
+    s = res.summary
+    reh = s.get("rehearsal_spikes", 0)
+    return {
+        "spikes_live": int(s["spikes"] - reh), "spikes_rehearsal": int(reh),
+        "final_position_error_m": s.get("final_position_error_m"),
+        "normalized_control_error": s["normalized_control_error"],
+        "normalized_control_error_after_cut": s.get("normalized_control_error_after_cut"),
+        "state_deviation_final": s["state_deviation_final"],
+        "wall_live_s": s["wall_s"], "wall_rehearsal_s": s.get("rehearsal_wall_s", 0.0),
+        "cpu_whole_run_s": cpu, "omega_s": res.dataset["omega_s"].values,
+    }
+
+
+def table(name: str, rows: dict) -> str:
+    ev = rows["event"]
+    w_ev = ev["omega_s"]
+    fine = rows["substep, h = 0.01 ms"]
+    lines = [f"**{name}** (differences: against the event run)", "",
+             "| integrator | spikes live (diff) | spikes rehearsal (diff) | final position error "
+             "m (diff) | normalized control error | weights: rel. distance | live loop wall s | "
+             "rehearsal wall s |", "|" + "---|" * 8]
+
+    def pct(a, b):
+        return f"{100.0 * (a - b) / b:+.2f} %" if b else "n/a"
+
+    for label, r in rows.items():
+        fpe = r["final_position_error_m"]
+        fpe_s = "n/a" if fpe is None else (
+            f"{fpe:.4f} ({fpe - ev['final_position_error_m']:+.4f})")
+        wd = np.linalg.norm(r["omega_s"] - w_ev) / max(np.linalg.norm(w_ev), 1e-300)
+        lines.append(
+            f"| {label} | {r['spikes_live']} ({pct(r['spikes_live'], ev['spikes_live'])}) | "
+            f"{r['spikes_rehearsal']} ({pct(r['spikes_rehearsal'], ev['spikes_rehearsal'])}) | "
+            f"{fpe_s} | {r['normalized_control_error']:.5f} | {wd:.2e} | "
+            f"{r['wall_live_s']:.3f} | {r['wall_rehearsal_s']:.3f} |")
+    lines.append("")
+    dfpe = ("" if fine["final_position_error_m"] is None else
+            f", final position error "
+            f"{ev['final_position_error_m'] - fine['final_position_error_m']:+.4f} m")
+    lines.append(
+        f"Event against the finest sub-step (0.01 ms): live spikes "
+        f"{pct(ev['spikes_live'], fine['spikes_live'])}"
+        + dfpe
+        + f"; live loop {rows['substep, h = 1 ms']['wall_live_s'] / ev['wall_live_s']:.2f}x "
+        f"faster than the default sub-step (1 ms), "
+        f"{fine['wall_live_s'] / ev['wall_live_s']:.1f}x faster than 0.01 ms.")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="linear-autonomy only")
+    args = ap.parse_args()
+    names = ["linear-autonomy"] if args.quick else ["linear-autonomy", "rendezvous-autonomy"]
+    for ov in (CASES[0][1], CASES[-1][1]):  # numba compile or cache load
+        ne.run("linear-autonomy", overrides={**ov, "simulation.duration": 0.2})
+    out = {}
+    for name in names:
+        rows = {label: one(name, ov) for label, ov in CASES}
+        print(table(name, rows) + "\n", flush=True)
+        out[name] = {k: {kk: vv for kk, vv in v.items() if kk != "omega_s"}
+                     for k, v in rows.items()}
+    OUT.mkdir(exist_ok=True)
+    (OUT / "bench_integrators.json").write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {OUT / 'bench_integrators.json'}")
+
+
+if __name__ == "__main__":
+    main()
