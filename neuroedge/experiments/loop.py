@@ -14,6 +14,7 @@ import numpy as np
 
 from neuroedge.experiments.monitor import Monitor, first_nonfinite
 from neuroedge.link.base import Link
+from neuroedge.link.messages import Kind
 from neuroedge.link.schedule import Schedule
 from neuroedge.snn.network import EdgeNetwork
 
@@ -37,6 +38,8 @@ class Records:
     obs: np.ndarray | None = None  # (n+1, nx + nf) the basis' observation (learned avoidance)
     n_end: int = -1  # steps actually run (< n when the run ended early: diverged)
     safe_from: int | None = None  # first step in the edge's safe mode
+    ready_at: int | None = None  # step of the first readiness check that passed
+    handover_at: int | None = None  # step at which the edge went on its own (handover or cut)
 
     @property
     def n_run(self) -> int:
@@ -53,7 +56,7 @@ class Records:
             checks=self.checks[:n], k=self.k[:n], spikes=self.spikes[:n],
             omega_row=self.omega_row[:n], u_plant=self.u_plant[:n],
             obs=None if self.obs is None else self.obs[:n + 1], n_end=n,
-            safe_from=self.safe_from)
+            safe_from=self.safe_from, ready_at=self.ready_at, handover_at=self.handover_at)
 
     def kernel_view(self) -> dict:
         return {"x": self.x if self.obs is None else self.obs, "u_hat": self.u_hat,
@@ -77,7 +80,7 @@ def closed_loop(
     net: EdgeNetwork, plant, link: Link, schedule: Schedule, *, n_steps: int, dt: float,
     e_th: np.ndarray, cloud_mode: str, k_anneal=None, progress=None, u_probe=None,
     monitor: Monitor | None = None, safe_mode: str = "zero", stop=None,
-    sensing=None,
+    sensing=None, readiness=None,
 ) -> Records:
     """Run the edge network on ``plant`` for ``n_steps`` control steps.
 
@@ -113,6 +116,9 @@ def closed_loop(
         per-step hook that filters the u held on the plant (the edge shield, also in the safe
         mode) and may add sensed obstacle features to the network's basis input; the plant is
         then stepped from Python.
+    readiness : callable, optional
+        ``readiness(net, x, n) -> bool``: the cloud's readiness check (schedule
+        ``handover:T``), after the edge's upload of ``readiness.upload_floats(net)`` floats.
 
     Returns
     -------
@@ -265,7 +271,52 @@ def closed_loop(
         rec.received[n] = 1
         return above_threshold(u, max(n - L, 0), n), u
 
+    def run_handover() -> None:
+        """``handover:T``: taught every step, readiness checks every ``check_every`` steps
+        from ``first_steps`` on (the last one at the cut), handover at the first that passes;
+        the link is cut at T whatever happens."""
+        end = min(cut, n_steps)
+        link.subscribe(0, 0.0)
+        n = 0
+        next_check = schedule.first_steps
+        while n < end:
+            n1 = min(next_check, end)
+            run_block(n, n1, True)
+            n = n1
+            if n < next_check:
+                break
+            next_check += schedule.check_every
+            if readiness is None:
+                continue
+            sent = n - 1 if n == cut else n  # at the cut: the last messages before the link drops
+            if not link.send_blob(Kind.READOUT, sent, sent * dt, readiness.upload_floats(net)):
+                continue
+            ok = readiness(net, rec.x[n], n)
+            if not link.send_blob(Kind.READY, sent, sent * dt, 1) or not ok:
+                continue
+            if rec.ready_at is None:
+                rec.ready_at = n
+            rec.handover_at = n
+            if n >= end:
+                break
+            link.unsubscribe(n, n * dt)
+            r = run_auto(n, end)  # on its own, the link still up
+            if r >= end:
+                n = end
+                break
+            link.subscribe(r, r * dt)  # the monitor asked the cloud back: taught again
+            rec.handover_at = None
+            n = r
+            next_check = r + schedule.check_every
+        if rec.handover_at is None:
+            rec.handover_at = end
+        if end < n_steps:
+            run_auto(end, n_steps)
+
     def run_schedule() -> None:
+        if schedule.kind == "handover":
+            run_handover()
+            return
         n = 0
         teaching = False
         while n < n_steps:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from neuroedge.control.autoconfig import autoconfigure, config_floats
 from neuroedge.errors import NeuroedgeError
 from neuroedge.experiments.build import (
     build_controller,
@@ -20,13 +22,14 @@ from neuroedge.experiments.build import (
 from neuroedge.experiments.loop import Records, closed_loop
 from neuroedge.experiments.metrics import obstacle_metrics, summarize
 from neuroedge.experiments.monitor import Monitor, verdict
+from neuroedge.experiments.readiness import ReadinessCheck
 from neuroedge.experiments.scenario import Scenario, from_dict, load_scenario
-from neuroedge.experiments.teaching import probe_signal, rehearse
+from neuroedge.experiments.teaching import TeachingParams, probe_signal, rehearse
 from neuroedge.io import atomic_write, write_json
 from neuroedge.link import CloudService, InProcessLink
-from neuroedge.link.messages import UP_KINDS
+from neuroedge.link.messages import UP_KINDS, Kind
 from neuroedge.plants.lti import as_vector
-from neuroedge.snn import EdgeNetwork
+from neuroedge.snn import EdgeNetwork, NetworkParams
 
 
 @dataclass
@@ -89,7 +92,11 @@ def run(
     if abs(float(plant.dt) - dt) > 1e-12:
         raise NeuroedgeError(f"plant.dt ({plant.dt}) differs from simulation.dt ({dt})")
     if cloud_model is None:
-        cloud_model = plant if hasattr(plant, "Ad") else build_plant(scn.plant, dt)
+        if not hasattr(plant, "Ad"):
+            raise NeuroedgeError(
+                "your plant is not LTI (no Ad, Bd): pass cloud_model=, the cloud's model of it "
+                "(an LTIPlant, e.g. its linearisation); the cloud cannot compute u without one")
+        cloud_model = plant
     obstacles = build_obstacles(scn.obstacles, cloud_model)
     policy = controller if controller is not None else build_controller(
         scn.controller, cloud_model, obstacles)
@@ -99,7 +106,11 @@ def run(
     if e_th.size != m:
         raise NeuroedgeError(f"link.e_th has {len(scn.e_th)} entries, the plant has {m} inputs")
 
-    cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, scn.cloud)
+    net_params, tp, net_config, cloud_mode = scn.network, scn.teaching, None, scn.cloud
+    if scn.network_config == "auto":
+        net_params, tp, net_config = auto_params(scn, cloud_model, policy, x0)
+        cloud_mode = net_config["cloud"]
+    cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, cloud_mode)
     if not np.all(np.isfinite(cloud.x_ref)):
         bad = int(np.argmax(~np.all(np.isfinite(cloud.x_ref), axis=1)))
         raise NeuroedgeError(
@@ -109,8 +120,10 @@ def run(
     make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
     lk = make_link(cloud, scn.faults, scn.network.seed)
     sensing = build_sensing(scn, cloud_model, obstacles, scn.network.seed)
-    net = EdgeNetwork(scn.network, m, plant.n_states, dt)
-    tp = scn.teaching
+    if net_config is not None:
+        # the one set-up message: every number the cloud chose, sent down before the run
+        lk.send_blob(Kind.CONFIG, 0, 0.0, net_config["setup_floats"])
+    net = EdgeNetwork(net_params, m, plant.n_states, dt)
     safety = scn.safety
     monitor = Monitor(safety, net.x_scale)
     if tp.design == "rehearsal":  # the edge was taught in the rehearsal box too
@@ -124,24 +137,29 @@ def run(
             d = np.linalg.norm(xb - cloud.x_ref[n0:n0 + len(xb)], axis=1)
         bad = ~np.isfinite(d) | (d > bound)
         return int(np.argmax(bad)) if bad.any() else None
-    if tp.design == "probe" and scn.cloud != "measured":
+    if tp.design == "probe" and cloud_mode != "measured":
         raise NeuroedgeError("teaching.design = 'probe' needs simulation.cloud = 'measured' "
                              "(only then does the cloud's u react to the probed state)")
+    check = None
+    if scn.schedule.kind == "handover":
+        check = ReadinessCheck(cloud.Ad, cloud.Bd, policy, dt, n_steps,
+                               safety.max_deviation_rel * (x0n if x0n > 0 else 1.0), x0n,
+                               seed=net_params.seed)
     phase = {}
     t0 = time.perf_counter()
     try:
         if tp.design == "rehearsal":
-            phase = rehearse(net, lk, cloud, tp, x0, scn.network.seed)
+            phase = rehearse(net, lk, cloud, tp, x0, net_params.seed)
         spikes_rehearsal = net.spike_count
         net.counters[:] = 0  # the live run's counts start here
-        probe = (probe_signal(tp, n_steps, dt, cloud.u_ref, scn.network.seed)
+        probe = (probe_signal(tp, n_steps, dt, cloud.u_ref, net_params.seed)
                  if tp.design == "probe" else None)
         t_live = time.perf_counter()
         rec = closed_loop(
             net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
-            cloud_mode=scn.cloud, k_anneal=scn.network.k_anneal, progress=progress,
+            cloud_mode=cloud_mode, k_anneal=net_params.k_anneal, progress=progress,
             u_probe=probe, monitor=monitor, safe_mode=safety.safe_mode, stop=stop,
-            sensing=sensing,
+            sensing=sensing, readiness=check,
         )
     finally:
         lk.close()
@@ -152,15 +170,25 @@ def run(
     n_run = rec.n_run
     x_ref = cloud.x_ref[:n_run + 1]
     # what the cloud would have sent at every step: the error reference for the metrics
-    if scn.cloud == "model":
+    if cloud_mode == "model":
         u_eval = cloud.u_ref[:n_run]
     else:
         u_eval = np.array([cloud.control(i, rec.x[i]) for i in range(n_run)]).reshape(
             n_run, m)
     summary = summarize(scenario=scn, rec=rec, u_eval=u_eval, x_ref=x_ref, net=net,
                         link=lk, wall_s=wall, energy_model=scn.energy)
-    summary.update(judge(scn, summary, rec, monitor, ended_early, x0n, ready=None))
+    summary.update(judge(scn, summary, rec, monitor, ended_early, x0n,
+                         ready=None if check is None else rec.ready_at is not None))
+    summary["ready_at_s"] = None if rec.ready_at is None else rec.ready_at * dt
+    summary["handover_at_s"] = None if rec.handover_at is None else rec.handover_at * dt
+    summary["readiness"] = None if check is None else {
+        "design": "the cloud simulates the edge's uploaded network on its model",
+        "starts": check.n_starts, "allowed_deviation": check.target,
+        "checks": len(check.history), "passed": sum(c["passed"] for c in check.history),
+        "last": check.history[-1] if check.history else None,
+        "upload_floats": check.upload_floats(net)}
     summary["teaching_design"] = tp.design
+    summary["network_config"] = net_config if net_config is not None else {"mode": "manual"}
     if phase:
         # the rehearsal's spikes cost energy too: count them in the totals
         summary.update(phase)
@@ -203,6 +231,45 @@ def run(
         ds["obstacle_position"] = (("time", "obstacle", "axis"), obst_pos[:-1])
         ds["obstacle_radius"] = (("obstacle",), np.array([o.radius for o in obstacles]))
     return RunResult(scn, ds, summary, rec)
+
+
+def auto_params(scn: Scenario, cloud_model, policy, x0):
+    """``network.config = "auto"``: the network and teaching parameters chosen by the cloud.
+
+    Parameters
+    ----------
+    scn : Scenario
+    cloud_model : LTIPlant
+        The cloud's model (continuous ``A``, ``B``).
+    policy : callable
+        The cloud's ``u = policy(x, t)``.
+    x0 : ndarray
+        The initial state.
+
+    Returns
+    -------
+    NetworkParams, TeachingParams, dict
+        The parameters and the ``network_config`` record for ``summary.json``.
+    """
+    deadline = scn.schedule.cut_time if math.isfinite(scn.schedule.cut_time) else scn.duration
+    cfg = autoconfigure(cloud_model.A, cloud_model.B, scn.dt, policy, x0,
+                        duration=scn.duration, deadline=deadline, seed=scn.network.seed)
+    net = cfg["network"]
+    params = NetworkParams(**{**net, "k_anneal": tuple(net["k_anneal"]),
+                              "state_scale": tuple(net["state_scale"])})
+    teach = dict(cfg["teaching"])
+    if "state_range" in teach:
+        teach["state_range"] = tuple(teach["state_range"])
+    tp = TeachingParams(**teach)
+    given = set(scn.raw.get("network", {})) - {"config", "seed"}
+    # an open-loop teacher cannot hold an unstable plant: the cloud then computes u from the
+    # measured state sent up (simulation.cloud = "measured")
+    cloud = "measured" if cfg["derived"]["open_loop_unstable"] else scn.cloud
+    record = {"mode": "auto", "cloud": cloud, **cfg, "setup_floats": config_floats(cfg),
+              "ignored_network_keys": sorted(given)}
+    if scn.raw.get("teaching"):
+        record["ignored_teaching_keys"] = sorted(scn.raw["teaching"])
+    return params, tp, record
 
 
 def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_early: bool,
@@ -317,7 +384,7 @@ def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
     for k, v in p.to_dict().items():
         ds.attrs[f"network.{k}"] = _attr(v)
     ds.attrs["link.schedule"] = str(scn.schedule)
-    ds.attrs["simulation.cloud"] = scn.cloud
+    ds.attrs["simulation.cloud"] = summary.get("network_config", {}).get("cloud", scn.cloud)
     for k, v in summary.items():
         ds.attrs[f"summary.{k}"] = _attr(v)
     return ds

@@ -22,13 +22,17 @@ from neuroedge.link import LinkFaults, Schedule
 from neuroedge.link.cloud import CLOUD_MODES
 from neuroedge.snn import NetworkParams
 
+NETWORK_CONFIGS = ("manual", "auto")
+"""``network.config``: ``manual`` (the table's values) or ``auto`` (chosen by the cloud,
+:mod:`neuroedge.control.autoconfig`; the table's other keys except ``seed`` are ignored)."""
+
 SECTIONS = {
     "name": None,
     "description": None,
     "plant": None,  # keys checked by the plant builder
     "controller": None,  # keys checked by the controller builder
     "simulation": {"dt", "duration", "cloud"},
-    "network": NetworkParams.field_names(),
+    "network": NetworkParams.field_names() | {"config"},
     "link": {"schedule", "first_steps", "check_every", "e_th", "loss", "latency_steps",
              "outages"},
     "energy": set(EnergyModel.__dataclass_fields__),
@@ -61,6 +65,7 @@ class Scenario:
     safety: SafetyParams = field(default_factory=SafetyParams)
     sensor: SensorParams | None = None  # the edge's obstacle sensor ([sensor]; None: none)
     shield: ShieldParams | None = None  # the edge shield ([shield]; None: none)
+    network_config: str = "manual"
     raw: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -182,7 +187,12 @@ def from_dict(raw: dict) -> Scenario:
     if cloud not in CLOUD_MODES:
         raise NeuroedgeError(f"simulation.cloud must be one of {CLOUD_MODES}, got {cloud!r}")
 
-    network = _params(NetworkParams, "network", raw["network"], ("state_scale", "k_anneal"))
+    net_table = dict(raw["network"])
+    network_config = net_table.pop("config", "manual")
+    if network_config not in NETWORK_CONFIGS:
+        raise NeuroedgeError(
+            f"network.config must be one of {NETWORK_CONFIGS}, got {network_config!r}")
+    network = _params(NetworkParams, "network", net_table, ("state_scale", "k_anneal"))
 
     link = raw["link"]
     schedule = Schedule.parse(
@@ -238,6 +248,7 @@ def from_dict(raw: dict) -> Scenario:
         safety=_params(SafetyParams, "safety", raw.get("safety", {})),
         sensor=sensor,
         shield=shield,
+        network_config=network_config,
         raw=copy.deepcopy(raw),
     )
 

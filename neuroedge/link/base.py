@@ -43,6 +43,11 @@ class Link(ABC):
         """
         return np.zeros(len(t), dtype=bool)
 
+    def send_blob(self, kind, step: int, t: float, n_floats: int) -> bool:
+        """Send one counted message of ``n_floats`` floats (the set-up configuration, the
+        readout upload); whether it arrived. The default sends nothing and delivers it."""
+        return True
+
     def discard(self, n0: int, n1: int, dt: float) -> None:  # noqa: B027 - optional hook
         """Steps [n0, n1) untaught: count what the cloud still sends after a lost UNSUBSCRIBE."""
 

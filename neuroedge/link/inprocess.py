@@ -88,6 +88,9 @@ class InProcessLink(Link):
         lost = self._send(Kind.REHEARSAL, steps, t, x.shape[1] + u.shape[1])
         return ~lost
 
+    def send_blob(self, kind, step, t, n_floats):
+        return not self._send(Kind(kind), step, t, int(n_floats))[0]
+
     def discard(self, n0, n1, dt):
         """Steps [n0, n1) while the edge is not taught: if the UNSUBSCRIBE was lost the cloud
         still streams, and every such message is counted (the edge ignores them)."""

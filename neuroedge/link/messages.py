@@ -20,9 +20,12 @@ class Kind(IntEnum):
     UNSUBSCRIBE = 4  # edge -> cloud: stop streaming (teaching off)
     CONTROL = 5  # cloud -> edge: u for a step
     REHEARSAL = 6  # cloud -> edge: one (state, u) sample of a rehearsal episode
+    CONFIG = 7  # cloud -> edge: the network's configuration chosen by the cloud (set-up)
+    READOUT = 8  # edge -> cloud: the learned readout and state, for the readiness check
+    READY = 9  # cloud -> edge: the readiness check's answer
 
 
-UP_KINDS = (Kind.REQUEST, Kind.STATE, Kind.SUBSCRIBE, Kind.UNSUBSCRIBE)
+UP_KINDS = (Kind.REQUEST, Kind.STATE, Kind.SUBSCRIBE, Kind.UNSUBSCRIBE, Kind.READOUT)
 _HEADER = struct.Struct("<BIIdH")
 HEADER_BYTES = _HEADER.size
 

@@ -17,7 +17,9 @@ class Schedule:
     ``|e_j| > e_th_j`` it is taught (feedback and learning on, ``u`` received every step) until a
     later check finds the error below threshold; otherwise it runs on its own until the next
     check. ``always``: the teacher every step. ``cut:T``: the seed schedule until time ``T`` (s),
-    then no link at all.
+    then no link at all. ``handover:T``: taught at every step; from ``first_steps`` on, every
+    ``check_every`` steps the edge asks for a readiness check and hands over (teaching off, the
+    link still up) at the first check that passes; in any case the link is cut at ``T``.
     """
 
     kind: str
@@ -33,7 +35,7 @@ class Schedule:
         if s in ("seed", "always"):
             return cls(s, math.inf, first_steps, check_every)
         kind, _, arg = s.partition(":")
-        if kind in ("cut", "teach") and arg:
+        if kind in ("cut", "teach", "handover") and arg:
             try:
                 T = float(arg)
             except ValueError:
@@ -42,18 +44,20 @@ class Schedule:
                 raise NeuroedgeError(f"link schedule {s!r}: T in '{kind}:T' must be a time >= 0")
             return cls(kind, T, first_steps, check_every)
         raise NeuroedgeError(
-            f"unknown link schedule {s!r}; expected 'seed', 'always', 'cut:T' or 'teach:T'"
+            f"unknown link schedule {s!r}; expected 'seed', 'always', 'cut:T', 'teach:T' or "
+            "'handover:T'"
         )
 
     @property
     def teaches_every_step(self) -> bool:
-        return self.kind in ("always", "teach")
+        return self.kind in ("always", "teach", "handover")
 
     def __str__(self) -> str:
-        return f"{self.kind}:{self.cut_time:g}" if self.kind in ("cut", "teach") else self.kind
+        return (f"{self.kind}:{self.cut_time:g}" if self.kind in ("cut", "teach", "handover")
+                else self.kind)
 
     def cut_step(self, dt: float) -> int | None:
         """First control step with no link (cut schedules)."""
-        if self.kind in ("cut", "teach"):
+        if self.kind in ("cut", "teach", "handover"):
             return math.ceil(self.cut_time / dt - 1e-9)
         return None

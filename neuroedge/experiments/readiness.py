@@ -1,0 +1,95 @@
+"""The readiness check before the handover (schedule ``handover:T``; beyond the seed).
+
+Design: *the cloud rehearses the handover on its model.* At a check the edge uploads what it
+has learned and where it is (one READOUT message: ``Omega_s`` (N x Nb), ``V``, ``r`` (N each)
+and its measured state ``x``; the decoder, basis and thresholds follow from the seed the
+cloud chose at set-up). The cloud rebuilds the network from these numbers and lets it drive
+its model of the plant on its own (no teacher, ``k = 0``, no learning) from ``x`` and from
+``n_starts - 1`` other states of the same size (random directions in the network's units
+``x / x_s``), up to the end of the run, beside its own closed loop from the same states. The
+edge is ready when every one of these simulated handovers stays finite and within
+``max_deviation_rel * |x0|`` of the cloud's own path (the verdict's target). The answer is
+one READY message. Compute is the cloud's, not the edge's: none of the simulated spikes count
+in the edge's energy.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+
+class ReadinessCheck:
+    """The cloud's side of the readiness check.
+
+    Parameters
+    ----------
+    Ad, Bd : ndarray
+        The cloud's model (ZOH at ``dt``).
+    policy : callable
+        The cloud's ``u = policy(x, t)``.
+    dt : float
+    n_steps : int
+        Length of the run in control steps (the simulated handovers run to its end).
+    target : float
+        Allowed deviation from the cloud's path (absolute: ``max_deviation_rel * |x0|``).
+    x0_norm : float
+        ``|x0|``.
+    n_starts : int
+        Simulated handovers per check (the current state and ``n_starts - 1`` others).
+    seed : int
+    """
+
+    def __init__(self, Ad, Bd, policy, dt: float, n_steps: int, target: float,
+                 x0_norm: float, n_starts: int = 3, seed: int = 0):
+        self.Ad, self.Bd, self.policy = Ad, Bd, policy
+        self.dt, self.n_steps, self.target = float(dt), int(n_steps), float(target)
+        self.x0_norm = float(x0_norm) if x0_norm > 0 else 1.0
+        self.n_starts = int(n_starts)
+        self.rng = np.random.default_rng([seed, 17])
+        self.history: list[dict] = []
+
+    def upload_floats(self, net) -> int:
+        """Floats in the READOUT message: ``Omega_s``, ``V``, ``r`` and the state."""
+        return int(net.Omega_s.size + net.V.size + net.r.size + net.n_states)
+
+    def __call__(self, net, x_now: np.ndarray, n: int) -> bool:
+        """Check at step ``n`` with the edge's network ``net`` (as uploaded) at ``x_now``."""
+        from neuroedge.experiments.loop import allocate
+
+        x_now = np.asarray(x_now, dtype=float)
+        H = self.n_steps - n
+        if H <= 0:
+            return True
+        starts = [x_now]
+        z = x_now / net.x_scale
+        zn = float(np.linalg.norm(z))
+        for _ in range(self.n_starts - 1):
+            d = self.rng.normal(size=z.size)
+            starts.append(net.x_scale * d / np.linalg.norm(d) * zn)
+        devs = []
+        m, nx = net.m, net.n_states
+        zeros_u = np.zeros((H, m))
+        off = np.zeros(H, np.uint8)
+        k0 = np.zeros(H)
+        for x_start in starts:
+            sim = copy.deepcopy(net)  # the network rebuilt from the upload
+            rec = allocate(H, nx, m, sim.params.N, sim.params.nb, self.dt, x_start)
+            with np.errstate(all="ignore"):
+                sim.run(0, H, lti=True, Ad=self.Ad, Bd=self.Bd, u_teacher=zeros_u, taught=off,
+                        k_step=k0, c_in=zeros_u, rec=rec.kernel_view())
+                x_c = np.empty_like(rec.x)
+                x_c[0] = x_start
+                for i in range(H):
+                    u = np.asarray(self.policy(x_c[i], (n + i) * self.dt), dtype=float)
+                    x_c[i + 1] = self.Ad @ x_c[i] + self.Bd @ u.reshape(-1)
+                d = np.linalg.norm(rec.x - x_c, axis=1)
+            devs.append(float(np.max(d)) if np.all(np.isfinite(d)) else float("inf"))
+        allowed = self.target  # the verdict's own target, absolute
+        passed = all(d <= allowed for d in devs)
+        self.history.append({
+            "t": n * self.dt, "passed": bool(passed), "allowed": allowed,
+            "max_deviation": [d if np.isfinite(d) else None for d in devs],
+        })
+        return passed
