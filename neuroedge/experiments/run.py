@@ -20,7 +20,7 @@ from neuroedge.experiments.build import (
     build_sensing,
 )
 from neuroedge.experiments.loop import Records, closed_loop
-from neuroedge.experiments.metrics import obstacle_metrics, summarize
+from neuroedge.experiments.metrics import normalized_error, obstacle_metrics, summarize
 from neuroedge.experiments.monitor import Monitor, verdict
 from neuroedge.experiments.readiness import ReadinessCheck
 from neuroedge.experiments.scenario import Scenario, from_dict, load_scenario
@@ -177,6 +177,14 @@ def run(
             n_run, m)
     summary = summarize(scenario=scn, rec=rec, u_eval=u_eval, x_ref=x_ref, net=net,
                         link=lk, wall_s=wall, energy_model=scn.energy)
+    if rec.handover_at is not None and rec.handover_at < n_run:
+        # the edge is on its own from the handover: judge it from there
+        dev_ho = np.linalg.norm(rec.x[rec.handover_at:] - x_ref[rec.handover_at:], axis=1)
+        summary["state_deviation_max_after_handover"] = float(dev_ho.max())
+        summary["state_deviation_rel_max_after_handover"] = (
+            float(dev_ho.max() / x0n) if x0n > 0 else float("nan"))
+        summary["normalized_control_error_after_handover"] = normalized_error(
+            u_eval[rec.handover_at:], rec.u_hat[rec.handover_at:])
     summary.update(judge(scn, summary, rec, monitor, ended_early, x0n,
                          ready=None if check is None else rec.ready_at is not None))
     summary["ready_at_s"] = None if rec.ready_at is None else rec.ready_at * dt
@@ -298,7 +306,8 @@ def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_ea
         ``ended_at_s``.
     """
     max_dev = summary["state_deviation_max"]
-    target = summary.get("state_deviation_max_after_cut", max_dev)
+    target = summary.get("state_deviation_max_after_handover",
+                         summary.get("state_deviation_max_after_cut", max_dev))
     cut = scn.schedule.cut_step(scn.dt)
     v = verdict(finite=not ended_early, max_dev=max_dev, max_dev_target=target,
                 x0_norm=x0_norm, params=scn.safety, safe_mode_entered=rec.safe_from is not None,

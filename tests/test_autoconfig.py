@@ -1,0 +1,124 @@
+"""Configuration by the cloud: each rule against an independent computation, and the
+``auto`` scenario end to end."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import neuroedge as ne
+from neuroedge.control import autoconfig as ac
+from neuroedge.errors import NeuroedgeError
+from neuroedge.link import InProcessLink
+from neuroedge.link.messages import Kind, message_bytes
+from neuroedge.plants import zoo
+
+A_WB, B_WB, X0_WB = np.array([[0.0, 1.0], [-2.0, 0.0]]), np.array([[0.0], [1.0]]), [5.0, 2.0]
+
+
+def lqr_scipy(A, B, Q, R):
+    """LQR gain from SciPy's Riccati solver (independent of python-control)."""
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    return np.linalg.solve(R, B.T @ P)
+
+
+def cfg_for(A, B, x0, Q, R, duration=10.0, deadline=3.0):
+    K = lqr_scipy(A, B, Q, R)
+    return K, ac.autoconfigure(A, B, 0.01, lambda x, t: -K @ x, x0, duration=duration,
+                               deadline=deadline)
+
+
+def test_policy_gain_is_recovered_from_the_policy_alone():
+    K, cfg = cfg_for(A_WB, B_WB, X0_WB, np.eye(2), np.eye(1))
+    np.testing.assert_allclose(cfg["derived"]["K"], K, rtol=1e-6)
+
+
+def test_lam_k_substeps_follow_the_closed_loop_bandwidth():
+    K, cfg = cfg_for(A_WB, B_WB, X0_WB, np.eye(2), np.eye(1))
+    ev = np.linalg.eigvals(A_WB - B_WB @ K)
+    bw = max(np.abs(ev).max(), np.abs(np.linalg.eigvals(K @ B_WB)).max())
+    net = cfg["network"]
+    assert net["lam"] == pytest.approx(max(ac.LAM_OVER_BANDWIDTH * bw, ac.LAM_MIN))
+    assert net["k"] == pytest.approx(ac.K_OVER_LAM * net["lam"])
+    assert net["k"] * 0.01 / net["substeps"] <= ac.KH_MAX + 1e-12
+    assert cfg["derived"]["tau_slow_s"] == pytest.approx(1 / np.min(np.abs(ev.real)))
+
+
+def test_scales_are_the_nominal_ranges():
+    K, cfg = cfg_for(A_WB, B_WB, X0_WB, np.eye(2), np.eye(1))
+    # independent nominal run: the continuous closed loop sampled by expm
+    Acl = A_WB - B_WB @ K
+    ts = np.arange(1001) * 0.01
+    xs = np.array([scipy.linalg.expm(Acl * t) @ X0_WB for t in ts])
+    us = -(K @ xs.T).T
+    np.testing.assert_allclose(cfg["network"]["state_scale"], np.abs(xs).max(axis=0),
+                               rtol=5e-3)  # ZOH vs continuous: O(dt)
+    assert cfg["network"]["output_scale"] == pytest.approx(np.abs(us).max() / ac.U_STEPS,
+                                                            rel=5e-3)
+
+
+def test_rehearsal_is_chosen_when_the_live_window_cannot_tell_the_gains_apart():
+    _, wb = cfg_for(A_WB, B_WB, X0_WB, np.eye(2), np.eye(1))
+    assert wb["teaching"]["design"] == "live"
+    cw = zoo.get("cw")
+    _, c = cfg_for(cw.cloud_model.A, cw.cloud_model.B, cw.plant.state, cw.Q, cw.R, 360.0, 72.0)
+    assert c["teaching"]["design"] == "rehearsal"
+    assert c["derived"]["excitation_cond"] > ac.EXCITATION_COND > wb["derived"]["excitation_cond"]
+    np.testing.assert_allclose(c["teaching"]["state_range"],
+                               ac.REHEARSAL_BOX * np.array(c["network"]["state_scale"]))
+
+
+def test_teaching_length_is_bounded_by_the_deadline():
+    _, cfg = cfg_for(A_WB, B_WB, X0_WB, np.eye(2), np.eye(1), deadline=1.0)
+    assert cfg["derived"]["teaching_length_s"] == pytest.approx(1.0)
+    assert cfg["network"]["k_anneal"] == pytest.approx([0.5, 1.0])
+
+
+def test_policy_that_does_not_stabilise_its_model_is_an_error():
+    with pytest.raises(NeuroedgeError, match="does not stabilise"):
+        ac.autoconfigure(A_WB, B_WB, 0.01, lambda x, t: np.array([x[0]]), X0_WB,
+                         duration=10.0, deadline=3.0)
+
+
+def test_auto_scenario_reports_config_setup_message_readiness_and_verdict():
+    held = {}
+
+    def make_link(cloud, faults, seed):
+        held["link"] = InProcessLink(cloud, faults, seed=seed)
+        return held["link"]
+
+    res = ne.run("auto", link=make_link)
+    s = res.summary
+    cfg = s["network_config"]
+    assert cfg["mode"] == "auto" and cfg["network"]["lam"] > 0
+    log = held["link"].log.table()
+    config = log[log["kind"] == int(Kind.CONFIG)]
+    assert config.size == 1  # one counted set-up message
+    assert config["nbytes"][0] == message_bytes(cfg["setup_floats"])
+    assert int(np.sum(log["kind"] == int(Kind.READOUT))) == s["readiness"]["checks"] >= 1
+    assert s["verdict"] in ("ok", "degraded", "not-ready")
+    if s["ready_at_s"] is not None:
+        assert s["handover_at_s"] == pytest.approx(s["ready_at_s"])
+        assert s["handover_at_s"] <= 3.0 + 1e-9
+    assert res.dataset.attrs["summary.verdict"] == s["verdict"]
+
+
+def test_nonlinear_plant_without_cloud_model_is_an_error():
+    p = zoo.InvertedPendulum()
+    with pytest.raises(NeuroedgeError, match="cloud_model"):
+        ne.run("auto", plant=p, controller=lambda x, t: -x[:1])
+
+
+def test_auto_ignores_and_names_the_hand_set_keys():
+    res = ne.run("linear-autonomy", overrides={"network.config": "auto",
+                                               "simulation.duration": 1.0,
+                                               "link.schedule": "teach:0.5"})
+    cfg = res.summary["network_config"]
+    assert "lam" in cfg["ignored_network_keys"] and "seed" not in cfg["ignored_network_keys"]
+    assert res.scenario.network.lam == 10.0 and cfg["network"]["lam"] != 10.0
+
+
+def test_bad_network_config_value():
+    with pytest.raises(NeuroedgeError, match="network.config"):
+        ne.load_scenario("auto", {"network.config": "magic"})

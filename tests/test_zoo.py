@@ -1,0 +1,83 @@
+"""The plant zoo: each plant against an independent reference, and the auto scenario on it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import neuroedge as ne
+from neuroedge.errors import NeuroedgeError
+from neuroedge.plants import zoo
+
+
+def test_zoo_has_the_plants_the_issue_asks_for():
+    shapes = {z.name: (z.cloud_model.n_states, z.cloud_model.n_inputs) for z in zoo.zoo()}
+    assert shapes == {"cartpole": (4, 1), "pendulum": (2, 1), "motor": (3, 1),
+                      "two-mass": (4, 2), "cw": (6, 3)}
+
+
+def test_cartpole_is_open_loop_unstable_with_the_textbook_pole():
+    z = zoo.get("cartpole")
+    ev = np.linalg.eigvals(z.cloud_model.A)
+    # linearised cart-pole: theta'' = (M + m) g / (M l) theta - u / (M l)
+    assert ev.real.max() == pytest.approx(np.sqrt(1.1 * 9.81 / 0.5), rel=1e-9)
+
+
+def test_pendulum_linearisation_matches_a_finite_difference_jacobian_of_its_step():
+    p = zoo.InvertedPendulum(dt=0.01, x0=(0.0, 0.0))
+    lin = p.linearisation()
+    J = np.zeros((2, 2))
+    h = 1e-6
+    for i in range(2):
+        e = np.zeros(2)
+        e[i] = h
+        p.reset(e)
+        xp = p.step([0.0])
+        p.reset(-e)
+        xm = p.step([0.0])
+        J[:, i] = (xp - xm) / (2 * h)
+    np.testing.assert_allclose(J, lin.Ad, rtol=1e-6, atol=1e-9)
+    p.reset([0.0, 0.0])
+    Bfd = p.step([h]) / h
+    np.testing.assert_allclose(Bfd, lin.Bd[:, 0], rtol=1e-4)
+
+
+def test_pendulum_rk4_matches_scipy_on_the_nonlinear_ode():
+    from scipy.integrate import solve_ivp
+
+    p = zoo.InvertedPendulum(dt=0.01, x0=(0.3, 0.0))
+    for _ in range(50):
+        p.step([-2.0])
+    sol = solve_ivp(lambda t, x: [x[1], 9.81 * np.sin(x[0]) - 0.1 * x[1] - 2.0], (0, 0.5),
+                    [0.3, 0.0], rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(p.state, sol.y[:, -1], atol=1e-8)
+
+
+def test_motor_has_an_integrator_and_two_mass_is_lightly_damped():
+    ev = np.linalg.eigvals(zoo.get("motor").cloud_model.A)
+    assert np.min(np.abs(ev)) < 1e-12
+    ev = np.linalg.eigvals(zoo.get("two-mass").cloud_model.A)
+    zeta = -ev.real / np.abs(ev)
+    assert np.all(zeta > 0) and np.all(zeta < 0.05)
+
+
+def test_unknown_zoo_plant():
+    with pytest.raises(NeuroedgeError, match="zoo plant"):
+        zoo.get("unicycle")
+
+
+@pytest.mark.parametrize("name", ["two-mass", "pendulum"])
+def test_auto_on_zoo_plants_nobody_tuned_for(name):
+    z = zoo.get(name)
+    K = ne.lqr(z.cloud_model.A, z.cloud_model.B, z.Q, z.R)
+    res = ne.run("auto", plant=z.plant, controller=lambda x, t: -K @ x,
+                 cloud_model=z.cloud_model,
+                 overrides={"simulation.duration": z.duration,
+                            "link.schedule": f"handover:{z.handover}"})
+    s = res.summary
+    assert s["verdict"] == "ok", s["verdict"]
+    assert s["ready_at_s"] is not None and s["handover_at_s"] <= z.handover
+    x0 = np.linalg.norm(res.records.x[0])
+    dev = np.linalg.norm(res.records.x[:-1] - res.dataset["x_ref"].values, axis=1)
+    n_ho = int(round(s["handover_at_s"] / 0.01))
+    assert dev[n_ho:].max() <= 0.05 * x0
