@@ -93,7 +93,8 @@ def test_python_plant_path_equals_the_lti_kernel_path(scenario, link):
                   overrides=ov)
     wrapped = WrappedLinear()
     assert not hasattr(wrapped, "Ad")
-    slow = ne.run(scenario, plant=wrapped, controller=policy, overrides=ov)
+    slow = ne.run(scenario, plant=wrapped, controller=policy, overrides=ov,
+                  cloud_model=ne.LTIPlant(A, B, DT, [5.0, 2.0]))  # not LTI: the cloud's model
     assert wrapped.calls == 100  # stepped from Python, once per control step
     f, s = fast.records, slow.records
     np.testing.assert_allclose(s.x, f.x, rtol=1e-9, atol=1e-11)
