@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 import neuroedge as ne
-from neuroedge.experiments.build import build_controller, build_plant
-from neuroedge.experiments.loop import closed_loop
-from neuroedge.link import CloudService, InProcessLink
+from neuroedge.link import InProcessLink
+from neuroedge.sim import assemble
+from neuroedge.sim.loop import closed_loop
 from neuroedge.snn import EdgeNetwork
 from neuroedge.snn.reference import reference_steps
 
@@ -37,10 +37,8 @@ class NumpyNetwork(EdgeNetwork):
 
 def loop_once(scn, net_cls=EdgeNetwork) -> tuple[float, int]:
     """Time one closed loop (cloud reference precomputed outside the timer, as in ``run``)."""
-    plant = build_plant(scn.plant, scn.dt)
-    policy = build_controller(scn.controller, plant)
-    cloud = CloudService(policy, plant.Ad, plant.Bd, plant.state, scn.dt, scn.n_steps,
-                         scn.cloud)
+    system = assemble(scn)
+    plant, cloud = system.plant, system.cloud
     link = InProcessLink(cloud, scn.faults, seed=0)
     net = net_cls(scn.network, plant.n_inputs, plant.n_states, scn.dt)
     t0 = time.perf_counter()

@@ -1,6 +1,6 @@
 """Sweep speed: the workbench sweep ``linear`` over N = 5:100:5 x 10 seeds (200 full 10 s runs),
 with 1 and 2 jobs (loky), side by side in one process, through
-:func:`neuroedge.experiments.sweep.sweep` with every run stored as in the CLI.
+:func:`neuroedge.studies.sweep.sweep` with every run stored as in the CLI.
 
     .venv/bin/python benchmarks/bench_sweep.py [--grid 5:100:5] [--seeds 10]
 
@@ -24,9 +24,9 @@ from pathlib import Path
 
 import xarray as xr
 
-from neuroedge.experiments.run import run
-from neuroedge.experiments.sweep import parse_grid, sweep, without_timing
 from neuroedge.report.sweep_figures import nearest_N, plateau, reduction, region_boundary
+from neuroedge.sim.runner import run
+from neuroedge.studies.sweep import parse_grid, sweep, without_timing
 
 OUT = Path(__file__).parent / "results"
 TARGET_S = 60.0

@@ -7,8 +7,8 @@ import pytest
 
 import neuroedge as ne
 from neuroedge.cli.main import main
-from neuroedge.experiments import autonomy as au
 from neuroedge.link.messages import Kind
+from neuroedge.studies import autonomy as au
 
 SHORT = {"simulation.duration": 4.0}
 

@@ -76,7 +76,7 @@ def test_eta_and_link_options_reach_the_scenario(tmp_path):
 
 
 def test_scenario_file_as_positional_argument(tmp_path):
-    text = (resources.files("neuroedge.experiments") / "scenarios" / "linear.toml").read_text()
+    text = (resources.files("neuroedge.config") / "scenarios" / "linear.toml").read_text()
     f = tmp_path / "mine.toml"
     f.write_text(text.replace('name = "linear"', 'name = "mine"'))
     out = tmp_path / "o"
@@ -178,7 +178,7 @@ def test_scenario_option_takes_the_place_of_the_positional(tmp_path, capsys):
     err = capsys.readouterr().err.strip().split("\n")
     assert rc != 0 and len(err) == 1, err
     assert err[0].startswith("neuroedge: error:") and "malformed TOML" in err[0]
-    text = (resources.files("neuroedge.experiments") / "scenarios" / "linear.toml").read_text()
+    text = (resources.files("neuroedge.config") / "scenarios" / "linear.toml").read_text()
     good = tmp_path / "good.toml"
     good.write_text(text.replace('name = "linear"', 'name = "good"'))
     out = tmp_path / "g"

@@ -7,7 +7,7 @@ import pytest
 from scipy.linalg import solve_continuous_are
 
 from neuroedge import LQRController, NeuroedgeError, lqr
-from neuroedge.experiments.build import build_controller, build_plant
+from neuroedge.sim.assembly import build_controller, build_plant
 
 A_WB = np.array([[0.0, 1.0], [-2.0, 0.0]])
 B_WB = np.array([[0.0], [1.0]])

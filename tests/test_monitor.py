@@ -10,8 +10,9 @@ import pytest
 
 import neuroedge as ne
 from neuroedge.cli.main import main
+from neuroedge.config.specs import SafetyParams
 from neuroedge.errors import NeuroedgeError
-from neuroedge.experiments.monitor import EXIT_DIVERGED, Monitor, SafetyParams, verdict
+from neuroedge.sim.monitor import EXIT_DIVERGED, Monitor, verdict
 
 WORKBENCH_A, WORKBENCH_B = [[0.0, 1.0], [-2.0, 0.0]], [[0.0], [1.0]]
 X0 = [5.0, 2.0]

@@ -40,7 +40,7 @@ def test_cloud_reference_is_the_closed_form_lqr_loop():
     res = ne.run("rendezvous", overrides={"simulation.duration": 5.0, "link.schedule": "always"})
     ds = res.dataset
     scn = res.scenario
-    plant = ne.experiments.build.build_plant(scn.plant, scn.dt)
+    plant = ne.sim.assembly.build_plant(scn.plant, scn.dt)
     K = ne.lqr(plant.A, plant.B, 1e-6 * np.eye(6), np.eye(3))
     # ZOH of u = -K x[k] held over each step: x[k+1] = (Ad - Bd K) x[k], Ad and Bd from the
     # matrix exponential of the augmented system computed here

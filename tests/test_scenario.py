@@ -11,8 +11,8 @@ import pytest
 
 import neuroedge as ne
 from neuroedge import NeuroedgeError, builtin_names, load_scenario
-from neuroedge.experiments.metrics import count_windows, normalized_error
-from neuroedge.experiments.scenario import parse_set, parse_value
+from neuroedge.config.scenario import parse_set, parse_value
+from neuroedge.sim.metrics import count_windows, normalized_error
 
 SUMMARY_KEYS = {
     "scenario", "N", "seed", "steps", "substeps", "normalized_control_error", "control_mse",
@@ -38,7 +38,7 @@ def test_builtin_scenarios_load_and_match_the_spec():
 
 @pytest.mark.parametrize("name", builtin_names())
 def test_every_builtin_file_is_the_scenario_it_loads(name, tmp_path):
-    text = (resources.files("neuroedge.experiments") / "scenarios" / f"{name}.toml").read_text()
+    text = (resources.files("neuroedge.config") / "scenarios" / f"{name}.toml").read_text()
     f = tmp_path / "copy.toml"
     f.write_text(text)
     assert load_scenario(f) == load_scenario(name)
@@ -192,7 +192,7 @@ def test_dataset_labels(linear_run):
 
 
 def test_a_builtin_name_wins_over_a_folder_of_the_same_name(tmp_path, monkeypatch):
-    from neuroedge.experiments.scenario import load_scenario
+    from neuroedge.config.scenario import load_scenario
 
     (tmp_path / "linear").mkdir()  # e.g. an output folder left by `neuroedge run --out linear`
     monkeypatch.chdir(tmp_path)

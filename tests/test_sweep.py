@@ -16,14 +16,6 @@ from typer.testing import CliRunner
 
 from neuroedge.cli.sweep_cmd import FIG_ENERGY, FIG_ERROR, register
 from neuroedge.errors import NeuroedgeError
-from neuroedge.experiments.sweep import (
-    SweepWarning,
-    parse_grid,
-    parse_seeds,
-    run_file_name,
-    sweep,
-    without_timing,
-)
 from neuroedge.report.sweep_figures import (
     fig_energy_vs_N,
     fig_error_vs_N,
@@ -32,15 +24,23 @@ from neuroedge.report.sweep_figures import (
     reduction,
     region_boundary,
 )
+from neuroedge.studies.sweep import (
+    SweepWarning,
+    parse_grid,
+    parse_seeds,
+    run_file_name,
+    sweep,
+    without_timing,
+)
 
 SHORT = {"simulation.duration": 0.3}  # 30 control steps: a run takes milliseconds
 METRICS = {"normalized_control_error", "control_mse", "spikes", "energy_pJ", "link_duty_cycle",
            "n_basis", "messages_down", "wall_s"}
-RUN_MODULE = importlib.import_module("neuroedge.experiments.run")  # not the function `run`
+RUN_MODULE = importlib.import_module("neuroedge.studies.sweep.store")  # where the sweep calls run
 
 
 def counting_run(monkeypatch, fail_N=None):
-    """Replace neuroedge.experiments.run.run by a wrapper that records its calls."""
+    """Replace the run the sweep calls by a wrapper that records its calls."""
     calls = []
     real = RUN_MODULE.run
 
@@ -357,7 +357,7 @@ def test_cli_sweep_writes_dataset_and_figures(tmp_path):
 @pytest.mark.parametrize("args, match", [
     (["--N", "10:5:1", "--seeds", "2"], "start 10 is above stop 5"),
     (["--N", "5", "--seeds", "0"], "number of seeds must be >= 1"),
-    (["--N", "5", "--seeds", "1", "--backend", "mpi"], "--backend must be one of"),
+    (["--N", "5", "--seeds", "1", "--backend", "mpi"], "unknown backend"),
     (["--N", "5", "--seeds", "1", "--set", "nokey"], "--set expects KEY=VALUE"),
 ])
 def test_cli_bad_input_raises_neuroedge_error(tmp_path, args, match):

@@ -10,8 +10,8 @@ from rich.console import Console
 from rich.table import Table
 
 from neuroedge.errors import NeuroedgeError
-from neuroedge.experiments.monitor import EXIT_DIVERGED
 from neuroedge.io import write_json
+from neuroedge.sim.monitor import EXIT_DIVERGED
 
 app = typer.Typer(
     add_completion=False,
@@ -83,8 +83,8 @@ def run_cmd(
 ) -> None:
     """Run one scenario; print a summary and its verdict; write result.nc, summary.json and
     figures. Exit code 3 when the verdict is ``diverged`` (after writing the results)."""
-    from neuroedge.experiments.run import run
-    from neuroedge.experiments.scenario import load_scenario, parse_set
+    from neuroedge.config.scenario import load_scenario, parse_set
+    from neuroedge.sim.runner import run
 
     overrides = parse_set(set_)
     if N is not None:
@@ -100,7 +100,12 @@ def run_cmd(
     scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
     res = run(scn)
     out = out or Path("results") / scn.name
-    res.write(out, figures=figures)
+    if figures:
+        from neuroedge.report import write_run
+
+        write_run(res, out)
+    else:
+        res.write(out)
     print_summary(res.summary, f"{scn.name}: N={scn.network.N}, seed={scn.network.seed}, "
                   f"link={scn.schedule}, eta={scn.network.eta}")
     console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
@@ -145,8 +150,9 @@ def autonomy_cmd(
     PES. Writes autonomy.json and autonomy.png."""
     from rich.progress import Progress
 
-    from neuroedge.experiments import autonomy as au
-    from neuroedge.experiments.scenario import parse_set
+    from neuroedge.config.scenario import parse_set
+    from neuroedge.report.autonomy_figures import figure as autonomy_figure
+    from neuroedge.studies import autonomy as au
 
     designs = tuple(design) or ("live", "rehearsal", "probe")
     out = out or Path("results") / f"autonomy-{scenario}"
@@ -158,7 +164,7 @@ def autonomy_cmd(
             progress=lambda d, n, what: bar.update(task, completed=d, total=n,
                                                    description=what))
     out.mkdir(parents=True, exist_ok=True)
-    au.figure(examples, cut, out / "autonomy.png")
+    autonomy_figure(examples, cut, out / "autonomy.png")
     rows = au.table(records)
     table = Table(title=f"{scenario}: link cut at {cut:g} s, {seeds} seeds (median / worst)")
     cols = [("normalized_control_error_after_cut", "ctrl err after cut", "{:.3f}"),
@@ -196,7 +202,7 @@ def reproduce_cmd(
     The full run (two N-sweeps of 20 sizes x 10 seeds, 12 rendezvous runs, a 150-frame
     video) takes about 2 minutes on 2 cores; --quick about 1.5.
     """
-    from neuroedge.experiments.reproduce import reproduce
+    from neuroedge.studies.reproduce import reproduce
 
     console.print(f"neuroedge reproduce{' --quick' if quick else ''}: expected duration "
                   f"{'about 1.5' if quick else 'about 2'} minutes on 2 cores")
@@ -235,7 +241,7 @@ def animate_cmd(
 @app.command("scenarios")
 def scenarios_cmd() -> None:
     """List the built-in scenarios."""
-    from neuroedge.experiments.scenario import builtin_names, load_scenario
+    from neuroedge.config.scenario import builtin_names, load_scenario
 
     for name in builtin_names():
         first = load_scenario(name).description.strip().splitlines()

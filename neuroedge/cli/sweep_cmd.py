@@ -12,8 +12,6 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.errors import NeuroedgeError
-
 console = Console()
 
 TABLE_COLUMNS = [
@@ -35,14 +33,13 @@ def print_sweep_table(ds, title: str) -> None:
         A sweep (dimensions ``N``, ``seed``).
     title : str
     """
-    from neuroedge.experiments.sweep import median_over_seeds
 
     table = Table(title=title, show_header=True, header_style="bold")
     table.add_column("N", justify="right")
     cols = [(k, label, fmt) for k, label, fmt in TABLE_COLUMNS if k in ds.data_vars]
     for _, label, _ in cols:
         table.add_column(label, justify="right")
-    meds = {k: median_over_seeds(ds, k).values for k, _, _ in cols}
+    meds = {k: ds[k].median("seed").values for k, _, _ in cols}
     for i, n in enumerate(ds.N.values):
         row = [str(int(n))]
         for k, _, fmt in cols:
@@ -66,14 +63,14 @@ def sweep_cmd(
     """Run SCENARIO for every N and seed; print medians; write sweep.nc and figures 5b, 5c."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from neuroedge.experiments.scenario import load_scenario, parse_set
-    from neuroedge.experiments.sweep import BACKENDS, parse_grid, parse_seeds, sweep
+    from neuroedge.config.scenario import load_scenario, parse_set
+    from neuroedge.studies.sweep import parse_grid, parse_seeds, sweep
+    from neuroedge.studies.sweep.backends import check_backend
 
     overrides = parse_set(set_)
     grid = parse_grid(N)
     parse_seeds(seeds)
-    if backend not in BACKENDS:
-        raise NeuroedgeError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    check_backend(backend)
     scn = load_scenario(scenario)
     out = out or Path("results") / f"sweep-{scn.name}"
     with Progress("[progress.description]{task.description}", BarColumn(),

@@ -25,10 +25,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from neuroedge._checks import as_positive, as_vector
 from neuroedge.control.lqr import Policy
 from neuroedge.control.obstacles import SphereObstacle, obstacle_list
 from neuroedge.errors import NeuroedgeError
-from neuroedge.plants.lti import as_positive, as_vector
 
 _positive = as_positive
 

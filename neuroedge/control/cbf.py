@@ -90,10 +90,10 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from neuroedge._checks import as_matrix, as_positive, as_vector
 from neuroedge.control.lqr import Policy
 from neuroedge.control.obstacles import SphereObstacle, obstacle_list
 from neuroedge.errors import NeuroedgeError
-from neuroedge.plants.lti import as_matrix, as_positive, as_vector
 
 SOLVERS = ("osqp", "clarabel")
 """Accepted values of ``solver`` in :class:`CBFSafetyFilter`."""

@@ -7,8 +7,8 @@ from collections.abc import Callable
 import control as ct
 import numpy as np
 
+from neuroedge._checks import as_matrix
 from neuroedge.errors import NeuroedgeError
-from neuroedge.plants.lti import as_matrix
 
 Policy = Callable[[np.ndarray, float], np.ndarray]
 """Any cloud controller: ``u = policy(x, t)``."""

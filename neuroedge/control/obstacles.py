@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from neuroedge._checks import as_positive, as_vector
 from neuroedge.errors import NeuroedgeError
 from neuroedge.plants.cw import cw_closed_form, cw_matrices, mean_motion
-from neuroedge.plants.lti import as_positive, as_vector
 
 MOTIONS = ("linear", "cw")
 """Accepted values of ``motion`` in :class:`SphereObstacle`."""

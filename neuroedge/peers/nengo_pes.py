@@ -16,10 +16,10 @@ The network, built the way a Nengo user would build it with Nengo's own objects 
   so PES moves the decoders by ``-learning_rate * dt / N * error * activities``. After
   ``cut_time`` the error input is zero: no teacher and no learning.
 * **Teacher**: the cloud's policy (the scenario's controller from
-  :func:`~neuroedge.experiments.build.build_controller`; ``u = -K x`` for LQR) evaluated on the
+  :func:`~neuroedge.sim.assembly.build_controller`; ``u = -K x`` for LQR) evaluated on the
   **plant's measured state** at every control step. Feeding it needs the state to go up the link
   and ``u`` to come down: one message each way per taught control step.
-* **Plant**: the scenario's plant (:func:`~neuroedge.experiments.build.build_plant`), stepped by
+* **Plant**: the scenario's plant (:func:`~neuroedge.sim.assembly.build_plant`), stepped by
   its exact zero-order-hold ``step(u)`` inside the plant ``nengo.Node``, driven by the ensemble's
   ``u_hat`` from t = 0. With a Nengo ``dt`` finer than the scenario's control step the plant is
   sampled and held: at the first Nengo step of each control step ``k`` the node advances the
@@ -63,11 +63,10 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroedge.config.scenario import Scenario, load_scenario
 from neuroedge.errors import NeuroedgeError
-from neuroedge.experiments.build import build_controller, build_obstacles, build_plant
-from neuroedge.experiments.metrics import normalized_error, obstacle_metrics
-from neuroedge.experiments.scenario import Scenario, load_scenario
-from neuroedge.link.cloud import CloudService
+from neuroedge.sim.assembly import assemble
+from neuroedge.sim.metrics import cut_metrics, normalized_error, obstacle_metrics
 
 INSTALL_HINT = "nengo is not installed: pip install 'neuroedge[peers]'"
 DEFAULT_LEARNING_RATE = 3e-3
@@ -187,12 +186,10 @@ def run_pes(
     if not (len(rates) == 2 and 0 < rates[0] <= rates[1]):
         raise NeuroedgeError(f"max_rates must be (low, high) with 0 < low <= high, got {rates}")
 
-    plant = build_plant(scn.plant, ctrl_dt)
-    obstacles = build_obstacles(scn.obstacles, plant)
-    policy = build_controller(scn.controller, plant, obstacles)
+    sysm = assemble(scn.with_overrides({"simulation.cloud": "model"}))
+    plant, obstacles, policy, cloud, x0 = (sysm.plant, sysm.obstacles, sysm.policy, sysm.cloud,
+                                           sysm.x0)
     nx, m = plant.n_states, plant.n_inputs
-    x0 = np.asarray(plant.state, dtype=float).copy()
-    cloud = CloudService(policy, plant.Ad, plant.Bd, x0, ctrl_dt, n, "model")
     xs = _scale("state_scale", state_scale, np.sqrt(nx) * np.abs(cloud.x_ref).max(axis=0))
     us = _scale("u_scale", u_scale, np.abs(cloud.u_ref).max(axis=0))
 
@@ -295,7 +292,6 @@ def _metrics(scn, x, x_ref, u, u_hat, cut, spikes, wall) -> dict:
         "control_rmse": float(np.sqrt(np.mean(err**2))),
         "state_deviation_max": float(dev.max()),
         "state_deviation_max_rel_x0": float(dev.max() / x0n) if x0n > 0 else float("nan"),
-        "state_deviation_final": float(dev[-1]),
         "spikes": spikes,
         "energy_pJ": spikes * scn.energy.pJ_per_spike,
         "wall_s": wall,
@@ -306,12 +302,5 @@ def _metrics(scn, x, x_ref, u, u_hat, cut, spikes, wall) -> dict:
     }
     if cut < n:
         s["cut_time"] = cut * scn.dt
-        s["normalized_control_error_after_cut"] = normalized_error(u[cut:], u_hat[cut:])
-        s["state_deviation_max_after_cut"] = float(dev[cut:].max())
-        s["state_deviation_rel_max_after_cut"] = (
-            float(dev[cut:].max() / x0n) if x0n > 0 else float("nan"))
-        s["control_rmse_after_cut"] = float(np.sqrt(np.mean(err[cut:] ** 2)))
-    if x.shape[1] == 6:
-        s["final_position_error_m"] = float(np.linalg.norm(x[-1, :3]))
-        s["final_position_error_cloud_m"] = float(np.linalg.norm(x_ref[-1, :3]))
+    s.update(cut_metrics(x, x_ref, u, u_hat, cut))
     return s

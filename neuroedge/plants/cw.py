@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from neuroedge._checks import as_positive, as_vector
 from neuroedge.errors import NeuroedgeError
-from neuroedge.plants.lti import LTIPlant, as_positive, as_vector
+from neuroedge.plants.lti import LTIPlant
 
 MU_EARTH_KM3S2 = 398600.0
 """Earth's gravitational parameter used by the seed (Table 2), km^3/s^2."""

@@ -2,64 +2,35 @@
 
 from __future__ import annotations
 
+import control
 import numpy as np
-from scipy.linalg import expm
 
+from neuroedge._checks import as_matrix, as_positive, as_vector
 from neuroedge.errors import NeuroedgeError
 
 
-def as_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
-    """Convert ``value`` to a finite float matrix of ``shape`` (None = any) or raise."""
-    try:
-        arr = np.atleast_2d(np.asarray(value, dtype=float))
-    except (TypeError, ValueError) as exc:
-        raise NeuroedgeError(f"{name} must be a numeric matrix: {exc}") from None
-    if arr.ndim != 2:
-        raise NeuroedgeError(f"{name} must be 2-D, got {arr.ndim}-D")
-    for axis, want in enumerate(shape):
-        if want is not None and arr.shape[axis] != want:
-            raise NeuroedgeError(f"{name} has shape {arr.shape}, expected {shape}")
-    if not np.all(np.isfinite(arr)):
-        raise NeuroedgeError(f"{name} contains NaN or inf")
-    return arr
-
-
-def as_vector(name: str, value, n: int | None = None) -> np.ndarray:
-    """Convert ``value`` to a finite float vector of length ``n`` (None = any) or raise."""
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise NeuroedgeError(f"{name} must be a numeric vector: {exc}") from None
-    if n is not None and arr.size != n:
-        raise NeuroedgeError(f"{name} has length {arr.size}, expected {n}")
-    if not np.all(np.isfinite(arr)):
-        raise NeuroedgeError(f"{name} contains NaN or inf")
-    return arr
-
-
-def as_positive(name: str, value) -> float:
-    """A positive finite number, or a one-line error naming ``name``."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise NeuroedgeError(f"{name} must be a number, got {value!r}") from None
-    if not (np.isfinite(value) and value > 0):
-        raise NeuroedgeError(f"{name} must be a positive finite number, got {value}")
-    return value
-
-
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation.
+    """Exact zero-order-hold discretisation, by python-control's ``sample_system``.
 
-    ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``, so ``x[k+1] = Ad x[k] + Bd u[k]`` is
-    exact for ``u`` held constant over the period.
+    ``x[k+1] = Ad x[k] + Bd u[k]`` is exact for ``u`` held constant over the period
+    (``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``; tested against ``scipy.linalg.expm``).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    dt : float
+        Sampling period (s).
+
+    Returns
+    -------
+    Ad, Bd : ndarray
+        The discrete-time matrices.
     """
     n, m = B.shape
-    blk = np.zeros((n + m, n + m))
-    blk[:n, :n] = A
-    blk[:n, n:] = B
-    e = expm(blk * dt)
-    return e[:n, :n].copy(), e[:n, n:].copy()
+    sysd = control.sample_system(control.ss(A, B, np.zeros((1, n)), np.zeros((1, m))), dt,
+                                 method="zoh")
+    return np.array(sysd.A, dtype=float), np.array(sysd.B, dtype=float)
 
 
 class LTIPlant:
@@ -92,9 +63,8 @@ class LTIPlant:
                 B = B.T
             else:
                 raise NeuroedgeError(f"B has shape {B.shape}, expected ({n}, m) to match A")
-        if not (np.isfinite(dt) and dt > 0):
-            raise NeuroedgeError(f"dt must be a positive number, got {dt}")
-        self.A, self.B, self.dt = A, B, float(dt)
+        dt = as_positive("dt", dt)
+        self.A, self.B, self.dt = A, B, dt
         self.n_states, self.n_inputs = n, B.shape[1]
         self.Ad, self.Bd = zoh(A, B, self.dt)
         self.x0 = np.zeros(n) if x0 is None else as_vector("x0", x0, n)

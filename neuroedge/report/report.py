@@ -4,9 +4,43 @@ from __future__ import annotations
 
 import html
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from neuroedge.io import write_text
+
+
+@dataclass
+class Section:
+    """One capability section of the front-page report.
+
+    Attributes
+    ----------
+    title : str
+    text : str
+        A paragraph: what was run and what it shows (honestly: say where it fails).
+    columns : list of str
+        Table columns (keys of ``rows``).
+    rows : list of dict
+        Table rows.
+    figures : dict
+        ``caption -> path`` of PNG figures.
+    command : str
+        The command that reproduces the section in full.
+    failed : bool
+        The section could not be computed (the text says why).
+    seconds : float
+        Time it took.
+    """
+
+    title: str
+    text: str = ""
+    columns: list = field(default_factory=list)
+    rows: list = field(default_factory=list)
+    figures: dict = field(default_factory=dict)
+    command: str = ""
+    failed: bool = False
+    seconds: float = 0.0
 
 VERDICT_COLOR = {"reproduced": "#d8f0d8", "differs": "#f8e0c0",
                  "not reproducible as stated": "#f4c8c8"}
@@ -30,8 +64,59 @@ HEAD = ("claim", "seed", "ours", "verdict", "link duty cycle", "norm. error",
         "norm. error, eta = 0", "cause of the difference / context")
 
 
-def write_report(out: Path, claims: list[dict], figures: dict, meta: dict) -> tuple[Path, Path]:
-    """Write ``report.md`` and ``report.html`` into ``out`` (figures linked relatively)."""
+def _section_md(sec: Section, out: Path) -> list[str]:
+    md = [f"## {sec.title}", "", sec.text, ""]
+    if sec.columns:
+        md += ["| " + " | ".join(sec.columns) + " |", "|" + "---|" * len(sec.columns)]
+        md += ["| " + " | ".join(fmt(r.get(c, "")).replace("|", "\\|") for c in sec.columns)
+               + " |" for r in sec.rows]
+        md.append("")
+    for cap, p in sec.figures.items():
+        md += [f"![{cap}]({os.path.relpath(Path(p), out)})", "", f"*{cap}*", ""]
+    if sec.command:
+        md += [f"Reproduce: `{sec.command}`", ""]
+    return md
+
+
+def _section_html(sec: Section, out: Path) -> str:
+    parts = [f"<h2>{html.escape(sec.title)}</h2>", f"<p>{html.escape(sec.text)}</p>"]
+    if sec.columns:
+        head = "".join(f"<th>{html.escape(c)}</th>" for c in sec.columns)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(fmt(r.get(c, '')))}</td>"
+                                         for c in sec.columns) + "</tr>" for r in sec.rows)
+        parts.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+    for cap, p in sec.figures.items():
+        rel = html.escape(os.path.relpath(Path(p), out))
+        parts.append(f'<figure><img src="{rel}" alt="{html.escape(cap)}">'
+                     f"<figcaption>{html.escape(cap)}</figcaption></figure>")
+    if sec.command:
+        parts.append(f"<p>Reproduce: <code>{html.escape(sec.command)}</code></p>")
+    return "\n".join(parts)
+
+
+def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
+                 sections: list[Section] | None = None) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.html`` into ``out`` (figures linked relatively).
+
+    Parameters
+    ----------
+    out : Path
+        The report's folder.
+    claims : list of dict
+        The seed's claims beside our measurements.
+    figures : dict
+        ``caption -> path`` of the seed's figures.
+    meta : dict
+        ``quick``, ``sweep_grid``, ``sweep_seeds``, ``timings_s``.
+    sections : list of Section, optional
+        The capability sections, after the claims.
+
+    Returns
+    -------
+    (Path, Path)
+        ``report.md`` and ``report.html``.
+    """
+    sections = sections or []
     out = Path(out)
     rel = {k: os.path.relpath(Path(v), out) for k, v in figures.items()}
     counts = {v: sum(c["verdict"] == v for c in claims) for v in VERDICT_COLOR}
@@ -50,6 +135,8 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict) -> tu
           "| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]
     for c in claims:
         md.append("| " + " | ".join(fmt(c.get(k, "")).replace("|", "\\|") for k in COLS) + " |")
+    for sec in sections:
+        md += [""] + _section_md(sec, out)
     md += ["", "## Figures", ""]
     for title, path in rel.items():
         if path.endswith((".png", ".gif")):
@@ -82,7 +169,8 @@ img {{ max-width: 100%; }}
 <p>{html.escape(intro)}</p>
 <table><thead><tr>{''.join(f'<th>{html.escape(h)}</th>' for h in HEAD)}</tr></thead>
 <tbody>{''.join(rows)}</tbody></table>
-<h2>Figures</h2>
+{''.join(_section_html(sec, out) for sec in sections)}
+<h2>Figures of the seed</h2>
 {figs}
 <p>Reproduce: <code>neuroedge reproduce{' --quick' if meta.get('quick') else ''}</code></p>
 </body></html>

@@ -31,13 +31,19 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from neuroedge.errors import NeuroedgeError  # noqa: E402
-from neuroedge.experiments.sweep import median_over_seeds  # noqa: E402
 from neuroedge.io import save_figure  # noqa: E402
 
 ERROR = "normalized_control_error"
 MSE = "control_mse"
 ENERGY = "energy_pJ"
 SEED_BOUNDARY_N = 30  # the seed's region 1 / region 2 boundary in Fig. 5b
+
+
+def _median(ds: xr.Dataset, metric: str) -> xr.DataArray:
+    """xarray's median over the seeds (NaN seeds skipped), or a one-line error."""
+    if metric not in ds.data_vars:
+        raise NeuroedgeError(f"the sweep has no metric {metric!r}")
+    return ds[metric].median("seed")
 
 
 def seed_band(ds: xr.Dataset, metric: str, lo: float = 0.10, hi: float = 0.90):
@@ -56,7 +62,7 @@ def seed_band(ds: xr.Dataset, metric: str, lo: float = 0.10, hi: float = 0.90):
     N, median, q_lo, q_hi : numpy.ndarray
         NaN where every seed of a size lacks the metric.
     """
-    med = median_over_seeds(ds, metric).values
+    med = _median(ds, metric).values
     vals = ds[metric].transpose("N", "seed").values
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -66,7 +72,7 @@ def seed_band(ds: xr.Dataset, metric: str, lo: float = 0.10, hi: float = 0.90):
 
 
 def _medians(ds: xr.Dataset, metric: str) -> tuple[np.ndarray, np.ndarray]:
-    med = median_over_seeds(ds, metric)
+    med = _median(ds, metric)
     ok = np.isfinite(med.values)
     if not ok.any():
         raise NeuroedgeError(f"the sweep has no finite values of {metric!r}")
@@ -146,7 +152,7 @@ def reduction(ds: xr.Dataset, metric: str, n_from: int, n_to: int) -> float:
     NeuroedgeError
         If the metric is missing or a size is not in the grid.
     """
-    med = median_over_seeds(ds, metric)
+    med = _median(ds, metric)
     Ns = [int(n) for n in med.N.values]
     for n in (n_from, n_to):
         if int(n) not in Ns:

@@ -12,17 +12,12 @@ Controllers, on the same plant, teacher and cut:
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
+from neuroedge.config.scenario import builtin_names, load_scenario
 from neuroedge.errors import NeuroedgeError
-from neuroedge.experiments.build import build_controller, build_obstacles, build_plant
-from neuroedge.experiments.metrics import normalized_error, obstacle_metrics
-from neuroedge.experiments.run import run
-from neuroedge.experiments.scenario import builtin_names, load_scenario
-from neuroedge.io import save_figure
-from neuroedge.link import CloudService
+from neuroedge.sim import assemble, run
+from neuroedge.sim.metrics import cut_metrics, obstacle_metrics
 
 KEYS = (
     "controller", "design", "seed", "normalized_control_error_after_cut",
@@ -48,11 +43,8 @@ def cloud_only(base, cut: float) -> tuple[dict, dict]:
     Returns the metrics and the trajectories (for the figure).
     """
     dt, n = base.dt, base.n_steps
-    plant = build_plant(base.plant, dt)
-    obstacles = build_obstacles(base.obstacles, plant)
-    policy = build_controller(base.controller, plant, obstacles)
-    x0 = plant.state.copy()
-    cloud = CloudService(policy, plant.Ad, plant.Bd, x0, dt, n, "model")
+    sysm = assemble(base)
+    plant, cloud, obstacles, x0 = sysm.plant, sysm.cloud, sysm.obstacles, sysm.x0
     c = min(int(np.ceil(cut / dt - 1e-9)), n)
     u = cloud.u_ref.copy()
     if c > 0:
@@ -63,18 +55,11 @@ def cloud_only(base, cut: float) -> tuple[dict, dict]:
     x[0] = x0
     for i in range(n):
         x[i + 1] = plant.Ad @ x[i] + plant.Bd @ u[i]
-    dev = np.linalg.norm(x - cloud.x_ref, axis=1)
-    x0n = float(np.linalg.norm(x0))
     s = {
-        "normalized_control_error_after_cut": normalized_error(cloud.u_ref[c:], u[c:]),
-        "state_deviation_max_after_cut": float(dev[c:].max()),
-        "state_deviation_rel_max_after_cut": float(dev[c:].max() / x0n),
-        "state_deviation_final": float(dev[-1]),
+        **cut_metrics(x, cloud.x_ref, cloud.u_ref, u, c),
         "spikes": 0, "energy_pJ": 0.0, "messages_down": c, "messages_up": 0,
         "link_duty_cycle": c / n, "wall_s": 0.0,
     }
-    if x.shape[1] == 6:
-        s["final_position_error_m"] = float(np.linalg.norm(x[-1, :3]))
     if obstacles:
         om, _ = obstacle_metrics(obstacles, dt, x, cloud.x_ref)
         s.update(om)
@@ -193,35 +178,3 @@ def table(records: list[dict]) -> list[dict]:
             row[f"{k}_worst"] = float(worst(v)) if np.isfinite(v).any() else float("nan")
         rows.append(row)
     return rows
-
-
-def figure(examples: dict, cut: float, path: Path) -> Path:
-    """u against u_hat and the plant's path against the cloud's, the cut marked (seed 0)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-
-    names = list(examples)
-    fig, axes = plt.subplots(len(names), 2, figsize=(11, 2.3 * len(names) + 0.6),
-                             squeeze=False)
-    for row, name in enumerate(names):
-        e = examples[name]
-        t = e["t"]
-        ax = axes[row, 0]
-        ax.plot(t, e["u"][:, 0], color="tab:blue", lw=1.4, label="u (cloud)")
-        ax.plot(t, e["u_hat"][:, 0], color="tab:red", lw=1, ls="--", label="u_hat")
-        ax.axvline(cut, color="k", ls=":", lw=1)
-        ax.set_ylabel(name, fontsize=8)
-        ax2 = axes[row, 1]
-        dev = np.linalg.norm(e["x"] - e["x_ref"], axis=1)
-        ax2.semilogy(t, np.maximum(dev, 1e-6), color="k", lw=1)
-        ax2.axvline(cut, color="k", ls=":", lw=1)
-        ax2.set_ylabel("|x - x_cloud|", fontsize=8)
-    axes[0, 0].legend(fontsize=7)
-    axes[0, 0].set_title("first control input: cloud u against the controller's (cut dotted)")
-    axes[0, 1].set_title("plant's deviation from the cloud's path")
-    axes[-1, 0].set_xlabel("time (s)")
-    axes[-1, 1].set_xlabel("time (s)")
-    return save_figure(fig, Path(path))

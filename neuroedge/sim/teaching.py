@@ -14,83 +14,15 @@
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from neuroedge.config.specs import DESIGNS, TeachingParams
 from neuroedge.errors import NeuroedgeError
+from neuroedge.sim.records import allocate
 
-DESIGNS = ("live", "rehearsal", "probe")
-
-
-@dataclass(frozen=True)
-class TeachingParams:
-    """The scenario's ``[teaching]`` table.
-
-    Parameters
-    ----------
-    design : {"live", "rehearsal", "probe"}
-    episodes : int
-        Rehearsal: number of episodes.
-    episode_duration : float
-        Rehearsal: length of one episode (s).
-    sample_hz : float
-        Rehearsal: samples per second sent down the link.
-    state_range : list of float
-        Rehearsal: initial states drawn uniformly in ``[-range_i, range_i]`` per state.
-    pause_after_jump : float
-        Rehearsal: learning is off for this long after the start of each episode (s).
-    rehearsal_k, rehearsal_eta : float
-        Rehearsal: feedback gain and learning rate (None: the network's eta).
-    probe_amplitude : float
-        Probe: amplitude of the probing input, as a fraction of max |u| of the cloud's
-        reference.
-    probe_freqs : list of float
-        Probe: frequencies (Hz) of the multisine, each component with a random phase.
-    """
-
-    design: str = "live"
-    episodes: int = 40
-    episode_duration: float = 60.0
-    sample_hz: float = 1.0
-    state_range: tuple[float, ...] | None = None
-    pause_after_jump: float = 3.0
-    rehearsal_k: float = 0.0
-    rehearsal_eta: float | None = None
-    probe_amplitude: float = 0.5
-    probe_freqs: tuple[float, ...] = (0.05, 0.13, 0.31)
-
-    def __post_init__(self):
-        def bad(name, why):
-            raise NeuroedgeError(f"teaching.{name} {why}")
-
-        if self.design not in DESIGNS:
-            bad("design", f"must be one of {DESIGNS}, got {self.design!r}")
-        if not isinstance(self.episodes, int) or self.episodes < 1:
-            bad("episodes", f"must be a positive integer, got {self.episodes!r}")
-        for name in ("episode_duration", "sample_hz"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                bad(name, f"must be a number > 0, got {v!r}")
-        for name in ("pause_after_jump", "rehearsal_k", "probe_amplitude"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                bad(name, f"must be a number >= 0, got {v!r}")
-        if self.rehearsal_eta is not None and not (
-                isinstance(self.rehearsal_eta, int | float) and self.rehearsal_eta >= 0):
-            bad("rehearsal_eta", f"must be a number >= 0, got {self.rehearsal_eta!r}")
-        if self.state_range is not None:
-            object.__setattr__(self, "state_range", tuple(float(v) for v in self.state_range))
-        object.__setattr__(self, "probe_freqs", tuple(float(v) for v in self.probe_freqs))
-
-    @classmethod
-    def field_names(cls) -> set[str]:
-        return {f.name for f in fields(cls)}
-
-    def to_dict(self) -> dict:
-        return asdict(self)
+__all__ = ["DESIGNS", "TeachingParams", "probe_signal", "rehearsal_initial_states", "rehearse"]
 
 
 def rehearsal_initial_states(tp: TeachingParams, x0: np.ndarray,
@@ -108,8 +40,6 @@ def rehearse(net, link, cloud, tp: TeachingParams, x0: np.ndarray, seed: int) ->
 
     Returns counters of the phase: spikes, messages, learning sub-steps, wall time.
     """
-    from neuroedge.experiments.loop import allocate
-
     t_start = time.perf_counter()
     dt = cloud.dt
     rng = np.random.default_rng([seed, 11])

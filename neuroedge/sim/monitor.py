@@ -31,74 +31,14 @@ The verdict of a run (``summary["verdict"]``):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from neuroedge.errors import NeuroedgeError
+from neuroedge.config.specs import SafetyParams
 
-SAFE_MODES = ("zero", "hold")
 VERDICTS = ("ok", "degraded", "diverged", "not-ready")
 EXIT_DIVERGED = 3
 """Exit code of ``neuroedge run`` for a run whose verdict is ``diverged`` (after writing)."""
-
-
-@dataclass(frozen=True)
-class SafetyParams:
-    """The scenario's ``[safety]`` table: the edge monitor and the verdict's targets.
-
-    Parameters
-    ----------
-    safe_mode : {"zero", "hold"}
-        What the edge applies after a monitor event when the link is down.
-    monitor : bool
-        Run the monitor (False: events are never raised; the verdict is still computed).
-    monitor_every : int
-        Control steps between two reviews of the state by the monitor.
-    envelope_factor : float
-        ``left-envelope`` when some ``|z_i|`` exceeds this multiple of the taught envelope.
-    growth_factor, growth_floor : float
-        ``growing`` when ``|z| > growth_factor * min |z|`` since autonomy began and
-        ``|z| > growth_floor * |env|``.
-    max_deviation_rel : float
-        Target of the verdict ``ok``: maximum deviation from the cloud's path (after the cut,
-        or over the run) as a fraction of ``|x0|``.
-    divergence_factor : float
-        ``diverged`` when the deviation exceeds this multiple of ``|x0|``; the run ends there.
-    """
-
-    safe_mode: str = "zero"
-    monitor: bool = True
-    monitor_every: int = 10
-    envelope_factor: float = 1.5
-    growth_factor: float = 4.0
-    growth_floor: float = 0.1
-    max_deviation_rel: float = 0.05
-    divergence_factor: float = 10.0
-
-    def __post_init__(self):
-        if self.safe_mode not in SAFE_MODES:
-            raise NeuroedgeError(
-                f"safety.safe_mode must be one of {SAFE_MODES}, got {self.safe_mode!r}")
-        if not isinstance(self.monitor, bool):
-            raise NeuroedgeError(f"safety.monitor must be true or false, got {self.monitor!r}")
-        if (not isinstance(self.monitor_every, int) or isinstance(self.monitor_every, bool)
-                or self.monitor_every < 1):
-            raise NeuroedgeError(
-                f"safety.monitor_every must be a positive integer, got {self.monitor_every!r}")
-        for name in ("envelope_factor", "growth_factor", "growth_floor", "max_deviation_rel",
-                     "divergence_factor"):
-            v = getattr(self, name)
-            if (not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v)
-                    or v <= 0):
-                raise NeuroedgeError(f"safety.{name} must be a finite number > 0, got {v!r}")
-
-    @classmethod
-    def field_names(cls) -> set[str]:
-        return {f.name for f in fields(cls)}
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 class Monitor:

@@ -21,8 +21,79 @@ def count_windows(mask: np.ndarray) -> int:
     return int(mask[0]) + int(np.sum(mask[1:] & ~mask[:-1]))
 
 
-def summarize(*, scenario, rec, u_eval, x_ref, net, link, wall_s, energy_model) -> dict:
-    """The summary of one run: control error, state deviation, spikes, energy, link."""
+def cut_metrics(x: np.ndarray, x_ref: np.ndarray, u: np.ndarray, u_hat: np.ndarray,
+                cut: int | None) -> dict:
+    """After-cut and final metrics of one run, shared by the engine, the studies and the peers.
+
+    Parameters
+    ----------
+    x, x_ref : ndarray (n+1, nx)
+        The plant's and the cloud's reference states.
+    u, u_hat : ndarray (n, m)
+        The cloud's u and the controller's output.
+    cut : int or None
+        Control step at which the link is cut (None or >= n: no cut).
+
+    Returns
+    -------
+    dict
+        ``state_deviation_final``; after a cut ``normalized_control_error_after_cut``,
+        ``state_deviation_max_after_cut``, ``state_deviation_rel_max_after_cut`` (relative to
+        ``|x_ref[0]|``), ``control_rmse_after_cut``; for a 6-state plant (the rendezvous)
+        ``final_position_error_m`` and ``final_position_error_cloud_m``.
+    """
+    n = u.shape[0]
+    dev = np.linalg.norm(x - x_ref, axis=1)
+    x0n = float(np.linalg.norm(x_ref[0]))
+    s = {"state_deviation_final": float(dev[-1])}
+    if cut is not None and cut < n:
+        err = u[cut:] - u_hat[cut:]
+        s["normalized_control_error_after_cut"] = normalized_error(u[cut:], u_hat[cut:])
+        s["state_deviation_max_after_cut"] = float(dev[cut:].max())
+        s["state_deviation_rel_max_after_cut"] = (
+            float(dev[cut:].max() / x0n) if x0n > 0 else float("nan"))
+        s["control_rmse_after_cut"] = float(np.sqrt(np.mean(err**2)))
+    if x.shape[1] == 6:
+        s["final_position_error_m"] = float(np.linalg.norm(x[-1, :3]))
+        s["final_position_error_cloud_m"] = float(np.linalg.norm(x_ref[-1, :3]))
+    return s
+
+
+def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=None,
+              phase=None, spikes_rehearsal=0, free=None):
+    """The summary of one run: control error, state deviation, spikes, energy, link, and
+    (where they apply) rehearsal, obstacles, the cut and the obstacle-free twin.
+
+    Parameters
+    ----------
+    system : System
+        The run's wiring (:func:`neuroedge.sim.assembly`).
+    rec : Records
+        The closed loop's records.
+    u_eval : ndarray (n, m)
+        What the cloud would have sent at every step: the reference of the error metrics.
+    x_ref : ndarray (n+1, nx)
+        The cloud's reference over the steps run.
+    net : EdgeNetwork
+    link : Link
+    wall_s : float
+        Wall time of the live closed loop (s).
+    wall_total_s : float, optional
+        Wall time including the rehearsal (s).
+    phase : dict, optional
+        The rehearsal's counters (:func:`neuroedge.sim.teaching.rehearse`).
+    spikes_rehearsal : int
+        Spikes emitted during the rehearsal (counted in the totals).
+    free : dict, optional
+        Summary of the same run without obstacles (``energy_increase_vs_free``).
+
+    Returns
+    -------
+    summary : dict
+    obstacle_positions : ndarray (n+1, n_obstacles, 3) or None
+    """
+    scenario = system.scenario
+    energy_model = scenario.energy
     p = net.params
     n, m = rec.u_hat.shape
     N, Nb = p.N, p.nb
@@ -54,7 +125,6 @@ def summarize(*, scenario, rec, u_eval, x_ref, net, link, wall_s, energy_model) 
         "state_deviation_rel": float(np.linalg.norm(rec.x - x_ref) / np.linalg.norm(x_ref)),
         "state_deviation_max": float(dev.max()),
         "state_deviation_max_rel_x0": float(dev.max() / x0n) if x0n > 0 else float("nan"),
-        "state_deviation_final": float(dev[-1]),
         "spikes": spikes,
         "spikes_per_neuron_max": int(rec.spikes.sum(axis=0).max()),
         "spikes_per_neuron_min": int(rec.spikes.sum(axis=0).min()),
@@ -79,19 +149,39 @@ def summarize(*, scenario, rec, u_eval, x_ref, net, link, wall_s, energy_model) 
         substeps=substeps, learn_substeps=net.learning_substeps, basis_input=p.basis_input,
         bytes_total=stats.bytes_up + stats.bytes_down,
     ))
-    s["radio_over_spike_energy"] = (
-        s["energy_radio_pJ"] / s["energy_pJ"] if s["energy_pJ"] > 0 else float("inf")
-    )
     cut = scenario.schedule.cut_step(scenario.dt)
     if cut is not None and cut < n:
         s["cut_time"] = scenario.schedule.cut_time
-        s["normalized_control_error_after_cut"] = normalized_error(u_eval[cut:],
-                                                                   rec.u_hat[cut:])
-        s["state_deviation_max_after_cut"] = float(dev[cut:].max())
-        s["state_deviation_rel_max_after_cut"] = (
-            float(dev[cut:].max() / x0n) if x0n > 0 else float("nan"))
-        s["control_rmse_after_cut"] = float(np.sqrt(np.mean(err[cut:] ** 2)))
-    return s
+    s.update(cut_metrics(rec.x, x_ref, u_eval, rec.u_hat, cut))
+    s["teaching_design"] = system.teaching.design
+    if phase:
+        # the rehearsal's spikes cost energy too: count them in the totals
+        s.update(phase)
+        s["spikes_live"] = s["spikes"]
+        s["energy_pJ_live"] = s["energy_pJ"]
+        s["spikes"] = s["spikes_live"] + spikes_rehearsal
+        s["energy_pJ"] = s["spikes"] * energy_model.pJ_per_spike
+        s["wall_s_total"] = wall_total_s
+    s["radio_over_spike_energy"] = (
+        s["energy_radio_pJ"] / s["energy_pJ"] if s["energy_pJ"] > 0 else float("inf")
+    )
+    pos = None
+    if system.obstacles:
+        policy = system.policy
+        window = system.interaction_window
+        om, pos = obstacle_metrics(system.obstacles, scenario.dt, rec.x, x_ref)
+        s.update(om)
+        s["interaction_start_s"] = window[0] if window else float("nan")
+        s["interaction_end_s"] = window[1] if window else float("nan")
+        s["qp_failures"] = int(getattr(policy, "qp_failures", 0))
+        s["qp_mean_solve_time_s"] = float(getattr(policy, "mean_solve_time_s", 0.0) or 0.0)
+        if free is not None:
+            s["energy_pJ_free"] = free["energy_pJ"]
+            s["spikes_free"] = free["spikes"]
+            s["energy_increase_vs_free"] = (
+                s["energy_pJ"] / free["energy_pJ"] - 1.0 if free["energy_pJ"] > 0
+                else float("nan"))
+    return s, pos
 
 
 def obstacle_metrics(obstacles, dt: float, x: np.ndarray, x_ref: np.ndarray):

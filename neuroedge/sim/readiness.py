@@ -56,7 +56,7 @@ class ReadinessCheck:
 
     def __call__(self, net, x_now: np.ndarray, n: int) -> bool:
         """Check at step ``n`` with the edge's network ``net`` (as uploaded) at ``x_now``."""
-        from neuroedge.experiments.loop import allocate
+        from neuroedge.sim.records import allocate
 
         x_now = np.asarray(x_now, dtype=float)
         H = self.n_steps - n

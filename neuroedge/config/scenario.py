@@ -12,12 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from neuroedge.config.specs import SafetyParams, TeachingParams
 from neuroedge.control.sensor import SensorParams
 from neuroedge.control.shield import ShieldParams
 from neuroedge.energy import EnergyModel
 from neuroedge.errors import NeuroedgeError
-from neuroedge.experiments.monitor import SafetyParams
-from neuroedge.experiments.teaching import TeachingParams
 from neuroedge.link import LinkFaults, Schedule
 from neuroedge.link.cloud import CLOUD_MODES
 from neuroedge.snn import NetworkParams
@@ -78,7 +77,7 @@ class Scenario:
 
 
 def builtin_names() -> list[str]:
-    files = resources.files("neuroedge.experiments") / "scenarios"
+    files = resources.files("neuroedge.config") / "scenarios"
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
 
@@ -109,7 +108,7 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
             raise NeuroedgeError(
                 f"unknown scenario {str(name_or_path)!r}; built-in: {', '.join(names)}"
             )
-        f = resources.files("neuroedge.experiments") / "scenarios" / f"{name_or_path}.toml"
+        f = resources.files("neuroedge.config") / "scenarios" / f"{name_or_path}.toml"
         raw = _read_toml(f.read_text(), f"scenario {name_or_path}")
     if overrides:
         raw = apply_overrides(raw, overrides)

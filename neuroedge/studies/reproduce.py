@@ -13,8 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroedge.experiments.run import run
 from neuroedge.io import write_json
+from neuroedge.report import write_run
+from neuroedge.sim import run
+from neuroedge.studies.frontpage import build_sections
 
 # run plans: (label, scenario, overrides)
 WORKBENCH_N_FIG34 = (5, 15, 30)
@@ -68,11 +70,11 @@ def _context(s: dict, s_eta0: dict) -> dict:
 
 def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> dict:
     """Run everything and write ``out/report.md``, ``out/report.html``, ``out/claims.json``."""
-    from neuroedge.experiments.sweep import sweep
     from neuroedge.report import paper_figures as pf
     from neuroedge.report import sweep_figures as sf
     from neuroedge.report.animation import animate
     from neuroedge.report.report import write_report
+    from neuroedge.studies.sweep import sweep
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -100,7 +102,7 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     for label, ov in {"seed": {}, "always": {"link.schedule": "always"}}.items():
         r = run("linear", overrides={"network.N": 30, **ov})
         r0 = run("linear", overrides={"network.N": 30, "network.eta": 0.0, **ov})
-        r.write(wb / f"N30-{label}")
+        write_run(r, wb / f"N30-{label}")
         wr[label] = (r.summary, r0.summary)
     figures["Fig. 5a (workbench raster and energy, N = 30, seed schedule)"] = (
         wb / "N30-seed" / "fig5a_raster_energy.png")
@@ -134,7 +136,7 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
         for label, ov in {"seed": {}, "always": {"link.schedule": "always"}}.items():
             r = run(name, overrides=ov)
             r0 = run(name, overrides={**ov, "network.eta": 0.0}, compare_free=False)
-            r.write(out / name / label)
+            write_run(r, out / name / label)
             res[label] = (r.summary, r0.summary, r.dataset)
         rv[name] = res
         figures[f"{name}: 3D trajectory"] = out / name / "seed" / "fig_trajectory3d.png"
@@ -150,6 +152,12 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     figures["Video: moving-obstacle rendezvous"] = gif
     timings["animation"] = time.perf_counter() - t0
 
+    # -- capability sections (beyond the seed) ----------------------------------------------------
+    step("capability sections")
+    t0 = time.perf_counter()
+    sections = build_sections(out / "sections", quick=quick, progress=progress)
+    timings["sections"] = time.perf_counter() - t0
+
     # -- claims ---------------------------------------------------------------------------------
     step("claims table and report")
     claims = build_claims(wr, sweeps, rv, quick=quick)
@@ -157,7 +165,7 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     meta = {"quick": quick, "jobs": jobs, "sweep_grid": grid, "sweep_seeds": n_seeds,
             "timings_s": timings}
     write_json(out / "claims.json", claims)
-    write_report(out, claims, figures, meta)
+    write_report(out, claims, figures, meta, sections)
     step(f"done: {out / 'report.html'}")
     return {"claims": claims, "figures": figures, "meta": meta}
 

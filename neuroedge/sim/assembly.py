@@ -1,0 +1,375 @@
+"""Scenario -> System: the one wiring of a run (plant, obstacles, cloud policy, cloud service).
+
+Every caller (the runner, the studies, the peers, the benchmarks) builds its runs through
+:func:`assemble`; nothing else turns a scenario's tables into objects. Plants and controllers
+are found by their ``kind`` in a registry (:data:`PLANTS`, :data:`CONTROLLERS`), so a new kind
+is one function registered with :func:`register_plant` / :func:`register_controller`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from neuroedge._checks import as_vector
+from neuroedge.config.scenario import Scenario
+from neuroedge.config.specs import TeachingParams
+from neuroedge.control import LQRController
+from neuroedge.control.apf import PotentialFieldController
+from neuroedge.control.autoconfig import autoconfigure, config_floats
+from neuroedge.control.cbf import CBFSafetyFilter
+from neuroedge.control.obstacles import SphereObstacle
+from neuroedge.control.sensor import ObstacleSensor, SensorParams
+from neuroedge.control.shield import EdgeSensing, EdgeShield
+from neuroedge.errors import NeuroedgeError
+from neuroedge.link.cloud import CloudService
+from neuroedge.plants import LTIPlant
+from neuroedge.plants.cw import CWPlant, mean_motion
+from neuroedge.snn import NetworkParams
+
+PLANT_KEYS = {
+    "lti": {"kind", "A", "B", "x0"},
+    "cw": {"kind", "x0", "variant", "mu_earth_km3s2", "radius_km"},
+}
+CONTROLLER_KEYS = {
+    "lqr": {"kind", "Q", "R"},
+    "cbf": {"kind", "Q", "R", "alpha1", "alpha2", "margin", "u_max", "solver"},
+    "apf": {"kind", "Q", "R", "gain", "influence_radius", "u_max"},
+}
+OBSTACLE_KEYS = {"center", "radius", "velocity", "motion"}
+
+
+def _check_keys(section: str, d: dict, allowed: set[str]) -> None:
+    for key in d:
+        if key not in allowed:
+            raise NeuroedgeError(f"unknown scenario key '{section}.{key}'")
+
+
+def _weight(name: str, v, n: int) -> np.ndarray:
+    """A weight matrix given as a matrix, a diagonal list or a scalar (times identity)."""
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise NeuroedgeError(f"{name} must be a number, a list or a matrix of numbers, got "
+                             f"{v!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise NeuroedgeError(f"{name} contains NaN or inf")
+    if arr.ndim == 0:
+        return float(arr) * np.eye(n)
+    if arr.ndim == 1:
+        if arr.size != n:
+            raise NeuroedgeError(f"{name} diagonal has {arr.size} entries, expected {n}")
+        return np.diag(arr)
+    if arr.shape != (n, n):
+        raise NeuroedgeError(f"{name} has shape {arr.shape}, expected ({n}, {n})")
+    return arr
+
+
+def _cw_plant(plant: dict, dt: float) -> CWPlant:
+    n = mean_motion(plant.get("mu_earth_km3s2", 398600.0), plant.get("radius_km", 6771.0))
+    return CWPlant(dt=dt, x0=plant["x0"], n=n, variant=plant.get("variant", "hill"))
+
+
+def _lti_plant(plant: dict, dt: float) -> LTIPlant:
+    for req in ("A", "B"):
+        if req not in plant:
+            raise NeuroedgeError(f"plant.{req} is required for kind 'lti'")
+    return LTIPlant(plant["A"], plant["B"], dt=dt, x0=plant["x0"])
+
+
+#: ``kind -> builder(table, dt)`` of the scenario's ``[plant]``.
+PLANTS: dict[str, Callable] = {"lti": _lti_plant, "cw": _cw_plant}
+
+
+def register_plant(kind: str, builder: Callable, keys: set[str]) -> None:
+    """Register a plant kind for scenario files.
+
+    Parameters
+    ----------
+    kind : str
+        The value of ``plant.kind`` that selects it.
+    builder : callable
+        ``builder(table, dt) -> plant``.
+    keys : set of str
+        The keys its ``[plant]`` table may hold (``kind`` and ``x0`` are added).
+    """
+    PLANTS[kind] = builder
+    PLANT_KEYS[kind] = set(keys) | {"kind", "x0"}
+
+
+def build_plant(plant: dict, dt: float) -> LTIPlant:
+    """The plant of a scenario's ``[plant]`` table.
+
+    Parameters
+    ----------
+    plant : dict
+        The ``[plant]`` table (``kind`` selects the builder, default ``lti``).
+    dt : float
+        Control period (s).
+
+    Returns
+    -------
+    LTIPlant
+        The plant (a :class:`~neuroedge.plants.cw.CWPlant` for ``kind = "cw"``).
+    """
+    kind = plant.get("kind", "lti")
+    if kind not in PLANTS:
+        raise NeuroedgeError(f"plant.kind must be one of {tuple(PLANTS)}, got {kind!r}")
+    _check_keys("plant", plant, PLANT_KEYS[kind])
+    return PLANTS[kind](plant, dt)
+
+
+def build_obstacles(obstacles: list, plant) -> list[SphereObstacle]:
+    """The scenario's ``[[obstacles]]``: keep-out spheres (static, linear or CW drift)."""
+    out = []
+    for i, ob in enumerate(obstacles):
+        if not isinstance(ob, dict):
+            raise NeuroedgeError(f"obstacles[{i}] must be a table")
+        for key in ob:
+            if key not in OBSTACLE_KEYS:
+                raise NeuroedgeError(f"unknown scenario key 'obstacles[{i}].{key}'")
+        for req in ("center", "radius"):
+            if req not in ob:
+                raise NeuroedgeError(f"obstacles[{i}].{req} is required")
+        try:
+            out.append(SphereObstacle(ob["center"], ob["radius"], ob.get("velocity", (0, 0, 0)),
+                                      ob.get("motion", "linear"), getattr(plant, "n", None)))
+        except NeuroedgeError as exc:
+            raise NeuroedgeError(f"obstacles[{i}]: {exc}") from None
+    return out
+
+
+def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
+    """The cloud's ``policy(x, t)`` of a scenario's ``[controller]`` table.
+
+    ``lqr``: ``u = -K x``. ``cbf``: LQR nominal through the CBF-QP safety filter that keeps the
+    chaser outside every keep-out sphere (the filter's sphere is ``radius + margin``). ``apf``:
+    LQR plus an artificial potential field (no guarantee).
+    """
+    kind = controller.get("kind", "lqr")
+    if kind not in CONTROLLER_KEYS:
+        raise NeuroedgeError(
+            f"controller.kind must be one of {tuple(CONTROLLER_KEYS)}, got {kind!r}"
+        )
+    _check_keys("controller", controller, CONTROLLER_KEYS[kind])
+    n, m = plant.n_states, plant.n_inputs
+    Q = _weight("controller.Q", controller.get("Q", 1.0), n)
+    R = _weight("controller.R", controller.get("R", 1.0), m)
+    lqr = LQRController(plant.A, plant.B, Q, R)
+    if kind == "lqr":
+        return lqr
+    if not obstacles:
+        raise NeuroedgeError(f"controller.kind = {kind!r} needs at least one [[obstacles]]")
+    try:
+        if kind == "cbf":
+            return CBFSafetyFilter(
+                lqr, list(obstacles), plant.A, plant.B, plant.dt,
+                alpha1=controller.get("alpha1", 0.12), alpha2=controller.get("alpha2", 0.27),
+                u_max=controller.get("u_max"), solver=controller.get("solver", "osqp"),
+                margin=controller.get("margin", 0.0),
+            )
+        return PotentialFieldController(
+            lqr, list(obstacles), gain=controller.get("gain", 0.05),
+            influence_radius=controller.get("influence_radius", 10.0),
+            u_max=controller.get("u_max"),
+        )
+    except NeuroedgeError as exc:
+        raise NeuroedgeError(f"controller: {exc}") from None
+
+
+def build_sensing(scn, model, obstacles, seed: int) -> EdgeSensing | None:
+    """The edge's obstacle sensing of a scenario (``[sensor]``, ``[shield]``), or None.
+
+    The sensor samples the true ``obstacles``; the shield filters the edge's output with the
+    chaser's own dynamics (``model.A``, ``model.B``). No ``[shield]`` table (or
+    ``shield.enabled = false``): None, the edge's output goes to the plant as it is.
+
+    Parameters
+    ----------
+    scn : Scenario
+        Its ``sensor`` (default :class:`~neuroedge.control.sensor.SensorParams` when absent)
+        and ``shield``.
+    model : LTIPlant
+        The chaser's dynamics known on board (``A``, ``B``).
+    obstacles : list of SphereObstacle
+        The true obstacles the sensor samples.
+    seed : int
+        Seed of the sensor noise.
+
+    Returns
+    -------
+    EdgeSafety or None
+    """
+    if scn.shield is None or not scn.shield.enabled:
+        return None
+    sensor = ObstacleSensor(scn.sensor or SensorParams(), obstacles, scn.dt, seed)
+    try:
+        shield = EdgeShield(scn.shield, model.A, model.B, scn.dt)
+    except NeuroedgeError as exc:
+        raise NeuroedgeError(f"shield: {exc}") from None
+    return EdgeSensing(sensor, shield)
+
+
+@dataclass
+class System:
+    """Everything one run is made of, wired from a scenario.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    plant : Plant
+        The plant the edge drives.
+    cloud_model : LTIPlant
+        The cloud's model of the plant (its reference trajectory and its policy's model).
+    obstacles : list of SphereObstacle
+    policy : callable
+        The cloud's ``u = policy(x, t)``.
+    cloud : CloudService
+        The cloud's side of the link (teacher and reference).
+    x0 : ndarray
+        The plant's initial state.
+    e_th : ndarray
+        Per-input thresholds of the periodic check.
+    custom_controller : bool
+        True when the policy came from the caller, not from the scenario.
+    interaction_window : tuple of float or None
+        ``(t_start, t_end)`` (s) in which the cloud's avoidance acted on its reference
+        trajectory (read right after the reference is computed, before any rehearsal episode
+        runs the policy again); None for policies that do not report one.
+    network : NetworkParams
+        The edge network's parameters (the scenario's, or chosen by the cloud).
+    teaching : TeachingParams
+        The teaching design (the scenario's, or chosen by the cloud).
+    network_config : dict or None
+        What the cloud chose with ``network.config = "auto"`` (None: manual).
+    cloud_mode : {"model", "measured"}
+        Where the cloud's teacher comes from.
+    sensing : EdgeSensing or None
+        The edge's obstacle sensor and shield (``[sensor]``, ``[shield]``).
+    """
+
+    scenario: Scenario
+    plant: object
+    cloud_model: object
+    obstacles: list
+    policy: Callable
+    cloud: CloudService
+    x0: np.ndarray
+    e_th: np.ndarray
+    custom_controller: bool = False
+    interaction_window: tuple | None = None
+    network: NetworkParams | None = None
+    teaching: TeachingParams | None = None
+    network_config: dict | None = None
+    cloud_mode: str = "model"
+    sensing: EdgeSensing | None = None
+
+    @property
+    def n_inputs(self) -> int:
+        """Control dimension ``m``."""
+        return int(self.plant.n_inputs)
+
+    @property
+    def n_states(self) -> int:
+        """Plant state dimension."""
+        return int(self.plant.n_states)
+
+
+def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None) -> System:
+    """Wire a scenario into a :class:`System`.
+
+    Parameters
+    ----------
+    scn : Scenario
+        A validated scenario.
+    plant : Plant, optional
+        Your own plant (default: the scenario's ``[plant]``).
+    controller : callable, optional
+        Your own cloud controller ``u = policy(x, t)`` (default: the scenario's).
+    cloud_model : LTIPlant, optional
+        The cloud's model of the plant (default: ``plant`` when it is LTI, else the scenario's
+        ``[plant]``).
+
+    Returns
+    -------
+    System
+    """
+    dt, n_steps = scn.dt, scn.n_steps
+    if plant is None:
+        plant = build_plant(scn.plant, dt)
+    if not np.all(np.isfinite(np.asarray(plant.state, dtype=float))):
+        raise NeuroedgeError("the plant's initial state contains NaN or inf")
+    if abs(float(plant.dt) - dt) > 1e-12:
+        raise NeuroedgeError(f"plant.dt ({plant.dt}) differs from simulation.dt ({dt})")
+    if cloud_model is None:
+        if not hasattr(plant, "Ad"):
+            raise NeuroedgeError(
+                "your plant is not LTI (no Ad, Bd): pass cloud_model=, the cloud's model of it "
+                "(an LTIPlant, e.g. its linearisation); the cloud cannot compute u without one")
+        cloud_model = plant
+    obstacles = build_obstacles(scn.obstacles, cloud_model)
+    policy = controller if controller is not None else build_controller(
+        scn.controller, cloud_model, obstacles)
+    x0 = as_vector("x0", plant.state, plant.n_states).copy()
+    m = plant.n_inputs
+    e_th = np.asarray(scn.e_th if len(scn.e_th) == m else scn.e_th * m, dtype=float)
+    if e_th.size != m:
+        raise NeuroedgeError(f"link.e_th has {len(scn.e_th)} entries, the plant has {m} inputs")
+    net_params, tp, net_config, cloud_mode = scn.network, scn.teaching, None, scn.cloud
+    if scn.network_config == "auto":
+        net_params, tp, net_config = auto_params(scn, cloud_model, policy, x0)
+        cloud_mode = net_config["cloud"]
+    cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, cloud_mode)
+    if not np.all(np.isfinite(cloud.x_ref)):
+        bad = int(np.argmax(~np.all(np.isfinite(cloud.x_ref), axis=1)))
+        raise NeuroedgeError(
+            f"the cloud's own closed loop on its model becomes NaN or inf at t={bad * dt:g}: "
+            "the controller does not keep the cloud's model finite")
+    window = policy.interaction_window() if hasattr(policy, "interaction_window") else None
+    sensing = build_sensing(scn, cloud_model, obstacles, scn.network.seed)
+    return System(scn, plant, cloud_model, obstacles, policy, cloud, x0, e_th,
+                  custom_controller=controller is not None, interaction_window=window,
+                  network=net_params, teaching=tp, network_config=net_config,
+                  cloud_mode=cloud_mode, sensing=sensing)
+
+
+def auto_params(scn: Scenario, cloud_model, policy, x0):
+    """``network.config = "auto"``: the network and teaching parameters chosen by the cloud.
+
+    Parameters
+    ----------
+    scn : Scenario
+    cloud_model : LTIPlant
+        The cloud's model (continuous ``A``, ``B``).
+    policy : callable
+        The cloud's ``u = policy(x, t)``.
+    x0 : ndarray
+        The initial state.
+
+    Returns
+    -------
+    NetworkParams, TeachingParams, dict
+        The parameters and the ``network_config`` record for ``summary.json``.
+    """
+    deadline = scn.schedule.cut_time if math.isfinite(scn.schedule.cut_time) else scn.duration
+    cfg = autoconfigure(cloud_model.A, cloud_model.B, scn.dt, policy, x0,
+                        duration=scn.duration, deadline=deadline, seed=scn.network.seed)
+    net = cfg["network"]
+    params = NetworkParams(**{**net, "k_anneal": tuple(net["k_anneal"]),
+                              "state_scale": tuple(net["state_scale"])})
+    teach = dict(cfg["teaching"])
+    if "state_range" in teach:
+        teach["state_range"] = tuple(teach["state_range"])
+    tp = TeachingParams(**teach)
+    given = set(scn.raw.get("network", {})) - {"config", "seed"}
+    # an open-loop teacher cannot hold an unstable plant: the cloud then computes u from the
+    # measured state sent up (simulation.cloud = "measured")
+    cloud = "measured" if cfg["derived"]["open_loop_unstable"] else scn.cloud
+    record = {"mode": "auto", "cloud": cloud, **cfg, "setup_floats": config_floats(cfg),
+              "ignored_network_keys": sorted(given)}
+    if scn.raw.get("teaching"):
+        record["ignored_teaching_keys"] = sorted(scn.raw["teaching"])
+    return params, tp, record

@@ -1,0 +1,147 @@
+"""What a run produced: :class:`RunResult`, its labelled dataset, and writing it to disk.
+
+No figures here: :func:`neuroedge.report.write_run` writes a run with its figures.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from neuroedge.config.scenario import Scenario
+from neuroedge.io import atomic_write, write_json
+from neuroedge.link.messages import UP_KINDS
+from neuroedge.sim.records import Records
+
+
+@dataclass
+class RunResult:
+    """What one run produced: the labelled dataset and its summary.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    dataset : xarray.Dataset
+    summary : dict
+    records : Records
+    """
+
+    scenario: Scenario
+    dataset: xr.Dataset
+    summary: dict
+    records: Records
+
+    def write(self, out: str | Path) -> Path:
+        """Write ``result.nc`` and, last, ``summary.json`` (no figures: those are drawn by
+        :func:`neuroedge.report.write_run`, which the CLI uses).
+
+        Parameters
+        ----------
+        out : str or Path
+            Output folder.
+
+        Returns
+        -------
+        Path
+        """
+        return write_result(self, out)
+
+
+def _attr(v):
+    """netCDF attributes hold numbers and strings; everything else goes as JSON."""
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, int | float | str):
+        return v
+    return json.dumps(v, default=float)
+
+
+def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
+    """The run as a labelled dataset, every parameter in its attributes."""
+    n = rec.t.size
+    p = net.params
+    e_step = rec.spikes.sum(axis=1) * scn.energy.pJ_per_spike
+    log = link.log.table()
+    up = np.isin(log["kind"], [int(k) for k in UP_KINDS])
+    msg_up = np.bincount(log["step"][up], minlength=n)[:n]
+    msg_down = np.bincount(log["step"][~up], minlength=n)[:n]
+    ds = xr.Dataset(
+        {
+            "x": (("time", "state"), rec.x[:-1], {"long_name": "plant state"}),
+            "x_ref": (("time", "state"), x_ref[:-1], {"long_name": "cloud reference state"}),
+            "x_final": (("state",), rec.x[-1]),
+            "x_ref_final": (("state",), x_ref[-1]),
+            "u": (("time", "input"), u_eval, {"long_name": "cloud control u"}),
+            "u_hat": (("time", "input"), rec.u_hat,
+                      {"long_name": "edge output u_hat (eq. 1) at the end of each step"}),
+            "u_applied": (("time", "input"), rec.u_applied,
+                          {"long_name": "edge output held on the plant over each step"}),
+            "u_received": (("time", "input"), rec.u_teacher),
+            "u_plant": (("time", "input"), rec.u_plant,
+                        {"long_name": "u held on the plant (u_applied after the edge shield)"}),
+            "taught": (("time",), rec.taught, {"long_name": "feedback and learning on"}),
+            "received": (("time",), rec.received, {"long_name": "u arrived from the cloud"}),
+            "checks": (("time",), rec.checks),
+            "k": (("time",), rec.k, {"long_name": "feedback gain k (eq. 9)"}),
+            "spikes": (("time", "neuron"), rec.spikes),
+            "energy_per_step_pJ": (("time",), e_step),
+            "energy_cumulative_pJ": (("time",), np.cumsum(e_step)),
+            "omega_s_row0": (("time", "basis"), rec.omega_row,
+                             {"long_name": "first row of Omega_s (eq. 10)"}),
+            "omega_s": (("neuron", "basis"), net.Omega_s.copy()),
+            "decoder": (("input", "neuron"), net.D),
+            "threshold": (("neuron",), net.T),
+            "messages_up": (("time",), msg_up.astype(np.int32)),
+            "messages_down": (("time",), msg_down.astype(np.int32)),
+        },
+        coords={
+            "time": ("time", rec.t, {"units": "s"}),
+            "neuron": np.arange(p.N),
+            "basis": np.arange(p.nb),
+            "input": np.arange(rec.u_hat.shape[1]),
+            "state": np.arange(rec.x.shape[1]),
+        },
+    )
+    ds.attrs["scenario"] = scn.name
+    ds.attrs["scenario_toml_json"] = json.dumps(scn.raw, default=float)
+    for k, v in p.to_dict().items():
+        ds.attrs[f"network.{k}"] = _attr(v)
+    ds.attrs["link.schedule"] = str(scn.schedule)
+    ds.attrs["simulation.cloud"] = summary.get("network_config", {}).get("cloud", scn.cloud)
+    for k, v in summary.items():
+        ds.attrs[f"summary.{k}"] = _attr(v)
+    return ds
+
+
+def write_result(res: RunResult, out: str | Path, extra=None) -> Path:
+    """Write a run: ``result.nc`` (and whatever ``extra`` draws) first, ``summary.json`` last
+    (its presence marks a complete result). A stale ``summary.json`` is removed first.
+
+    Parameters
+    ----------
+    res : RunResult
+    out : str or Path
+        Output folder (created).
+    extra : callable, optional
+        ``extra(dataset, out)`` called after ``result.nc`` and before ``summary.json``
+        (:func:`neuroedge.report.write_run` passes the figures).
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary_path = out / "summary.json"
+    if summary_path.exists():
+        summary_path.unlink()
+    atomic_write(out / "result.nc", lambda p: res.dataset.to_netcdf(p, engine="h5netcdf"))
+    if extra is not None:
+        extra(res.dataset, out)
+    write_json(summary_path, res.summary)
+    return out

@@ -1,0 +1,221 @@
+"""``neuroedge.run``: one scenario, end to end. The CLI and the studies call exactly this."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from neuroedge.config.scenario import Scenario, from_dict, load_scenario
+from neuroedge.errors import NeuroedgeError
+from neuroedge.link import InProcessLink
+from neuroedge.link.messages import Kind
+from neuroedge.sim.assembly import assemble
+from neuroedge.sim.loop import closed_loop
+from neuroedge.sim.metrics import normalized_error, summarize
+from neuroedge.sim.monitor import Monitor, verdict
+from neuroedge.sim.readiness import ReadinessCheck
+from neuroedge.sim.records import Records
+from neuroedge.sim.result import RunResult, to_dataset
+from neuroedge.sim.teaching import probe_signal, rehearse
+from neuroedge.snn import EdgeNetwork
+
+__all__ = ["free_scenario", "judge", "run"]
+
+
+def run(
+    scenario: Scenario | str | Path,
+    *,
+    plant=None,
+    controller=None,
+    cloud_model=None,
+    overrides: dict | None = None,
+    link=None,
+    progress=None,
+    compare_free: bool = True,
+) -> RunResult:
+    """Run one scenario: the cloud teaches the edge network, which drives the plant.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        A scenario, a built-in name (``"linear"``) or a TOML file.
+    plant : Plant, optional
+        Your own plant (default: the scenario's ``[plant]``). Plants exposing exact ``Ad``,
+        ``Bd`` are stepped inside the compiled kernel; others from Python through ``step``.
+    controller : callable, optional
+        Your own cloud controller ``u = policy(x, t)`` (default: the scenario's).
+    cloud_model : LTIPlant, optional
+        The cloud's model of the plant, used for its reference trajectory (default: ``plant``
+        when it is LTI; a plant that is not LTI needs one).
+    overrides : dict, optional
+        Dotted scenario keys to replace (``{"network.N": 50}``).
+    link : callable, optional
+        ``link(cloud, faults, seed) -> Link``; default: :class:`~neuroedge.link.InProcessLink`.
+    progress : callable, optional
+        ``progress(n_done, n_total)``.
+    compare_free : bool
+        With obstacles: also run the same scenario without them (same seed and N) and report
+        ``energy_increase_vs_free``.
+    """
+    scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if overrides:
+        scn = scn.with_overrides(overrides)
+    dt, n_steps = scn.dt, scn.n_steps
+    system = assemble(scn, plant=plant, controller=controller, cloud_model=cloud_model)
+    plant, obstacles, cloud, policy = system.plant, system.obstacles, system.cloud, system.policy
+    x0, e_th, m = system.x0, system.e_th, system.n_inputs
+    net_params, tp, net_config, cloud_mode = (system.network, system.teaching,
+                                              system.network_config, system.cloud_mode)
+    sensing = system.sensing
+    make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
+    lk = make_link(cloud, scn.faults, scn.network.seed)
+    if net_config is not None:
+        # the one set-up message: every number the cloud chose, sent down before the run
+        lk.send_blob(Kind.CONFIG, 0, 0.0, net_config["setup_floats"])
+    net = EdgeNetwork(net_params, m, plant.n_states, dt)
+    safety = scn.safety
+    monitor = Monitor(safety, net.x_scale)
+    if tp.design == "rehearsal":  # the edge was taught in the rehearsal box too
+        monitor.widen(tp.state_range if tp.state_range is not None else np.abs(x0) * 1.2)
+    x0n = float(np.linalg.norm(x0))
+    bound = safety.divergence_factor * (x0n if x0n > 0 else 1.0)
+
+    def stop(xb, n0):
+        """The run has failed: a non-finite state, or too far from the cloud's path."""
+        with np.errstate(all="ignore"):
+            d = np.linalg.norm(xb - cloud.x_ref[n0:n0 + len(xb)], axis=1)
+        bad = ~np.isfinite(d) | (d > bound)
+        return int(np.argmax(bad)) if bad.any() else None
+
+    if tp.design == "probe" and cloud_mode != "measured":
+        raise NeuroedgeError("teaching.design = 'probe' needs simulation.cloud = 'measured' "
+                             "(only then does the cloud's u react to the probed state)")
+    check = None
+    if scn.schedule.kind == "handover":
+        check = ReadinessCheck(cloud.Ad, cloud.Bd, policy, dt, n_steps,
+                               safety.max_deviation_rel * (x0n if x0n > 0 else 1.0), x0n,
+                               seed=net_params.seed)
+    phase = {}
+    t0 = time.perf_counter()
+    try:
+        if tp.design == "rehearsal":
+            phase = rehearse(net, lk, cloud, tp, x0, net_params.seed)
+        spikes_rehearsal = net.spike_count
+        net.counters[:] = 0  # the live run's counts start here
+        probe = (probe_signal(tp, n_steps, dt, cloud.u_ref, net_params.seed)
+                 if tp.design == "probe" else None)
+        t_live = time.perf_counter()
+        rec = closed_loop(
+            net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
+            cloud_mode=cloud_mode, k_anneal=net_params.k_anneal, progress=progress,
+            u_probe=probe, monitor=monitor, safe_mode=safety.safe_mode, stop=stop,
+            sensing=sensing, readiness=check,
+        )
+    finally:
+        lk.close()
+    wall = time.perf_counter() - t_live
+    wall_total = time.perf_counter() - t0
+    ended_early = rec.n_end >= 0
+    rec = rec.truncated()  # a failed run ends at its last good state: no NaN reaches a metric
+    n_run = rec.n_run
+    x_ref = cloud.x_ref[:n_run + 1]
+    # what the cloud would have sent at every step: the error reference for the metrics
+    if cloud_mode == "model":
+        u_eval = cloud.u_ref[:n_run]
+    else:
+        u_eval = np.array([cloud.control(i, rec.x[i]) for i in range(n_run)]).reshape(
+            n_run, m)
+    free = None
+    if obstacles and compare_free and controller is None:
+        free = run(free_scenario(scn), compare_free=False).summary
+    summary, obst_pos = summarize(
+        system=system, rec=rec, u_eval=u_eval, x_ref=x_ref, net=net, link=lk, wall_s=wall,
+        wall_total_s=wall_total, phase=phase, spikes_rehearsal=spikes_rehearsal, free=free)
+    if rec.handover_at is not None and rec.handover_at < n_run:
+        # the edge is on its own from the handover: judge it from there
+        dev_ho = np.linalg.norm(rec.x[rec.handover_at:] - x_ref[rec.handover_at:], axis=1)
+        summary["state_deviation_max_after_handover"] = float(dev_ho.max())
+        summary["state_deviation_rel_max_after_handover"] = (
+            float(dev_ho.max() / x0n) if x0n > 0 else float("nan"))
+        summary["normalized_control_error_after_handover"] = normalized_error(
+            u_eval[rec.handover_at:], rec.u_hat[rec.handover_at:])
+    summary.update(judge(scn, summary, rec, monitor, ended_early, x0n,
+                         ready=None if check is None else rec.ready_at is not None))
+    summary["ready_at_s"] = None if rec.ready_at is None else rec.ready_at * dt
+    summary["handover_at_s"] = None if rec.handover_at is None else rec.handover_at * dt
+    summary["readiness"] = None if check is None else {
+        "design": "the cloud simulates the edge's uploaded network on its model",
+        "starts": check.n_starts, "allowed_deviation": check.target,
+        "checks": len(check.history), "passed": sum(c["passed"] for c in check.history),
+        "last": check.history[-1] if check.history else None,
+        "upload_floats": check.upload_floats(net)}
+    summary["network_config"] = net_config if net_config is not None else {"mode": "manual"}
+    if sensing is not None:
+        summary.update(sensing.shield.summary(scn.energy))
+        summary["sensor_detections"] = sensing.sensor.detections
+    # the run's verdict: entering a keep-out sphere is a failure whatever else went well
+    # (only "diverged" says more)
+    if summary.get("keepout_entered_plant") and summary["verdict"] != "diverged":
+        summary["verdict"] = "keepout-entered"
+    ds = to_dataset(scn, rec, u_eval, x_ref, net, lk, summary)
+    if obst_pos is not None:
+        ds["obstacle_position"] = (("time", "obstacle", "axis"), obst_pos[:-1])
+        ds["obstacle_radius"] = (("obstacle",), np.array([o.radius for o in obstacles]))
+    return RunResult(scn, ds, summary, rec)
+
+
+def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_early: bool,
+          x0_norm: float, ready: bool | None) -> dict:
+    """The verdict of a run and what the monitor saw (see :mod:`neuroedge.sim.monitor`).
+
+    Parameters
+    ----------
+    scn : Scenario
+    summary : dict
+        The metrics of the (truncated) run.
+    rec : Records
+        The steps actually run.
+    monitor : Monitor
+    ended_early : bool
+        The run ended before its duration (non-finite state or divergence).
+    x0_norm : float
+        ``|x0|``.
+    ready : bool or None
+        Whether the readiness check passed before the cut (None: no check).
+
+    Returns
+    -------
+    dict
+        ``verdict``, ``monitor_events``, ``safe_mode``, ``safe_mode_entered_at_s``,
+        ``ended_at_s``.
+    """
+    max_dev = summary["state_deviation_max"]
+    target = summary.get("state_deviation_max_after_handover",
+                         summary.get("state_deviation_max_after_cut", max_dev))
+    cut = scn.schedule.cut_step(scn.dt)
+    v = verdict(finite=not ended_early, max_dev=max_dev, max_dev_target=target,
+                x0_norm=x0_norm, params=scn.safety, safe_mode_entered=rec.safe_from is not None,
+                cut=cut is not None and cut < scn.n_steps, ready=ready)
+    return {
+        "verdict": v,
+        "monitor_events": list(monitor.events),
+        "safe_mode": scn.safety.safe_mode,
+        "safe_mode_entered_at_s": None if rec.safe_from is None else rec.safe_from * scn.dt,
+        "ended_at_s": rec.n_run * scn.dt,
+    }
+
+
+def free_scenario(scn: Scenario) -> Scenario:
+    """The same scenario without obstacles, its cloud the nominal LQR."""
+    raw = dict(scn.raw)
+    raw.pop("obstacles", None)
+    raw.pop("shield", None)
+    raw.pop("sensor", None)
+    ctl = scn.controller
+    raw["controller"] = {"kind": "lqr", **{k: ctl[k] for k in ("Q", "R") if k in ctl}}
+    raw["name"] = f"{scn.name}-free"
+    return from_dict(raw)
+
+

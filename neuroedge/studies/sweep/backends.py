@@ -1,0 +1,116 @@
+"""Where a sweep's runs execute: joblib's loky processes, a dask cluster, or ray."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable
+
+from neuroedge.errors import NeuroedgeError
+from neuroedge.studies.sweep.store import _run_one, _Task
+
+BACKENDS = ("loky", "dask", "ray")
+
+
+def check_backend(backend: str) -> str:
+    """``backend`` if it is one of :data:`BACKENDS`, else a one-line error (checked here only).
+
+    Parameters
+    ----------
+    backend : str
+
+    Returns
+    -------
+    str
+    """
+    if backend not in BACKENDS:
+        raise NeuroedgeError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    return backend
+
+
+@contextlib.contextmanager
+def _backend(backend: str, jobs: int):
+    """Enter joblib's configuration for ``backend``; yield ``(n_jobs, streams)``.
+
+    ``streams`` says whether the backend can hand back results as they complete
+    (``return_as="generator_unordered"``); ray's joblib backend cannot.
+    """
+    from joblib import parallel_config
+
+    if backend == "loky":
+        with parallel_config(backend="loky", n_jobs=jobs):
+            yield jobs, True
+    elif backend == "dask":
+        try:
+            import distributed
+        except ImportError:
+            raise NeuroedgeError(
+                "backend 'dask' needs dask.distributed: pip install 'neuroedge[dask]'") from None
+        try:
+            client, own = distributed.default_client(), None
+        except ValueError:  # no client yet: a local cluster with `jobs` single-threaded workers
+            import logging
+
+            cluster = distributed.LocalCluster(
+                n_workers=jobs, threads_per_worker=1, processes=True,
+                dashboard_address=None, silence_logs=logging.ERROR)
+            client = distributed.Client(cluster, set_as_default=False)
+            own = cluster
+        try:
+            with parallel_config(backend="dask", client=client):
+                yield -1, True
+        finally:
+            if own is not None:
+                client.close()
+                own.close()
+    elif backend == "ray":
+        try:
+            import ray
+            from ray.util.joblib import register_ray
+        except ImportError:
+            raise NeuroedgeError(
+                "backend 'ray' needs ray, which is not installed: "
+                "pip install 'neuroedge[ray]'") from None
+        register_ray()
+        started = not ray.is_initialized()
+        if started:
+            ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+        try:
+            with parallel_config(backend="ray", n_jobs=jobs):
+                yield jobs, False
+        finally:
+            if started:
+                ray.shutdown()
+    else:
+        check_backend(backend)
+
+
+def _execute(raw: dict, tasks: list[_Task], compare_free: bool, jobs: int, backend: str,
+             on_result: Callable[[_Task, dict], None]) -> None:
+    """Run ``tasks``; call ``on_result`` in this process as each one finishes."""
+    check_backend(backend)
+    if not tasks:
+        return
+    by_key = {(t.N, t.seed): t for t in tasks}
+    if backend == "loky" and jobs == 1:  # in this process, in order
+        for t in tasks:
+            on_result(t, _run_one(raw, t.N, t.seed, t.overrides, compare_free))
+        return
+    from joblib import Parallel, delayed
+
+    # the largest networks first: the long runs start early and the short ones fill the tail
+    order = sorted(tasks, key=lambda t: -t.N)
+    calls = [delayed(_run_one)(raw, t.N, t.seed, t.overrides, compare_free) for t in order]
+    with _backend(backend, jobs) as (n_jobs, streams):
+        if streams:
+            gen = Parallel(n_jobs=n_jobs, return_as="generator_unordered")(calls)
+            try:
+                for res in gen:
+                    on_result(by_key[(res["N"], res["seed"])], res)
+            finally:
+                gen.close()  # on an exception: cancel what has not started
+        else:  # store after every chunk of a few runs per worker
+            chunk = max(1, n_jobs) * 4
+            with Parallel(n_jobs=n_jobs) as par:
+                for i in range(0, len(calls), chunk):
+                    for res in par(calls[i:i + chunk]):
+                        on_result(by_key[(res["N"], res["seed"])], res)
