@@ -192,7 +192,7 @@ def test_measured_mode_seed_schedule_counts():
 
 def test_write_result(tmp_path):
     res = ne.run("linear", overrides={"simulation.duration": 0.5})
-    out = res.write(tmp_path / "r", figures=False)
+    out = res.write(tmp_path / "r")
     assert json.loads((out / "summary.json").read_text())["steps"] == 50
     assert (out / "result.nc").stat().st_size > 0
 
