@@ -81,3 +81,16 @@ def test_auto_on_zoo_plants_nobody_tuned_for(name):
     dev = np.linalg.norm(res.records.x[:-1] - res.dataset["x_ref"].values, axis=1)
     n_ho = int(round(s["handover_at_s"] / 0.01))
     assert dev[n_ho:].max() <= 0.05 * x0
+
+
+def test_zoo_cli_prints_one_table_and_writes_json(tmp_path, capsys):
+    import json
+
+    from neuroedge.cli.main import main
+
+    rc = main(["zoo", "--seeds", "1", "--plant", "two-mass", "--out", str(tmp_path)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "two-mass" in text and "ok 1/1" in text
+    data = json.loads((tmp_path / "zoo.json").read_text())
+    assert data["table"][0]["plant"] == "two-mass" and len(data["records"]) == 1

@@ -251,6 +251,9 @@ def scenarios_cmd() -> None:
 from neuroedge.cli.sweep_cmd import register as _register_sweep  # noqa: E402
 
 _register_sweep(app)
+from neuroedge.cli.zoo_cmd import register as _register_zoo  # noqa: E402
+
+_register_zoo(app)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,86 @@
+"""``neuroedge zoo``: the ``auto`` scenario on every zoo plant, one table.
+
+:func:`register` adds the command to a typer app; ``cli/main.py`` wires it in.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from neuroedge.io import write_json
+
+console = Console()
+if not console.is_terminal:
+    console = Console(width=200)
+
+
+def _f(v, fmt):
+    return "-" if v is None else fmt.format(v)
+
+
+def print_zoo_table(rows: list[dict], title: str) -> None:
+    """The zoo table: one row per plant (verdict counts over seeds, medians, worst).
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`neuroedge.studies.zoo.zoo_table`.
+    title : str
+    """
+    table = Table(title=title, show_header=True, header_style="bold")
+    for col in ("plant", "verdict", "ready", "ready_at_s", "handover_at_s",
+                "err after cut", "max dev after handover / |x0| (worst)",
+                "max dev after cut / |x0| (worst)", "spikes", "msgs down", "msgs up",
+                "duty", "teaching", "cloud"):
+        table.add_column(col, justify="left" if col in ("plant", "verdict") else "right")
+    for r in rows:
+        verdicts = ", ".join(f"{k} {v}/{r['seeds']}" for k, v in r["verdicts"].items())
+        table.add_row(
+            r["plant"], verdicts, f"{r['ready']}/{r['seeds']}",
+            _f(r["ready_at_s_median"], "{:.2f}"), _f(r["handover_at_s_median"], "{:.2f}"),
+            _f(r["error_after_cut_median"], "{:.3f}"),
+            _f(r["deviation_rel_after_handover_max"], "{:.2%}"),
+            _f(r["deviation_rel_after_cut_max"], "{:.2%}"),
+            _f(r["spikes_median"], "{:,.0f}"), _f(r["messages_down_median"], "{:,.0f}"),
+            _f(r["messages_up_median"], "{:,.0f}"), _f(r["duty_median"], "{:.1%}"),
+            r["teaching_design"], r["cloud"])
+    console.print(table)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``neuroedge zoo`` to ``app``.
+
+    Parameters
+    ----------
+    app : typer.Typer
+    """
+
+    @app.command("zoo")
+    def zoo_cmd(
+        seeds: int = typer.Option(3, "--seeds", help="network seeds 0..K-1 per plant"),
+        plant: list[str] = typer.Option([], "--plant", help="only these zoo plants"),
+        out: Path = typer.Option(Path("results/zoo"), "--out", help="output folder"),
+    ) -> None:
+        """The auto scenario (network.config = auto, handover:T) on every zoo plant: verdict,
+        readiness, error and deviation after the cut, spikes, messages, duty cycle."""
+        from rich.progress import Progress
+
+        from neuroedge.studies.zoo import zoo_study, zoo_table
+
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("zoo", total=None)
+            records = zoo_study(seeds, plant or None, progress=lambda d, n, what: bar.update(
+                task, completed=d, total=n, description=what))
+        rows = zoo_table(records)
+        print_zoo_table(rows, f"the auto scenario on the plant zoo, {seeds} seeds "
+                              "(verdict counts; medians; worst deviation over seeds)")
+        for r in rows:
+            if not r["all_ok"]:
+                console.print(f"[yellow]warning: {r['plant']} is not ok in every seed: "
+                              f"{r['verdicts']}[/yellow]")
+        write_json(out / "zoo.json", {"records": records, "table": rows})
+        console.print(f"wrote {out}/zoo.json")

@@ -1,0 +1,127 @@
+"""The ``auto`` scenario on every zoo plant, over seeds (``neuroedge zoo``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from neuroedge.control import lqr
+from neuroedge.plants import zoo as plant_zoo
+from neuroedge.sim.runner import run
+
+COLUMNS = ("verdict", "ready_at_s", "handover_at_s", "normalized_control_error_after_cut",
+           "state_deviation_rel_max_after_handover", "state_deviation_rel_max_after_cut",
+           "spikes", "messages_down", "messages_up", "link_duty_cycle", "ended_at_s")
+
+
+def run_plant(name: str, seed: int, overrides: dict | None = None) -> dict:
+    """One ``auto`` run on the zoo plant ``name`` with network seed ``seed``.
+
+    Parameters
+    ----------
+    name : str
+        A zoo plant (:func:`neuroedge.plants.zoo.names`).
+    seed : int
+    overrides : dict, optional
+        More scenario keys.
+
+    Returns
+    -------
+    dict
+        The plant, the seed and the :data:`COLUMNS` of its summary.
+    """
+    z = plant_zoo.get(name)
+    K = lqr(z.cloud_model.A, z.cloud_model.B, z.Q, z.R)
+    res = run("auto", plant=z.plant, controller=lambda x, t: -K @ x,
+              cloud_model=z.cloud_model,
+              overrides={"network.seed": seed, "simulation.duration": z.duration,
+                         "link.schedule": f"handover:{z.handover}", **(overrides or {})})
+    s = res.summary
+    out = {"plant": name, "seed": seed, "duration": z.duration, "deadline": z.handover}
+    for c in COLUMNS:
+        out[c] = s.get(c)
+    out["teaching_design"] = s["teaching_design"]
+    out["cloud"] = s["network_config"]["cloud"]
+    if out["state_deviation_rel_max_after_handover"] is None:
+        out["state_deviation_rel_max_after_handover"] = s.get(
+            "state_deviation_rel_max_after_cut")
+    return out
+
+
+def zoo_study(seeds: int = 10, names=None, progress=None) -> list[dict]:
+    """Every zoo plant (or ``names``) with seeds ``0 .. seeds - 1``.
+
+    Parameters
+    ----------
+    seeds : int
+    names : list of str, optional
+    progress : callable, optional
+        ``progress(done, total, label)``.
+
+    Returns
+    -------
+    list of dict
+        One record per run (:func:`run_plant`).
+    """
+    names = list(names) if names else plant_zoo.names()
+    total, out = len(names) * seeds, []
+    for i, name in enumerate(names):
+        for s in range(seeds):
+            if progress is not None:
+                progress(i * seeds + s, total, f"{name} seed {s}")
+            out.append(run_plant(name, s))
+    if progress is not None:
+        progress(total, total, "done")
+    return out
+
+
+def _med(vals):
+    v = [x for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
+    return float(np.median(v)) if v else None
+
+
+def _max(vals):
+    v = [x for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
+    return float(np.max(v)) if v else None
+
+
+def zoo_table(records: list[dict]) -> list[dict]:
+    """One row per plant: verdict counts, medians, and the worst deviation over seeds.
+
+    Parameters
+    ----------
+    records : list of dict
+        From :func:`zoo_study`.
+
+    Returns
+    -------
+    list of dict
+    """
+    rows = []
+    for name in dict.fromkeys(r["plant"] for r in records):
+        rs = [r for r in records if r["plant"] == name]
+        counts = {}
+        for r in rs:
+            counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+        ready = [r["ready_at_s"] for r in rs]
+        rows.append({
+            "plant": name, "seeds": len(rs), "verdicts": counts,
+            "all_ok": counts.get("ok", 0) == len(rs),
+            "ready": sum(x is not None for x in ready),
+            "ready_at_s_median": _med(ready),
+            "handover_at_s_median": _med([r["handover_at_s"] for r in rs]),
+            "deadline": rs[0]["deadline"],
+            "error_after_cut_median": _med([r["normalized_control_error_after_cut"]
+                                            for r in rs]),
+            "deviation_rel_after_handover_max": _max(
+                [r["state_deviation_rel_max_after_handover"] for r in rs]),
+            "deviation_rel_after_cut_max": _max([r["state_deviation_rel_max_after_cut"]
+                                                 for r in rs]),
+            "spikes_median": _med([r["spikes"] for r in rs]),
+            "messages_down_median": _med([r["messages_down"] for r in rs]),
+            "messages_up_median": _med([r["messages_up"] for r in rs]),
+            "duty_median": _med([r["link_duty_cycle"] for r in rs]),
+            "teaching_design": rs[0]["teaching_design"], "cloud": rs[0]["cloud"],
+        })
+    return rows
