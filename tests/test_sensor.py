@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from neuroedge.control.obstacles import SphereObstacle
-from neuroedge.control.sensor import ObstacleSensor, SensorParams
+from neuroedge.control.sensor import ObstacleSensor, SensorParams, obstacle_features
 from neuroedge.errors import NeuroedgeError
 
 DT = 0.01
@@ -60,8 +60,8 @@ def test_noise_has_the_documented_standard_deviation():
     assert abs(np.mean(err_d)) < 0.005
 
 
-def test_features_nearest_obstacle_scaled():
-    obs = [SphereObstacle([10.0, 0, 0], 1.0), SphereObstacle([0, 5.0, 0], 1.0)]
+def test_features_of_the_nearest_obstacle():
+    obs = [SphereObstacle([10.0, 0, 0], 1.0), SphereObstacle([0, 5.0, 0], 2.0)]
     s = ObstacleSensor(SensorParams(noise_pos_m=0.0, noise_vel_mps=0.0), obs, DT)
     x = state([0.0, 0, 0], [1.0, 0, 0])
     out = np.empty(6)
@@ -69,7 +69,11 @@ def test_features_nearest_obstacle_scaled():
     assert not out.any()  # nothing tracked yet
     s.update(0, x)
     s.features(x, 0.0, 10.0, 2.0, out)
-    np.testing.assert_allclose(out, [0.0, -0.5, 0.0, 0.5, 0.0, 0.0])
+    g = np.exp(-(5.0 - 2.0) / 10.0)  # clearance 3 m of the second, 9 m of the first
+    np.testing.assert_allclose(out, [0.0, -g, 0.0, 0.5 * g, 0.0, 0.0])
+    # at or inside the surface the weight is one
+    f = obstacle_features(np.array([[0.0, 0.0, -1.5]]), np.zeros((1, 3)), 2.0, 10.0, 1.0)
+    np.testing.assert_allclose(f, [[0, 0, -1.0, 0, 0, 0]])
 
 
 @pytest.mark.parametrize("kw, name", [(dict(range_m=0.0), "range_m"),
@@ -79,3 +83,25 @@ def test_features_nearest_obstacle_scaled():
 def test_bad_parameters_name_the_field(kw, name):
     with pytest.raises(NeuroedgeError, match=f"sensor.{name}"):
         SensorParams(**kw)
+
+
+def test_learned_avoidance_feeds_the_features_to_the_basis():
+    """sensor.features: the network's basis input is x then the 6 obstacle features, and the
+    rehearsal episodes carry an obstacle each (6 + 6 + 3 numbers per message)."""
+    import neuroedge as ne
+
+    ov = {"sensor.features": True, "sensor.range_m": 100.0, "teaching.episodes": 2,
+          "teaching.episode_duration": 10.0, "simulation.duration": 5.0, "link.schedule": "teach:5.0"}
+    res = ne.run("rendezvous-static-autonomy", overrides=ov, compare_free=False)
+    s = res.summary
+    assert s["obstacle_features"] and s["rehearsal_obstacles"] == 2
+    assert res.records.obs.shape == (501, 12)
+    feats = res.records.obs[:-1, 6:]
+    np.testing.assert_array_equal(res.records.obs[:-1, :6], res.records.x[:-1])
+    assert np.abs(feats).max() > 0  # the obstacle is 68 m away at the start
+    g = np.linalg.norm(feats[:, :3], axis=1)  # exp(-clearance / 10 m), growing on approach
+    assert 0 < g[0] < g[-1] < 1
+    plain = ne.run("rendezvous-static-autonomy", overrides={
+        k: v for k, v in ov.items() if k != "sensor.features"}, compare_free=False).summary
+    # a rehearsal message carries 15 numbers instead of 9
+    assert s["bytes_down"] > plain["bytes_down"]

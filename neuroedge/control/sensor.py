@@ -47,15 +47,26 @@ class SensorParams:
         Standard deviation of each axis of the measured relative position (m), >= 0.
     noise_vel_mps : float
         Standard deviation of each axis of the measured relative velocity (m/s), >= 0.
+    features : bool
+        Learned avoidance: feed the network's state basis the obstacle-relative features of
+        :func:`obstacle_features` beside the plant state, and (with the rehearsal design)
+        rehearse episodes with random obstacles (:mod:`neuroedge.sim.avoidance`).
+    feature_length_m, feature_vel_mps : float
+        ``L`` and ``s_v`` of :func:`obstacle_features`, > 0.
     """
 
     range_m: float = 50.0
     rate_hz: float = 10.0
     noise_pos_m: float = 0.05
     noise_vel_mps: float = 0.01
+    features: bool = False
+    feature_length_m: float = 10.0
+    feature_vel_mps: float = 1.0
 
     def __post_init__(self):
-        for name in ("range_m", "rate_hz"):
+        if not isinstance(self.features, bool):
+            raise NeuroedgeError(f"sensor.features must be true or false, got {self.features!r}")
+        for name in ("range_m", "rate_hz", "feature_length_m", "feature_vel_mps"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and not isinstance(v, bool)
                     and math.isfinite(v) and v > 0):
@@ -213,12 +224,12 @@ class ObstacleSensor:
         """
         return [tr for tr in self.tracks if tr is not None]
 
-    def features(self, x: np.ndarray, t: float, scale_pos: float, scale_vel: float,
+    def features(self, x: np.ndarray, t: float, length_m: float, scale_vel: float,
                  out: np.ndarray) -> np.ndarray:
         """Obstacle-relative features for the network's state basis (learned avoidance).
 
-        For the nearest tracked obstacle: ``[d / scale_pos, w / scale_vel]`` (6 numbers), all
-        zero when nothing is tracked.
+        :func:`obstacle_features` of the nearest tracked obstacle (by clearance), all zero
+        when nothing is tracked.
 
         Parameters
         ----------
@@ -226,8 +237,8 @@ class ObstacleSensor:
             The chaser's state now.
         t : float
             Time now (s).
-        scale_pos, scale_vel : float
-            Scales of the relative position (m) and velocity (m/s).
+        length_m, scale_vel : float
+            See :func:`obstacle_features`.
         out : ndarray (6,)
             Written in place and returned.
 
@@ -241,9 +252,47 @@ class ObstacleSensor:
             if tr is None:
                 continue
             d, w = tr.relative(x[0:3], x[3:6], t)
-            dist = float(d @ d)
-            if dist < best:
-                best = dist
-                out[:3] = d / scale_pos
-                out[3:] = w / scale_vel
+            clear = float(np.linalg.norm(d)) - tr.radius
+            if clear < best:
+                best = clear
+                out[:] = obstacle_features(d[None], w[None], tr.radius, length_m, scale_vel)[0]
         return out
+
+
+def obstacle_features(d: np.ndarray, w: np.ndarray, radius, length_m: float,
+                      scale_vel: float) -> np.ndarray:
+    r"""Obstacle-relative features of the learned-avoidance basis, shape (k, 6).
+
+    .. math::
+
+        \phi = [\hat d\, g, \; (w / s_v)\, g], \qquad \hat d = d / \|d\|, \qquad
+        g = \exp(-\max(\|d\| - R, 0) / L)
+
+    a proximity-weighted direction away from the obstacle and relative velocity: about zero
+    far from it (so the network's nominal policy is untouched), of order one at the keep-out
+    surface.
+
+    Parameters
+    ----------
+    d, w : ndarray (k, 3)
+        Relative position (m) and velocity (m/s) of the chaser with respect to the obstacle.
+    radius : float or ndarray (k,)
+        Keep-out radius ``R`` (m).
+    length_m : float
+        Decay length ``L`` (m), > 0.
+    scale_vel : float
+        Velocity scale ``s_v`` (m/s), > 0.
+
+    Returns
+    -------
+    ndarray (k, 6)
+    """
+    d = np.atleast_2d(d)
+    w = np.atleast_2d(w)
+    dist = np.linalg.norm(d, axis=1)
+    g = np.exp(-np.maximum(dist - radius, 0.0) / length_m)
+    out = np.empty((d.shape[0], 6))
+    safe = np.where(dist > 0, dist, 1.0)
+    out[:, :3] = d * (g / safe)[:, None]
+    out[:, 3:] = w * (g / scale_vel)[:, None]
+    return out

@@ -56,6 +56,7 @@ import time
 from dataclasses import asdict, dataclass, fields
 
 import numpy as np
+from numba import njit
 
 from neuroedge.errors import NeuroedgeError
 
@@ -126,6 +127,57 @@ class ShieldParams:
     def to_dict(self) -> dict:
         """The parameters as a plain dictionary."""
         return asdict(self)
+
+
+@njit(cache=True)
+def _project_one(x, c, cv, dt_since, R, Ap, ApA, ApB, a1, a1_cap, a2, u_nom, out):
+    """One sphere, no box: the rows and the closed-form projection, compiled (the same
+    arithmetic as :meth:`EdgeShield.rows` and ``_project``). Writes ``out``; returns the
+    barrier rate used (``a1 < 0`` on entry: first sight, choose it), the slack, ``g^T g``
+    and ``max |u - u_nom|``."""
+    nx, m = x.shape[0], u_nom.shape[0]
+    d = np.empty(3)
+    w = np.empty(3)
+    pdd = np.empty(3)
+    for i in range(3):
+        pd = 0.0
+        pa = 0.0
+        for j in range(nx):
+            pd += Ap[i, j] * x[j]
+            pa += ApA[i, j] * x[j]
+        d[i] = x[i] - (c[i] + cv[i] * dt_since)
+        w[i] = pd - cv[i]
+        pdd[i] = pa
+    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    h = dd - R * R
+    hdot = 2.0 * (d[0] * w[0] + d[1] * w[1] + d[2] * w[2])
+    if a1 < 0.0:
+        a1 = -a1
+        if h > 0.0 and hdot + a1 * h < 0.0:
+            a1 = min(1.25 * (-hdot / h), a1_cap)
+    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    dp = d[0] * pdd[0] + d[1] * pdd[1] + d[2] * pdd[2]
+    f = 2.0 * ww + 2.0 * dp + (a1 + a2) * hdot + a1 * a2 * h
+    gu = 0.0
+    gg = 0.0
+    g = np.empty(m)
+    for k in range(m):
+        gk = 0.0
+        for i in range(3):
+            gk += ApB[i, k] * d[i]
+        g[k] = 2.0 * gk
+        gu += g[k] * u_nom[k]
+        gg += g[k] * g[k]
+    slack = gu + f
+    change = 0.0
+    for k in range(m):
+        out[k] = u_nom[k]
+    if slack < 0.0 and gg > 0.0:
+        for k in range(m):
+            dk = (-slack / gg) * g[k]
+            out[k] = u_nom[k] + dk
+            change = max(change, abs(dk))
+    return a1, slack, gg, change
 
 
 class EdgeShield:
@@ -253,7 +305,11 @@ class EdgeShield:
         t0 = time.perf_counter()
         self.calls += 1
         p = self.params
-        u_hat = np.asarray(u_hat, dtype=float)
+        if not (isinstance(u_hat, np.ndarray) and u_hat.dtype == np.float64
+                and u_hat.flags.c_contiguous):
+            u_hat = np.ascontiguousarray(u_hat, dtype=float)
+        if not (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.flags.c_contiguous):
+            x = np.ascontiguousarray(x, dtype=float)
         if p.u_max is not None:
             u_nom = np.clip(u_hat, -p.u_max, p.u_max)
         else:
@@ -261,6 +317,13 @@ class EdgeShield:
         if not tracks:
             self.solve_time_s += time.perf_counter() - t0
             return u_nom.copy()
+        if p.method == "projection" and len(tracks) == 1 and p.u_max is None:
+            u, change = self._project_fast(x, t, u_nom, tracks[0])
+            if u is not None:
+                if change > p.active_tol:
+                    self.interventions += 1
+                self.solve_time_s += time.perf_counter() - t0
+                return u
         G, f, _ = self.rows(x, t, tracks)
         if p.method == "projection":
             u = self._project(u_nom, G, f)
@@ -270,6 +333,27 @@ class EdgeShield:
             self.interventions += 1
         self.solve_time_s += time.perf_counter() - t0
         return u
+
+    def _project_fast(self, x, t, u_nom, tr):
+        """The compiled one-sphere projection; None if it must fall back (``g = 0``)."""
+        p = self.params
+        out = np.empty(self.m)
+        a1_in = -p.alpha1 if tr.alpha1 is None else tr.alpha1
+        a1, slack, gg, change = _project_one(
+            x, tr.center, tr.velocity, t - tr.t_meas, tr.radius + p.margin, self._Ap,
+            self._ApA, self._ApB, a1_in, 0.95 / self.dt - p.alpha2, p.alpha2, u_nom, out)
+        if slack < 0 and gg <= 0:
+            return None, 0.0
+        tr.alpha1 = a1
+        # the same operations as rows() + _project for one track
+        m = self.m
+        self.macs += 6 * self.n + (3 + 3 + 3 + 3 * m + 6 + 2) + m
+        self.mults += 1 + m + 2
+        self.adds += 6 + 1 + 2 + 1
+        if slack < 0:
+            self.macs += 2 * m
+            self.mults += 1
+        return out, change
 
     def _fallback(self, G: np.ndarray, f: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Full thrust along the most violated row's normal (documented in the module)."""
@@ -424,8 +508,9 @@ class EdgeSensing:
     shield : EdgeShield or None
         The safety filter on the edge's output; None: the output goes to the plant unfiltered.
     feature_scales : tuple (float, float) or None
-        ``(position m, velocity m/s)`` scales of the obstacle-relative features appended to
-        the network's basis input (learned avoidance); None: no features.
+        ``(L m, s_v m/s)`` of the obstacle-relative features appended to the network's basis
+        input (learned avoidance, :func:`~neuroedge.control.sensor.obstacle_features`);
+        None: no features.
     """
 
     def __init__(self, sensor, shield: EdgeShield | None = None, feature_scales=None):

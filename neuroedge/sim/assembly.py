@@ -28,6 +28,7 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.link.cloud import CloudService
 from neuroedge.plants import LTIPlant
 from neuroedge.plants.cw import CWPlant, mean_motion
+from neuroedge.sim.avoidance import augmented_params
 from neuroedge.snn import NetworkParams
 
 PLANT_KEYS = {
@@ -184,8 +185,10 @@ def build_sensing(scn, model, obstacles, seed: int) -> EdgeSensing | None:
     """The edge's obstacle sensing of a scenario (``[sensor]``, ``[shield]``), or None.
 
     The sensor samples the true ``obstacles``; the shield filters the edge's output with the
-    chaser's own dynamics (``model.A``, ``model.B``). No ``[shield]`` table (or
-    ``shield.enabled = false``): None, the edge's output goes to the plant as it is.
+    chaser's own dynamics (``model.A``, ``model.B``); ``sensor.features`` feeds the network's
+    basis the obstacle-relative features (learned avoidance, :mod:`neuroedge.sim.avoidance`).
+    Neither a shield (``[shield]`` with ``enabled = true``) nor features: None, the edge's
+    output goes to the plant as it is.
 
     Parameters
     ----------
@@ -201,16 +204,21 @@ def build_sensing(scn, model, obstacles, seed: int) -> EdgeSensing | None:
 
     Returns
     -------
-    EdgeSafety or None
+    EdgeSensing or None
     """
-    if scn.shield is None or not scn.shield.enabled:
+    sp = scn.sensor or SensorParams()
+    shield_on = scn.shield is not None and scn.shield.enabled
+    if not shield_on and not sp.features:
         return None
-    sensor = ObstacleSensor(scn.sensor or SensorParams(), obstacles, scn.dt, seed)
-    try:
-        shield = EdgeShield(scn.shield, model.A, model.B, scn.dt)
-    except NeuroedgeError as exc:
-        raise NeuroedgeError(f"shield: {exc}") from None
-    return EdgeSensing(sensor, shield)
+    sensor = ObstacleSensor(sp, obstacles, scn.dt, seed)
+    shield = None
+    if shield_on:
+        try:
+            shield = EdgeShield(scn.shield, model.A, model.B, scn.dt)
+        except NeuroedgeError as exc:
+            raise NeuroedgeError(f"shield: {exc}") from None
+    feats = (sp.feature_length_m, sp.feature_vel_mps) if sp.features else None
+    return EdgeSensing(sensor, shield, feats)
 
 
 @dataclass
@@ -330,6 +338,9 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None) ->
             "the controller does not keep the cloud's model finite")
     window = policy.interaction_window() if hasattr(policy, "interaction_window") else None
     sensing = build_sensing(scn, cloud_model, obstacles, scn.network.seed)
+    if sensing is not None and sensing.n_features:
+        # learned avoidance: the basis input is x, then the obstacle features
+        net_params = augmented_params(net_params, plant.n_states)
     return System(scn, plant, cloud_model, obstacles, policy, cloud, x0, e_th,
                   custom_controller=controller is not None, interaction_window=window,
                   network=net_params, teaching=tp, network_config=net_config,

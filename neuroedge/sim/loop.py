@@ -69,10 +69,10 @@ def closed_loop(
     Records
         Full-length arrays; ``rec.truncated()`` keeps the steps actually run.
     """
-    m, nx = net.m, net.n_states
+    n_feat = 0 if sensing is None else sensing.n_features
+    m, nx = net.m, net.n_states - n_feat  # the network's basis input: x, then the features
     rec = allocate(n_steps, nx, m, net.params.N, net.params.nb, dt, plant.state)
     rec.k[:] = net.k_schedule(rec.t, k_anneal)
-    n_feat = 0 if sensing is None else sensing.n_features
     if n_feat:
         rec.obs = np.zeros((n_steps + 1, nx + n_feat))
     c_in = np.zeros((n_steps, m))

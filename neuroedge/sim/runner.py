@@ -12,6 +12,7 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.link import InProcessLink
 from neuroedge.link.messages import Kind
 from neuroedge.sim.assembly import assemble
+from neuroedge.sim.avoidance import rehearse_with_obstacles
 from neuroedge.sim.loop import closed_loop
 from neuroedge.sim.metrics import normalized_error, summarize
 from neuroedge.sim.monitor import Monitor, verdict
@@ -74,9 +75,10 @@ def run(
     if net_config is not None:
         # the one set-up message: every number the cloud chose, sent down before the run
         lk.send_blob(Kind.CONFIG, 0, 0.0, net_config["setup_floats"])
-    net = EdgeNetwork(net_params, m, plant.n_states, dt)
+    n_feat = 0 if sensing is None else sensing.n_features
+    net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
     safety = scn.safety
-    monitor = Monitor(safety, net.x_scale)
+    monitor = Monitor(safety, net.x_scale[:plant.n_states])
     if tp.design == "rehearsal":  # the edge was taught in the rehearsal box too
         monitor.widen(tp.state_range if tp.state_range is not None else np.abs(x0) * 1.2)
     x0n = float(np.linalg.norm(x0))
@@ -100,7 +102,13 @@ def run(
     phase = {}
     t0 = time.perf_counter()
     try:
-        if tp.design == "rehearsal":
+        if tp.design == "rehearsal" and n_feat:
+            # learned avoidance: episodes with random obstacles, features in the basis
+            sp = scn.sensor
+            phase = rehearse_with_obstacles(net, lk, cloud, tp, x0, net_params.seed,
+                                            system.cloud_model, sp.feature_length_m,
+                                            sp.feature_vel_mps)
+        elif tp.design == "rehearsal":
             phase = rehearse(net, lk, cloud, tp, x0, net_params.seed)
         spikes_rehearsal = net.spike_count
         net.counters[:] = 0  # the live run's counts start here
@@ -153,8 +161,10 @@ def run(
         "upload_floats": check.upload_floats(net)}
     summary["network_config"] = net_config if net_config is not None else {"mode": "manual"}
     if sensing is not None:
-        summary.update(sensing.shield.summary(scn.energy))
+        if sensing.shield is not None:
+            summary.update(sensing.shield.summary(scn.energy))
         summary["sensor_detections"] = sensing.sensor.detections
+        summary["obstacle_features"] = sensing.n_features > 0
     # the run's verdict: entering a keep-out sphere is a failure whatever else went well
     # (only "diverged" says more)
     if summary.get("keepout_entered_plant") and summary["verdict"] != "diverged":

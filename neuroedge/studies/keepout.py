@@ -1,0 +1,200 @@
+"""Faults and safety together: the link's faults on the obstacle scenarios, the edge shield on.
+
+Each row is one fault setting (random loss, latency, an outage window) on one obstacle scenario
+over several seeds, run through :func:`neuroedge.run` with ``--set``-style overrides
+(``link.loss``, ``link.latency_steps``, ``link.outages``, ``shield.enabled``). A row reports
+``keepout_entered_plant`` (any seed), ``min_obstacle_clearance_plant`` (minimum over seeds:
+distance to the centre minus the radius, negative = entered), the final position error (median
+and worst) and a verdict:
+
+* ``keepout-entered``: some seed entered a keep-out sphere;
+* ``target-missed``: some seed ended farther than ``target_m`` from the target while the link
+  was up at least half of the run (the requirement), or ``target-missed (link down > half)``
+  when it was not;
+* ``ok``: otherwise.
+
+``python -m neuroedge.studies.keepout --seeds 3 --out results/keepout`` writes
+``keepout.json`` (every run) and ``keepout_rows.json`` (the table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from neuroedge.sim.runner import run
+
+FAULTS = (
+    ("none", {}),
+    ("loss 0.1", {"link.loss": 0.1}),
+    ("loss 0.3", {"link.loss": 0.3}),
+    ("loss 0.5", {"link.loss": 0.5}),
+    ("latency 5", {"link.latency_steps": 5}),
+    ("latency 50", {"link.latency_steps": 50}),
+    ("outage [20,40]", {"link.outages": [[20.0, 40.0]]}),
+    ("outage [10,70]", {"link.outages": [[10.0, 70.0]]}),
+)
+"""The fault settings of the grid: one factor at a time (label, overrides)."""
+
+SCENARIOS = ("rendezvous-static", "rendezvous-moving")
+KEYS = ("verdict", "keepout_entered_plant", "min_obstacle_clearance_plant",
+        "min_obstacle_distance_plant", "keepout_radius", "final_position_error_m",
+        "link_duty_cycle", "shield_interventions", "shield_energy_pJ", "energy_pJ",
+        "messages_lost", "wall_s")
+
+
+def link_up_fraction(overrides: dict, duration: float) -> float:
+    """Fraction of the run the link is up: 1 - loss, minus the outage windows.
+
+    Parameters
+    ----------
+    overrides : dict
+        The fault overrides of the row.
+    duration : float
+        Run length (s).
+
+    Returns
+    -------
+    float
+    """
+    up = 1.0 - float(overrides.get("link.loss", 0.0))
+    down = sum(min(t1, duration) - max(t0, 0.0) for t0, t1 in overrides.get("link.outages", []))
+    return up * (1.0 - down / duration)
+
+
+def grid(scenarios=SCENARIOS, faults=FAULTS, seeds=10, *, shield: bool = True,
+         cloud: str = "measured", progress=None) -> list[dict]:
+    """Run every scenario x fault x seed; one record per run.
+
+    Parameters
+    ----------
+    scenarios : sequence of str
+        Obstacle scenarios.
+    faults : sequence of (label, overrides)
+        Fault settings.
+    seeds : int or sequence of int
+        Seeds (``network.seed``: network, link faults and sensor noise).
+    shield : bool
+        Edge shield on.
+    cloud : {"measured", "model"}
+        Where the cloud's u comes from (``simulation.cloud``): ``measured`` closes the cloud's
+        loop on the state the edge sends up, ``model`` streams the cloud's own open-loop plan.
+    progress : callable, optional
+        ``progress(done, total, label)``.
+
+    Returns
+    -------
+    list of dict
+    """
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    total = len(scenarios) * len(faults) * len(seed_list)
+    out, done = [], 0
+    for name in scenarios:
+        for label, fov in faults:
+            for seed in seed_list:
+                ov = {**fov, "network.seed": seed, "simulation.cloud": cloud}
+                if shield:
+                    ov["shield.enabled"] = True
+                s = run(name, overrides=ov, compare_free=False).summary
+                rec = {"scenario": name, "fault": label, "seed": seed, "shield": shield,
+                       "cloud": cloud, "link_up_fraction": link_up_fraction(fov, 360.0)}
+                for k in KEYS:
+                    v = s.get(k, float("nan"))
+                    rec[k] = v.item() if isinstance(v, np.generic) else v
+                out.append(rec)
+                done += 1
+                if progress:
+                    progress(done, total, f"{name} {label} seed {seed}")
+    return out
+
+
+def rows(records: list[dict], target_m: float = 1.0) -> list[dict]:
+    """The table: one row per scenario, fault, shield and cloud, over its seeds.
+
+    Parameters
+    ----------
+    records : list of dict
+        From :func:`grid`.
+    target_m : float
+        Final position error allowed (m).
+
+    Returns
+    -------
+    list of dict
+    """
+    groups: dict[tuple, list] = {}
+    for r in records:
+        groups.setdefault((r["scenario"], r["fault"], r["shield"], r["cloud"]), []).append(r)
+    table = []
+    for (name, fault, shield, cloud), rs in groups.items():
+        fin = np.array([r["final_position_error_m"] for r in rs], dtype=float)
+        clear = np.array([r["min_obstacle_clearance_plant"] for r in rs], dtype=float)
+        entered = any(bool(r["keepout_entered_plant"]) for r in rs)
+        up = rs[0]["link_up_fraction"]
+        missed = int(np.sum(~(fin <= target_m)))
+        if entered:
+            verdict = "keepout-entered"
+        elif missed:
+            verdict = ("target-missed" if up >= 0.5 else "target-missed (link down > half)")
+        else:
+            verdict = "ok"
+        table.append({
+            "scenario": name, "fault": fault, "shield": shield, "cloud": cloud,
+            "seeds": len(rs), "link_up_fraction": up,
+            "keepout_entered_plant": entered,
+            "keepout_entered_seeds": sum(bool(r["keepout_entered_plant"]) for r in rs),
+            "min_obstacle_clearance_plant_min": float(np.min(clear)),
+            "min_obstacle_clearance_plant_median": float(np.median(clear)),
+            "final_position_error_m_median": float(np.median(fin)),
+            "final_position_error_m_worst": float(np.max(fin)),
+            "target_missed_seeds": missed,
+            "shield_interventions_median": float(np.median(
+                [r["shield_interventions"] for r in rs])) if shield else 0.0,
+            "shield_energy_pJ_median": float(np.median(
+                [r["shield_energy_pJ"] for r in rs])) if shield else 0.0,
+            "link_duty_cycle_median": float(np.median([r["link_duty_cycle"] for r in rs])),
+            "run_verdicts": sorted({r["verdict"] for r in rs}),
+            "verdict": verdict,
+        })
+    return table
+
+
+def main(argv=None) -> int:
+    """``python -m neuroedge.studies.keepout``: run the grid, write the JSON files.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments.
+
+    Returns
+    -------
+    int
+        0 if no row entered a keep-out sphere, else 1.
+    """
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--cloud", default="measured", choices=("measured", "model"))
+    ap.add_argument("--no-shield", action="store_true")
+    ap.add_argument("--scenario", action="append", default=None)
+    ap.add_argument("--out", type=Path, default=Path("results/keepout"))
+    a = ap.parse_args(argv)
+    recs = grid(a.scenario or SCENARIOS, seeds=a.seeds, shield=not a.no_shield, cloud=a.cloud,
+                progress=lambda d, n, what: print(f"[{d}/{n}] {what}", flush=True))
+    a.out.mkdir(parents=True, exist_ok=True)
+    tab = rows(recs)
+    (a.out / "keepout.json").write_text(json.dumps(recs, indent=1, default=float))
+    (a.out / "keepout_rows.json").write_text(json.dumps(tab, indent=1, default=float))
+    for r in tab:
+        print(f"{r['scenario']:18s} {r['fault']:15s} entered={r['keepout_entered_seeds']}/"
+              f"{r['seeds']} min clearance {r['min_obstacle_clearance_plant_min']:.3f} m, "
+              f"final {r['final_position_error_m_median']:.3f} / "
+              f"{r['final_position_error_m_worst']:.3f} m  {r['verdict']}")
+    return 1 if any(r["keepout_entered_plant"] for r in tab) else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
