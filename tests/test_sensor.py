@@ -91,7 +91,8 @@ def test_learned_avoidance_feeds_the_features_to_the_basis():
     import neuroedge as ne
 
     ov = {"sensor.features": True, "sensor.range_m": 100.0, "teaching.episodes": 2,
-          "teaching.episode_duration": 10.0, "simulation.duration": 5.0, "link.schedule": "teach:5.0"}
+          "teaching.episode_duration": 10.0, "simulation.duration": 5.0,
+          "link.schedule": "teach:5.0"}
     res = ne.run("rendezvous-static-autonomy", overrides=ov, compare_free=False)
     s = res.summary
     assert s["obstacle_features"] and s["rehearsal_obstacles"] == 2
