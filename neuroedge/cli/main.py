@@ -25,7 +25,9 @@ if not console.is_terminal:  # files and pipes: room for the wide tables
     console = Console(width=160)
 
 SUMMARY_ROWS = [
-    ("normalized_control_error", "normalized control error ||u-u_hat||/||u||", "{:.4f}"),
+    ("normalized_control_error", "normalized control error ||u-u_hat||/||u|| (end of step)",
+     "{:.4f}"),
+    ("normalized_control_error_applied", "  ... of the u the plant held (causal)", "{:.4f}"),
     ("normalized_control_error_taught", "  ... at taught steps", "{:.4f}"),
     ("normalized_control_error_untaught", "  ... at steps without the teacher", "{:.4f}"),
     ("normalized_control_error_after_cut", "  ... after the cut", "{:.4f}"),
@@ -39,15 +41,23 @@ SUMMARY_ROWS = [
     ("spikes", "spikes", "{:d}"),
     ("spike_fraction", "spikes / (N x steps)", "{:.4%}"),
     ("spike_fraction_substeps", "spikes / (N x sub-steps)", "{:.4%}"),
+    ("spikes_live", "  ... in the live run", "{:d}"),
     ("energy_pJ", "energy at 23.6 pJ/spike (pJ)", "{:.4g}"),
+    ("energy_pJ_live", "  ... in the live run", "{:.4g}"),
     ("energy_loihi_ops_pJ", "energy, Loihi op level (pJ)", "{:.4g}"),
+    ("energy_loihi_ops_pJ_live", "  ... in the live run", "{:.4g}"),
     ("energy_conventional_pJ", "energy, conventional fp32 (pJ)", "{:.4g}"),
+    ("energy_conventional_pJ_live", "  ... in the live run", "{:.4g}"),
     ("energy_radio_pJ", "radio energy of the link's bytes (pJ)", "{:.4g}"),
     ("messages_down", "messages cloud -> edge", "{:d}"),
     ("messages_up", "messages edge -> cloud", "{:d}"),
-    ("link_duty_cycle", "link duty cycle", "{:.1%}"),
+    ("link_duty_cycle", "link duty cycle (live run)", "{:.1%}"),
+    ("rehearsal_messages", "rehearsal messages cloud -> edge", "{:d}"),
+    ("link_duty_cycle_total", "link duty cycle, rehearsal + live steps", "{:.1%}"),
     ("learning_windows", "learning windows", "{:d}"),
-    ("weight_updates", "weight updates (sub-steps with learning)", "{:d}"),
+    ("weight_updates", "weight updates (sub-steps with learning, rehearsal included)",
+     "{:d}"),
+    ("weight_updates_live", "  ... in the live run", "{:d}"),
     ("wall_s", "wall time of the loop (s)", "{:.3f}"),
 ]
 
@@ -72,7 +82,12 @@ def run_cmd(
         None, help="built-in scenario name (e.g. linear) or TOML file"),
     N: int | None = typer.Option(None, "--N", help="number of neurons"),
     seed: int | None = typer.Option(None, "--seed", help="random seed of the network"),
-    eta: float | None = typer.Option(None, "--eta", help="learning rate (0: plasticity off)"),
+    eta: float | None = typer.Option(
+        None, "--eta", help="network.eta, the live run's learning rate (0: no learning in the "
+        "live run; a rehearsal keeps teaching.rehearsal_eta, see --no-plasticity)"),
+    no_plasticity: bool = typer.Option(
+        False, "--no-plasticity", help="no learning anywhere: network.eta = 0 and "
+        "teaching.rehearsal_eta = 0 (the slow weights stay at zero)"),
     link: str | None = typer.Option(None, "--link",
                                      help="schedule: seed, always, cut:T or teach:T"),
     set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
@@ -93,6 +108,11 @@ def run_cmd(
         overrides["network.seed"] = seed
     if eta is not None:
         overrides["network.eta"] = eta
+    if no_plasticity:
+        if eta not in (None, 0):
+            raise NeuroedgeError(f"--no-plasticity contradicts --eta {eta}")
+        overrides["network.eta"] = 0.0
+        overrides["teaching.rehearsal_eta"] = 0.0
     if link is not None:
         overrides["link.schedule"] = link
     if scenario is None and scenario_file is None:

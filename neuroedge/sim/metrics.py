@@ -6,6 +6,10 @@ import numpy as np
 
 from neuroedge.energy import energy_report
 
+#: the energy report's keys that add up over phases (rehearsal + live)
+ENERGY_COUNTS = ("energy_pJ", "energy_loihi_ops_pJ", "loihi_synaptic_ops",
+                 "loihi_synaptic_updates", "energy_conventional_pJ", "conventional_macs")
+
 
 def normalized_error(u: np.ndarray, u_hat: np.ndarray) -> float:
     """``||u - u_hat||_2 / ||u||_2`` over the stacked time series (nan if ``u`` is all zero)."""
@@ -104,6 +108,11 @@ def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=Non
     spikes = int(rec.spikes.sum())
     stats = link.stats
     taught = rec.taught.astype(bool)
+    phase = phase or {}
+    learn_rehearsal = int(phase.get("rehearsal_weight_updates", 0))
+    learn_live = net.learning_substeps - learn_rehearsal  # the counters include the rehearsal
+    steps_rehearsal = int(phase.get("rehearsal_steps", 0))
+    duty_live = float(np.mean(rec.received > 0)) if n else float("nan")
     s = {
         "scenario": scenario.name,
         "N": N,
@@ -114,6 +123,8 @@ def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=Non
         "dt": scenario.dt,
         "link_schedule": str(scenario.schedule),
         "eta": p.eta,
+        "rehearsal_eta": (system.teaching.rehearsal_eta if system.teaching.rehearsal_eta
+                          is not None else p.eta) if steps_rehearsal else None,
         "normalized_control_error": normalized_error(u_eval, rec.u_hat),
         "normalized_control_error_applied": normalized_error(u_eval, rec.u_applied),
         "control_mse": float(np.mean(err**2)),
@@ -136,31 +147,47 @@ def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=Non
         "bytes_down": stats.bytes_down,
         "bytes_up": stats.bytes_up,
         "messages_lost": stats.lost_up + stats.lost_down,
-        "link_duty_cycle": float(np.mean(rec.received > 0)),
+        # the fraction of control steps at which the edge needed the cloud's u: over the live
+        # run, and over one timeline that also holds the rehearsal's steps (each of them driven
+        # by the cloud's streamed (state, u) samples)
+        "link_duty_cycle": duty_live,
+        "link_duty_cycle_live": duty_live,
+        "link_duty_cycle_total": (float(np.sum(rec.received > 0)) + steps_rehearsal)
+        / (n + steps_rehearsal) if n + steps_rehearsal else float("nan"),
         "taught_fraction": float(np.mean(taught)),
         "learning_windows": count_windows(taught),
         "checks": int(rec.checks.sum()),
-        "weight_updates": net.learning_substeps,
-        "synapse_updates": net.learning_substeps * N * Nb,
+        # learning sub-steps of the rehearsal and of the live run
+        "weight_updates": learn_live + learn_rehearsal,
+        "weight_updates_live": learn_live,
+        "synapse_updates": (learn_live + learn_rehearsal) * N * Nb,
         "wall_s": wall_s,
     }
-    s.update(energy_report(
-        energy_model, spikes=spikes, N=N, Nb=Nb, m=m, nx=rec.x.shape[1], steps=n,
-        substeps=substeps, learn_substeps=net.learning_substeps, basis_input=p.basis_input,
-        bytes_total=stats.bytes_up + stats.bytes_down,
-    ))
+    common = dict(N=N, Nb=Nb, m=m, nx=rec.x.shape[1], substeps=substeps,
+                  basis_input=p.basis_input)
+    live = energy_report(energy_model, spikes=spikes, steps=n, learn_substeps=learn_live,
+                         bytes_total=stats.bytes_up + stats.bytes_down, **common)
+    s.update(live)
+    if phase:
+        # every energy model with and without the rehearsal: the plain keys are the totals
+        reh = energy_report(energy_model, spikes=int(phase.get("rehearsal_spikes",
+                                                               spikes_rehearsal)),
+                            steps=steps_rehearsal, learn_substeps=learn_rehearsal,
+                            bytes_total=0, **common)
+        for k in ENERGY_COUNTS:
+            s[f"{k}_live"] = live[k]
+            s[f"{k}_rehearsal"] = reh[k]
+            s[k] = live[k] + reh[k]
+        s["spike_energy_over_conventional"] = s["energy_pJ"] / s["energy_conventional_pJ"]
     cut = scenario.schedule.cut_step(scenario.dt)
     if cut is not None and cut < n:
         s["cut_time"] = scenario.schedule.cut_time
     s.update(cut_metrics(rec.x, x_ref, u_eval, rec.u_hat, cut))
     s["teaching_design"] = system.teaching.design
     if phase:
-        # the rehearsal's spikes cost energy too: count them in the totals
         s.update(phase)
-        s["spikes_live"] = s["spikes"]
-        s["energy_pJ_live"] = s["energy_pJ"]
-        s["spikes"] = s["spikes_live"] + spikes_rehearsal
-        s["energy_pJ"] = s["spikes"] * energy_model.pJ_per_spike
+        s["spikes_live"] = spikes
+        s["spikes"] = spikes + int(phase.get("rehearsal_spikes", spikes_rehearsal))
         s["wall_s_total"] = wall_total_s
     s["radio_over_spike_energy"] = (
         s["energy_radio_pJ"] / s["energy_pJ"] if s["energy_pJ"] > 0 else float("inf")

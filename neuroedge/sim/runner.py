@@ -111,7 +111,8 @@ def run(
         elif tp.design == "rehearsal":
             phase = rehearse(net, lk, cloud, tp, x0, net_params.seed)
         spikes_rehearsal = net.spike_count
-        net.counters[:] = 0  # the live run's counts start here
+        # the network's counters run on through the live run: they count everything the edge
+        # did; the summary splits them into rehearsal and live (metrics.summarize)
         probe = (probe_signal(tp, n_steps, dt, cloud.u_ref, net_params.seed)
                  if tp.design == "probe" else None)
         t_live = time.perf_counter()
