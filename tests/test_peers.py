@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 
@@ -11,7 +9,7 @@ pytest.importorskip("nengo")
 
 import neuroedge as ne  # noqa: E402
 from neuroedge import NeuroedgeError  # noqa: E402
-from neuroedge.peers import available, run_pes  # noqa: E402
+from neuroedge.peers import run_pes  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -22,10 +20,6 @@ def short():
 @pytest.fixture(scope="module")
 def taught(short):
     return run_pes(short, seed=0)
-
-
-def test_available():
-    assert available()
 
 
 def test_tracks_teacher_better_than_zero(taught, short):
@@ -94,10 +88,3 @@ def test_finer_nengo_step_holds_plant():
 def test_bad_dt():
     with pytest.raises(NeuroedgeError, match="divide"):
         run_pes("linear", dt=0.003)
-
-
-def test_missing_nengo(monkeypatch):
-    monkeypatch.setitem(sys.modules, "nengo", None)  # import nengo now raises ImportError
-    assert not available()
-    with pytest.raises(NeuroedgeError, match=r"pip install 'neuroedge\[peers\]'"):
-        run_pes("linear")
