@@ -101,6 +101,20 @@ def register_plant(kind: str, builder: Callable, keys: set[str]) -> None:
     PLANT_KEYS[kind] = set(keys) | {"kind", "x0"}
 
 
+def free_kinds(*kinds: str) -> None:
+    """Unregister plant kinds added by :func:`register_plant`.
+
+    Parameters
+    ----------
+    *kinds : str
+        The kinds to remove (the built-in ``lti`` and ``cw`` stay).
+    """
+    for kind in kinds:
+        if kind not in ("lti", "cw"):
+            PLANTS.pop(kind, None)
+            PLANT_KEYS.pop(kind, None)
+
+
 def build_plant(plant: dict, dt: float) -> LTIPlant:
     """The plant of a scenario's ``[plant]`` table.
 

@@ -1,0 +1,29 @@
+"""neuroedge.sim.teaching: rehearsal episodes and probing inputs."""
+
+import numpy as np
+
+from neuroedge.config.specs import TeachingParams
+from neuroedge.sim.teaching import probe_signal, rehearsal_initial_states
+
+
+def test_rehearsal_states_fill_the_box_uniformly():
+    tp = TeachingParams(design="rehearsal", episodes=4000, state_range=(2.0, 5.0))
+    x0s = rehearsal_initial_states(tp, np.zeros(2), np.random.default_rng(0))
+    assert x0s.shape == (4000, 2)
+    assert np.all(np.abs(x0s) <= [2.0, 5.0])
+    # uniform on [-a, a]: mean 0, variance a^2 / 3 (to sampling error)
+    np.testing.assert_allclose(x0s.mean(axis=0), 0.0, atol=0.15)
+    np.testing.assert_allclose(x0s.var(axis=0), np.array([4.0, 25.0]) / 3, rtol=0.08)
+
+
+def test_probe_is_a_bounded_multisine_of_the_declared_frequencies():
+    tp = TeachingParams(design="probe", probe_amplitude=0.5, probe_freqs=(0.5, 1.3))
+    n, dt = 4000, 0.01
+    u_ref = np.full((n, 1), 2.0)
+    p = probe_signal(tp, n, dt, u_ref, seed=1)
+    assert np.max(np.abs(p)) <= 0.5 * 2.0 + 1e-12
+    spec = np.abs(np.fft.rfft(p[:, 0]))
+    f = np.fft.rfftfreq(n, dt)
+    top = sorted(f[np.argsort(spec)[-2:]])
+    np.testing.assert_allclose(top, [0.5, 1.3], atol=1 / (n * dt))
+    np.testing.assert_array_equal(p, probe_signal(tp, n, dt, u_ref, seed=1))  # seeded
