@@ -16,7 +16,7 @@ from scipy.linalg import expm
 import neuroedge as ne
 from neuroedge import NeuroedgeError
 from neuroedge.link import InProcessLink, Kind
-from neuroedge.link.messages import HEADER_BYTES
+from neuroedge.link.messages import message_bytes
 
 A = np.array([[0.0, 1.0], [-2.0, 0.0]])
 B = np.array([[0.0], [1.0]])
@@ -161,9 +161,11 @@ def test_measured_mode_always_counts_an_up_message_per_taught_step():
         "simulation.duration": 1.0, "simulation.cloud": "measured", "link.schedule": "always"})
     s, rec, n = res.summary, res.records, 100
     assert rec.taught.all()
-    assert s["messages_up"] == 1 + n  # subscribe, then the measured state at every step
-    assert s["messages_down"] == n
-    assert s["bytes_up"] == HEADER_BYTES + n * (HEADER_BYTES + 8 * 2)
+    # up: HELLO (before t = 0), SUBSCRIBE, then the measured state at every step;
+    # down: WELCOME, the SUBSCRIBE's ACK, a u for every state
+    assert s["messages_up"] == 2 + n
+    assert s["messages_down"] == 2 + n
+    assert s["bytes_up"] == 2 * message_bytes(0) + n * message_bytes(2)
     log = links[0].log.table()
     states = log[log["kind"] == Kind.STATE]
     np.testing.assert_array_equal(states["step"], np.arange(n))
@@ -181,11 +183,12 @@ def test_measured_mode_seed_schedule_counts():
         "network.eta": 1e-6, "link.e_th": [1e9]})
     s = res.summary
     assert s["spikes"] == 0
-    # up: subscribe, 50 states, request at 50 + unsubscribe, requests at 100..250
-    assert s["messages_up"] == 1 + 50 + 1 + 1 + 4
-    # down: 50 streamed u, a reply to each of the 5 checks
-    assert s["messages_down"] == 50 + 5
-    assert s["bytes_up"] == 2 * HEADER_BYTES + 55 * (HEADER_BYTES + 16)
+    # up: HELLO, SUBSCRIBE, 50 states, the state at the check at 50 + UNSUBSCRIBE, requests
+    # (with the state) at 100..250
+    assert s["messages_up"] == 1 + 1 + 50 + 1 + 1 + 4
+    # down: WELCOME, 2 ACKs, 50 u, a reply to each of the 5 checks
+    assert s["messages_down"] == 1 + 2 + 50 + 5
+    assert s["bytes_up"] == 3 * message_bytes(0) + 55 * message_bytes(2)
     assert s["taught_fraction"] == pytest.approx(50 / 300)
     assert s["weight_updates"] == 50 * 10
 

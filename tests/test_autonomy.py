@@ -32,15 +32,28 @@ def test_rehearsal_episodes_are_messages_and_the_cut_stops_all_traffic():
     ov = {**SHORT, "teaching.design": "rehearsal", "teaching.episodes": 3,
           "teaching.episode_duration": 5.0, "teaching.sample_hz": 2.0,
           "link.schedule": "teach:2.0", "network.k_anneal": [1.0, 2.0]}
-    res = ne.run("linear-autonomy", overrides=ov)
+    links = []
+
+    def make_link(c, f, seed):
+        links.append(ne.link.InProcessLink(c, f, seed=seed))
+        return links[-1]
+
+    res = ne.run("linear-autonomy", overrides=ov, link=make_link)
     s = res.summary
     assert s["rehearsal_messages"] == 3 * 11  # 0..5 s at 2 Hz, both ends
+    assert s["rehearsal_samples_delivered"] == 33 and s["rehearsal_complete"]
     assert s["rehearsal_spikes"] > 0 and s["spikes"] == s["spikes_live"] + s["rehearsal_spikes"]
     assert s["energy_pJ"] == pytest.approx(23.6 * s["spikes"])
-    # every rehearsal sample is a down message; the live stream stops at the cut (step 200)
-    assert s["messages_down"] == 33 + 200
-    log = res.dataset.messages_down.values
-    assert log[200:].sum() == 0
+    # the rehearsal is downloaded before the manoeuvre, on the same clock (one sample a step)
+    log = links[0].log.table()
+    rh = log[log["kind"] == ne.link.Kind.REHEARSAL]
+    assert rh["step"].max() < 0 and s["rehearsal_start_s"] <= rh["t"].min()
+    np.testing.assert_array_equal(np.diff(rh["step"]), 1)
+    # the live stream (a u per step) stops at the cut (step 200)
+    ctl = log[log["kind"] == ne.link.Kind.CONTROL]
+    np.testing.assert_array_equal(ctl["step"], np.arange(200))
+    assert s["messages_down"] == len(log[log["kind"] >= 16])
+    assert res.dataset.messages_down.values[200:].sum() == 0
     assert s["rehearsal_weight_updates"] > 0
 
 

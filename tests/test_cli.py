@@ -72,7 +72,8 @@ def test_eta_and_link_options_reach_the_scenario(tmp_path):
                  "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["eta"] == 0 and s["weight_updates"] == 0 and s["link_schedule"] == "always"
-    assert s["messages_down"] == 100 and s["link_duty_cycle"] == 1.0
+    # a u per step, plus the session's WELCOME and the SUBSCRIBE's ACK
+    assert s["messages_down"] == 100 + 2 and s["link_duty_cycle"] == 1.0
 
 
 def test_scenario_file_as_positional_argument(tmp_path):

@@ -6,8 +6,12 @@ step n finds the error above threshold iff ``|u(t_n)| > e_th``, with ``u`` a scr
 The expected counts are derived by hand from SPEC.md section 2 ("Schedule") and the message
 semantics of :class:`~neuroedge.link.Link`:
 
-* ``subscribe`` / ``unsubscribe`` / ``request`` are one message up each (no payload in the
-  cloud's model mode); the reply to a request is one message down;
+* the edge opens its session before t = 0 (HELLO up, WELCOME down) unless the link is cut at
+  t = 0; ``subscribe`` / ``unsubscribe`` / ``request`` are one message up each (no payload in
+  the cloud's model mode); SUBSCRIBE and UNSUBSCRIBE are acknowledged (an ACK down); the
+  reply to a request is one message down;
+* an edge that has sent nothing for a second (100 steps) sends a heartbeat; so does the
+  cloud (never, in these 3 s scripts: it streams or replies often enough);
 * while taught, ``u`` is streamed: one message down per step;
 * at a check while taught, the ``u`` of that step comes from the stream (no extra message);
   if the error is below threshold the edge unsubscribes;
@@ -24,11 +28,13 @@ import pytest
 
 import neuroedge as ne
 from neuroedge import LinkFaults, NeuroedgeError, Schedule
-from neuroedge.link import InProcessLink, Kind, Message
-from neuroedge.link.messages import HEADER_BYTES, message_bytes
+from neuroedge.link import InProcessLink, Kind
+from neuroedge.link.messages import HEADER_BYTES, TAG_BYTES, message_bytes
+from neuroedge.link.wire import Codec, Dims
 
 DT = 0.01
-CONTROL_BYTES = HEADER_BYTES + 8  # m = 1 float
+CONTROL_BYTES = message_bytes(1)  # m = 1 float
+BARE_BYTES = message_bytes(0)
 QUIET = {"network.k": 0.0, "network.eta": 1e-6}  # the network never spikes: u_hat = 0
 
 
@@ -52,15 +58,21 @@ def run_linear(policy=None, overrides=None, scenario="linear"):
 # ------------------------------------------------------------------ messages
 
 
-@pytest.mark.parametrize("payload", [(), (1.5,), (1.0, -2.0, 3.25, 1e-300)])
-@pytest.mark.parametrize("kind", list(Kind))
-def test_message_round_trip_and_size(kind, payload):
-    msg = Message(kind, seq=4_000_000_000, step=123456, t=1234.56, payload=payload)
-    data = msg.encode()
-    # kind u8 + seq u32 + step u32 + t f64 + n u16 = 19 bytes, then 8 per float
-    assert HEADER_BYTES == 1 + 4 + 4 + 8 + 2
-    assert len(data) == msg.nbytes == message_bytes(len(payload)) == 19 + 8 * len(payload)
-    assert Message.decode(data) == msg
+@pytest.mark.parametrize("payload", [(1.5,), (-2.0,), (1e-300,)])
+@pytest.mark.parametrize("step", [0, 123456, -5000])
+def test_message_round_trip_and_size(step, payload):
+    key = bytes(range(32))
+    dims = Dims(nx=2, m=1, u_max=10.0)
+    tx, rx = Codec(key, "cloud", dims, edge_id=7), Codec(key, "edge", dims, edge_id=7)
+    tx.seq = 4_000_000_000
+    data, seq = tx.seal(Kind.CONTROL, 99, step, step * DT, payload, ack=12)
+    # magic 2 + version 1 + kind 1 + edge 2 + session 4 + seq 4 + ack 4 + step 4 + t 8 + n 2
+    assert HEADER_BYTES == 2 + 1 + 1 + 2 + 4 + 4 + 4 + 4 + 8 + 2 == 32 and TAG_BYTES == 16
+    assert len(data) == message_bytes(1) == 32 + 8 + 16
+    msg = rx.open(data, step * DT, 99)
+    assert (msg.kind, msg.edge, msg.session, msg.seq, msg.ack, msg.step, msg.t) == (
+        Kind.CONTROL, 7, 99, 4_000_000_001, 12, step, step * DT)
+    assert tuple(msg.payload) == payload
 
 
 # ------------------------------------------------------------------ schedule parsing
@@ -136,7 +148,9 @@ def _window(lo, hi):
 
 
 CASES = {
-    # name: (schedule, e_th, u(step), down, up, received steps, taught steps, windows, checks)
+    # name: (schedule, e_th, u(step), u down, requests up, received steps, taught steps,
+    #        windows, checks); "u down": CONTROL messages, "requests up": SUBSCRIBE,
+    #        UNSUBSCRIBE and REQUEST (HELLO, WELCOME, ACKs and heartbeats: see HEARTBEATS)
     # never above after the first 50 steps: check at 50 from the stream, unsubscribe, then
     # request + reply at 100, 150, 200, 250
     "seed-never": ("seed", 1e9, scripted(lambda n: 1.0), 50 + 1 + 4, 1 + 1 + 4,
@@ -163,6 +177,13 @@ CASES = {
 }
 
 
+# heartbeats up: the edge is quiet while it is streamed to; more than 100 steps after its
+# SUBSCRIBE at step 0 it sends one (at 101 and 202 when streamed to the end, at 101 when
+# streamed until 137); a cut
+# ends everything at the cut
+HEARTBEATS = {"seed-always-above": 2, "always": 2, "teach-above": 1}
+
+
 @pytest.mark.parametrize("name", list(CASES))
 def test_schedule_message_counts(name):
     sched, e_th, policy, down, up, received, taught, windows, checks = CASES[name]
@@ -170,10 +191,23 @@ def test_schedule_message_counts(name):
     s, n = res.summary, 300
     assert s["spikes"] == 0  # precondition of the script: u_hat = 0 throughout
     assert s["steps"] == n
-    assert s["messages_down"] == down
-    assert s["messages_up"] == up
-    assert s["bytes_down"] == down * CONTROL_BYTES
-    assert s["bytes_up"] == up * HEADER_BYTES
+    log = link.log.table()
+    count = {k: int(np.sum(log["kind"] == k)) for k in Kind}
+    session = 0 if sched in ("cut:0", "teach:0") else 1
+    acks = count[Kind.SUBSCRIBE] + count[Kind.UNSUBSCRIBE]
+    assert count[Kind.HELLO] == count[Kind.WELCOME] == session
+    assert count[Kind.ACK] == acks
+    assert count[Kind.HEARTBEAT_UP] == HEARTBEATS.get(name, 0)
+    assert count[Kind.HEARTBEAT_DOWN] == 0
+    assert count[Kind.CONTROL] == down
+    assert count[Kind.SUBSCRIBE] + count[Kind.UNSUBSCRIBE] + count[Kind.REQUEST] == up
+    extra_down = session + acks
+    extra_up = session + HEARTBEATS.get(name, 0)
+    assert s["messages_down"] == down + extra_down
+    assert s["messages_up"] == up + extra_up
+    assert s["bytes_down"] == down * CONTROL_BYTES + extra_down * BARE_BYTES
+    assert s["bytes_up"] == (up + extra_up) * BARE_BYTES
+    assert s["link_retries"] == 0 and sum(s["messages_rejected"].values()) == 0
     assert s["link_duty_cycle"] == pytest.approx(received / n, abs=1e-12)
     assert int(res.records.received.sum()) == received
     assert s["taught_fraction"] == pytest.approx(taught / n, abs=1e-12)
@@ -181,16 +215,15 @@ def test_schedule_message_counts(name):
     assert s["checks"] == checks
     assert s["weight_updates"] == taught * s["substeps"]  # eta > 0: every taught sub-step
     assert s["messages_lost"] == 0
-    # the per-step message counts of the dataset add up to the same totals
-    assert int(res.dataset.messages_down.sum()) == down
-    assert int(res.dataset.messages_up.sum()) == up
-    log = link.log.table()
-    assert len(log) == down + up
-    assert np.sum(log["kind"] == Kind.CONTROL) == down
-    # sequence numbers count up without gaps, each direction on its own
+    # the per-step message counts of the dataset add up to the totals after t = 0
+    live = log[log["step"] >= 0]
+    assert int(res.dataset.messages_down.sum()) == int(np.sum(live["kind"] >= 16))
+    assert int(res.dataset.messages_up.sum()) == int(np.sum(live["kind"] < 16))
+    assert len(log) == s["messages_down"] + s["messages_up"]
+    # sequence numbers count up from 1 without gaps, each direction on its own
     for is_down in (True, False):
-        seq = log["seq"][(log["kind"] == Kind.CONTROL) == is_down]
-        np.testing.assert_array_equal(np.sort(seq), np.arange(seq.size))
+        seq = log["seq"][(log["kind"] >= 16) == is_down]
+        np.testing.assert_array_equal(seq, np.arange(1, seq.size + 1))
 
 
 def test_seed_scripted_windows_and_events():
@@ -201,9 +234,9 @@ def test_seed_scripted_windows_and_events():
     np.testing.assert_array_equal(rec.taught.astype(bool), taught)
     np.testing.assert_array_equal(np.nonzero(rec.checks)[0], [50, 100, 150, 200, 250])
     log = link.log.table()
-    up = log[log["kind"] != Kind.CONTROL]
+    up = log[log["kind"] < 16]
     assert [(Kind(k), int(st)) for k, st in zip(up["kind"], up["step"], strict=True)] == [
-        (Kind.SUBSCRIBE, 0), (Kind.UNSUBSCRIBE, 50), (Kind.REQUEST, 100),
+        (Kind.HELLO, -50), (Kind.SUBSCRIBE, 0), (Kind.UNSUBSCRIBE, 50), (Kind.REQUEST, 100),
         (Kind.SUBSCRIBE, 100), (Kind.UNSUBSCRIBE, 200), (Kind.REQUEST, 250)]
     np.testing.assert_allclose(log["t"], log["step"] * DT)
     # the teacher the edge used is the cloud's u at taught steps
@@ -242,31 +275,57 @@ def test_cut_stops_all_traffic(scenario, kind, T):
 # ------------------------------------------------------------------ faults in the loop
 
 
-def test_random_loss_in_the_stream():
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_random_loss_in_the_stream(seed):
     p = 0.3
-    for seed in range(20):  # a seed whose SUBSCRIBE got through (a lost one: see below)
-        res, link = run_linear(scripted(lambda n: 1.0), {
-            "simulation.duration": 10.0, **QUIET, "link.schedule": "always", "link.loss": p,
-            "network.seed": seed})
-        if not link.log.table()["lost"][0]:
-            break
+    res, link = run_linear(scripted(lambda n: 1.0), {
+        "simulation.duration": 10.0, **QUIET, "link.schedule": "always", "link.loss": p,
+        "network.seed": seed, "link.hold_s": 0.0})
     n = 1000
     s = res.summary
-    assert s["messages_down"] == n  # lost messages are counted as sent
-    lost = link.log.table()
-    lost = lost[lost["kind"] == Kind.CONTROL]["lost"]
-    assert int(lost.sum()) == link.stats.lost_down
-    assert s["messages_lost"] == link.stats.lost_down + link.stats.lost_up
-    # a lost message is a step without the teacher; a delivered one is a taught step
-    np.testing.assert_array_equal(res.records.received.astype(bool), ~lost)
-    np.testing.assert_array_equal(res.records.taught.astype(bool), ~lost)
-    assert abs(lost.mean() - p) < 5 * math.sqrt(p * (1 - p) / n)
+    log = link.log.table()
+    assert s["messages_down"] + s["messages_up"] == len(log)  # lost ones counted as sent
+    ctl = log[log["kind"] == Kind.CONTROL]
+    # the stream starts once the (retried) SUBSCRIBE got through, and runs to the end
+    first = int(ctl["step"][0])
+    np.testing.assert_array_equal(ctl["step"], np.arange(first, n))
+    assert first < 20
+    assert int(log["lost"].sum()) == s["messages_lost"] == link.stats.lost_down + \
+        link.stats.lost_up
+    # a lost u is a step without the teacher; a delivered one is a taught step
+    got = np.zeros(n, bool)
+    got[ctl["step"][~ctl["lost"]]] = True
+    np.testing.assert_array_equal(res.records.received.astype(bool), got)
+    np.testing.assert_array_equal(res.records.taught.astype(bool), got)
+    assert abs(ctl["lost"].mean() - p) < 5 * math.sqrt(p * (1 - p) / ctl.size)
+
+
+def test_the_last_u_is_held_over_short_gaps_only():
+    hold = 3
+    res, link = run_linear(scripted(lambda n: 1e-4 * n), {
+        "simulation.duration": 10.0, **QUIET, "link.schedule": "always", "link.loss": 0.3,
+        "link.hold_s": hold * DT})
+    rec, log = res.records, link.log.table()
+    ctl = log[(log["kind"] == Kind.CONTROL) & ~log["lost"]]
+    arrived = np.zeros(1000, bool)
+    arrived[ctl["step"]] = True
+    np.testing.assert_array_equal(rec.received.astype(bool), arrived)
+    first = int(ctl["step"][0])
+    last_seen = np.maximum.accumulate(np.where(arrived, np.arange(1000), -10**6))
+    age = np.arange(1000) - last_seen
+    want_taught = (age <= hold) & (np.arange(1000) >= first)
+    np.testing.assert_array_equal(rec.taught.astype(bool), want_taught)
+    # a held step is taught with the u of the step last received (u = 1e-4 step here)
+    t = np.flatnonzero(want_taught)
+    np.testing.assert_array_equal(rec.u_teacher[t, 0], 1e-4 * last_seen[t])
+    assert res.summary["u_held_steps"] == int((want_taught & ~arrived).sum()) > 0
 
 
 def test_outages_deliver_nothing_inside_the_windows():
     windows = [[0.2, 0.35], [0.6, 0.61]]
     res, link = run_linear(scripted(lambda n: 1.0), {
-        "simulation.duration": 1.0, **QUIET, "link.schedule": "always", "link.outages": windows})
+        "simulation.duration": 1.0, **QUIET, "link.schedule": "always", "link.outages": windows,
+        "link.hold_s": 0.0})
     t = np.arange(100) * DT
     inside = np.zeros(100, bool)
     for t0, t1 in windows:
@@ -284,8 +343,10 @@ def test_outage_loses_a_check_request():
     rec = res.records
     assert rec.checks[100] == 1 and rec.received[100] == 0
     assert rec.received[150] == 1
-    assert res.summary["messages_up"] == 6  # the lost request is still counted as sent
-    assert res.summary["messages_down"] == 54  # no reply to the lost request
+    # HELLO, SUBSCRIBE, UNSUBSCRIBE, 4 requests (the lost one still counted as sent)
+    assert res.summary["messages_up"] == 7
+    # WELCOME, 2 ACKs, 51 u streamed, replies to the requests but the lost one
+    assert res.summary["messages_down"] == 1 + 2 + 51 + 3
 
 
 @pytest.mark.parametrize("L", [1, 7])
@@ -298,7 +359,11 @@ def test_latency_teacher_is_u_from_L_steps_earlier(L):
     assert rec.taught[L:].all()
     np.testing.assert_array_equal(rec.u_teacher[L:], u_ref[: n - L])
     assert not np.allclose(u_ref[L:], u_ref[: n - L])  # a stale u is a different u
-    assert res.summary["messages_down"] == n - L
+    log = link.log.table()
+    # the cloud streams every step's u; the last L are still in flight at the end
+    assert np.sum(log["kind"] == Kind.CONTROL) == n
+    assert res.summary["u_latency_p50_s"] == pytest.approx(L * DT, abs=1e-12)
+    assert res.summary["u_latency_p99_s"] == pytest.approx(L * DT, abs=1e-12)
 
 
 def test_latency_in_measured_mode_teaches_with_the_state_L_steps_earlier():
@@ -313,18 +378,29 @@ def test_latency_in_measured_mode_teaches_with_the_state_L_steps_earlier():
     np.testing.assert_allclose(rec.u_teacher[L:], want, rtol=1e-12, atol=1e-14)
 
 
-def test_a_lost_subscribe_starts_no_stream():
-    for seed in range(20):
+def test_a_lost_subscribe_is_retried_until_the_stream_starts():
+    for seed in range(40):
         res, link = run_linear(scripted(lambda n: 1.0), {
-            "simulation.duration": 0.4, **QUIET, "link.schedule": "always", "link.loss": 0.5,
+            "simulation.duration": 1.0, **QUIET, "link.schedule": "always", "link.loss": 0.5,
             "network.seed": seed})
         log = link.log.table()
         sub = log[log["kind"] == Kind.SUBSCRIBE]
-        if sub["lost"][0]:
+        if sub.size >= 2 and sub["lost"][0] and not sub["lost"].all():
             break
     else:
-        pytest.fail("no seed lost the subscribe")  # P = 0.5 ** 20
-    assert not res.records.received.any()
+        pytest.fail("no seed lost the first subscribe only")
+    # resent with a doubling backoff (5, 10, 20 ... steps) until acknowledged (by its ACK or
+    # the first u streamed; both may be lost too, then it is resent once more)
+    gaps = np.diff(sub["step"])
+    np.testing.assert_array_equal(gaps, 5 * 2 ** np.arange(gaps.size))
+    first_ok = int(sub["step"][np.argmin(sub["lost"])])
+    rec = res.records
+    assert not rec.received[:first_ok].any()
+    ctl = log[log["kind"] == Kind.CONTROL]
+    assert int(ctl["step"][0]) == first_ok  # the stream starts at the delivered SUBSCRIBE
+    np.testing.assert_array_equal(rec.received[first_ok:].astype(bool),
+                                  ~ctl["lost"][ctl["step"] >= first_ok])
+    assert res.summary["link_retries"] >= sub.size - 1
 
 
 def test_no_check_reply_is_delivered_inside_an_outage_with_latency():
@@ -356,36 +432,44 @@ def test_a_lost_u_at_a_taught_check_keeps_the_edge_taught():
         **SCRIPT_300, "link.e_th": [1e9], "link.outages": [[0.5, 0.51]]})
     s, rec = res.summary, res.records
     log = link.log.table()
-    up = log[log["kind"] != Kind.CONTROL]
+    up = log[log["kind"] < 16]
     # the check at 100 (from the stream) is below threshold: unsubscribe; requests at 150..250
     assert [(Kind(k), int(st)) for k, st in zip(up["kind"], up["step"], strict=True)] == [
-        (Kind.SUBSCRIBE, 0), (Kind.UNSUBSCRIBE, 100), (Kind.REQUEST, 150),
+        (Kind.HELLO, -50), (Kind.SUBSCRIBE, 0), (Kind.UNSUBSCRIBE, 100), (Kind.REQUEST, 150),
         (Kind.REQUEST, 200), (Kind.REQUEST, 250)]
     taught = np.zeros(300, bool)
     taught[:100] = True
     taught[50] = False
     np.testing.assert_array_equal(rec.taught.astype(bool), taught)
-    assert s["messages_down"] == 101 + 3 and s["messages_lost"] == 1
+    # WELCOME, 2 ACKs, 101 u streamed, 3 replies; the one lost is the u of step 50
+    assert s["messages_down"] == 3 + 101 + 3 and s["messages_lost"] == 1
 
 
-def test_a_lost_unsubscribe_keeps_the_cloud_streaming_until_the_next_request():
-    """The cloud streams on after a lost UNSUBSCRIBE (counted, ignored by the edge) until the
-    edge's next request tells it the edge is on its own."""
+def test_a_lost_unsubscribe_is_retried_and_the_stream_stops():
+    """A lost UNSUBSCRIBE is resent after the retry delay (5 steps); the cloud streams on
+    until the resent one arrives, then acknowledges it."""
     from neuroedge.link import CloudService, InProcessLink
 
     B = np.array([[0.0], [1.0]])
     cloud = CloudService(lambda x, t: np.array([1.0]), np.eye(2), B * DT, [1.0, 0.0], DT, 300)
     link = InProcessLink(cloud, LinkFaults(outages=((0.5, 0.51),)))
+    link.open(-10)
     link.subscribe(0, 0.0)
     u, ok = link.stream(0, 50, 0.0, DT)
     assert ok.all()
     link.unsubscribe(50, 0.5)  # lost in the outage
     link.discard(51, 100, DT)  # the edge is on its own, the cloud still streams
-    assert link.stats.messages_down == 50 + 49
-    link.request(100, 1.0)  # tells the cloud: not taught any more
-    link.discard(101, 150, DT)
-    assert link.stats.messages_down == 50 + 49 + 1
-    assert link.stats.lost_up == 1
+    link.close()
+    log = link.log.table()
+    unsub = log[log["kind"] == Kind.UNSUBSCRIBE]
+    np.testing.assert_array_equal(unsub["step"], [50, 55])
+    np.testing.assert_array_equal(unsub["lost"], [True, False])
+    ctl = log[log["kind"] == Kind.CONTROL]
+    np.testing.assert_array_equal(ctl["step"], np.arange(55))  # the u of 50 lost, counted
+    acks = log[log["kind"] == Kind.ACK]
+    np.testing.assert_array_equal(acks["step"], [0, 55])
+    assert link.summary()["link_retries"] == 1
+    assert link.stats.lost_up == 1 and link.stats.lost_down == 1
 
 
 @pytest.mark.parametrize("sched", ["teach:3.0", "cut:3.0"])

@@ -17,7 +17,7 @@ from neuroedge.control.sensor import SensorParams
 from neuroedge.control.shield import ShieldParams
 from neuroedge.energy import EnergyModel
 from neuroedge.errors import NeuroedgeError
-from neuroedge.link import LinkFaults, Schedule
+from neuroedge.link import LinkFaults, LinkParams, Schedule
 from neuroedge.link.cloud import CLOUD_MODES
 from neuroedge.snn import NetworkParams
 
@@ -33,7 +33,7 @@ SECTIONS = {
     "simulation": {"dt", "duration", "cloud"},
     "network": NetworkParams.field_names() | {"config"},
     "link": {"schedule", "first_steps", "check_every", "e_th", "loss", "latency_steps",
-             "outages"},
+             "outages"} | LinkParams.field_names(),
     "energy": set(EnergyModel.__dataclass_fields__),
     "obstacles": None,
     "teaching": TeachingParams.field_names(),
@@ -65,6 +65,7 @@ class Scenario:
     sensor: SensorParams | None = None  # the edge's obstacle sensor ([sensor]; None: none)
     shield: ShieldParams | None = None  # the edge shield ([shield]; None: none)
     network_config: str = "manual"
+    link: LinkParams = field(default_factory=LinkParams)
     raw: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -210,6 +211,10 @@ def from_dict(raw: dict) -> Scenario:
         latency_steps=link.get("latency_steps", 0),
         outages=tuple(_numbers("link", "outages", w) for w in outages),
     )
+    try:
+        link_params = LinkParams.from_table(link)
+    except (TypeError, ValueError) as exc:
+        raise NeuroedgeError(str(exc)) from None
     energy = _params(EnergyModel, "energy", raw.get("energy", {}))
     for k, v in energy.as_dict().items():
         _number("energy", k, v, positive=True)
@@ -248,6 +253,7 @@ def from_dict(raw: dict) -> Scenario:
         sensor=sensor,
         shield=shield,
         network_config=network_config,
+        link=link_params,
         raw=copy.deepcopy(raw),
     )
 

@@ -36,12 +36,24 @@ class Link(ABC):
     def unsubscribe(self, step: int, t: float) -> None:
         """Stop the stream (teaching off)."""
 
-    def rehearsal(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Stream rehearsal samples (state, u) down; which arrived (bool per sample).
+    def open(self, step: int) -> None:  # noqa: B027 - optional hook
+        """Open the session at ``step`` (before the manoeuvre, a negative step)."""
 
-        Each sample is one message. The default sends nothing and delivers nothing.
+    def rehearsal(self, start_step: int, end_step: int):
+        """Download the cloud's rehearsal table between ``start_step`` and ``end_step``.
+
+        Returns the table received (E, S, nx + m) and which samples arrived (E, S).
         """
+        raise NotImplementedError("this link carries no rehearsal")
+
+    def rehearsal_samples(self, t, x, u) -> np.ndarray:
+        """Count rehearsal samples (state, u) sent at once; which arrived (bool per sample).
+        The default sends nothing and delivers nothing."""
         return np.zeros(len(t), dtype=bool)
+
+    def summary(self) -> dict:
+        """Protocol counters for the run's summary (rejections, retries, link lost)."""
+        return {}
 
     def send_blob(self, kind, step: int, t: float, n_floats: int) -> bool:
         """Send one counted message of ``n_floats`` floats (the set-up configuration, the
@@ -55,7 +67,8 @@ class Link(ABC):
     def stream(self, n0: int, n1: int, t0: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """The streamed ``u`` received at steps ``n0..n1-1`` (cloud's model mode).
 
-        Returns ``u`` (n1 - n0, m) and ``delivered`` (bool, n1 - n0).
+        Returns ``u`` (n1 - n0, m) and ``delivered`` (uint8, n1 - n0): 1 where a u arrived,
+        2 where the edge holds the last one over a short gap, 0 where it has none.
         """
 
     @abstractmethod

@@ -149,7 +149,7 @@ def rehearse_with_obstacles(net, link, cloud, tp, x0: np.ndarray, seed: int, mod
         d = x[idx, :3] - obs_state[:, :3]
         w = x[idx, 3:6] - obs_state[:, 3:]
         us = np.vstack([u, u[-1:]])[idx]
-        ok = link.rehearsal(ts, np.hstack([x[idx], d, w]), us)
+        ok = link.rehearsal_samples(ts, np.hstack([x[idx], d, w]), us)
         delivered += int(ok.sum())
         if ok.sum() < 2:
             continue

@@ -91,8 +91,8 @@ def closed_loop(
             if teach:
                 u, ok = link.stream(n0, n1, n0 * dt, dt)
                 rec.u_teacher[n0:n1] = u
-                rec.taught[n0:n1] = ok
-                rec.received[n0:n1] |= ok
+                rec.taught[n0:n1] = ok > 0
+                rec.received[n0:n1] |= ok == 1  # 2: the last u held over a gap
             elif cut is None or n0 < cut:
                 link.discard(n0, min(n1, cut if cut is not None else n1), dt)
         if fast:
@@ -205,7 +205,7 @@ def closed_loop(
         rec.checks[n] = 1
         if cloud_mode == "model":
             u, ok = link.stream(n, n + 1, n * dt, dt)
-            if not ok[0]:
+            if ok[0] != 1:  # none arrived (a held u is no measurement to compare)
                 return None, None
             rec.received[n] = 1
             return above_threshold(u[0], max(n - L, 0), n), u[0]

@@ -66,6 +66,7 @@ def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
     p = net.params
     e_step = rec.spikes.sum(axis=1) * scn.energy.pJ_per_spike
     log = link.log.table()
+    log = log[(log["step"] >= 0) & (log["step"] < n)]  # the manoeuvre's steps
     up = np.isin(log["kind"], [int(k) for k in UP_KINDS])
     msg_up = np.bincount(log["step"][up], minlength=n)[:n]
     msg_down = np.bincount(log["step"][~up], minlength=n)[:n]

@@ -13,13 +13,14 @@ from neuroedge.link import InProcessLink
 from neuroedge.link.messages import Kind
 from neuroedge.sim.assembly import assemble
 from neuroedge.sim.avoidance import rehearse_with_obstacles
+from neuroedge.sim.link_setup import check_link_settings, link_problems, link_setup, open_step
 from neuroedge.sim.loop import closed_loop
 from neuroedge.sim.metrics import normalized_error, summarize
 from neuroedge.sim.monitor import Monitor, verdict
 from neuroedge.sim.readiness import ReadinessCheck
 from neuroedge.sim.records import Records
 from neuroedge.sim.result import RunResult, to_dataset
-from neuroedge.sim.teaching import probe_signal, rehearse
+from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
 from neuroedge.snn import EdgeNetwork
 
 __all__ = ["free_scenario", "judge", "run"]
@@ -70,11 +71,22 @@ def run(
     net_params, tp, net_config, cloud_mode = (system.network, system.teaching,
                                               system.network_config, system.cloud_mode)
     sensing = system.sensing
+    ts_rehearsal = None
+    if tp.design == "rehearsal":  # the cloud's table, served over the link before t = 0
+        ts_rehearsal, cloud.rehearsal_table = rehearsal_table(cloud, tp, x0, net_params.seed)
+    cloud.link_setup = link_setup(scn, plant.n_states, m, net_params.output_scale,
+                                  cloud_mode == "measured",
+                                  getattr(cloud, "rehearsal_table", None))
+    start_step = open_step(scn, ts_rehearsal)
+    link_warnings = check_link_settings(scn, start_step)
     make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
     lk = make_link(cloud, scn.faults, scn.network.seed)
+    if start_step is not None:
+        lk.open(start_step)  # the session opens before the manoeuvre, on the same clock
     if net_config is not None:
         # the one set-up message: every number the cloud chose, sent down before the run
-        lk.send_blob(Kind.CONFIG, 0, 0.0, net_config["setup_floats"])
+        s0 = start_step if start_step is not None else 0
+        lk.send_blob(Kind.CONFIG, s0, s0 * dt, net_config["setup_floats"])
     n_feat = 0 if sensing is None else sensing.n_features
     net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
     safety = scn.safety
@@ -109,7 +121,7 @@ def run(
                                             system.cloud_model, sp.feature_length_m,
                                             sp.feature_vel_mps)
         elif tp.design == "rehearsal":
-            phase = rehearse(net, lk, cloud, tp, x0, net_params.seed)
+            phase = rehearse(net, lk, tp, ts_rehearsal, plant.n_states, dt, start_step)
         spikes_rehearsal = net.spike_count
         # the network's counters run on through the live run: they count everything the edge
         # did; the summary splits them into rehearsal and live (metrics.summarize)
@@ -170,6 +182,14 @@ def run(
     # (only "diverged" says more)
     if summary.get("keepout_entered_plant") and summary["verdict"] != "diverged":
         summary["verdict"] = "keepout-entered"
+    summary.update(lk.summary())
+    if link_warnings:
+        summary["warnings"] = link_warnings
+    # untaught, rehearsal incomplete, link lost at the end, off target: not "ok"
+    reasons = link_problems(scn, summary)
+    if reasons and summary["verdict"] == "ok":
+        summary["verdict"] = "degraded"
+    summary["verdict_reasons"] = reasons
     ds = to_dataset(scn, rec, u_eval, x_ref, net, lk, summary)
     if obst_pos is not None:
         ds["obstacle_position"] = (("time", "obstacle", "axis"), obst_pos[:-1])

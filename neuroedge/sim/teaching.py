@@ -14,12 +14,14 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from neuroedge.config.specs import DESIGNS, TeachingParams
 from neuroedge.errors import NeuroedgeError
+from neuroedge.link.wire import Kind
 from neuroedge.sim.records import allocate
 
 __all__ = ["DESIGNS", "TeachingParams", "probe_signal", "rehearsal_initial_states", "rehearse"]
@@ -35,21 +37,41 @@ def rehearsal_initial_states(tp: TeachingParams, x0: np.ndarray,
     return rng.uniform(-rng_, rng_, size=(tp.episodes, x0.size))
 
 
-def rehearse(net, link, cloud, tp: TeachingParams, x0: np.ndarray, seed: int) -> dict:
-    """Teach ``net`` from rehearsal episodes streamed by the cloud over ``link``.
+def rehearsal_table(cloud, tp: TeachingParams, x0: np.ndarray, seed: int):
+    """The cloud's rehearsal table: episodes of its own closed loop on its model.
 
-    Returns counters of the phase: spikes, messages, learning sub-steps, wall time.
+    Returns the sample times within an episode (S,) and the table (E, S, nx + m) of
+    (state, u) samples the cloud serves over the link.
     """
-    t_start = time.perf_counter()
-    dt = cloud.dt
     rng = np.random.default_rng([seed, 11])
     x0s = rehearsal_initial_states(tp, x0, rng)
     ts, xs, us = cloud.episodes(x0s, tp.episode_duration, 1.0 / tp.sample_hz)
+    return ts, np.concatenate([xs, us], axis=2)
+
+
+def rehearsal_start_step(window_s: float | None, n_samples: int, dt: float) -> int:
+    """First step (negative) of the rehearsal download: ``window_s`` before t = 0, by default
+    three times the time the samples take at one per step, plus one second."""
+    if window_s is None:
+        return -(3 * n_samples + int(round(1.0 / dt)))
+    return -int(math.ceil(window_s / dt - 1e-9))
+
+
+def rehearse(net, link, tp: TeachingParams, ts: np.ndarray, nx: int, dt: float,
+             start_step: int) -> dict:
+    """Teach ``net`` from the rehearsal samples the edge downloads over ``link`` between
+    ``start_step`` and t = 0 (the same clock as the manoeuvre, faults applied).
+
+    Returns counters of the phase: spikes, samples delivered, learning sub-steps, wall time.
+    """
+    t_start = time.perf_counter()
+    table, got = link.rehearsal(start_step, 0)
+    xs, us = table[..., :nx], table[..., nx:]
     n = int(round(tp.episode_duration / dt))
     grid = np.arange(n) * dt
-    m, nx = us.shape[2], xs.shape[2]
+    m = us.shape[2]
     spikes0, learn0 = net.spike_count, net.learning_substeps
-    rec = allocate(n, nx, m, net.params.N, net.params.nb, dt, xs[0, 0])
+    rec = allocate(n, nx, m, net.params.N, net.params.nb, dt, np.zeros(nx))
     kv = rec.kernel_view()
     k_step = np.full(n, float(tp.rehearsal_k))
     c_in = np.zeros((n, m))
@@ -57,10 +79,8 @@ def rehearse(net, link, cloud, tp: TeachingParams, x0: np.ndarray, seed: int) ->
     taught[grid < tp.pause_after_jump] = 0
     dummy_A, dummy_B = np.zeros((nx, nx)), np.zeros((nx, m))
     eta = tp.rehearsal_eta
-    delivered = 0
     for e in range(xs.shape[0]):
-        ok = link.rehearsal(ts, xs[e], us[e])
-        delivered += int(ok.sum())
+        ok = got[e]
         if ok.sum() < 2:
             continue  # nothing to interpolate between
         t_ok = ts[ok]
@@ -73,10 +93,15 @@ def rehearse(net, link, cloud, tp: TeachingParams, x0: np.ndarray, seed: int) ->
         rec.spikes[:] = 0
         net.run(0, n, lti=False, Ad=dummy_A, Bd=dummy_B, u_teacher=rec.u_teacher,
                 taught=taught, k_step=k_step, c_in=c_in, rec=kv, eta=eta)
+    log = link.log.table()
     return {
         "rehearsal_episodes": int(xs.shape[0]),
-        "rehearsal_messages": int(xs.shape[0] * ts.size),
-        "rehearsal_samples_delivered": delivered,
+        "rehearsal_messages": int(np.sum(log["kind"] == Kind.REHEARSAL)),
+        "rehearsal_samples": int(got.size),
+        "rehearsal_samples_delivered": int(got.sum()),
+        "rehearsal_complete": bool(got.all()),
+        "rehearsal_start_s": start_step * dt,
+        "rehearsal_end_s": getattr(link, "rehearsal_end_step", 0) * dt,
         "rehearsal_spikes": net.spike_count - spikes0,
         "rehearsal_weight_updates": net.learning_substeps - learn0,
         "rehearsal_steps": int(xs.shape[0]) * n,

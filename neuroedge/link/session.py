@@ -1,0 +1,189 @@
+"""The edge's link as the closed loop sees it: the protocol over a transport, on one clock."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from neuroedge.link.base import Link
+from neuroedge.link.protocol import EdgeEndpoint
+from neuroedge.link.transport import Transport
+
+
+class EdgeLink(Link):
+    """A :class:`Link` that speaks the protocol (:class:`EdgeEndpoint`) over ``transport``.
+
+    The clock is the control step; the loop's calls move it forward, and every step in between
+    is run (timers, deliveries) so that heartbeats, retries and timeouts happen when they would.
+
+    Parameters
+    ----------
+    transport : Transport
+    endpoint : EdgeEndpoint
+    latency_steps : int
+        Delay of cloud -> edge datagrams (fault model), for the loop's checks.
+    """
+
+    def __init__(self, transport: Transport, endpoint: EdgeEndpoint, latency_steps: int = 0):
+        self.transport, self.edge = transport, endpoint
+        self.stats, self.log = transport.stats, transport.log
+        self.latency_steps = int(latency_steps)
+        self.n_inputs = endpoint.dims.m
+        self.dt = endpoint.dt
+        self.now: int | None = None
+        self._until: int | None = None
+        self.tap = None  # tap(step, datagrams) -> extra datagrams (tests: an attacker)
+        self.hold_steps = int(math.floor(endpoint.params.hold_s / self.dt + 1e-9))
+        self._last_u, self._last_u_step, self.held = None, 0, 0
+
+    # -- the clock ---------------------------------------------------------------------------
+    def open(self, step: int) -> None:
+        """Open the session at ``step`` (before the manoeuvre: a negative step)."""
+        if self.now is None:
+            self.now = int(step)
+            self.edge.open(self.now)
+            self._pump(self.now)
+
+    def _pump(self, s: int) -> None:
+        self.edge.tick(s)
+        for _ in range(1000):
+            got, n_up = self.transport.pump(s)
+            for d in got:
+                self.edge.receive(d, s)
+            if self.tap is not None and got:
+                for d in self.tap(s, got):  # injected: never a reason to pump again
+                    self.edge.receive(d, s)
+            if not got and not n_up:
+                break
+
+    def _advance(self, step: int) -> None:
+        """Run every step before ``step``; ``step`` is then the current one."""
+        if self.now is None:
+            self.open(step)
+        while self.now < step:
+            self._pump(self.now)
+            nxt = min(self.edge.next_event(self.now + 1),
+                      self.transport.next_event(self.now + 1))
+            self.now = min(max(nxt, self.now + 1), step) if self.tap is None else self.now + 1
+
+    def _at(self, step: int) -> None:
+        self._advance(step)
+        self._pump(step)
+
+    # -- Link --------------------------------------------------------------------------------
+    def subscribe(self, step, t):
+        self._advance(step)
+        self.edge.set_stream(True, step)
+        self._pump(step)
+
+    def unsubscribe(self, step, t):
+        self._advance(step)
+        self.edge.set_stream(False, step)
+        self._pump(step)
+
+    def request(self, step, t, state=None, arrival_t=None):
+        step = max(int(step), self.now if self.now is not None else step)
+        self._advance(step)
+        self.edge.replies.pop(step, None)
+        if not self.edge.request(step, state):
+            self._pump(step)
+            return None
+        self._pump(step)
+        arrival = step if arrival_t is None else max(int(round(arrival_t / self.dt)), step)
+        self._at(arrival)
+        self.edge.outstanding.discard(step)
+        return self.edge.replies.pop(step, None)
+
+    def stream(self, n0, n1, t0, dt):
+        """The streamed u at steps [n0, n1): ``ok`` is 1 where one arrived, 2 where the last
+        one (at most ``link.hold_s`` old) is held over a gap, 0 where there is none."""
+        u = np.zeros((n1 - n0, self.n_inputs))
+        ok = np.zeros(n1 - n0, dtype=np.uint8)
+        controls = self.edge.controls
+        hold = self.hold_steps
+        for i, s in enumerate(range(n0, n1)):
+            self._at(s)
+            c = controls.pop(s, None)
+            if c is not None:
+                u[i], ok[i] = c, 1
+                self._last_u, self._last_u_step = c, s
+            elif hold and self._last_u is not None and s - self._last_u_step <= hold:
+                u[i], ok[i] = self._last_u, 2
+                self.held += 1
+        controls.clear()
+        return u, ok
+
+    def exchange(self, step, t, state):
+        self._advance(step)
+        self.edge.send_state(step, state)
+        self._pump(step)
+        u = self.edge.controls.pop(step, None)
+        self.edge.controls.clear()
+        return u
+
+    def send_blob(self, kind, step, t, n_floats):
+        """One counted message of ``n_floats`` floats (CONFIG and READY down, READOUT up);
+        whether the far end accepted it. Their content is not modelled: zeros of that size."""
+        from neuroedge.link.wire import Kind
+
+        step = max(int(step), self.now if self.now is not None else int(step))
+        self._advance(step)
+        cloud = self.transport.cloud
+        if Kind(kind) < 16:
+            if not self.edge.linked:
+                return False
+            seq = self.edge._send(Kind(kind), step, np.zeros(int(n_floats)))
+            self._pump(step)
+            return seq in cloud.blobs_seen
+        seq = cloud.send_blob(Kind(kind), step, n_floats)
+        self._at(step + self.latency_steps)
+        return seq in self.edge.blobs_seen
+
+    def discard(self, n0, n1, dt):
+        """Steps [n0, n1) untaught: nothing to ask; the clock runs through them later."""
+        self._until = n1 if self._until is None else max(self._until, n1)
+
+    def rehearsal_samples(self, t, x, u):
+        """Count rehearsal samples sent at once at the current step (the learned-avoidance
+        rehearsal's accounting, :mod:`neuroedge.sim.avoidance`): each one a REHEARSAL-sized
+        datagram through the fault channel, not sealed; which arrived."""
+        from neuroedge.link.wire import Kind, message_bytes
+
+        step = self.now if self.now is not None else 0
+        down = self.transport.down
+        nb = message_bytes(2 + np.shape(x)[1] + np.shape(u)[1])
+        ok = np.zeros(len(t), dtype=bool)
+        for i in range(len(t)):
+            ok[i] = not down.offer(bytes(nb), step, Kind.REHEARSAL, 0, deliver=False)
+        return ok
+
+    def rehearsal(self, start_step: int, end_step: int):
+        """Download the rehearsal table between ``start_step`` and ``end_step`` (< 0).
+
+        Returns the received table (E, S, nx + m) and which samples arrived (E, S).
+        """
+        self.open(start_step)
+        self._advance(start_step)
+        self.edge.rehearsal_start(start_step)
+        s = start_step
+        while s < end_step and not self.edge.rehearsal_complete:
+            self._at(s)
+            s += 1
+        self.edge.rehearsal_stop()
+        self.rehearsal_end_step = s
+        return self.edge.rh_data, self.edge.rh_got.copy()
+
+    def summary(self) -> dict:
+        """The link's counters for ``summary.json``."""
+        out = self.edge.summary(self.dt)
+        out["u_held_steps"] = self.held
+        cloud = getattr(self.transport, "cloud", None)
+        if cloud is not None and hasattr(cloud, "rejected"):
+            out["messages_rejected_cloud"] = cloud.rejected
+        return out
+
+    def close(self):
+        if self.now is not None and self._until is not None and self._until > self.now:
+            self._advance(self._until)
+        self.transport.close()

@@ -1,0 +1,159 @@
+"""Transports: how datagrams cross, with the fault model applied on the way.
+
+The fault model (loss, latency, outages of :class:`~neuroedge.link.LinkFaults`) is applied by a
+:class:`FaultChannel` per direction on the edge's side of every transport, with its own random
+stream, so the in-process transport and the network transport in lock-step lose and delay the
+same datagrams. ``latency_steps`` delays cloud -> edge datagrams; edge -> cloud datagrams arrive
+within the step they are sent (the round trip of a check is ``latency_steps``).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections import deque
+
+import numpy as np
+
+from neuroedge.link.faults import LinkFaults
+from neuroedge.link.messages import LinkStats, MessageLog
+
+
+class FaultChannel:
+    """One direction of a link: counts and logs every datagram, loses and delays some.
+
+    Parameters
+    ----------
+    faults : LinkFaults
+    rng : numpy.random.Generator
+        This direction's loss process.
+    delay : int
+        Delay in steps.
+    dt : float
+    stats : LinkStats
+    log : MessageLog
+    up : bool
+        Direction (edge -> cloud) for the counters.
+    """
+
+    def __init__(self, faults: LinkFaults, rng, delay: int, dt: float, stats: LinkStats,
+                 log: MessageLog, up: bool):
+        self.faults, self.rng, self.delay, self.dt = faults, rng, int(delay), float(dt)
+        self.stats, self.log, self.up = stats, log, up
+        self.q: deque = deque()
+        self._outages = faults.outages
+        self._loss = float(faults.loss)
+
+    def _in_outage(self, t: float) -> bool:
+        return any(t0 <= t < t1 for t0, t1 in self._outages)
+
+    def offer(self, data: bytes, step: int, kind: int, seq: int, deliver: bool = True) -> bool:
+        """A datagram sent at ``step``: counted, logged; queued unless lost (or ``deliver``
+        is False: counted only). True if lost."""
+        t = step * self.dt
+        lost = self._loss > 0 and self.rng.random() < self._loss
+        lost = lost or self._in_outage(t) or (
+            self.delay > 0 and self._in_outage((step + self.delay) * self.dt))
+        nb = len(data)
+        self.log.append(int(kind), seq, step, t, nb, lost)
+        s = self.stats
+        if self.up:
+            s.messages_up += 1
+            s.bytes_up += nb
+            s.lost_up += lost
+        else:
+            s.messages_down += 1
+            s.bytes_down += nb
+            s.lost_down += lost
+        if not lost and deliver:
+            self.q.append((step + self.delay, data))
+        return lost
+
+    def due(self, step: int) -> list[bytes]:
+        """Datagrams arriving at or before ``step``, in order."""
+        out = []
+        q = self.q
+        while q and q[0][0] <= step:
+            out.append(q.popleft()[1])
+        return out
+
+    def next_arrival(self) -> int | None:
+        """Step of the next arrival, None if nothing is in flight."""
+        return self.q[0][0] if self.q else None
+
+
+class Transport(ABC):
+    """The edge's view of a transport: send up, and run the far side through a step."""
+
+    stats: LinkStats
+    log: MessageLog
+
+    @abstractmethod
+    def send_up(self, data: bytes, step: int, kind: int, seq: int) -> None:
+        """Send a datagram to the cloud at ``step``."""
+
+    @abstractmethod
+    def pump(self, step: int) -> tuple[list[bytes], int]:
+        """Deliver what is due at ``step`` both ways; returns the datagrams for the edge and
+        the number of datagrams delivered to the cloud."""
+
+    def next_event(self, step: int) -> int:
+        """The next step at which the far side or the wire has something (default: ``step``)."""
+        return step
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the transport."""
+
+
+def fault_channels(faults: LinkFaults, seed: int, dt: float, stats: LinkStats,
+                   log: MessageLog) -> tuple[FaultChannel, FaultChannel]:
+    """The up and down channels of a link with ``faults`` (loss streams seeded by ``seed``).
+
+    Parameters
+    ----------
+    faults : LinkFaults
+    seed : int
+    dt : float
+    stats : LinkStats
+    log : MessageLog
+    """
+    up = FaultChannel(faults, np.random.default_rng([seed, 7, 0]), 0, dt, stats, log, True)
+    down = FaultChannel(faults, np.random.default_rng([seed, 7, 1]), faults.latency_steps, dt,
+                        stats, log, False)
+    return up, down
+
+
+class InProcessTransport(Transport):
+    """Cloud endpoint in the same process: datagrams cross through the fault channels.
+
+    Parameters
+    ----------
+    make_cloud : callable
+        ``make_cloud(send) -> CloudEndpoint``; ``send`` is the down channel.
+    faults : LinkFaults
+    seed : int
+    dt : float
+    """
+
+    def __init__(self, make_cloud, faults: LinkFaults, seed: int, dt: float):
+        self.stats, self.log = LinkStats(), MessageLog()
+        self.up, self.down = fault_channels(faults, seed, dt, self.stats, self.log)
+        self.cloud = make_cloud(self.down.offer)
+
+    def send_up(self, data, step, kind, seq):
+        self.up.offer(data, step, kind, seq)
+
+    def pump(self, step):
+        n_up = 0
+        for d in self.up.due(step):
+            self.cloud.receive(d, step)
+            n_up += 1
+        self.cloud.tick(step)
+        return self.down.due(step), n_up
+
+    def next_event(self, step):
+        nxt = self.cloud.next_event(step)
+        for ch in (self.up, self.down):
+            a = ch.next_arrival()
+            if a is not None:
+                nxt = min(nxt, a)
+        return max(nxt, step)

@@ -1,0 +1,326 @@
+"""The wire format and its security checks (docs/protocol.md is the specification).
+
+One datagram, little-endian, version 1::
+
+    magic "NE" | version u8 | kind u8 | edge u16 | session u32 | seq u32 | ack u32 |
+    step i32 | t f64 | n u16 | payload n x f64 | tag 16 bytes
+
+``tag`` is the first 16 bytes of HMAC-SHA256(key, everything before it). A receiver checks, in
+this order, and counts the first failure by reason: length and header fields it can read
+without the key (``malformed``), the tag (``bad_mac``), kind, direction, edge id and exact
+payload length (``malformed``), session and sequence number against a sliding replay window
+(``replay``), the message time against its own clock (``stale``), the payload's finiteness
+and declared bounds (``out_of_bounds``). A rejected datagram changes nothing but the counter.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import math
+import os
+import struct
+from dataclasses import dataclass
+from enum import IntEnum
+from pathlib import Path
+
+import numpy as np
+
+from neuroedge.errors import NeuroedgeError
+
+MAGIC = b"NE"
+VERSION = 1
+_HEADER = struct.Struct("<2sBBHIIIidH")
+HEADER_BYTES = _HEADER.size  # 32
+TAG_BYTES = 16
+OVERHEAD_BYTES = HEADER_BYTES + TAG_BYTES
+MAX_PAYLOAD = 0xFFFF  # floats (n is a u16)
+MAX_RANGES = 128  # ranges in one rehearsal request
+REASONS = ("malformed", "bad_mac", "replay", "stale", "out_of_bounds")
+KEY_ENV = "NEUROEDGE_LINK_KEY"
+
+
+class Kind(IntEnum):
+    """Message kinds. Kinds below 16 go up (edge -> cloud), the others down."""
+
+    HELLO = 1  # edge -> cloud: open (or re-open) a session
+    SUBSCRIBE = 2  # stream u every step (teaching on); acked
+    UNSUBSCRIBE = 3  # stop the stream (teaching off); acked
+    REQUEST = 4  # a threshold check: "send me u for this step"; answered by CONTROL
+    STATE = 5  # the plant's measured state; answered by CONTROL (measured mode)
+    REHEARSAL_REQUEST = 6  # send these rehearsal samples: (first, count) ranges
+    HEARTBEAT_UP = 7
+    READOUT = 8  # the learned readout and state, for the cloud's readiness check
+    WELCOME = 16  # cloud -> edge: session opened; ack = the HELLO's seq
+    ACK = 17  # ack = the seq of the request acknowledged
+    CONTROL = 18  # u for a step (the header's step)
+    REHEARSAL = 19  # one sample: episode, index, state, u
+    HEARTBEAT_DOWN = 20
+    CONFIG = 21  # the network's configuration chosen by the cloud (set-up)
+    READY = 22  # the readiness check's answer
+
+
+BLOB_KINDS = (Kind.READOUT, Kind.CONFIG, Kind.READY)  # any length up to MAX_PAYLOAD
+
+
+UP_KINDS = tuple(k for k in Kind if k < 16)
+DOWN_KINDS = tuple(k for k in Kind if k >= 16)
+
+
+def message_bytes(payload_len: int) -> int:
+    """Size on the wire of a message with ``payload_len`` floats."""
+    return OVERHEAD_BYTES + 8 * int(payload_len)
+
+
+@dataclass(frozen=True)
+class Dims:
+    """What the receiver knows about lengths and bounds (both sides derive it from the scenario).
+
+    Parameters
+    ----------
+    nx, m : int
+        Plant states and inputs.
+    measured : bool
+        The cloud computes u from the measured state (REQUEST carries the state).
+    u_max : float
+        Bound on every component of a received u.
+    x_max : float
+        Bound on every component of a received state.
+    episodes, samples : int
+        Rehearsal table: episodes and samples per episode (0 without rehearsal).
+    """
+
+    nx: int
+    m: int
+    measured: bool = False
+    u_max: float = math.inf
+    x_max: float = 1e12
+    episodes: int = 0
+    samples: int = 0
+
+    def payload_len(self, kind: Kind, n: int) -> bool:
+        """Whether ``n`` floats is the exact payload length of ``kind``."""
+        if kind == Kind.REQUEST:
+            return n == (self.nx if self.measured else 0)
+        if kind == Kind.STATE:
+            return n == self.nx
+        if kind == Kind.CONTROL:
+            return n == self.m
+        if kind == Kind.REHEARSAL:
+            return n == 2 + self.nx + self.m and self.episodes > 0
+        if kind == Kind.REHEARSAL_REQUEST:
+            return n % 2 == 0 and 2 <= n <= 2 * MAX_RANGES and self.episodes > 0
+        if kind in BLOB_KINDS:
+            return True
+        return n == 0
+
+    def in_bounds(self, kind: Kind, p: np.ndarray) -> bool:
+        """Whether the payload ``p`` of a ``kind`` message is finite and within bounds."""
+        if kind == Kind.CONTROL and p.size <= 8:  # the common case, without numpy overhead
+            um = self.u_max
+            return all(math.isfinite(v) and abs(v) <= um for v in p.tolist())
+        if not np.all(np.isfinite(p)):
+            return False
+        if kind == Kind.CONTROL:
+            return bool(np.all(np.abs(p) <= self.u_max))
+        if kind in (Kind.STATE, Kind.REQUEST):
+            return bool(np.all(np.abs(p) <= self.x_max))
+        if kind == Kind.REHEARSAL:
+            e, i = p[0], p[1]
+            return (e == int(e) and 0 <= e < self.episodes and i == int(i)
+                    and 0 <= i < self.samples and bool(np.all(np.abs(p[2:2 + self.nx])
+                                                            <= self.x_max))
+                    and bool(np.all(np.abs(p[2 + self.nx:]) <= self.u_max)))
+        if kind == Kind.REHEARSAL_REQUEST:
+            total = self.episodes * self.samples
+            first, count = p[0::2], p[1::2]
+            return bool(np.all(first == np.floor(first)) and np.all(count == np.floor(count))
+                        and np.all(first >= 0) and np.all(count >= 1)
+                        and np.all(first + count <= total))
+        return True
+
+
+@dataclass(frozen=True)
+class Message:
+    """One decoded, verified message."""
+
+    kind: Kind
+    edge: int
+    session: int
+    seq: int
+    ack: int
+    step: int
+    t: float
+    payload: np.ndarray
+
+
+def load_key(key_file: str | Path | None = None, env: str | None = KEY_ENV) -> bytes | None:
+    """The per-edge key: from ``key_file`` if given, else from the environment variable ``env``.
+
+    The file (or variable) holds the key as hex (at least 32 hex digits) or, in a file, as at
+    least 16 raw bytes. Returns None when neither is set.
+
+    Parameters
+    ----------
+    key_file : str or Path, optional
+    env : str, optional
+        Name of the environment variable read when no file is given.
+
+    Returns
+    -------
+    bytes or None
+    """
+    if key_file is not None:
+        p = Path(key_file)
+        if not p.is_file():
+            raise NeuroedgeError(f"link key file {str(p)!r} does not exist")
+        raw = p.read_bytes().strip()
+        where = f"link key file {str(p)!r}"
+    elif env and os.environ.get(env) is not None:
+        raw = os.environ[env].strip().encode()
+        where = f"environment variable {env}"
+    else:
+        return None
+    if not raw:
+        raise NeuroedgeError(f"{where} is empty")
+    try:
+        key = bytes.fromhex(raw.decode("ascii"))
+    except (UnicodeDecodeError, ValueError):
+        if key_file is None:
+            raise NeuroedgeError(f"{where} must hold the key as hex digits") from None
+        key = raw
+    if len(key) < 16:
+        raise NeuroedgeError(f"{where}: the key must be at least 16 bytes, got {len(key)}")
+    return key
+
+
+class ReplayWindow:
+    """Sliding window over sequence numbers (the IPsec / SDLS anti-replay scheme).
+
+    A number is fresh if it is above the highest seen, or within ``size`` below it and not yet
+    seen. :meth:`accept` records it; :meth:`fresh` only tests.
+
+    Parameters
+    ----------
+    size : int
+        Window length (numbers that may arrive out of order).
+    """
+
+    def __init__(self, size: int = 64):
+        self.size = int(size)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (a new session)."""
+        self.highest = 0
+        self.mask = 0
+
+    def fresh(self, seq: int) -> bool:
+        """Whether ``seq`` has not been seen and is not too old."""
+        if seq == 0:
+            return False
+        if seq > self.highest:
+            return True
+        off = self.highest - seq
+        return off < self.size and not (self.mask >> off) & 1
+
+    def accept(self, seq: int) -> None:
+        """Record ``seq`` as seen (call only after :meth:`fresh` and every other check)."""
+        if seq > self.highest:
+            shift = seq - self.highest
+            self.mask = ((self.mask << shift) | 1) & ((1 << self.size) - 1)
+            self.highest = seq
+        else:
+            self.mask |= 1 << (self.highest - seq)
+
+
+class Codec:
+    """Seals outgoing and verifies incoming datagrams of one side of one edge's link.
+
+    Parameters
+    ----------
+    key : bytes
+        The edge's key (shared by the edge and the cloud).
+    side : {"edge", "cloud"}
+        Which side this codec is on: it sends the kinds of its direction and accepts only the
+        other direction's.
+    dims : Dims
+    edge_id : int
+    max_age : float
+        A message older than this (receiver's clock minus message time, s) is stale.
+    skew : float
+        A message from further in the future than this is stale too.
+    window : int
+        Replay window length.
+    """
+
+    def __init__(self, key: bytes, side: str, dims: Dims, edge_id: int = 0,
+                 max_age: float = 1.0, skew: float = 0.0, window: int = 64):
+        if not isinstance(key, bytes | bytearray) or len(key) < 16:
+            raise NeuroedgeError("the link key must be at least 16 bytes")
+        if side not in ("edge", "cloud"):
+            raise NeuroedgeError(f"side must be 'edge' or 'cloud', got {side!r}")
+        self.key = bytes(key)
+        self.side, self.dims, self.edge_id = side, dims, int(edge_id)
+        self.max_age, self.skew = float(max_age), float(skew)
+        self.accepts = DOWN_KINDS if side == "edge" else UP_KINDS
+        self.window = ReplayWindow(window)
+        self.seq = 0  # last sequence number sent
+        self.rejected = dict.fromkeys(REASONS, 0)
+
+    def __repr__(self) -> str:  # never show the key
+        return f"Codec(side={self.side!r}, edge={self.edge_id})"
+
+    def seal(self, kind: Kind, session: int, step: int, t: float, payload=(), ack: int = 0
+             ) -> tuple[bytes, int]:
+        """Encode and authenticate one message; returns the datagram and its seq."""
+        self.seq += 1
+        p = np.ascontiguousarray(payload, dtype="<f8").reshape(-1)
+        head = _HEADER.pack(MAGIC, VERSION, int(kind), self.edge_id, session & 0xFFFFFFFF,
+                            self.seq, ack & 0xFFFFFFFF, int(step), float(t), p.size)
+        body = head + p.tobytes()
+        return body + hmac.digest(self.key, body, hashlib.sha256)[:TAG_BYTES], self.seq
+
+    def reject(self, reason: str) -> None:
+        self.rejected[reason] += 1
+
+    def open(self, data: bytes, now: float, session: int | None) -> Message | None:
+        """Verify one datagram at receiver time ``now``; the message, or None (counted).
+
+        ``session``: the session the receiver is in (None: accept any, the cloud before the
+        first HELLO). The replay window is updated only for an accepted message.
+        """
+        msg = self.check(data, now, session)
+        if msg is not None:
+            self.window.accept(msg.seq)
+        return msg
+
+    def check(self, data: bytes, now: float, session: int | None) -> Message | None:
+        """As :meth:`open` without recording the sequence number."""
+        n_data = len(data) if isinstance(data, bytes | bytearray | memoryview) else -1
+        if n_data < OVERHEAD_BYTES or n_data > message_bytes(MAX_PAYLOAD):
+            return self.reject("malformed")
+        magic, ver, kind, edge, sess, seq, ack, step, t, n = _HEADER.unpack_from(data)
+        if magic != MAGIC or ver != VERSION or n_data != message_bytes(n):
+            return self.reject("malformed")
+        body = bytes(data[:-TAG_BYTES])
+        tag = hmac.digest(self.key, body, hashlib.sha256)[:TAG_BYTES]
+        if not hmac.compare_digest(tag, bytes(data[-TAG_BYTES:])):
+            return self.reject("bad_mac")
+        if kind not in self.accepts or edge != self.edge_id or not self.dims.payload_len(
+                Kind(kind), n):
+            return self.reject("malformed")
+        kind = Kind(kind)
+        if kind == Kind.HELLO:  # opens a session: any session field, seq still fresh
+            if not self.window.fresh(seq):
+                return self.reject("replay")
+        elif kind == Kind.WELCOME and sess != session:
+            pass  # a new session: fresh by its ack of our HELLO, checked by the edge
+        elif (session is not None and sess != session) or not self.window.fresh(seq):
+            return self.reject("replay")
+        if not math.isfinite(t) or now - t > self.max_age or t - now > self.skew:
+            return self.reject("stale")
+        p = np.frombuffer(body, dtype="<f8", count=n, offset=HEADER_BYTES)
+        if not self.dims.in_bounds(kind, p):
+            return self.reject("out_of_bounds")
+        return Message(kind, edge, sess, seq, ack, step, t, p)
