@@ -203,3 +203,41 @@ def test_run_reports_an_infeasible_start_as_keepout_entered():
         compare_free=False)
     assert res.summary["verdict"] == "keepout-entered"
     assert res.summary["min_obstacle_clearance_plant"] < 0
+
+
+def test_frontpage_section_shows_the_blind_edge_entering_and_the_shielded_one_not(tmp_path):
+    from neuroedge.studies.keepout import frontpage_section
+
+    sec = frontpage_section(tmp_path, True)
+    entered = {(r["scenario"], r["shield"]): r["entered"] for r in sec.rows}
+    assert entered == {("rendezvous-static", "no shield"): "yes",
+                       ("rendezvous-static", "projection"): "no",
+                       ("rendezvous-moving", "no shield"): "yes",
+                       ("rendezvous-moving", "projection"): "no"}
+    assert all(p.is_file() for p in sec.figures.values())
+
+
+def test_keepout_rows_verdicts():
+    from neuroedge.studies.keepout import link_up_fraction, rows
+
+    base = {"scenario": "s", "shield": True, "cloud": "measured", "link_duty_cycle": 0.5,
+            "shield_interventions": 10, "shield_energy_pJ": 1.0, "verdict": "ok"}
+    recs = [
+        {**base, "fault": "a", "seed": 0, "link_up_fraction": 1.0,
+         "keepout_entered_plant": False, "min_obstacle_clearance_plant": 0.5,
+         "final_position_error_m": 0.1},
+        {**base, "fault": "b", "seed": 0, "link_up_fraction": 0.9,
+         "keepout_entered_plant": False, "min_obstacle_clearance_plant": 0.5,
+         "final_position_error_m": 3.0},
+        {**base, "fault": "c", "seed": 0, "link_up_fraction": 0.9,
+         "keepout_entered_plant": True, "min_obstacle_clearance_plant": -0.1,
+         "final_position_error_m": 0.1},
+        {**base, "fault": "d", "seed": 0, "link_up_fraction": 0.4,
+         "keepout_entered_plant": False, "min_obstacle_clearance_plant": 0.5,
+         "final_position_error_m": 3.0},
+    ]
+    v = {r["fault"]: r["verdict"] for r in rows(recs)}
+    assert v == {"a": "ok", "b": "target-missed", "c": "keepout-entered",
+                 "d": "target-missed (link down > half)"}
+    assert link_up_fraction({"link.loss": 0.5, "link.outages": [[10.0, 70.0]]}, 360.0) == \
+        pytest.approx(0.5 * 300 / 360)

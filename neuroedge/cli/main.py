@@ -193,6 +193,7 @@ def autonomy_cmd(
             ("final_position_error_m", "final pos err (m)", "{:.3g}"),
             ("min_obstacle_distance_plant", "min obst dist (m)", "{:.3g}"),
             ("min_obstacle_clearance_plant", "min clearance (m)", "{:.3g}"),
+            ("keepout_entered_plant", "entered (any seed)", "{:.0f}"),
             ("shield_interventions", "shield steps", "{:.0f}"),
             ("spikes", "spikes", "{:.0f}"), ("messages_down", "msgs down", "{:.0f}"),
             ("link_duty_cycle", "duty", "{:.0%}")]

@@ -25,7 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroedge.config.scenario import load_scenario
+from neuroedge.control.sensor import ObstacleSensor, SensorParams
+from neuroedge.control.shield import EdgeShield, ShieldParams
+from neuroedge.energy import EnergyModel
+from neuroedge.sim.assembly import build_controller, build_obstacles, build_plant
 from neuroedge.sim.runner import run
+from neuroedge.studies.frontpage import Section, register
 
 FAULTS = (
     ("none", {}),
@@ -66,7 +72,7 @@ def link_up_fraction(overrides: dict, duration: float) -> float:
 
 
 def grid(scenarios=SCENARIOS, faults=FAULTS, seeds=10, *, shield: bool = True,
-         cloud: str = "measured", progress=None) -> list[dict]:
+         cloud: str = "measured", progress=None, sink=None) -> list[dict]:
     """Run every scenario x fault x seed; one record per run.
 
     Parameters
@@ -84,6 +90,8 @@ def grid(scenarios=SCENARIOS, faults=FAULTS, seeds=10, *, shield: bool = True,
         loop on the state the edge sends up, ``model`` streams the cloud's own open-loop plan.
     progress : callable, optional
         ``progress(done, total, label)``.
+    sink : callable, optional
+        ``sink(record)`` after each run (e.g. to keep partial results on disk).
 
     Returns
     -------
@@ -105,6 +113,8 @@ def grid(scenarios=SCENARIOS, faults=FAULTS, seeds=10, *, shield: bool = True,
                     v = s.get(k, float("nan"))
                     rec[k] = v.item() if isinstance(v, np.generic) else v
                 out.append(rec)
+                if sink:
+                    sink(rec)
                 done += 1
                 if progress:
                     progress(done, total, f"{name} {label} seed {seed}")
@@ -162,6 +172,107 @@ def rows(records: list[dict], target_m: float = 1.0) -> list[dict]:
     return table
 
 
+def blind_edge(scenario: str, method: str | None, duration: float = 100.0, seed: int = 0):
+    """An obstacle-blind edge through the shield, on a scenario's plant and obstacle.
+
+    The edge's output is the nominal LQR ``u = -K x`` (what a state network learns when it
+    never sees the obstacle: the worst case for the shield), held on the plant each step;
+    the shield (``method``; None: no shield) filters it with the scenario's sensor.
+
+    Parameters
+    ----------
+    scenario : str
+        An obstacle scenario.
+    method : {"projection", "osqp"} or None
+    duration : float
+        Seconds flown.
+    seed : int
+        Sensor noise seed.
+
+    Returns
+    -------
+    dict
+        ``t``, ``clearance`` (m), and the shield's counters (``shield_*``).
+    """
+    scn = load_scenario(scenario)
+    plant = build_plant(scn.plant, scn.dt)
+    obstacles = build_obstacles(scn.obstacles, plant)
+    lqr = build_controller(scn.controller, plant, obstacles).nominal  # the cloud's LQR
+    sensor = ObstacleSensor(scn.sensor or SensorParams(), obstacles, scn.dt, seed)
+    shield = (EdgeShield(ShieldParams(method=method), plant.A, plant.B, scn.dt)
+              if method else None)
+    steps = int(round(duration / scn.dt))
+    clear = np.empty(steps + 1)
+    for k in range(steps + 1):
+        x = plant.state
+        t = k * scn.dt
+        clear[k] = min(ob.distance(x[:3], t) - ob.radius for ob in obstacles)
+        if k == steps:
+            break
+        sensor.update(k, x)
+        u = lqr(x, t)
+        if shield is not None:
+            u = shield(x, t, u, sensor.active_tracks())
+        plant.step(u)
+    out = {"t": np.arange(steps + 1) * scn.dt, "clearance": clear}
+    if shield is not None:
+        out.update(shield.summary(scn.energy if scn.energy else EnergyModel()))
+    return out
+
+
+@register("edge-safety", order=30)
+def frontpage_section(out: Path, quick: bool) -> Section:
+    """The front page's edge-safety section: the obstacle-blind edge with and without the
+    shield on both obstacle scenarios (table and clearance figure, a few seconds).
+
+    Parameters
+    ----------
+    out : Path
+        Folder of the section.
+    quick : bool
+        Unused: the section is quick either way.
+
+    Returns
+    -------
+    Section
+    """
+    from neuroedge.report.safety_figures import clearance_figure
+
+    rows_, traces = [], {}
+    for name in SCENARIOS:
+        traces[name] = {}
+        for method in (None, "projection"):
+            r = blind_edge(name, method)
+            label = method or "no shield"
+            traces[name][label] = (r["t"], r["clearance"])
+            rows_.append({
+                "scenario": name, "shield": label,
+                "min clearance (m)": f"{r['clearance'].min():.2f}",
+                "entered": "yes" if r["clearance"].min() < 0 else "no",
+                "interventions": r.get("shield_interventions", 0),
+                "shield energy (pJ)": f"{r.get('shield_energy_pJ', 0.0):.3g}",
+                "shield wall (s)": f"{r.get('shield_wall_s', 0.0):.2f}",
+            })
+    fig = clearance_figure(traces, Path(out) / "edge_safety.png")
+    return Section(
+        title="Edge safety: a shield on the edge's own output",
+        text=("The edge measures obstacle-relative position and velocity (50 m range, 10 Hz, "
+              "0.05 m / 0.01 m/s noise) and filters its own output through a control-barrier "
+              "projection (closed form, one sphere; the same CBF-QP with OSQP is the option "
+              "shield.method = \"osqp\"). Here the edge "
+              "output is obstacle-blind (the nominal LQR u, what a network that never sees the "
+              "obstacle learns) flown 100 s on each obstacle scenario: without the shield it "
+              "enters the keep-out sphere, with it it does not. The spiking network itself "
+              "with the shield: `neuroedge autonomy rendezvous-static --cut 20` (docs/safety.md)."),
+        columns=["scenario", "shield", "min clearance (m)", "entered", "interventions",
+                 "shield energy (pJ)", "shield wall (s)"],
+        rows=rows_,
+        figures={"clearance to the keep-out sphere, obstacle-blind edge (red: inside)": fig},
+        command="neuroedge autonomy rendezvous-static --cut 20 --seeds 10; "
+                "python -m neuroedge.studies.keepout --seeds 10",
+    )
+
+
 def main(argv=None) -> int:
     """``python -m neuroedge.studies.keepout``: run the grid, write the JSON files.
 
@@ -182,9 +293,17 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", action="append", default=None)
     ap.add_argument("--out", type=Path, default=Path("results/keepout"))
     a = ap.parse_args(argv)
-    recs = grid(a.scenario or SCENARIOS, seeds=a.seeds, shield=not a.no_shield, cloud=a.cloud,
-                progress=lambda d, n, what: print(f"[{d}/{n}] {what}", flush=True))
     a.out.mkdir(parents=True, exist_ok=True)
+    partial = a.out / "keepout.partial.json"
+    done: list = []
+
+    def progress(d, n, what):
+        print(f"[{d}/{n}] {what}", flush=True)
+
+    recs = grid(a.scenario or SCENARIOS, seeds=a.seeds, shield=not a.no_shield, cloud=a.cloud,
+                progress=progress, sink=lambda rec: (done.append(rec), partial.write_text(
+                    json.dumps(done, indent=1, default=float))))
+    partial.unlink(missing_ok=True)  # complete: the partial file goes, the full ones come
     tab = rows(recs)
     (a.out / "keepout.json").write_text(json.dumps(recs, indent=1, default=float))
     (a.out / "keepout_rows.json").write_text(json.dumps(tab, indent=1, default=float))
