@@ -29,12 +29,14 @@ CLAIMS = [
 class _Page(HTMLParser):
     def __init__(self):
         super().__init__()
-        self.imgs, self.rows, self.stack = [], 0, []
+        self.imgs, self.rows, self.stack, self.tables = [], 0, [], 0
 
     def handle_starttag(self, tag, attrs):
         if tag == "img":
             self.imgs.append(dict(attrs)["src"])
-        if tag == "tr":
+        if tag == "table":
+            self.tables += 1
+        if tag == "tr" and self.tables == 1:  # the claims table (sections have their own)
             self.rows += 1
         if tag not in ("img", "meta", "br"):
             self.stack.append(tag)
