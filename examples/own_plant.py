@@ -1,4 +1,9 @@
-"""Your own plant and controller through the same API the CLI uses (README example)."""
+"""Your own plant and controller through the same API the CLI uses (README example).
+
+The `auto` scenario: the cloud configures the edge network from its model and policy, checks
+that the edge is ready before handing over (the link is cut at 3 s in any case), and the
+edge's monitor watches for divergence. Nothing here is tuned for this pendulum.
+"""
 
 import numpy as np
 
@@ -22,17 +27,13 @@ class Pendulum:  # any object with state, step(u), reset(), n_states, n_inputs, 
 
 
 def main(out=None):
-    A, B = [[0, 1], [-9.81, 0]], [[0], [1]]
+    A, B = [[0, 1], [-9.81, 0]], [[0], [1]]  # the cloud's model: the linearisation at 0
     K = ne.lqr(A, B, np.eye(2), 1.0)
-    res = ne.run(
-        "linear-autonomy",
-        plant=Pendulum(),
-        controller=lambda x, t: -K @ x,
-        cloud_model=ne.LTIPlant(A, B, 0.01, [0.5, 0.0]),
-        overrides={"network.state_scale": [0.5, 1.0]},
-    )
-    print({k: res.summary[k] for k in ("normalized_control_error_after_cut",
-                                       "state_deviation_max_after_cut", "spikes")})
+    res = ne.run("auto", plant=Pendulum(), controller=lambda x, t: -K @ x,
+                 cloud_model=ne.LTIPlant(A, B, 0.01, [0.5, 0.0]))
+    print({k: res.summary[k] for k in (
+        "verdict", "ready_at_s", "handover_at_s", "normalized_control_error_after_cut",
+        "state_deviation_rel_max_after_handover", "spikes", "messages_down")})
     if out:
         res.write(out)
     return res

@@ -342,7 +342,8 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None) ->
         raise NeuroedgeError(f"link.e_th has {len(scn.e_th)} entries, the plant has {m} inputs")
     net_params, tp, net_config, cloud_mode = scn.network, scn.teaching, None, scn.cloud
     if scn.network_config == "auto":
-        net_params, tp, net_config = auto_params(scn, cloud_model, policy, x0)
+        net_params, tp, net_config = auto_params(scn, cloud_model, policy, x0,
+                                                 model_only=cloud_model is not plant)
         cloud_mode = net_config["cloud"]
     cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, cloud_mode)
     if not np.all(np.isfinite(cloud.x_ref)):
@@ -361,7 +362,7 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None) ->
                   cloud_mode=cloud_mode, sensing=sensing)
 
 
-def auto_params(scn: Scenario, cloud_model, policy, x0):
+def auto_params(scn: Scenario, cloud_model, policy, x0, model_only: bool = False):
     """``network.config = "auto"``: the network and teaching parameters chosen by the cloud.
 
     Parameters
@@ -373,6 +374,8 @@ def auto_params(scn: Scenario, cloud_model, policy, x0):
         The cloud's ``u = policy(x, t)``.
     x0 : ndarray
         The initial state.
+    model_only : bool
+        The cloud has only a model of the plant (a ``cloud_model`` was given beside it).
 
     Returns
     -------
@@ -390,9 +393,12 @@ def auto_params(scn: Scenario, cloud_model, policy, x0):
         teach["state_range"] = tuple(teach["state_range"])
     tp = TeachingParams(**teach)
     given = set(scn.raw.get("network", {})) - {"config", "seed"}
-    # an open-loop teacher cannot hold an unstable plant: the cloud then computes u from the
-    # measured state sent up (simulation.cloud = "measured")
-    cloud = "measured" if cfg["derived"]["open_loop_unstable"] else scn.cloud
+    # the edge learns a feedback law u(x): an open-loop teacher (the cloud's own trajectory)
+    # cannot hold an unstable plant, and on a plant that is not the cloud's model it pairs u
+    # with states the plant is not in. Then the cloud computes u from the measured state sent
+    # up (simulation.cloud = "measured").
+    cloud = ("measured" if cfg["derived"]["open_loop_unstable"] or model_only
+             else scn.cloud)
     record = {"mode": "auto", "cloud": cloud, **cfg, "setup_floats": config_floats(cfg),
               "ignored_network_keys": sorted(given)}
     if scn.raw.get("teaching"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 from pathlib import Path
 
@@ -95,6 +96,8 @@ def run(
         monitor.widen(tp.state_range if tp.state_range is not None else np.abs(x0) * 1.2)
     x0n = float(np.linalg.norm(x0))
     bound = safety.divergence_factor * (x0n if x0n > 0 else 1.0)
+    x_cloud_plant = cloud_on_plant(plant, policy, n_steps, dt) if (
+        system.cloud_model is not plant) else None
 
     def stop(xb, n0):
         """The run has failed: a non-finite state, or too far from the cloud's path."""
@@ -162,6 +165,23 @@ def run(
             float(dev_ho.max() / x0n) if x0n > 0 else float("nan"))
         summary["normalized_control_error_after_handover"] = normalized_error(
             u_eval[rec.handover_at:], rec.u_hat[rec.handover_at:])
+    if x_cloud_plant is not None:
+        # the plant is not the cloud's model: part of any deviation from the model's path is
+        # the model's error, which the cloud's own policy on this plant makes too. The verdict
+        # judges the edge against that (simulation only: a copy of the plant, driven by the
+        # cloud's policy from the same x0)
+        h0 = rec.handover_at if rec.handover_at is not None else (
+            scn.schedule.cut_step(dt) or 0)
+        h0 = min(h0, n_run)
+        with np.errstate(all="ignore"):
+            dcp = np.linalg.norm(rec.x[h0:] - x_cloud_plant[h0:n_run + 1], axis=1)
+        if dcp.size and np.all(np.isfinite(dcp)):
+            summary["state_deviation_max_vs_cloud_on_plant"] = float(dcp.max())
+            summary["state_deviation_rel_max_vs_cloud_on_plant"] = (
+                float(dcp.max() / x0n) if x0n > 0 else float("nan"))
+            summary["cloud_on_plant_deviation_rel_max_from_model"] = float(np.max(
+                np.linalg.norm(x_cloud_plant[h0:n_run + 1] - x_ref[h0:], axis=1)) / x0n) \
+                if x0n > 0 else float("nan")
     summary.update(judge(scn, summary, rec, monitor, ended_early, x0n,
                          ready=None if check is None else rec.ready_at is not None))
     summary["ready_at_s"] = None if rec.ready_at is None else rec.ready_at * dt
@@ -197,6 +217,36 @@ def run(
     return RunResult(scn, ds, summary, rec)
 
 
+def cloud_on_plant(plant, policy, n_steps: int, dt: float):
+    """The cloud's own policy driving a copy of ``plant`` from its current state (the
+    reference the verdict uses when the plant is not the cloud's model), or None when the
+    plant cannot be copied or the path is not finite.
+
+    Parameters
+    ----------
+    plant : Plant
+    policy : callable
+    n_steps : int
+    dt : float
+
+    Returns
+    -------
+    ndarray (n_steps + 1, nx) or None
+    """
+    try:
+        p = copy.deepcopy(plant)
+    except Exception:  # noqa: BLE001 - a plant holding a live resource (a Gym env, a device)
+        return None
+    x = np.empty((n_steps + 1, np.size(plant.state)))
+    x[0] = np.asarray(plant.state, dtype=float)
+    with np.errstate(all="ignore"):
+        for i in range(n_steps):
+            x[i + 1] = p.step(np.asarray(policy(x[i], i * dt), dtype=float).reshape(-1))
+            if not np.all(np.isfinite(x[i + 1])):
+                return None
+    return x
+
+
 def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_early: bool,
           x0_norm: float, ready: bool | None) -> dict:
     """The verdict of a run and what the monitor saw (see :mod:`neuroedge.sim.monitor`).
@@ -223,14 +273,18 @@ def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_ea
         ``ended_at_s``.
     """
     max_dev = summary["state_deviation_max"]
-    target = summary.get("state_deviation_max_after_handover",
-                         summary.get("state_deviation_max_after_cut", max_dev))
+    target = summary.get("state_deviation_max_vs_cloud_on_plant", summary.get(
+        "state_deviation_max_after_handover",
+        summary.get("state_deviation_max_after_cut", max_dev)))
     cut = scn.schedule.cut_step(scn.dt)
     v = verdict(finite=not ended_early, max_dev=max_dev, max_dev_target=target,
                 x0_norm=x0_norm, params=scn.safety, safe_mode_entered=rec.safe_from is not None,
                 cut=cut is not None and cut < scn.n_steps, ready=ready)
     return {
         "verdict": v,
+        "verdict_reference": ("the cloud's policy on the plant"
+                              if "state_deviation_max_vs_cloud_on_plant" in summary
+                              else "the cloud's closed loop on its model"),
         "monitor_events": list(monitor.events),
         "safe_mode": scn.safety.safe_mode,
         "safe_mode_entered_at_s": None if rec.safe_from is None else rec.safe_from * scn.dt,
