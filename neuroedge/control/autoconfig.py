@@ -35,7 +35,7 @@ DECODER_NORM = 0.1  # a spike moves u_hat by 0.1 u_s: max|u| / 50
 BASIS_GAIN_VAR = 1.0 / 96.0  # W_x ~ N(0, 1/96): near-linear features over |z| <= 1
 TEACH_TAU = 4.0  # live teaching length: 4 tau_slow (bounded by the deadline)
 DEADLINE_SHARE = 1.0  # ... and by the deadline itself
-LEARN_LIVE = 50.0  # learning rate: gamma T = 50 over live teaching
+LEARN_LIVE = 100.0  # learning rate: gamma T = 100 over live teaching
 LEARN_REHEARSAL = 500.0  # ... and 500 over rehearsal (k = 0)
 EXCITATION_COND = 100.0  # rehearse when the live data's scaled Gram matrix is worse
 REHEARSAL_BOX = 1.2  # the rehearsal box: 1.2 x the nominal range of each state
