@@ -94,3 +94,13 @@ def test_zoo_cli_prints_one_table_and_writes_json(tmp_path, capsys):
     assert "two-mass" in text and "ok 1/1" in text
     data = json.loads((tmp_path / "zoo.json").read_text())
     assert data["table"][0]["plant"] == "two-mass" and len(data["records"]) == 1
+
+
+def test_front_page_section_of_the_zoo(tmp_path):
+    from neuroedge.studies.frontpage import build_sections
+
+    secs = {s.title: s for s in build_sections(tmp_path, quick=True, progress=lambda s: None)}
+    sec = next(s for t, s in secs.items() if "nobody tuned" in t)
+    assert not sec.failed, sec.text
+    assert {r["plant"] for r in sec.rows} == {"cartpole", "pendulum", "motor", "two-mass"}
+    assert all(p.exists() for p in sec.figures.values())

@@ -98,4 +98,4 @@ def _load_builtin_sections() -> None:
 
 
 #: studies whose import registers a front-page section (add yours here)
-BUILTIN_SECTION_MODULES: list[str] = ["neuroedge.studies.keepout"]
+BUILTIN_SECTION_MODULES: list[str] = ["neuroedge.studies.keepout", "neuroedge.studies.zoo"]

@@ -9,6 +9,7 @@ import numpy as np
 from neuroedge.control import lqr
 from neuroedge.plants import zoo as plant_zoo
 from neuroedge.sim.runner import run
+from neuroedge.studies.frontpage import Section, register
 
 COLUMNS = ("verdict", "ready_at_s", "handover_at_s", "normalized_control_error_after_cut",
            "state_deviation_rel_max_after_handover", "state_deviation_rel_max_after_cut",
@@ -33,8 +34,9 @@ def run_plant(name: str, seed: int, overrides: dict | None = None) -> dict:
     """
     z = plant_zoo.get(name)
     K = lqr(z.cloud_model.A, z.cloud_model.B, z.Q, z.R)
-    res = run("auto", plant=z.plant, controller=lambda x, t: -K @ x,
-              cloud_model=z.cloud_model,
+    # an LTI plant is its own exact model; a nonlinear one comes with its linearisation
+    model = None if hasattr(z.plant, "Ad") else z.cloud_model
+    res = run("auto", plant=z.plant, controller=lambda x, t: -K @ x, cloud_model=model,
               overrides={"network.seed": seed, "simulation.duration": z.duration,
                          "link.schedule": f"handover:{z.handover}", **(overrides or {})})
     s = res.summary
@@ -125,3 +127,41 @@ def zoo_table(records: list[dict]) -> list[dict]:
             "teaching_design": rs[0]["teaching_design"], "cloud": rs[0]["cloud"],
         })
     return rows
+
+
+@register("zoo", order=40)
+def zoo_section(out, quick: bool) -> Section:
+    """Front-page section: the ``auto`` scenario on the zoo (quick: one seed, no CW plant,
+    whose 360 s run takes ~15 s).
+
+    Parameters
+    ----------
+    out : Path
+        The section's folder.
+    quick : bool
+
+    Returns
+    -------
+    Section
+    """
+    from neuroedge.report.zoo_figures import fig_zoo
+
+    names = [n for n in plant_zoo.names() if not (quick and n == "cw")]
+    seeds = 1 if quick else 3
+    rows = zoo_table(zoo_study(seeds, names))
+    fig = fig_zoo(rows, out / "zoo.png")
+    not_ok = [r["plant"] for r in rows if not r["all_ok"]]
+    text = (f"The built-in scenario `auto` (the cloud configures the edge, checks it is ready, "
+            f"hands over; the link is cut at the plant's deadline in any case) on "
+            f"{len(names)} zoo plants, {seeds} seed(s) each. "
+            + (f"Not ok in every seed: {', '.join(not_ok)} (see docs/autoconfig.md for why)."
+               if not_ok else "Every plant ok in every seed."))
+    cols = ["plant", "verdicts", "ready", "handover_at_s_median",
+            "deviation_rel_after_handover_max", "spikes_median", "messages_down_median",
+            "duty_median"]
+    table = [{**{c: r[c] for c in cols}, "verdicts": ", ".join(
+        f"{k} {v}/{r['seeds']}" for k, v in r["verdicts"].items())} for r in rows]
+    return Section(title="Plants nobody tuned the edge for (network.config = auto)", text=text,
+                   columns=cols, rows=table, figures={"worst deviation after the handover":
+                                                      fig},
+                   command="neuroedge zoo --seeds 10")
