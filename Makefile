@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench clean venv lock
+.PHONY: run test lint bench brian2-env clean venv lock
 
 venv: $(STAMP)
 
@@ -31,10 +31,24 @@ lint: $(STAMP)
 test: $(STAMP) lint
 	$(BIN)/python -m pytest
 
-bench: $(STAMP)
+# Brian2 (a peer of bench_peers.py) in its own venv: it needs numpy < 2.4, the project pins 2.4.
+BRIAN2_VENV := benchmarks/.venv-brian2
+BRIAN2_PYTHON ?= python3.11
+
+$(BRIAN2_VENV)/.installed: benchmarks/brian2-requirements.txt
+	test -d $(BRIAN2_VENV) || $(BRIAN2_PYTHON) -m venv $(BRIAN2_VENV)
+	$(BRIAN2_VENV)/bin/python -m pip install --quiet -r benchmarks/brian2-requirements.txt
+	touch $@
+
+brian2-env:
+	$(MAKE) $(BRIAN2_VENV)/.installed || echo "Brian2's venv could not be built: bench_peers.py reports Brian2 as not measured"
+
+bench: $(STAMP) brian2-env
 	$(BIN)/python -m pip install --quiet -e ".[dev,peers]"
 	$(BIN)/python benchmarks/bench_loop.py
 	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/bench_integrators.py
+	$(BIN)/python benchmarks/bench_growth.py
 	$(BIN)/python benchmarks/bench_peers.py
 	$(BIN)/python benchmarks/bench_shield.py
 
