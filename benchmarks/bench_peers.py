@@ -25,7 +25,10 @@ Closed loop (plant, teacher, network with plasticity):
 
 Open tracking network (no plant, no learning, the rendezvous's LQR input as the teacher):
 Brian2 ``cpp_standalone`` (its best case; code generation and compilation reported apart) and
-neuroedge's kernel (both integrators) on the same network and input.
+neuroedge's kernel (both integrators) on the same network and input. Brian2's open network has
+no dendritic basis and no slow weights; neuroedge's kernel still forms ``psi`` and
+``Omega_s psi`` (N x Nb multiply-adds) every control step, so a row with Nb = 1 shows what that
+pass costs.
 
 Reported for each: steps/s, wall, spikes, normalized error ``||u - u_hat|| / ||u||``, final
 position error; ratios: steps/s of ours over each peer's. Nengo's wall is the simulator's build
@@ -168,11 +171,15 @@ def brian2_case(mode: str, seconds: float) -> dict:
     return out
 
 
-def open_ours(integrator: str, repeats: int) -> dict:
-    """neuroedge's kernel on Brian2's open tracking task: the same network and input."""
+def open_ours(integrator: str, repeats: int, n_basis: int | None = None) -> dict:
+    """neuroedge's kernel on Brian2's open tracking task: the same network and input
+    (``n_basis``: override Nb, to show what the slow-weight pass costs)."""
     seconds = 360.0
     task, scn = _task(seconds)
-    p = NetworkParams(**{**scn.network.to_dict(), "integrator": integrator, "eta": 0.0})
+    d = {**scn.network.to_dict(), "integrator": integrator, "eta": 0.0}
+    if n_basis is not None:
+        d["n_basis"] = n_basis
+    p = NetworkParams(**d)
     U = np.array(task["u"])
     n = U.shape[0]
     walls, rec = [], None
@@ -254,7 +261,8 @@ def main() -> None:
         peers["brian2_cython_closed"] = brian2_case("closed", args.brian2_seconds)
         print("brian2 closed loop: done", flush=True)
     open_rows = {"neuroedge_open_substep": open_ours("substep", args.repeats),
-                 "neuroedge_open_event": open_ours("event", args.repeats)}
+                 "neuroedge_open_event": open_ours("event", args.repeats),
+                 "neuroedge_open_substep_Nb1": open_ours("substep", args.repeats, n_basis=1)}
     if not args.no_brian2:
         open_rows["brian2_cpp_standalone_open"] = brian2_case("open", 360.0)
         print("brian2 standalone: done", flush=True)
