@@ -94,11 +94,7 @@ def test_python_plant_path_equals_the_lti_kernel_path(scenario, link):
     wrapped = WrappedLinear()
     assert not hasattr(wrapped, "Ad")
     slow = ne.run(scenario, plant=wrapped, controller=policy, overrides=ov,
-<<<<<<< HEAD
                   cloud_model=ne.LTIPlant(A, B, DT, [5.0, 2.0]))  # not LTI: the cloud's model
-=======
-                  cloud_model=ne.LTIPlant(A, B, DT, [5.0, 2.0]))  # a non-LTI plant needs one
->>>>>>> 21f93a9 (Test: the Python-plant path passes its cloud model (a non-LTI plant needs one since 53047ff))
     assert wrapped.calls == 100  # stepped from Python, once per control step
     f, s = fast.records, slow.records
     np.testing.assert_allclose(s.x, f.x, rtol=1e-9, atol=1e-11)
