@@ -32,10 +32,8 @@ from pathlib import Path
 import numpy as np
 
 import neuroedge as ne
+from neuroedge.sim import assemble
 from neuroedge.snn import NetworkParams
-
-sys.path.insert(0, str(Path(__file__).parent))
-from bench_loop import build_controller, build_plant  # noqa: E402
 
 OUT = Path(__file__).parent / "results"
 CASES = {"state basis, substep (10)": {"basis_input": "state", "integrator": "substep"},
@@ -45,12 +43,12 @@ CASES = {"state basis, substep (10)": {"basis_input": "state", "integrator": "su
 
 def _setup(seconds: float):
     scn = ne.load_scenario("rendezvous-autonomy", {"simulation.duration": seconds})
-    plant = build_plant(scn.plant, scn.dt)
-    policy = build_controller(scn.controller, plant)
+    system = assemble(scn)
+    plant, policy = system.plant, system.policy
     n = scn.n_steps
     x, U = plant.state.copy(), np.zeros((n, 3))
     for i in range(n):
-        U[i] = policy(x)
+        U[i] = policy(x, i * scn.dt)
         x = plant.Ad @ x + plant.Bd @ U[i]
     return scn, plant, U
 

@@ -53,6 +53,7 @@ import numpy as np
 
 import neuroedge as ne
 from neuroedge.peers import available, run_pes
+from neuroedge.sim import assemble
 from neuroedge.snn import NetworkParams
 
 sys.path.insert(0, str(Path(__file__).parent))  # bench_loop's helpers
@@ -124,16 +125,14 @@ def ratios(peer: dict, ours: dict) -> dict:
 def _task(seconds: float) -> tuple[dict, object]:
     """The rendezvous-autonomy network and plant as plain arrays (for Brian2's venv), and the
     cloud's LQR input along the nominal trajectory (the open tracking network's teacher)."""
-    from bench_loop import build_controller, build_plant
-
     scn = ne.load_scenario("rendezvous-autonomy", {"simulation.duration": seconds})
-    plant = build_plant(scn.plant, scn.dt)
-    policy = build_controller(scn.controller, plant)
+    system = assemble(scn)
+    plant, policy = system.plant, system.policy
     net = ne.EdgeNetwork(scn.network, plant.n_inputs, plant.n_states, scn.dt)
     n = scn.n_steps
     x, U = plant.state.copy(), np.zeros((n, plant.n_inputs))
     for i in range(n):
-        U[i] = policy(x)
+        U[i] = policy(x, i * scn.dt)
         x = plant.Ad @ x + plant.Bd @ U[i]
     p = scn.network
     task = {"dt": scn.dt, "h": net.h, "n_steps": n, "Ad": plant.Ad.tolist(),

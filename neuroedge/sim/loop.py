@@ -75,7 +75,6 @@ def closed_loop(
     rec.k[:] = net.k_schedule(rec.t, k_anneal)
     if n_feat:
         rec.obs = np.zeros((n_steps + 1, nx + n_feat))
-    c_in = np.zeros((n_steps, m))
     lti = hasattr(plant, "Ad") and hasattr(plant, "Bd")
     Ad = plant.Ad if lti else np.zeros((nx, nx))
     Bd = plant.Bd if lti else np.zeros((nx, m))
@@ -97,7 +96,7 @@ def closed_loop(
                 link.discard(n0, min(n1, cut if cut is not None else n1), dt)
         if fast:
             net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
-                    taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
+                    taught=rec.taught, k_step=rec.k, rec=kv)
             rec.u_plant[n0:n1] = rec.u_applied[n0:n1]
             plant.state = rec.x[n1].copy()
             after_block(n0, n1, teach)
@@ -115,7 +114,7 @@ def closed_loop(
                     rec.obs[n, :nx] = rec.x[n]
                     sensing.features(n * dt, rec.x[n], rec.obs[n, nx:])
             net.run(n, n + 1, lti=False, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
-                    taught=rec.taught, k_step=rec.k, c_in=c_in, rec=kv)
+                    taught=rec.taught, k_step=rec.k, rec=kv)
             u_in = rec.u_applied[n] if (u_probe is None or not rec.taught[n]) else (
                 rec.u_applied[n] + u_probe[n])
             if sensing is not None:

@@ -78,7 +78,7 @@ class ReadinessCheck:
             rec = allocate(H, nx, m, sim.params.N, sim.params.nb, self.dt, x_start)
             with np.errstate(all="ignore"):
                 sim.run(0, H, lti=True, Ad=self.Ad, Bd=self.Bd, u_teacher=zeros_u, taught=off,
-                        k_step=k0, c_in=zeros_u, rec=rec.kernel_view())
+                        k_step=k0, rec=rec.kernel_view())
                 x_c = np.empty_like(rec.x)
                 x_c[0] = x_start
                 for i in range(H):

@@ -74,7 +74,6 @@ def rehearse(net, link, tp: TeachingParams, ts: np.ndarray, nx: int, dt: float,
     rec = allocate(n, nx, m, net.params.N, net.params.nb, dt, np.zeros(nx))
     kv = rec.kernel_view()
     k_step = np.full(n, float(tp.rehearsal_k))
-    c_in = np.zeros((n, m))
     taught = np.ones(n, np.uint8)
     taught[grid < tp.pause_after_jump] = 0
     dummy_A, dummy_B = np.zeros((nx, nx)), np.zeros((nx, m))
@@ -92,7 +91,7 @@ def rehearse(net, link, tp: TeachingParams, ts: np.ndarray, nx: int, dt: float,
             rec.u_teacher[:, j] = np.interp(grid, t_ok, us[e][ok, j])
         rec.spikes[:] = 0
         net.run(0, n, lti=False, Ad=dummy_A, Bd=dummy_B, u_teacher=rec.u_teacher,
-                taught=taught, k_step=k_step, c_in=c_in, rec=kv, eta=eta)
+                taught=taught, k_step=k_step, rec=kv, eta=eta)
     log = link.log.table()
     return {
         "rehearsal_episodes": int(xs.shape[0]),
