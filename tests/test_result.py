@@ -1,8 +1,12 @@
-"""neuroedge.sim.result: the labelled dataset, and summary.json written last."""
+"""neuroedge.sim.result: the labelled dataset, summary.json written last, result.nc compressed
+by default with the per-neuron per-step arrays optional."""
 
 import json
 
+import h5py
+import numpy as np
 import pytest
+import xarray as xr
 
 import neuroedge as ne
 from neuroedge.sim.result import write_result
@@ -33,3 +37,33 @@ def test_summary_is_written_last(tmp_path, short):
     with pytest.raises(RuntimeError):
         write_result(short, tmp_path / "bad", extra=broken)
     assert not (tmp_path / "bad" / "summary.json").exists()  # no result that looks complete
+
+
+@pytest.fixture(scope="module")
+def long_run():
+    return ne.run("linear", overrides={"simulation.duration": 30.0})  # 3,000 steps
+
+
+def test_result_nc_is_compressed_and_reads_back_exactly(long_run, tmp_path):
+    long_run.write(tmp_path / "z")
+    long_run.write(tmp_path / "plain", compress=False)
+    z, plain = tmp_path / "z" / "result.nc", tmp_path / "plain" / "result.nc"
+    with h5py.File(z) as f:
+        assert f["u_hat"].compression == "gzip" and f["u_hat"].shuffle
+    with h5py.File(plain) as f:
+        assert f["u_hat"].compression is None
+    assert z.stat().st_size < plain.stat().st_size
+    with xr.open_dataset(z, engine="h5netcdf") as ds:
+        for v in long_run.dataset.data_vars:
+            np.testing.assert_array_equal(ds[v].values, long_run.dataset[v].values)
+        assert ds.attrs["summary.spikes"] == long_run.summary["spikes"]
+
+
+def test_per_neuron_per_step_arrays_are_optional(long_run, tmp_path):
+    long_run.write(tmp_path / "light", per_neuron_steps=False)
+    with xr.open_dataset(tmp_path / "light" / "result.nc", engine="h5netcdf") as ds:
+        assert "spikes" not in ds and "omega_s_row0" not in ds
+        assert "u_hat" in ds and "omega_s" in ds  # per-step and final arrays stay
+        assert "spikes" in ds.attrs["omitted_variables"]
+    assert (tmp_path / "light" / "summary.json").exists()
+    assert "spikes" in long_run.dataset  # the result in memory is untouched

@@ -35,7 +35,8 @@ class RunResult:
     summary: dict
     records: Records
 
-    def write(self, out: str | Path) -> Path:
+    def write(self, out: str | Path, *, compress: bool = True,
+              per_neuron_steps: bool = True) -> Path:
         """Write ``result.nc`` and, last, ``summary.json`` (no figures: those are drawn by
         :func:`neuroedge.report.write_run`, which the CLI uses).
 
@@ -43,12 +44,17 @@ class RunResult:
         ----------
         out : str or Path
             Output folder.
+        compress : bool
+            netCDF zlib compression (level 4, with byte shuffle) of every variable.
+        per_neuron_steps : bool
+            Also write the per-neuron per-step arrays (``spikes``, ``omega_s_row0``), the
+            largest part of a long run's file.
 
         Returns
         -------
         Path
         """
-        return write_result(self, out)
+        return write_result(self, out, compress=compress, per_neuron_steps=per_neuron_steps)
 
 
 def _attr(v):
@@ -118,7 +124,15 @@ def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
     return ds
 
 
-def write_result(res: RunResult, out: str | Path, extra=None) -> Path:
+#: netCDF encoding of every variable of ``result.nc`` (zlib through h5netcdf, byte shuffle:
+#: a 360 s rendezvous goes from 27 MB to 13 MB, 6 MB without the per-neuron per-step arrays)
+COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
+#: the per-neuron (or per-basis) per-step arrays, optional in ``result.nc``
+PER_NEURON_STEP_VARIABLES = ("spikes", "omega_s_row0")
+
+
+def write_result(res: RunResult, out: str | Path, extra=None, *, compress: bool = True,
+                 per_neuron_steps: bool = True) -> Path:
     """Write a run: ``result.nc`` (and whatever ``extra`` draws) first, ``summary.json`` last
     (its presence marks a complete result). A stale ``summary.json`` is removed first.
 
@@ -129,7 +143,12 @@ def write_result(res: RunResult, out: str | Path, extra=None) -> Path:
         Output folder (created).
     extra : callable, optional
         ``extra(dataset, out)`` called after ``result.nc`` and before ``summary.json``
-        (:func:`neuroedge.report.write_run` passes the figures).
+        (:func:`neuroedge.report.write_run` passes the figures); it gets the whole dataset.
+    compress : bool
+        Compress every variable (:data:`COMPRESSION`).
+    per_neuron_steps : bool
+        Write the per-neuron per-step arrays (:data:`PER_NEURON_STEP_VARIABLES`); without
+        them the file's ``omitted_variables`` attribute names what was left out.
 
     Returns
     -------
@@ -141,7 +160,14 @@ def write_result(res: RunResult, out: str | Path, extra=None) -> Path:
     summary_path = out / "summary.json"
     if summary_path.exists():
         summary_path.unlink()
-    atomic_write(out / "result.nc", lambda p: res.dataset.to_netcdf(p, engine="h5netcdf"))
+    ds = res.dataset
+    if not per_neuron_steps:
+        drop = [v for v in PER_NEURON_STEP_VARIABLES if v in ds]
+        ds = ds.drop_vars(drop)
+        ds.attrs["omitted_variables"] = ", ".join(drop)
+    enc = ({v: dict(COMPRESSION) for v in ds.data_vars if ds[v].ndim > 0} if compress
+           else None)
+    atomic_write(out / "result.nc", lambda p: ds.to_netcdf(p, engine="h5netcdf", encoding=enc))
     if extra is not None:
         extra(res.dataset, out)
     write_json(summary_path, res.summary)
