@@ -14,7 +14,7 @@ batched kernel yet): expected slope 1 in B.
 
 Peak RSS: a fresh process runs ``neuroedge.run("rendezvous")`` (360 s, result in memory), and
 another a 200-run sweep (``linear``, N = 5:100:5 x 10 seeds, 1 job, stored to a temporary
-folder); ``ru_maxrss`` of the child. Writes benchmarks/results/bench_growth.json and
+folder); the child's own ``ru_maxrss``. Writes benchmarks/results/bench_growth.json and
 bench_growth.png.
 """
 
@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
 import tempfile
@@ -75,11 +74,12 @@ def per_step(scn, plant, U, N: int, case: dict, n: int, repeats: int = 3) -> tup
 
 
 def peak_rss(code: str) -> float:
-    """Peak resident memory (MB) of a fresh Python process running ``code``."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    subprocess.run([sys.executable, "-c", code], check=True)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return max(after, before) / 1024.0  # ru_maxrss is in kB on Linux
+    """Peak resident memory (MB) of a fresh Python process running ``code`` (its own
+    ``ru_maxrss``, printed by the child: the children's maximum would mix the two runs)."""
+    tail = "; import resource; print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+    out = subprocess.run([sys.executable, "-c", code + tail], check=True, capture_output=True,
+                         text=True).stdout
+    return int(out.strip().splitlines()[-1]) / 1024.0  # ru_maxrss is in kB on Linux
 
 
 def main() -> None:
