@@ -87,10 +87,14 @@ def test_compare_skips_nengo_cleanly_when_missing(monkeypatch, tmp_path):
     monkeypatch.setattr(nengo_pes, "available", lambda: False)
     recs, ex = au.compare("linear", 3.0, designs=("live",), seeds=2, nengo=True)
     ctrls = {r["controller"] for r in recs}
-    assert ctrls == {"cloud-only", "seed-network", "state-network"}
-    assert len(recs) == 3 * 2
+    assert ctrls == {"cloud-only", "seed-network", "state-network", "nengo-pes"}
+    # the Nengo row says it was not run, with no numbers (issue 11: not dropped silently)
+    skipped = [r for r in recs if r["controller"] == "nengo-pes"]
+    assert len(skipped) == 1 and skipped[0]["design"] == au.NENGO_SKIPPED
+    assert len(recs) == 3 * 2 + 1
     for r in recs:
-        assert set(au.KEYS) <= set(r)
+        if r["seed"] is not None:
+            assert set(au.KEYS) <= set(r)
 
 
 def test_autonomy_cli_writes_the_table(tmp_path):

@@ -140,7 +140,9 @@ def test_loss_probability_statistics():
 
 # ------------------------------------------------------------------ schedules: exact counts
 
-SCRIPT_300 = {"simulation.duration": 3.0, **QUIET}
+# the message counts below follow the seed's literal check (link.check = "seed"; the default
+# "predictive" check is tested in tests/test_check.py)
+SCRIPT_300 = {"simulation.duration": 3.0, "link.check": "seed", **QUIET}
 
 
 def _window(lo, hi):

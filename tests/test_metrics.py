@@ -93,3 +93,17 @@ def test_cli_eta_help_says_what_it_does(capsys):
         pass
     text = " ".join(capsys.readouterr().out.split())
     assert "--no-plasticity" in text and "teaching.rehearsal_eta" in text
+
+
+def test_autonomy_table_says_when_the_nengo_rows_are_absent(monkeypatch):
+    from neuroedge.peers import nengo_pes
+    from neuroedge.studies import autonomy
+
+    monkeypatch.setattr(nengo_pes, "available", lambda: False)
+    records, _ = autonomy.compare("linear", 3.0, designs=("live",), seeds=[0], nengo=True)
+    rows = autonomy.table(records)
+    nengo = [r for r in rows if r["controller"] == "nengo-pes"]
+    assert len(nengo) == 1 and "not installed" in nengo[0]["design"]
+    assert nengo[0]["seeds"] == 0
+    others = [r for r in rows if r["controller"] != "nengo-pes"]
+    assert others and all(r["seeds"] == 1 for r in others)

@@ -11,16 +11,32 @@ from neuroedge.cli.main import main
 CLAIMS = [
     "workbench N = 30: spikes", "workbench N = 30: spikes as % of N x steps",
     "workbench N = 30: energy (pJ, 23.6 pJ/spike)",
-    "normalized tracking error falls 96 % from N = 5 to 30",
-    "error plateaus beyond N = 30 (region 1 / region 2 boundary)",
+    "workbench K_c (Table 1)",
+    "Fig. 3: deviation from the cloud's states 5 x larger at N = 5 than at N = 30 (x1 and x2)",
+    "Fig. 4: fluctuation domain at N = 5 is 10.5 x that at N = 15",
+    "Fig. 4: fluctuation domain at N = 5 is ~3 x that at N = 30",
+    "Fig. 6: N = 10 weights converge in about 0.5 s",
+    "Fig. 6: N = 10 weights updated again near t = 1.8 s (a threshold crossing)",
+    "Fig. 5b: normalized tracking error falls 96 % from N = 5 to 30",
+    "Fig. 5b: error plateaus beyond N = 30 (region 1 / region 2 boundary)",
+    "Fig. 5c: energy falls from N = 50 to 30",
+    "rendezvous-moving: 126 spikes during the interaction",
+    "rendezvous-moving: 17 more interaction spikes than the static obstacle",
+    "rendezvous-moving: +401.2 pJ over the static obstacle's interaction",
+    "rendezvous-moving: the manoeuvre lasts 13.5 s longer than the static one",
+    "rendezvous-static: u1 falls from 0.022 to about 0.005 in the interaction window (Fig. 14)",
+    "rendezvous-static: u2 falls from 0.014 to about 0.004 in the interaction window (Fig. 14)",
+    "rendezvous-static: per-step energy peaks slightly above 200 pJ in the window (Fig. 15b)",
+    "rendezvous-moving: per-step energy rises to 170 pJ at t = 19 s (Fig. 19b)",
+    "rendezvous-static: cumulative energy 8.1e4 pJ by t = 200 s (Fig. 15c)",
     "rendezvous: spikes", "rendezvous-static: spikes", "rendezvous-moving: spikes",
     "rendezvous: spikes as % of 1.8 M potential",
     "rendezvous-static: spikes as % of 1.8 M potential",
     "rendezvous-moving: spikes as % of 1.8 M potential",
     "rendezvous: energy (pJ)", "rendezvous-moving: energy (pJ)",
-    "rendezvous-static: energy increase over the obstacle-free run",
-    "rendezvous-moving: energy increase over the obstacle-free run",
-    "rendezvous: error converges in under 2-2.5 s",
+    "rendezvous-static: energy increase over the obstacle-free run (%)",
+    "rendezvous-moving: energy increase over the obstacle-free run (%)",
+    "rendezvous: error converges (around 2 s)",
     "rendezvous-static: interaction window (s)", "rendezvous-moving: interaction window (s)",
     "11.1e4 pJ is 0.3 % of conventional computing",
 ]
@@ -58,12 +74,18 @@ def test_claims_json_has_every_claim_with_a_number(report):
     names = [c["claim"] for c in claims]
     for want in CLAIMS:
         assert want in names, want
+    assert len(claims) >= 30
     for c in claims:
-        assert set(c) >= {"claim", "seed_value", "measured_value", "verdict", "cause"}
+        assert set(c) >= {"claim", "seed_value", "measured_value", "tolerance", "verdict",
+                          "cause", "normalized_control_error",
+                          "normalized_control_error_applied"}
         assert c["verdict"] in ("reproduced", "differs", "not reproducible as stated")
-        assert c["cause"]
+        assert c["cause"] and c["tolerance"]
         # every verdict is backed by a number the report shows
         assert c["measured_value"] is not None
+    # the seed's printed numbers, not ours: Fig. 15c says 8.1e4 pJ
+    static = next(c for c in claims if c["claim"] == "rendezvous-static: energy (pJ)")
+    assert static["seed_value"] == 8.1e4 and "contradicts" in static["cause"]
 
 
 def test_report_html_is_well_formed_and_every_image_exists(report):
@@ -71,7 +93,7 @@ def test_report_html_is_well_formed_and_every_image_exists(report):
     page.feed((report / "report.html").read_text())
     assert not page.stack  # every element closed
     claims = json.loads((report / "claims.json").read_text())
-    assert page.rows == len(claims) + 1  # the header and one row per claim
+    assert page.rows >= len(claims) + 1  # the header and one row per claim (and sections)
     assert len(page.imgs) >= 10
     for src in page.imgs:
         assert (report / src).is_file(), src

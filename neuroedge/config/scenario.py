@@ -32,8 +32,8 @@ SECTIONS = {
     "controller": None,  # keys checked by the controller builder
     "simulation": {"dt", "duration", "cloud"},
     "network": NetworkParams.field_names() | {"config"},
-    "link": {"schedule", "first_steps", "check_every", "e_th", "loss", "latency_steps",
-             "outages"} | LinkParams.field_names(),
+    "link": {"schedule", "first_steps", "check_every", "check", "check_sum", "e_th", "loss",
+             "latency_steps", "outages"} | LinkParams.field_names(),
     "energy": set(EnergyModel.__dataclass_fields__),
     "obstacles": None,
     "teaching": TeachingParams.field_names(),
@@ -199,6 +199,8 @@ def from_dict(raw: dict) -> Scenario:
         link.get("schedule", "seed"),
         _number("link", "first_steps", link.get("first_steps", 50), positive=True, integer=True),
         _number("link", "check_every", link.get("check_every", 50), positive=True, integer=True),
+        link.get("check", "predictive"),
+        link.get("check_sum", 10.0),
     )
     e_th = link.get("e_th", [0.1])
     e_th = (e_th,) if isinstance(e_th, int | float) else tuple(e_th)

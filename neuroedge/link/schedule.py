@@ -7,6 +7,15 @@ from dataclasses import dataclass
 
 from neuroedge.errors import NeuroedgeError
 
+#: how a periodic check decides that the edge needs the teacher (``link.check``)
+CHECKS = {
+    "seed": "any |e_j| > e_th_j at the step checked (the seed's literal check)",
+    "predictive": "any |e_j| > e_th_j at the step checked, or the error extrapolated to the "
+                  "next check with u's rate of change between the last two checks, or the sum "
+                  "of the signed e_j of the checks since the edge was last taught exceeds "
+                  "check_sum x e_th_j",
+}
+
 
 @dataclass(frozen=True)
 class Schedule:
@@ -20,20 +29,37 @@ class Schedule:
     then no link at all. ``handover:T``: taught at every step; from ``first_steps`` on, every
     ``check_every`` steps the edge asks for a readiness check and hands over (teaching off, the
     link still up) at the first check that passes; in any case the link is cut at ``T``.
+
+    ``check`` is how a periodic check of the ``seed`` and ``cut:T`` schedules decides (see
+    :data:`CHECKS`): ``"seed"`` compares the error of the one step checked with ``e_th`` (the
+    seed's literal rule); ``"predictive"`` (the default) also asks for the teacher when the
+    error extrapolated to the next check, ``e_j + (du_j/dt) * check_every * dt`` with ``du/dt``
+    from the u received at the last two checks, exceeds ``e_th`` (the plant would integrate
+    that drift until the next check), or when the signed ``e_j`` of the checks since the edge
+    was last taught add up to more than ``check_sum * e_th_j`` (an offset below ``e_th`` that
+    the plant integrates cannot accumulate unseen).
     """
 
     kind: str
     cut_time: float = math.inf
     first_steps: int = 50
     check_every: int = 50
+    check: str = "predictive"
+    check_sum: float = 10.0
 
     @classmethod
-    def parse(cls, text: str, first_steps: int = 50, check_every: int = 50) -> Schedule:
+    def parse(cls, text: str, first_steps: int = 50, check_every: int = 50,
+              check: str = "predictive", check_sum: float = 10.0) -> Schedule:
         s = str(text).strip()
         if first_steps < 1 or check_every < 1:
             raise NeuroedgeError("link.first_steps and link.check_every must be >= 1")
+        if check not in CHECKS:
+            raise NeuroedgeError(f"link.check must be one of {tuple(CHECKS)}, got {check!r}")
+        if isinstance(check_sum, bool) or not (isinstance(check_sum, int | float)
+                                               and math.isfinite(check_sum) and check_sum > 0):
+            raise NeuroedgeError(f"link.check_sum must be a number > 0, got {check_sum!r}")
         if s in ("seed", "always"):
-            return cls(s, math.inf, first_steps, check_every)
+            return cls(s, math.inf, first_steps, check_every, check, float(check_sum))
         kind, _, arg = s.partition(":")
         if kind in ("cut", "teach", "handover") and arg:
             try:
@@ -42,7 +68,7 @@ class Schedule:
                 T = math.nan
             if not (math.isfinite(T) and T >= 0):
                 raise NeuroedgeError(f"link schedule {s!r}: T in '{kind}:T' must be a time >= 0")
-            return cls(kind, T, first_steps, check_every)
+            return cls(kind, T, first_steps, check_every, check, float(check_sum))
         raise NeuroedgeError(
             f"unknown link schedule {s!r}; expected 'seed', 'always', 'cut:T', 'teach:T' or "
             "'handover:T'"

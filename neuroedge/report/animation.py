@@ -69,10 +69,11 @@ def animate(run_dir: str | Path, out: str | Path | None = None, *, frames: int =
     obst = ds.obstacle_position.values if "obstacle_position" in ds else None
     radii = ds.obstacle_radius.values if obst is not None else []
 
-    fig = plt.figure(figsize=(11, 5))
-    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    axr = fig.add_subplot(2, 2, 2)
-    axe = fig.add_subplot(2, 2, 4)
+    fig = plt.figure(figsize=(12, 5))
+    # the 3-D view on the left, raster and energy on the right, with room for their y-labels
+    ax3 = fig.add_axes((0.0, 0.02, 0.5, 0.88), projection="3d")
+    axr = fig.add_axes((0.62, 0.53, 0.36, 0.35))
+    axe = fig.add_axes((0.62, 0.1, 0.36, 0.35))
     ax3.plot(*xr_.T, color="tab:blue", lw=1, alpha=0.5, label="cloud")
     ax3.scatter([0], [0], [0], color="k", marker="*", s=60, label="target")
     (trail,) = ax3.plot([], [], [], color="tab:red", lw=1.5, label="chaser (SNN)")

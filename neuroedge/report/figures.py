@@ -54,23 +54,28 @@ def fig_states(ds: xr.Dataset, path: Path, labels=None) -> Path:
 
 
 def fig_control(ds: xr.Dataset, path: Path) -> Path:
-    """Seed Fig. 4 / 10: u from the cloud against u_hat from the edge network, and the error."""
+    """Seed Fig. 4 / 10: u from the cloud against u_hat from the edge network, and the error;
+    one row per input (u and u_hat on the left, the error on the right)."""
     m = ds.sizes["input"]
-    fig, axes = plt.subplots(2, m, figsize=(4.5 * m + 2, 5), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(m, 2, figsize=(12, 2.8 * m + 0.9), sharex=True, squeeze=False,
+                             gridspec_kw={"width_ratios": [3, 2]}, constrained_layout=True)
     for j in range(m):
-        ax = axes[0, j]
+        ax = axes[j, 0]
         ax.plot(ds.time, ds.u[:, j], **{**CLOUD, "label": "u (cloud)"})
         ax.plot(ds.time, ds.u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
         ax.set_ylabel(f"$u_{j + 1}$")
         _shade_untaught(ax, ds)
-        ax2 = axes[1, j]
+        ax2 = axes[j, 1]
         ax2.plot(ds.time, ds.u[:, j] - ds.u_hat[:, j], color="k", lw=0.8)
-        ax2.set_ylabel(f"$e_{j + 1}$")
-        ax2.set_xlabel("time (s)")
+        ax2.set_ylabel(f"$e_{j + 1} = u_{j + 1} - \\hat u_{j + 1}$")
         _shade_untaught(ax2, ds)
-    axes[0, 0].legend(fontsize=8)
-    nce = ds.attrs.get("summary.normalized_control_error", float("nan"))
-    axes[0, 0].set_title(f"control signal, normalized error {float(nce):.3f}")
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=9, loc="best")
+    nce = float(ds.attrs.get("summary.normalized_control_error", float("nan")))
+    nca = float(ds.attrs.get("summary.normalized_control_error_applied", float("nan")))
+    fig.suptitle(f"{ds.attrs.get('scenario', '')}: control signal, normalized error {nce:.3f} "
+                 f"(end of step), {nca:.3f} (causal); grey: edge on its own")
     return _save(fig, path)
 
 
@@ -173,22 +178,25 @@ def _shade_interaction(ax, ds: xr.Dataset) -> None:
 
 def fig_control_window(ds: xr.Dataset, path: Path) -> Path:
     """Seed Fig. 10 / 14 / 18: u and u_hat with the interaction window shaded, and the error
-    over the first 5 s (error convergence)."""
+    over the first 5 s (error convergence); one row per input."""
     m = ds.sizes["input"]
-    fig, axes = plt.subplots(2, m, figsize=(4.2 * m + 1, 5.5), squeeze=False)
+    fig, axes = plt.subplots(m, 2, figsize=(12, 2.8 * m + 0.9), squeeze=False,
+                             gridspec_kw={"width_ratios": [3, 2]}, constrained_layout=True)
     early = ds.time.values <= 5.0
     for j in range(m):
-        ax = axes[0, j]
+        ax = axes[j, 0]
         ax.plot(ds.time, ds.u[:, j], **{**CLOUD, "label": "u (cloud)"})
         ax.plot(ds.time, ds.u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
         _shade_interaction(ax, ds)
-        ax.set_title(f"$u_{j + 1}$ (m/s$^2$)")
-        ax.set_xlabel("time (s)")
-        ax2 = axes[1, j]
+        ax.set_ylabel(f"$u_{j + 1}$ (m/s$^2$)")
+        ax2 = axes[j, 1]
         ax2.plot(ds.time[early], (ds.u[:, j] - ds.u_hat[:, j])[early], color="k", lw=0.8)
-        ax2.set_xlabel("time (s)")
-        ax2.set_ylabel(f"$e_{j + 1}$, first 5 s")
-    axes[0, 0].legend(fontsize=8)
+        ax2.set_ylabel(f"$e_{j + 1}$ (m/s$^2$)")
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[-1, 1].set_xlabel("time (s), first 5 s")
+    axes[0, 0].legend(fontsize=9, loc="best")
+    fig.suptitle(f"{ds.attrs.get('scenario', '')}: control inputs (orange: interaction "
+                 "window) and the error over the first 5 s")
     return _save(fig, path)
 
 

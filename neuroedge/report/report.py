@@ -54,14 +54,18 @@ def fmt(v) -> str:
     if isinstance(v, float):
         if v != v:
             return "nan"
-        return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.4g}"
+        return f"{v:.4g}"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(fmt(x) for x in v) + "]"
     return str(v)
 
 
-COLS = ("claim", "seed_value", "measured_value", "verdict", "link_duty_cycle",
-        "normalized_control_error", "normalized_control_error_eta0", "cause")
-HEAD = ("claim", "seed", "ours", "verdict", "link duty cycle", "norm. error",
-        "norm. error, eta = 0", "cause of the difference / context")
+COLS = ("claim", "seed_value", "measured_value", "tolerance", "verdict", "link_duty_cycle",
+        "normalized_control_error", "normalized_control_error_applied",
+        "normalized_control_error_eta0", "cause")
+HEAD = ("claim", "seed", "ours", "tolerance", "verdict", "link duty cycle",
+        "norm. error (end of step)", "norm. error (causal: the u the plant held)",
+        "norm. error, eta = 0", "how measured; cause of the difference")
 
 
 def _section_md(sec: Section, out: Path) -> list[str]:
@@ -126,9 +130,13 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
         f"{len(meta['sweep_grid'])} sizes x {meta['sweep_seeds']} seeds; total "
         f"{meta['timings_s']['total']:.0f} s). Verdicts: "
         + ", ".join(f"{n} {v}" for v, n in counts.items())
-        + ". Every row also shows the link duty cycle (fraction of control steps at which the "
-        "edge needed the cloud's u) and the same run with the plasticity off (eta = 0), so "
-        "that what the learning contributes is visible."
+        + ". The runs use the seed's schedule with its literal periodic check (link.check = "
+        "'seed'). A claim is reproduced only within the tolerance shown in its row. Every row also "
+        "shows the link duty cycle (fraction of control steps at which the edge needed the "
+        "cloud's u), both errors (u_hat at the end of each step, after its feedback sub-steps "
+        "toward that step's u, and the causal one: the u the plant held over the step) and "
+        "the same run with the plasticity off (eta = 0), so that what the learning "
+        "contributes is visible."
     )
     # markdown
     md = ["# neuroedge: the seed's claims beside our measurements", "", intro, "",

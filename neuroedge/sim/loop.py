@@ -180,9 +180,32 @@ def closed_loop(
                 rec.x[n + 1] = plant.step(u_in)
             check_stop(c0, c1)
 
-    def above_threshold(u, sent: int, n: int) -> bool:
+    # the periodic check (link.check, see neuroedge.link.schedule.CHECKS)
+    predictive = schedule.check == "predictive"
+    e_sum = np.zeros(m)  # signed errors of the checks since the edge was last taught
+    last = {"n": None, "u": None}  # the u received at the previous check
+
+    def above_threshold(u, sent: int, n: int, taught: bool = False) -> bool:
         uh = net.readout() if sent == n else rec.u_applied[sent]
-        return bool(np.any(np.abs(np.asarray(u) - uh) > e_th))
+        u = np.asarray(u, dtype=float)
+        e = u - uh
+        above = bool(np.any(np.abs(e) > e_th))
+        if not predictive:
+            return above
+        if last["n"] is not None and n > last["n"]:
+            # the drift the plant would integrate until the next check
+            rate = (u - last["u"]) / ((n - last["n"]) * dt)
+            ahead = e + rate * schedule.check_every * dt
+            above = above or bool(np.any(np.abs(ahead) > e_th))
+        last["n"], last["u"] = n, u.copy()
+        if taught or above:
+            e_sum[:] = 0.0  # taught now, or about to be: the sum starts again
+            return above
+        e_sum[:] += e
+        if np.any(np.abs(e_sum) > schedule.check_sum * e_th):
+            e_sum[:] = 0.0
+            return True
+        return False
 
     def check(n: int):
         """The periodic threshold check decided at step n: (above, u) or (None, None) if no
@@ -207,12 +230,12 @@ def closed_loop(
             if ok[0] != 1:  # none arrived (a held u is no measurement to compare)
                 return None, None
             rec.received[n] = 1
-            return above_threshold(u[0], max(n - L, 0), n), u[0]
+            return above_threshold(u[0], max(n - L, 0), n, taught=True), u[0]
         u = link.exchange(n, n * dt, plant.state.copy())
         if u is None:
             return None, None
         rec.received[n] = 1
-        return above_threshold(u, max(n - L, 0), n), u
+        return above_threshold(u, max(n - L, 0), n, taught=True), u
 
     def run_handover() -> None:
         """``handover:T``: taught every step, readiness checks every ``check_every`` steps

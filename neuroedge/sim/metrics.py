@@ -122,6 +122,7 @@ def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=Non
         "substeps": substeps,
         "dt": scenario.dt,
         "link_schedule": str(scenario.schedule),
+        "link_check": scenario.schedule.check,
         "eta": p.eta,
         "rehearsal_eta": (system.teaching.rehearsal_eta if system.teaching.rehearsal_eta
                           is not None else p.eta) if steps_rehearsal else None,

@@ -138,6 +138,8 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
         from neuroedge.peers import nengo_pes
 
         if not nengo_pes.available():
+            # the table says so: a row with no numbers instead of a silently missing one
+            records.append({"controller": "nengo-pes", "design": NENGO_SKIPPED, "seed": None})
             if progress:
                 progress(done, total - len(seed_list), "nengo not installed: skipped")
         else:
@@ -155,6 +157,9 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     return records, examples
 
 
+#: the design column of the Nengo row when the ``peers`` extra is not installed
+NENGO_SKIPPED = "not run: the peers extra (Nengo) is not installed"
+
 # the worst seed is the smallest of these (closest approach), the largest of the others
 WORST_IS_MIN = {"min_obstacle_distance_plant", "min_obstacle_clearance_plant"}
 
@@ -170,9 +175,9 @@ def table(records: list[dict]) -> list[dict]:
         groups.setdefault((r["controller"], r["design"]), []).append(r)
     rows = []
     for (c, d), rs in groups.items():
-        row = {"controller": c, "design": d, "seeds": len(rs)}
+        row = {"controller": c, "design": d, "seeds": sum(r.get("seed") is not None for r in rs)}
         for k in KEYS[3:]:
-            v = np.array([r[k] for r in rs], dtype=float)
+            v = np.array([r.get(k, np.nan) for r in rs], dtype=float)
             row[f"{k}_median"] = float(np.nanmedian(v)) if np.isfinite(v).any() else float("nan")
             worst = np.nanmin if k in WORST_IS_MIN else np.nanmax
             row[f"{k}_worst"] = float(worst(v)) if np.isfinite(v).any() else float("nan")

@@ -13,18 +13,30 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroedge.config.scenario import load_scenario
 from neuroedge.io import write_json
 from neuroedge.report import write_run
 from neuroedge.sim import run
+from neuroedge.sim.assembly import assemble
 from neuroedge.studies.frontpage import build_sections
 
+#: the reproduction runs the seed's own periodic check (the package's default is "predictive",
+#: see neuroedge.link.schedule.CHECKS)
+SEED_CHECK = {"link.check": "seed"}
 # run plans: (label, scenario, overrides)
 WORKBENCH_N_FIG34 = (5, 15, 30)
 WORKBENCH_N_FIG6 = (10, 50)
 RENDEZVOUS = ("rendezvous", "rendezvous-static", "rendezvous-moving")
 SEED_SPIKES = {"rendezvous": 3434, "rendezvous-static": 4382, "rendezvous-moving": 4704}
 SEED_FRACTION = {"rendezvous": 0.19, "rendezvous-static": 0.24, "rendezvous-moving": 0.26}
-SEED_ENERGY = {"rendezvous": 8.1e4, "rendezvous-static": 1.03e5, "rendezvous-moving": 1.11e5}
+# the seed's printed energies (Fig. 11c, 15c, 19c); Fig. 15c's 8.1e4 pJ contradicts its own
+# 4,382 spikes x 23.6 pJ = 1.03e5 pJ (the report says so)
+SEED_ENERGY = {"rendezvous": 8.1e4, "rendezvous-static": 8.1e4, "rendezvous-moving": 11.1e4}
+SEED_CONVERGENCE = {"rendezvous": ("around 2 s", 2.0, ("abs", 0.5)),
+                    "rendezvous-static": ("2.2 s (u1), 2.5 s (u2, u3)", (2.2, 2.5, 2.5),
+                                          ("abs", 0.5)),
+                    "rendezvous-moving": ("under 2 s", 2.0, ("max", 2.0))}
+K_C_SEED = (0.2361, 1.2133)
 SEED_WINDOW = {"rendezvous-static": (22.5, 62.0), "rendezvous-moving": (19.0, 72.0)}
 SEED_INCREASE = {"rendezvous-static": 0.272, "rendezvous-moving": 0.37}
 
@@ -49,23 +61,141 @@ def convergence_time(ds, horizon: float = 5.0, frac: float = 0.1, window: float 
     return out
 
 
-def _verdict(measured, seed_value, rel_tol: float) -> str:
-    if measured is None or not np.isfinite(measured):
-        return "not reproducible as stated"
-    return "reproduced" if abs(measured - seed_value) <= rel_tol * abs(seed_value) else "differs"
+#: a claim's tolerance: ("rel", f) |ours - seed| <= f |seed|; ("abs", d) |ours - seed| <= d;
+#: ("max", v) ours <= v; ("min", v) ours >= v; ("range", lo, hi) lo <= ours <= hi. A sequence
+#: of values is judged element by element (every element within).
+Tolerance = tuple
 
 
-def claim(claim: str, seed_value, measured, verdict: str, cause: str, **extra) -> dict:
+def tolerance_text(tol: Tolerance) -> str:
+    """The tolerance as the report shows it (``"±10 %"``, ``"±0.5"``, ``"<= 2"``)."""
+    kind = tol[0]
+    if kind == "rel":
+        return f"±{100 * tol[1]:g} %"
+    if kind == "abs":
+        return f"±{tol[1]:g}"
+    if kind == "max":
+        return f"<= {tol[1]:g}"
+    if kind == "min":
+        return f">= {tol[1]:g}"
+    if kind == "range":
+        return f"in [{tol[1]:g}, {tol[2]:g}]"
+    raise ValueError(f"unknown tolerance {tol!r}")
+
+
+def within(measured, seed_value, tol: Tolerance) -> bool | None:
+    """Whether ``measured`` is within ``tol`` of ``seed_value`` (None: nothing measured).
+
+    Parameters
+    ----------
+    measured : float or sequence of float
+    seed_value : float or sequence of float
+        Ignored by ``max``, ``min`` and ``range`` tolerances.
+    tol : tuple
+        See :data:`Tolerance`.
+
+    Returns
+    -------
+    bool or None
+    """
+    m = np.atleast_1d(np.asarray(measured if measured is not None else np.nan, dtype=float))
+    if m.size == 0 or not np.all(np.isfinite(m)):
+        return None
+    kind = tol[0]
+    if kind in ("rel", "abs"):
+        sv = np.broadcast_to(np.asarray(seed_value, dtype=float), m.shape)
+        bound = tol[1] * np.abs(sv) if kind == "rel" else tol[1]
+        return bool(np.all(np.abs(m - sv) <= bound + 1e-12 * np.abs(sv)))
+    if kind == "max":
+        return bool(np.all(m <= tol[1]))
+    if kind == "min":
+        return bool(np.all(m >= tol[1]))
+    if kind == "range":
+        return bool(np.all((m >= tol[1]) & (m <= tol[2])))
+    raise ValueError(f"unknown tolerance {tol!r}")
+
+
+def claim(claim: str, seed_value, measured, tol: Tolerance, cause: str, **extra) -> dict:
+    """One row of the claims table: the verdict comes from the tolerance alone.
+
+    Parameters
+    ----------
+    claim : str
+        What the seed says, in a few words.
+    seed_value : float, str or sequence
+        The seed's printed number(s).
+    measured : float or sequence of float
+        Ours.
+    tol : tuple
+        Its tolerance (:data:`Tolerance`), shown in the table.
+    cause : str
+        How we measured it, and the cause of any difference.
+    **extra
+        Context columns (duty cycle, both errors, the same run with eta = 0).
+
+    Returns
+    -------
+    dict
+    """
+    ok = within(measured, seed_value, tol)
+    verdict = ("not reproducible as stated" if ok is None
+               else "reproduced" if ok else "differs")
+    if isinstance(measured, tuple | list | np.ndarray):
+        measured = [float(v) for v in measured]
+    elif isinstance(measured, np.generic):
+        measured = measured.item()
     return {"claim": claim, "seed_value": seed_value, "measured_value": measured,
-            "verdict": verdict, "cause": cause, **extra}
+            "tolerance": tolerance_text(tol), "verdict": verdict, "cause": cause, **extra}
 
 
 def _context(s: dict, s_eta0: dict) -> dict:
-    """What every row also shows: the link duty cycle and the same run with eta = 0."""
+    """What every row also shows: the link duty cycle, both errors, the run with eta = 0."""
     return {"link_duty_cycle": s["link_duty_cycle"],
             "normalized_control_error": s["normalized_control_error"],
+            "normalized_control_error_applied": s["normalized_control_error_applied"],
             "normalized_control_error_eta0": s_eta0["normalized_control_error"],
             "spikes_eta0": s_eta0["spikes"], "energy_pJ_eta0": s_eta0["energy_pJ"]}
+
+
+def first_time_within(t: np.ndarray, y: np.ndarray, frac: float = 0.05) -> float:
+    """The first time after which ``y`` (time x k) stays within ``frac`` of its final value
+    (relative to the largest final entry): when the slow weights have converged (Fig. 6)."""
+    y = np.asarray(y, dtype=float).reshape(len(t), -1)
+    ref = y[-1]
+    scale = float(np.abs(ref).max()) or float(np.abs(y).max()) or 1.0
+    bad = np.flatnonzero(np.abs(y - ref).max(axis=1) > frac * scale)
+    return float(t[bad[-1] + 1]) if bad.size and bad[-1] + 1 < len(t) else (
+        float(t[0]) if not bad.size else float("nan"))
+
+
+def fluctuation_domain(ds, t0: float, t1: float) -> float:
+    """Peak-to-peak of ``e = u - u_hat`` (first input) over ``[t0, t1)`` (Fig. 4's insets)."""
+    t = ds.time.values
+    sel = (t >= t0) & (t < t1)
+    e = (ds.u.values[:, 0] - ds.u_hat.values[:, 0])[sel]
+    return float(np.ptp(e)) if e.size else float("nan")
+
+
+def turning_point(ds) -> float:
+    """The time at which u (first input) turns from rising to declining (or back): the seed's
+    "most nonlinear region" of Fig. 4, the first extremum after the first step."""
+    u = ds.u.values[:, 0]
+    du = np.diff(u)
+    flips = np.flatnonzero(np.sign(du[1:]) != np.sign(du[:-1]))
+    return float(ds.time.values[flips[0] + 1]) if flips.size else float("nan")
+
+
+def window_values(ds, a: float, b: float, var: str):
+    """``ds[var]`` over ``[a, b)`` in s."""
+    t = ds.time.values
+    return ds[var].values[(t >= a) & (t < b)]
+
+
+def time_settled(t: np.ndarray, y: np.ndarray, frac: float) -> float:
+    """First time after which ``|y|`` (any column) stays below ``frac`` times its maximum."""
+    a = np.abs(np.asarray(y, dtype=float)).reshape(len(t), -1)
+    bad = np.flatnonzero(a.max(axis=1) > frac * a.max())
+    return float(t[min(bad[-1] + 1, len(t) - 1)]) if bad.size else float(t[0])
 
 
 def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> dict:
@@ -89,19 +219,23 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     step("workbench: N = 5, 15, 30 (Fig. 3, 4), N = 10, 50 (Fig. 6), N = 30 runs")
     t0 = time.perf_counter()
     wb = out / "workbench"
-    fig34 = {N: run("linear", overrides={"network.N": N}).dataset for N in WORKBENCH_N_FIG34}
-    fig6 = {N: run("linear", overrides={"network.N": N}).dataset for N in WORKBENCH_N_FIG6}
+    fig34 = {N: run("linear", overrides={"network.N": N, **SEED_CHECK}).dataset
+             for N in WORKBENCH_N_FIG34}
+    fig6 = {N: run("linear", overrides={"network.N": N, **SEED_CHECK}).dataset
+            for N in WORKBENCH_N_FIG6}
     wb.mkdir(parents=True, exist_ok=True)
-    figures["Fig. 3 (workbench states, N = 5, 15, 30)"] = pf.fig3_states_over_N(
-        fig34, wb / "fig3_states_N.png")
-    figures["Fig. 4 (workbench control, N = 5, 15, 30)"] = pf.fig4_control_over_N(
+    cap3 = ("Fig. 3 (workbench states, N = 5, 15, 30, seed schedule): the plant curves lie on "
+            "top of each other; below each state, its deviation from the cloud per N")
+    figures[cap3] = pf.fig3_states_over_N(fig34, wb / "fig3_states_N.png")
+    figures["Fig. 4 (workbench control, N = 5, 15, 30, seed schedule): the u_hat curves "
+            "overlap; the lower panel shows u - u_hat per N"] = pf.fig4_control_over_N(
         fig34, wb / "fig4_control_N.png")
     figures["Fig. 6 (slow weights, N = 10 and 50)"] = pf.fig6_weights_over_N(
         fig6, wb / "fig6_weights_N.png")
     wr = {}
     for label, ov in {"seed": {}, "always": {"link.schedule": "always"}}.items():
-        r = run("linear", overrides={"network.N": 30, **ov})
-        r0 = run("linear", overrides={"network.N": 30, "network.eta": 0.0, **ov})
+        r = run("linear", overrides={"network.N": 30, **SEED_CHECK, **ov})
+        r0 = run("linear", overrides={"network.N": 30, "network.eta": 0.0, **SEED_CHECK, **ov})
         write_run(r, wb / f"N30-{label}")
         wr[label] = (r.summary, r0.summary)
     figures["Fig. 5a (workbench raster and energy, N = 30, seed schedule)"] = (
@@ -118,7 +252,8 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     plans = {"seed": {}, "always": {"link.schedule": "always"}, "seed-eta0": {"network.eta": 0.0}}
     for label, ov in plans.items():
         d = out / f"sweep-{label}"
-        sweeps[label] = sweep("linear", grid, n_seeds, overrides=ov, jobs=jobs, out=d)
+        sweeps[label] = sweep("linear", grid, n_seeds, overrides={**SEED_CHECK, **ov}, jobs=jobs,
+                              out=d)
         if label == "seed-eta0":
             continue  # its numbers go into the claims rows
         figures[f"Fig. 5b (normalized error and MSE against N, {label} schedule)"] = (
@@ -134,8 +269,9 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     for name in RENDEZVOUS:
         res = {}
         for label, ov in {"seed": {}, "always": {"link.schedule": "always"}}.items():
-            r = run(name, overrides=ov)
-            r0 = run(name, overrides={**ov, "network.eta": 0.0}, compare_free=False)
+            r = run(name, overrides={**SEED_CHECK, **ov})
+            r0 = run(name, overrides={**SEED_CHECK, **ov, "network.eta": 0.0},
+                     compare_free=False)
             write_run(r, out / name / label)
             res[label] = (r.summary, r0.summary, r.dataset)
         rv[name] = res
@@ -160,7 +296,8 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
 
     # -- claims ---------------------------------------------------------------------------------
     step("claims table and report")
-    claims = build_claims(wr, sweeps, rv, quick=quick)
+    K_c = assemble(load_scenario("linear")).policy.K
+    claims = build_claims(wr, sweeps, rv, quick=quick, wb_ds={**fig34, **fig6}, K_c=K_c)
     timings["total"] = time.perf_counter() - t_all
     meta = {"quick": quick, "jobs": jobs, "sweep_grid": grid, "sweep_seeds": n_seeds,
             "timings_s": timings}
@@ -170,41 +307,123 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     return {"claims": claims, "figures": figures, "meta": meta}
 
 
-def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool) -> list[dict]:
-    """One record per quantitative claim of the seed."""
+def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool, wb_ds: dict | None = None,
+                 K_c=None) -> list[dict]:
+    """One record per quantitative claim of the seed (section 4), each with its tolerance.
+
+    Parameters
+    ----------
+    wr : dict
+        Workbench N = 30: ``{"seed": (summary, summary_eta0), "always": (...)}``.
+    sweeps : dict
+        The N-sweeps ``"seed"``, ``"always"``, ``"seed-eta0"`` (xarray datasets).
+    rv : dict
+        ``rv[name][schedule] = (summary, summary_eta0, dataset)`` of the three rendezvous.
+    quick : bool
+    wb_ds : dict, optional
+        Workbench datasets by N (5, 10, 15, 30, 50: Fig. 3, 4, 6).
+    K_c : array, optional
+        The workbench's LQR gain as the cloud computed it.
+
+    Returns
+    -------
+    list of dict
+    """
     from neuroedge.report.sweep_figures import reduction, region_boundary
 
     sw, swa, sw0 = sweeps["seed"], sweeps["always"], sweeps["seed-eta0"]
+    wb_ds = wb_ds or {}
     C = []
     s, s0 = wr["seed"]
     a, a0 = wr["always"]
     ctx = _context(s, s0)
+    if K_c is not None:
+        k = np.ravel(K_c)
+        C.append(claim(
+            "workbench K_c (Table 1)", list(K_C_SEED), [float(v) for v in k], ("abs", 5e-5),
+            "The cloud's continuous LQR of eq. (11) with Q = I2, R = 1 (python-control), to the "
+            "seed's printed 4 decimals. Table 1's Q = 1e-6 I6, R = I3 cannot belong to a "
+            "2-state, 1-input plant (copied from Table 2); Q = I2, R = 1 gives the printed K_c.",
+            **ctx))
     C.append(claim(
-        "workbench N = 30: spikes", 1444, s["spikes"], _verdict(s["spikes"], 1444, 0.25),
+        "workbench N = 30: spikes", 1444, s["spikes"], ("rel", 0.10),
         "Spike count depends on the decoder draw and on the spike convention (a spike adds dt "
         f"to r here); with the teacher at every step: {a['spikes']} spikes.", **ctx))
     C.append(claim(
         "workbench N = 30: spikes as % of N x steps", 4.81, 100 * s["spike_fraction"],
-        _verdict(100 * s["spike_fraction"], 4.81, 0.25),
+        ("rel", 0.10),
         "Same count over 30 x 1,000 potential spikes; per 1 ms sub-step the fraction is "
         f"{100 * s['spike_fraction_substeps']:.3f} %.", **ctx))
     C.append(claim(
         "workbench N = 30: energy (pJ, 23.6 pJ/spike)", 3.4078e4, s["energy_pJ"],
-        _verdict(s["energy_pJ"], 3.4078e4, 0.25),
+        ("rel", 0.10),
         f"23.6 pJ x spikes. Loihi op level (synaptic ops and updates, neuron updates): "
         f"{s['energy_loihi_ops_pJ']:.3g} pJ; conventional fp32: "
         f"{s['energy_conventional_pJ']:.3g} pJ; link radio at "
         f"{s['radio_J_per_bit'] * 1e9:.0f} nJ/bit: {s['energy_radio_pJ']:.3g} pJ.", **ctx))
     C.append(claim(
         "workbench N = 30: the SNN reproduces u (Fig. 4), seed schedule",
-        "small (Fig. 4)", s["normalized_control_error"],
-        "reproduced" if s["normalized_control_error"] < 0.15 else "differs",
+        "small (Fig. 4): below 0.15", s["normalized_control_error"], ("max", 0.15),
         f"Under the seed's schedule the edge needs the cloud at "
         f"{100 * s['link_duty_cycle']:.0f} % of the steps and the plant deviates up to "
         f"{s['state_deviation_max']:.2f} from the cloud's path: the learned weights do not "
-        "carry the network between checks. With the teacher at every step the error is "
-        f"{a['normalized_control_error']:.4f} ({a0['normalized_control_error']:.4f} with "
-        "eta = 0: the error feedback, not the plasticity, tracks u).", **ctx))
+        "carry the network between checks (causal error of the u the plant held: "
+        f"{s['normalized_control_error_applied']:.3f}). With the teacher at every step the "
+        f"error is {a['normalized_control_error']:.4f} (causal "
+        f"{a['normalized_control_error_applied']:.4f}; {a0['normalized_control_error']:.4f} "
+        "with eta = 0: the error feedback, not the plasticity, tracks u).", **ctx))
+    # Fig. 3 and 4: N = 5, 15, 30
+    if all(N in wb_ds for N in (5, 15, 30)):
+        d5, d15, d30 = wb_ds[5], wb_ds[15], wb_ds[30]
+        dev = {N: np.abs(wb_ds[N].x.values - wb_ds[N].x_ref.values).max(axis=0)
+               for N in (5, 15, 30)}
+        ratio = dev[5] / np.maximum(dev[30], 1e-300)
+        C.append(claim(
+            "Fig. 3: deviation from the cloud's states 5 x larger at N = 5 than at N = 30 "
+            "(x1 and x2)", 5.0, list(ratio), ("range", 2.5, 7.5),
+            "Ratio of the largest |x - x_ref| over the run, per state, N = 5 over N = 30, seed "
+            f"schedule (largest deviations: N = 5 {dev[5].round(3).tolist()}, N = 15 "
+            f"{dev[15].round(3).tolist()}, N = 30 {dev[30].round(3).tolist()}). The seed's "
+            "inset's region is not given; the whole run is used.", **ctx))
+        tp = turning_point(d30)
+        w = (tp - 0.5, tp + 0.5)
+        f5, f15, f30 = (fluctuation_domain(d, *w) for d in (d5, d15, d30))
+        note = (f"Peak-to-peak of u - u_hat within 0.5 s of u's turning point ({tp:.2f} s): "
+                f"N = 5 {f5:.3g}, N = 15 {f15:.3g}, N = 30 {f30:.3g}. The seed's two ratios "
+                "contradict its claim that accuracy grows with N: they make N = 15 fluctuate "
+                "3.5 x less than N = 30.")
+        C.append(claim("Fig. 4: fluctuation domain at N = 5 is 10.5 x that at N = 15", 10.5,
+                       f5 / f15 if f15 > 0 else float("nan"), ("rel", 0.5), note, **ctx))
+        C.append(claim("Fig. 4: fluctuation domain at N = 5 is ~3 x that at N = 30", 3.0,
+                       f5 / f30 if f30 > 0 else float("nan"), ("rel", 0.5), note, **ctx))
+        early, late = fluctuation_domain(d5, 0.5, 4.0), fluctuation_domain(d5, 8.0, 10.0)
+        C.append(claim(
+            "Fig. 4: N = 5 fluctuates more in 0.5-4 s than after 8 s", "larger (ratio > 1)",
+            early / late if late > 0 else float("nan"), ("min", 1.0),
+            f"Peak-to-peak of u - u_hat, N = 5: {early:.3g} in 0.5-4 s, {late:.3g} in 8-10 s.",
+            **ctx))
+    # Fig. 6: slow weights, N = 10 and 50
+    if 10 in wb_ds and 50 in wb_ds:
+        d10, d50 = wb_ds[10], wb_ds[50]
+        t = d10.time.values
+        c10 = first_time_within(t, d10.omega_s_row0.values)
+        c50 = first_time_within(t, d50.omega_s_row0.values)
+        taught10 = d10.taught.values.astype(bool)
+        after = np.flatnonzero(taught10 & (t >= 0.5 + 1e-9))
+        re10 = float(t[after[0]]) if after.size else float("nan")
+        conv_note = ("First time after which every weight of row 1 of Omega_s stays within 5 % "
+                     "(of the largest final weight) of its final value; seed schedule. "
+                     f"N = 10: {c10:.2f} s, N = 50: {c50:.2f} s; taught fraction N = 10 "
+                     f"{taught10.mean():.2f}, N = 50 {d50.taught.values.mean():.2f}.")
+        C.append(claim("Fig. 6: N = 10 weights converge in about 0.5 s", 0.5, c10,
+                       ("abs", 0.25), conv_note, **ctx))
+        C.append(claim("Fig. 6: N = 50 weights converge in under 0.1 s", 0.1, c50,
+                       ("max", 0.1), conv_note, **ctx))
+        C.append(claim(
+            "Fig. 6: N = 10 weights updated again near t = 1.8 s (a threshold crossing)", 1.8,
+            re10, ("abs", 0.3),
+            "The first taught step after the first 50 steps (0.5 s) for N = 10 (each taught step "
+            "is a weight update).", **ctx))
     # N-sweep
     n_lo = int(sw.N.values.min())
     n_to = 30 if 30 in sw.N.values else int(sw.N.values[np.argmin(abs(sw.N.values - 30))])
@@ -212,16 +431,23 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool) -> list[dict]:
     red_mse = reduction(sw, "control_mse", n_lo, n_to)
     red_a = reduction(swa, "normalized_control_error", n_lo, n_to)
     red_a_mse = reduction(swa, "control_mse", n_lo, n_to)
+
+    def med(d, key, n):
+        return float(d[key].sel(N=n).median())
+
     def sweep_ctx(n):
-        med = lambda d, k: float(d[k].sel(N=n).median())  # noqa: E731
-        return {"link_duty_cycle": med(sw, "link_duty_cycle"),
-                "normalized_control_error": med(sw, "normalized_control_error"),
-                "normalized_control_error_eta0": med(sw0, "normalized_control_error"),
-                "spikes_eta0": med(sw0, "spikes"), "energy_pJ_eta0": med(sw0, "energy_pJ")}
+        out = {"link_duty_cycle": med(sw, "link_duty_cycle", n),
+               "normalized_control_error": med(sw, "normalized_control_error", n),
+               "normalized_control_error_eta0": med(sw0, "normalized_control_error", n),
+               "spikes_eta0": med(sw0, "spikes", n), "energy_pJ_eta0": med(sw0, "energy_pJ", n)}
+        if "normalized_control_error_applied" in sw:
+            out["normalized_control_error_applied"] = med(
+                sw, "normalized_control_error_applied", n)
+        return out
 
     C.append(claim(
-        "normalized tracking error falls 96 % from N = 5 to 30", -96.0, 100 * red,
-        _verdict(100 * red, -96.0, 0.05),
+        "Fig. 5b: normalized tracking error falls 96 % from N = 5 to 30", -96.0, 100 * red,
+        ("abs", 5.0),
         f"Median over seeds, seed schedule (MSE: {100 * red_mse:.0f} %): the error is set by "
         "the steps without the teacher, where the learned weights do not carry the network, "
         f"whatever N. With the teacher every step: {100 * red_a:.0f} % ({100 * red_a_mse:.0f} "
@@ -231,65 +457,174 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool) -> list[dict]:
         **sweep_ctx(n_to)))
     nb, nb_a = region_boundary(sw), region_boundary(swa)
     C.append(claim(
-        "error plateaus beyond N = 30 (region 1 / region 2 boundary)", 30, nb,
-        "reproduced" if abs(nb - 30) <= 10 else "differs",
+        "Fig. 5b: error plateaus beyond N = 30 (region 1 / region 2 boundary)", 30, nb,
+        ("abs", 10),
         "Boundary: the smallest N from which every median error is within 10 % of the plateau "
         f"(median over the largest third of N); seed schedule {nb}, teacher always {nb_a}, "
         f"eta = 0 {region_boundary(sw0)}. Context columns: N = {n_to}.", **sweep_ctx(n_to)))
+    n_hi = 50 if 50 in sw.N.values else int(sw.N.values.max())
+    e_ratio = med(sw, "energy_pJ", n_to) / med(sw, "energy_pJ", n_hi)
+    e_ratio_a = med(swa, "energy_pJ", n_to) / med(swa, "energy_pJ", n_hi)
+    C.append(claim(
+        f"Fig. 5c: energy falls from N = {n_hi} to {n_to}", "lower (ratio < 1)", e_ratio,
+        ("max", 1.0),
+        f"Median energy at N = {n_to} over that at N = {n_hi}, seed schedule; teacher always: "
+        f"{e_ratio_a:.3f}. Spikes follow |u|'s variation over the decoder step, so fewer "
+        "neurons (each with the same |D_i| scale) do not need fewer spikes.", **sweep_ctx(n_to)))
+    acc = med(sw, "normalized_control_error", n_to) / med(sw, "normalized_control_error", n_hi)
+    acc_a = (med(swa, "normalized_control_error", n_to)
+             / med(swa, "normalized_control_error", n_hi))
+    C.append(claim(
+        f"Fig. 5b/c: from N = {n_hi} to {n_to} the accuracy does not change significantly",
+        "error ratio ~1", acc, ("range", 0.9, 1.1),
+        f"Median error at N = {n_to} over that at N = {n_hi}, seed schedule; teacher always: "
+        f"{acc_a:.3f}.", **sweep_ctx(n_to)))
     # rendezvous
-    free_energy = rv["rendezvous"]["seed"][0]["energy_pJ"]
+    free_s = rv["rendezvous"]["seed"][0]
+    windows = {}
+    inter_spikes = {}
     for name in RENDEZVOUS:
         s, s0, ds = rv[name]["seed"]
         a, a0, _ = rv[name]["always"]
         ctx = _context(s, s0)
+        t = ds.time.values
         C.append(claim(
-            f"{name}: spikes", SEED_SPIKES[name], s["spikes"],
-            _verdict(s["spikes"], SEED_SPIKES[name], 0.25),
+            f"{name}: spikes", SEED_SPIKES[name], s["spikes"], ("rel", 0.10),
             f"Seed schedule, N = 50, 36,000 steps; with the teacher every step {a['spikes']}."
             " Spike counts follow |u|'s total variation over the decoder step |D_i| dt.", **ctx))
         C.append(claim(
             f"{name}: spikes as % of 1.8 M potential", SEED_FRACTION[name],
-            100 * s["spike_fraction"], _verdict(100 * s["spike_fraction"], SEED_FRACTION[name],
-                                                0.25),
+            100 * s["spike_fraction"], ("rel", 0.10),
             "A spike-capacity ratio (spikes / (N x steps)), not an energy ratio.", **ctx))
+        note = ""
+        if name == "rendezvous-static":
+            note = (" The seed's Fig. 15c text says 8.1e4 pJ (by t = 200 s, then stable), which "
+                    "contradicts its own 4,382 spikes x 23.6 pJ = 1.03e5 pJ and equals its "
+                    "obstacle-free total (Fig. 11c).")
         C.append(claim(
-            f"{name}: energy (pJ)", SEED_ENERGY[name], s["energy_pJ"],
-            _verdict(s["energy_pJ"], SEED_ENERGY[name], 0.25),
+            f"{name}: energy (pJ)", SEED_ENERGY[name], s["energy_pJ"], ("rel", 0.10),
             f"23.6 pJ x spikes. The link's radio energy for the same run: "
-            f"{s['energy_radio_pJ']:.3g} pJ ({s['radio_over_spike_energy']:.2g} x the spikes).",
-            **ctx))
+            f"{s['energy_radio_pJ']:.3g} pJ ({s['radio_over_spike_energy']:.2g} x the spikes)."
+            + note, **ctx))
         conv = convergence_time(ds)
+        text, sv, tol = SEED_CONVERGENCE[name]
+        meas = conv if isinstance(sv, tuple) else max(conv)
         C.append(claim(
-            f"{name}: error converges in under 2-2.5 s", 2.5, max(conv),
-            "reproduced" if max(conv) <= 2.5 else "differs",
+            f"{name}: error converges ({text})", list(sv) if isinstance(sv, tuple) else sv,
+            meas, tol,
             "Time after which the 0.2 s moving rms of e_j stays below 10 % of |u_j(0)| for the "
             f"rest of the first 5 s, per input: {', '.join(f'{c:.2f}' for c in conv)} s (0: "
-            "below from the first 10 ms step on; the greedy spike rule is not rate-limited).",
-            **ctx))
+            "below from the first 10 ms step on: the greedy spike rule is not rate-limited, so "
+            "our network needs no convergence time).", **ctx))
+        e_cum = ds.energy_cumulative_pJ.values
+        if name == "rendezvous":
+            i150 = int(np.searchsorted(t, 150.0))
+            C.append(claim(
+                "rendezvous: energy reaches its total by t = 150 s, then almost constant "
+                "(Fig. 11c)", 1.0, float(e_cum[i150] / e_cum[-1]), ("min", 0.9),
+                f"Cumulative spike energy at 150 s over the total ({e_cum[i150]:.3g} of "
+                f"{e_cum[-1]:.3g} pJ).", **ctx))
+            C.append(claim(
+                "rendezvous: u converges to near zero at t = 200 s (Fig. 11a)", 200.0,
+                time_settled(t, ds.u.values, 0.05), ("abs", 30.0),
+                "First time after which every |u_j| stays below 5 % of max |u| (the cloud's "
+                "LQR; not the network).", **ctx))
         if name in SEED_WINDOW:
             w = (s["interaction_start_s"], s["interaction_end_s"])
-            sw0, sw1 = SEED_WINDOW[name]
-            ok = abs(w[0] - sw0) <= 5 and abs(w[1] - sw1) <= 5
+            windows[name] = w
+            sw0_, sw1_ = SEED_WINDOW[name]
+            extra = (" The seed also says the moving-obstacle avoidance ran from 19 s to 27 s "
+                     "(section 4.4, Fig. 16), against 19-72 s for Fig. 18: it contradicts "
+                     "itself." if name == "rendezvous-moving" else "")
             C.append(claim(
-                f"{name}: interaction window (s)", f"{sw0:g}-{sw1:g}",
-                f"{w[0]:.2f}-{w[1]:.2f}", "reproduced" if ok else "differs",
+                f"{name}: interaction window (s)", [sw0_, sw1_], list(w), ("abs", 5.0),
                 "Our geometry was chosen to give this window (the seed gives no geometry); the "
                 "CBF filter's active steps. Min distance to the obstacle centre: plant "
                 f"{s['min_obstacle_distance_plant']:.2f} m, cloud "
-                f"{s['min_obstacle_distance_cloud']:.2f} m, keep-out {s['keepout_radius']} m.",
-                **ctx))
-            inc = s["energy_pJ"] / free_energy - 1
+                f"{s['min_obstacle_distance_cloud']:.2f} m, keep-out {s['keepout_radius']} m."
+                + extra, **ctx))
+            inc = s["energy_pJ"] / free_s["energy_pJ"] - 1
             C.append(claim(
-                f"{name}: energy increase over the obstacle-free run", 100 * SEED_INCREASE[name],
-                100 * inc, _verdict(100 * inc, 100 * SEED_INCREASE[name], 0.25),
-                "Same seed and N. Our spike count is set by |u|'s variation, which the "
-                "avoidance manoeuvre changes only a little.", **ctx))
+                f"{name}: energy increase over the obstacle-free run (%)",
+                100 * SEED_INCREASE[name], 100 * inc, ("abs", 10.0),
+                "Seed 0, same N, against the obstacle-free rendezvous. The seed's 27.2 % "
+                "(abstract) is neither 4,382 / 3,434 - 1 = 27.6 % nor its Fig. 15c 8.1e4 pJ "
+                "(0 %); its 37 % is 4,704 / 3,434 - 1. Our spike count follows |u|'s "
+                "variation, which the avoidance manoeuvre changes only a little; README gives "
+                "the per-seed distribution.", **ctx))
+            inter_spikes[name] = int(window_values(ds, *w, "spikes").sum())
+            e_step = ds.energy_per_step_pJ.values
+            if name == "rendezvous-static":
+                u_w = window_values(ds, *w, "u")
+                i0 = int(np.searchsorted(t, w[0]))
+                for j, (hi, lo) in enumerate([(0.022, 0.005), (0.014, 0.004)]):
+                    C.append(claim(
+                        f"rendezvous-static: u{j + 1} falls from {hi} to about {lo} in the "
+                        "interaction window (Fig. 14)", [hi, lo],
+                        [abs(float(ds.u.values[i0, j])), float(np.abs(u_w[:, j]).min())],
+                        ("rel", 0.25),
+                        f"|u{j + 1}| at the window's start ({w[0]:.1f} s) and its smallest "
+                        "value inside the window (the cloud's CBF-filtered LQR, our "
+                        "geometry).", **ctx))
+                C.append(claim(
+                    "rendezvous-static: per-step energy peaks slightly above 200 pJ in the "
+                    "window (Fig. 15b)", 200.0, float(window_values(ds, *w,
+                                                                    "energy_per_step_pJ").max()),
+                    ("rel", 0.25),
+                    "Largest energy of one 10 ms step (23.6 pJ x spikes in it) inside the "
+                    f"window; over the whole run {e_step.max():.0f} pJ.", **ctx))
+                C.append(claim(
+                    "rendezvous-static: per-step energy rises again to about 120 pJ after the "
+                    "window (Fig. 15b)", 120.0,
+                    float(window_values(ds, w[1], w[1] + 10.0, "energy_per_step_pJ").max()),
+                    ("rel", 0.25), "Largest per-step energy in the 10 s after the window.",
+                    **ctx))
+                i200 = int(np.searchsorted(t, 200.0))
+                C.append(claim(
+                    "rendezvous-static: cumulative energy 8.1e4 pJ by t = 200 s (Fig. 15c)",
+                    8.1e4, float(e_cum[i200]), ("rel", 0.10),
+                    "Our cumulative spike energy at 200 s. The seed's 8.1e4 pJ contradicts "
+                    "its 4,382 spikes (1.03e5 pJ).", **ctx))
+            else:
+                C.append(claim(
+                    "rendezvous-moving: per-step energy rises to 170 pJ at t = 19 s "
+                    "(Fig. 19b)", 170.0,
+                    float(window_values(ds, w[0], w[0] + 5.0, "energy_per_step_pJ").max()),
+                    ("rel", 0.25),
+                    "Largest per-step energy in the first 5 s of the window.", **ctx))
+                cum = e_cum / e_cum[-1]
+                C.append(claim(
+                    "rendezvous-moving: cumulative energy stabilizes around t = 230 s "
+                    "(Fig. 19c)", 230.0, float(t[int(np.searchsorted(cum, 0.99))]),
+                    ("abs", 30.0),
+                    "Time at which the cumulative spike energy reaches 99 % of its total.",
+                    **ctx))
+    if len(windows) == 2:
+        s, s0, _ = rv["rendezvous-moving"]["seed"]
+        ctx = _context(s, s0)
+        lm = windows["rendezvous-moving"][1] - windows["rendezvous-moving"][0]
+        ls = windows["rendezvous-static"][1] - windows["rendezvous-static"][0]
+        C.append(claim(
+            "rendezvous-moving: the manoeuvre lasts 13.5 s longer than the static one", 13.5,
+            lm - ls, ("abs", 2.0),
+            f"Window lengths: moving {lm:.1f} s, static {ls:.1f} s (53 s and 39.5 s in the "
+            "seed).", **ctx))
+        n_m, n_s = inter_spikes["rendezvous-moving"], inter_spikes["rendezvous-static"]
+        C.append(claim(
+            "rendezvous-moving: 126 spikes during the interaction", 126, n_m, ("rel", 0.10),
+            f"Spikes inside the window; static obstacle: {n_s} inside its window.", **ctx))
+        C.append(claim(
+            "rendezvous-moving: 17 more interaction spikes than the static obstacle", 17,
+            n_m - n_s, ("rel", 0.25),
+            "Difference of the spikes inside the two windows (seed: 126 - 109).", **ctx))
+        C.append(claim(
+            "rendezvous-moving: +401.2 pJ over the static obstacle's interaction", 401.2,
+            23.6 * (n_m - n_s), ("rel", 0.25), "23.6 pJ x the difference above.", **ctx))
     s, s0, _ = rv["rendezvous-moving"]["seed"]
     ratio_cap = s["spike_fraction"]
     ratio_conv = s["energy_pJ"] / s["energy_conventional_pJ"]
     C.append(claim(
-        "11.1e4 pJ is 0.3 % of conventional computing", 0.3, 100 * ratio_conv,
-        _verdict(100 * ratio_conv, 0.3, 0.5),
+        "11.1e4 pJ is 0.3 % of conventional computing", 0.3, 100 * ratio_conv, ("rel", 0.5),
         f"The seed's 0.3 % is 4,704 of 1.8 M possible spikes, a spike-capacity ratio "
         f"(ours: {100 * ratio_cap:.2f} %). Against a conventional fp32 estimate of the same "
         f"network ({s['energy_conventional_pJ']:.3g} pJ) the spikes' 23.6 pJ each are "
