@@ -79,6 +79,9 @@ def animate(run_dir: str | Path, out: str | Path | None = None, *, frames: int =
     (trail,) = ax3.plot([], [], [], color="tab:red", lw=1.5, label="chaser (SNN)")
     (chaser,) = ax3.plot([], [], [], "o", color="tab:red")
     _equal_box(ax3, np.vstack([x, xr_]))
+    ax3.set_xlabel("x (m)")
+    ax3.set_ylabel("y (m)")
+    ax3.set_zlabel("z (m)")
     ax3.legend(fontsize=7, loc="upper left")
     uu, vv = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 8j]
     spheres = []

@@ -16,47 +16,63 @@ COLORS = ["tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 
 def fig3_states_over_N(runs: dict, path: Path) -> Path:
     """Seed Fig. 3: plant states for several N against the cloud's states; below each state,
-    the deviation ``x - x_ref`` per N (the curves above lie on top of each other)."""
+    how the smaller networks' states differ from the largest one's (the curves above may lie on
+    top of each other)."""
     first = next(iter(runs.values()))
+    n_big = max(runs)
+    big = runs[n_big]
     nx = first.sizes["state"]
     fig, axes = plt.subplots(2 * nx, 1, figsize=(9, 2.6 * 2 * nx + 0.6), sharex=True,
-                             squeeze=False, constrained_layout=True)
+                             squeeze=False, constrained_layout=True,
+                             gridspec_kw={"height_ratios": [3, 2] * nx})
     for q in range(nx):
         ax, axd = axes[2 * q, 0], axes[2 * q + 1, 0]
         ax.plot(first.time, first.x_ref[:, q], color="tab:blue", lw=2, label="cloud")
         for c, (N, ds) in zip(COLORS, runs.items(), strict=False):
             ax.plot(ds.time, ds.x[:, q], color=c, lw=1, ls="--", label=f"plant, N = {N}")
-            axd.plot(ds.time, ds.x[:, q] - ds.x_ref[:, q], color=c, lw=1, label=f"N = {N}")
+            if N != n_big:
+                axd.plot(ds.time, ds.x[:, q] - big.x[:, q], color=c, lw=1,
+                         label=f"N = {N} minus N = {n_big}")
         ax.set_ylabel(f"$x_{q + 1}$")
-        axd.set_ylabel(f"$x_{q + 1} - x_{{{q + 1},ref}}$")
+        axd.set_ylabel(f"$\\Delta x_{q + 1}$")
         axd.axhline(0, color="0.6", lw=0.6)
     axes[0, 0].legend(fontsize=9)
     axes[1, 0].legend(fontsize=9)
     axes[-1, 0].set_xlabel("time (s)")
-    axes[0, 0].set_title("Fig. 3: plant states under the SNN's u_hat against the cloud; "
-                         "below each, the deviation per N")
+    axes[0, 0].set_title("Fig. 3: plant states under the SNN's u_hat against the cloud; below "
+                         f"each, the difference from N = {n_big}")
     return _save(fig, Path(path))
 
 
 def fig4_control_over_N(runs: dict, path: Path) -> Path:
-    """Seed Fig. 4: u_hat for several N against the cloud's u; below, ``u - u_hat`` per N."""
+    """Seed Fig. 4: u_hat for several N against the cloud's u; below, ``u - u_hat`` per N and
+    how the smaller networks' u_hat differ from the largest one's."""
     first = next(iter(runs.values()))
-    fig, (ax, axd) = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True,
-                                  constrained_layout=True)
+    n_big = max(runs)
+    big = runs[n_big]
+    fig, (ax, axe, axd) = plt.subplots(3, 1, figsize=(9, 8.4), sharex=True,
+                                       constrained_layout=True,
+                                       gridspec_kw={"height_ratios": [3, 2, 2]})
     ax.plot(first.time, first.u[:, 0], color="tab:blue", lw=2, label="u (cloud)")
     for c, (N, ds) in zip(COLORS, runs.items(), strict=False):
         nce = float(ds.attrs.get("summary.normalized_control_error", float("nan")))
         nca = float(ds.attrs.get("summary.normalized_control_error_applied", float("nan")))
         ax.plot(ds.time, ds.u_hat[:, 0], color=c, lw=0.9,
                 label=f"u_hat, N = {N} (norm. error {nce:.3f}, causal {nca:.3f})")
-        axd.plot(ds.time, ds.u[:, 0] - ds.u_hat[:, 0], color=c, lw=0.8, label=f"N = {N}")
+        axe.plot(ds.time, ds.u[:, 0] - ds.u_hat[:, 0], color=c, lw=0.8, label=f"N = {N}")
+        if N != n_big:
+            axd.plot(ds.time, ds.u_hat[:, 0] - big.u_hat[:, 0], color=c, lw=0.8,
+                     label=f"N = {N} minus N = {n_big}")
     ax.set_ylabel("u")
-    axd.set_ylabel(r"$u - \hat u$")
+    axe.set_ylabel(r"$u - \hat u$")
+    axd.set_ylabel(r"$\Delta \hat u$")
     axd.set_xlabel("time (s)")
-    axd.axhline(0, color="0.6", lw=0.6)
+    for a in (axe, axd):
+        a.axhline(0, color="0.6", lw=0.6)
+        a.legend(fontsize=9)
     ax.legend(fontsize=9)
-    axd.legend(fontsize=9)
-    ax.set_title("Fig. 4: control signal reproduced by the SNN; below, the error per N")
+    ax.set_title("Fig. 4: control signal reproduced by the SNN; the error per N; the "
+                 f"difference from N = {n_big}")
     return _save(fig, Path(path))
 
 
