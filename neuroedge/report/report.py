@@ -170,7 +170,7 @@ body {{ font-family: sans-serif; margin: 2em; max-width: 1400px; }}
 table {{ border-collapse: collapse; font-size: 13px; }}
 td, th {{ border: 1px solid #bbb; padding: 4px 6px; vertical-align: top; }}
 th {{ background: #eee; }}
-figure {{ display: inline-block; margin: 1em; max-width: 680px; }}
+figure {{ display: inline-block; margin: 1em; max-width: 1000px; vertical-align: top; }}
 img {{ max-width: 100%; }}
 </style></head><body>
 <h1>neuroedge: the seed's claims beside our measurements</h1>

@@ -236,12 +236,15 @@ def fig_error_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
         ax.text(0.98, 0.80, _reduction_text(ds, metric, n0, n30) + " (median)",
                 transform=ax.transAxes, ha="right", va="top", fontsize=8,
                 bbox=dict(boxstyle="round", fc="white", ec="0.7"))
-        if np.nanmin(ds[metric].values) > 0:  # single failing seeds span decades
-            ax.set_yscale("log")
+        v = ds[metric].values
+        if np.nanmin(v) > 0 and np.nanmax(v) > 5 * np.nanmin(v):
+            ax.set_yscale("log")  # single failing seeds span decades
+        else:  # a narrow range: plain ticks, offset notation off
+            ax.ticklabel_format(axis="y", style="plain", useOffset=False)
         if metric == ERROR:
             ax.axhline(plateau(ds, ERROR), color=color, lw=0.8, ls="-.", alpha=0.6,
                        label="plateau (median, largest third of N)")
-    axes[0].legend(loc="center right", fontsize=7)
+    axes[0].legend(loc="best", fontsize=7, framealpha=0.85)
     axes[0].set_title(f"{ds.attrs.get('scenario', '')}: control error vs N; region 2: median "
                       f"within 10 % of the plateau from N = {boundary} on", fontsize=9)
     axes[1].set_xlabel("N (neurons)")
