@@ -3,44 +3,50 @@
 from __future__ import annotations
 
 import copy
-import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from neuroedge.config.specs import SafetyParams, TeachingParams
+from neuroedge.config.specs import (
+    CONTROLLER_SPECS,
+    NETWORK_CONFIGS,
+    PLANT_SPECS,
+    LinkSpec,
+    NetworkConfig,
+    SafetyParams,
+    SimulationSpec,
+    TeachingParams,
+    check_controller,
+    check_obstacles,
+    check_plant,
+)
 from neuroedge.control.sensor import SensorParams
 from neuroedge.control.shield import ShieldParams
 from neuroedge.energy import EnergyModel
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link import LinkFaults, LinkParams, Schedule
-from neuroedge.link.cloud import CLOUD_MODES
 from neuroedge.snn import NetworkParams
 
-NETWORK_CONFIGS = ("manual", "auto")
-"""``network.config``: ``manual`` (the table's values) or ``auto`` (chosen by the cloud,
-:mod:`neuroedge.control.autoconfig`; the table's other keys except ``seed`` are ignored)."""
+__all__ = ["NETWORK_CONFIGS", "SECTIONS", "TABLES", "Scenario", "apply_overrides",
+           "builtin_names", "from_dict", "load_scenario", "parse_set", "parse_value"]
 
-SECTIONS = {
-    "name": None,
-    "description": None,
-    "plant": None,  # keys checked by the plant builder
-    "controller": None,  # keys checked by the controller builder
-    "simulation": {"dt", "duration", "cloud"},
-    "network": NetworkParams.field_names() | {"config"},
-    "link": {"schedule", "first_steps", "check_every", "check", "check_sum", "e_th", "loss",
-             "latency_steps", "outages"} | LinkParams.field_names(),
-    "energy": set(EnergyModel.__dataclass_fields__),
-    "obstacles": None,
-    "teaching": TeachingParams.field_names(),
-    "safety": SafetyParams.field_names(),
-    "sensor": SensorParams.field_names(),
-    "shield": ShieldParams.field_names(),
+#: Scenario table -> the declared classes whose fields are its keys (each field declared once).
+TABLES: dict[str, tuple[type, ...]] = {
+    "simulation": (SimulationSpec,),
+    "network": (NetworkParams, NetworkConfig),
+    "link": (LinkSpec, LinkFaults, LinkParams),
+    "energy": (EnergyModel,),
+    "teaching": (TeachingParams,),
+    "safety": (SafetyParams,),
+    "sensor": (SensorParams,),
+    "shield": (ShieldParams,),
 }
+#: Tables whose declaration depends on their ``kind``.
+KIND_TABLES: dict[str, dict[str, type]] = {"plant": PLANT_SPECS, "controller": CONTROLLER_SPECS}
+#: Every top-level key of a scenario.
+SECTIONS = ("name", "description", "plant", "controller", "obstacles", *TABLES)
 
 
 @dataclass(frozen=True)
@@ -149,142 +155,107 @@ def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
     return raw
 
 
-def _number(sec: str, key: str, v, *, positive=False, integer=False) -> float:
-    ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-    if integer:
-        ok = ok and float(v).is_integer()
-    if not ok or (positive and v <= 0):
-        what = "an integer" if integer else "a number"
-        raise NeuroedgeError(f"{sec}.{key} must be {what}{' > 0' if positive else ''}, got {v!r}")
-    return int(v) if integer else float(v)
+def _split(sec: str, table) -> list[dict]:
+    """A table's keys, one dict per declared class of :data:`TABLES`; unknown keys rejected."""
+    if not isinstance(table, dict):
+        raise NeuroedgeError(f"scenario section [{sec}] must be a table")
+    classes = TABLES[sec]
+    parts: list[dict] = [{} for _ in classes]
+    for key, value in table.items():
+        for cls, part in zip(classes, parts, strict=True):
+            if key in cls.field_names():
+                part[key] = value
+                break
+        else:
+            raise NeuroedgeError(f"unknown scenario key '{sec}.{key}'")
+    return parts
+
+
+def _check_run_length(faults: LinkFaults, dt: float, duration: float, n_steps: int) -> None:
+    """Faults that cannot act within the run are mistakes: say so."""
+    if faults.latency_steps >= n_steps:
+        raise NeuroedgeError(
+            f"link.latency_steps = {faults.latency_steps} is not shorter than the run "
+            f"({n_steps} steps): no u from the cloud would ever arrive")
+    for t0, t1 in faults.outages:
+        if t0 >= duration:
+            raise NeuroedgeError(
+                f"link.outages window [{t0:g}, {t1:g}] starts at or after the end of the run "
+                f"({duration:g} s)")
 
 
 def from_dict(raw: dict) -> Scenario:
-    """Validate a scenario dictionary (as read from TOML)."""
-    for key, value in raw.items():
+    """Validate a scenario dictionary (as read from TOML): every table, every key.
+
+    Parameters
+    ----------
+    raw : dict
+        The scenario's tables.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    NeuroedgeError
+        The first bad key or value, named ``section.key``.
+    """
+    if not isinstance(raw, dict):
+        raise NeuroedgeError("a scenario must be a table of tables")
+    for key in raw:
         if key not in SECTIONS:
             raise NeuroedgeError(f"unknown scenario key {key!r}")
-        allowed = SECTIONS[key]
-        if allowed is not None:
-            if not isinstance(value, dict):
-                raise NeuroedgeError(f"scenario section [{key}] must be a table")
-            for sub in value:
-                if sub not in allowed:
-                    raise NeuroedgeError(f"unknown scenario key '{key}.{sub}'")
     for req in ("name", "plant", "controller", "simulation", "network", "link"):
         if req not in raw:
             raise NeuroedgeError(f"scenario is missing [{req}]" if req != "name" else
                                  "scenario is missing 'name'")
-    sim = raw["simulation"]
-    for req in ("dt", "duration"):
-        if req not in sim:
-            raise NeuroedgeError(f"simulation.{req} is required")
-    dt = _number("simulation", "dt", sim["dt"], positive=True)
-    duration = _number("simulation", "duration", sim["duration"], positive=True)
-    if duration < dt:
-        raise NeuroedgeError(f"simulation.duration ({duration}) is shorter than dt ({dt})")
-    cloud = sim.get("cloud", "model")
-    if cloud not in CLOUD_MODES:
-        raise NeuroedgeError(f"simulation.cloud must be one of {CLOUD_MODES}, got {cloud!r}")
-
-    net_table = dict(raw["network"])
-    network_config = net_table.pop("config", "manual")
-    if network_config not in NETWORK_CONFIGS:
-        raise NeuroedgeError(
-            f"network.config must be one of {NETWORK_CONFIGS}, got {network_config!r}")
-    network = _params(NetworkParams, "network", net_table, ("state_scale", "k_anneal"))
-
-    link = raw["link"]
-    schedule = Schedule.parse(
-        link.get("schedule", "seed"),
-        _number("link", "first_steps", link.get("first_steps", 50), positive=True, integer=True),
-        _number("link", "check_every", link.get("check_every", 50), positive=True, integer=True),
-        link.get("check", "predictive"),
-        link.get("check_sum", 10.0),
-    )
-    e_th = link.get("e_th", [0.1])
-    e_th = (e_th,) if isinstance(e_th, int | float) else tuple(e_th)
-    e_th = tuple(_number("link", "e_th", v, positive=True) for v in e_th)
-    outages = link.get("outages", [])
-    if not isinstance(outages, list) or not all(isinstance(w, list) for w in outages):
-        raise NeuroedgeError(f"link.outages must be a list of [t0, t1] pairs, got {outages!r}")
-    faults = LinkFaults(
-        loss=link.get("loss", 0.0),
-        latency_steps=link.get("latency_steps", 0),
-        outages=tuple(_numbers("link", "outages", w) for w in outages),
-    )
-    try:
-        link_params = LinkParams.from_table(link)
-    except (TypeError, ValueError) as exc:
-        raise NeuroedgeError(str(exc)) from None
-    energy = _params(EnergyModel, "energy", raw.get("energy", {}))
-    for k, v in energy.as_dict().items():
-        _number("energy", k, v, positive=True)
-
-    plant = raw["plant"]
-    if not isinstance(plant, dict) or "x0" not in plant:
-        raise NeuroedgeError("plant.x0 is required")
-    x0 = np.asarray(plant["x0"], dtype=float) if _is_numeric_list(plant["x0"]) else None
-    if x0 is None or not np.all(np.isfinite(x0)):
-        raise NeuroedgeError(f"plant.x0 must be a list of finite numbers, got {plant['x0']!r}")
-    teaching = _params(TeachingParams, "teaching", raw.get("teaching", {}),
-                       ("state_range", "probe_freqs"))
-    sensor = _params(SensorParams, "sensor", raw["sensor"]) if "sensor" in raw else None
-    shield = _params(ShieldParams, "shield", raw["shield"]) if "shield" in raw else None
+    if not isinstance(raw["name"], str) or not raw["name"]:
+        raise NeuroedgeError(f"name must be a non-empty string, got {raw['name']!r}")
+    (sim_t,) = _split("simulation", raw["simulation"])
+    sim = SimulationSpec(**sim_t)
+    n_steps = int(round(sim.duration / sim.dt))
+    net_t, cfg_t = _split("network", raw["network"])
+    network_config = NetworkConfig(**cfg_t).config
+    network = NetworkParams(**net_t)
+    sched_t, fault_t, proto_t = _split("link", raw["link"])
+    link = LinkSpec(**sched_t)
+    schedule = Schedule.parse(link.schedule, link.first_steps, link.check_every, link.check,
+                              link.check_sum)
+    faults = LinkFaults(**fault_t)
+    link_params = LinkParams(**proto_t)
+    _check_run_length(faults, sim.dt, sim.duration, n_steps)
+    (energy_t,) = _split("energy", raw.get("energy", {}))
+    energy = EnergyModel(**energy_t)
+    (teach_t,) = _split("teaching", raw.get("teaching", {}))
+    teaching = TeachingParams(**teach_t)
+    (safety_t,) = _split("safety", raw.get("safety", {}))
+    safety = SafetyParams(**safety_t)
+    sensor = SensorParams(**_split("sensor", raw["sensor"])[0]) if "sensor" in raw else None
+    shield = ShieldParams(**_split("shield", raw["shield"])[0]) if "shield" in raw else None
+    plant = check_plant(raw["plant"])
+    check_controller(raw["controller"], None if plant is None else plant.dims)
     obstacles = raw.get("obstacles", [])
-    if not isinstance(obstacles, list):
-        raise NeuroedgeError(f"obstacles must be a list of [[obstacles]] tables, got {obstacles!r}")
-    if not isinstance(raw["controller"], dict):
-        raise NeuroedgeError("scenario section [controller] must be a table")
+    check_obstacles(obstacles)
     return Scenario(
-        name=str(raw["name"]),
+        name=raw["name"],
         description=str(raw.get("description", "")),
-        plant=dict(plant),
+        plant=dict(raw["plant"]),
         controller=dict(raw["controller"]),
-        dt=dt,
-        duration=duration,
-        cloud=cloud,
+        dt=sim.dt,
+        duration=sim.duration,
+        cloud=sim.cloud,
         network=network,
         schedule=schedule,
-        e_th=e_th,
+        e_th=link.e_th,
         faults=faults,
         energy=energy,
         obstacles=list(obstacles),
         teaching=teaching,
-        safety=_params(SafetyParams, "safety", raw.get("safety", {})),
+        safety=safety,
         sensor=sensor,
         shield=shield,
         network_config=network_config,
         link=link_params,
         raw=copy.deepcopy(raw),
     )
-
-
-def _params(cls, sec: str, table: dict, list_keys: tuple[str, ...] = ()):
-    """Build a validated parameter dataclass from a scenario table; list fields become tuples
-    of finite numbers; any error names the section."""
-    table = dict(table)
-    for key in list_keys:
-        if table.get(key) is not None:
-            table[key] = _numbers(sec, key, table[key])
-    try:
-        return cls(**table)
-    except (TypeError, ValueError) as exc:
-        raise NeuroedgeError(f"{sec}: {exc}") from None
-
-
-def _numbers(sec: str, key: str, v) -> tuple[float, ...]:
-    """A list of finite numbers, or a one-line error naming the field."""
-    if not isinstance(v, list | tuple) or not all(
-            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-            for x in v):
-        raise NeuroedgeError(f"{sec}.{key} must be a list of finite numbers, got {v!r}")
-    return tuple(float(x) for x in v)
-
-
-def _is_numeric_list(v) -> bool:
-    try:
-        arr = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        return False
-    return arr.ndim == 1 and arr.size > 0

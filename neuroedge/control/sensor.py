@@ -25,57 +25,34 @@ noise 0.05 m and velocity noise 0.01 m/s (1 sigma, per axis), noise drawn from t
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
+from neuroedge._checks import Flag, Number, param, spec
 from neuroedge.errors import NeuroedgeError
 
 
-@dataclass(frozen=True)
+@spec("sensor")
 class SensorParams:
-    """The scenario's ``[sensor]`` table: the edge's obstacle sensor.
+    """The scenario's ``[sensor]`` table: the edge's obstacle sensor."""
 
-    Parameters
-    ----------
-    range_m : float
-        An obstacle is seen when its centre lies within this distance of the chaser (m), > 0.
-    rate_hz : float
-        Samples per second, > 0; the sample period is rounded to a whole number of control
-        steps (at least one).
-    noise_pos_m : float
-        Standard deviation of each axis of the measured relative position (m), >= 0.
-    noise_vel_mps : float
-        Standard deviation of each axis of the measured relative velocity (m/s), >= 0.
-    features : bool
-        Learned avoidance: feed the network's state basis the obstacle-relative features of
-        :func:`obstacle_features` beside the plant state, and (with the rehearsal design)
-        rehearse episodes with random obstacles (:mod:`neuroedge.sim.avoidance`).
-    feature_length_m, feature_vel_mps : float
-        ``L`` and ``s_v`` of :func:`obstacle_features`, > 0.
-    """
-
-    range_m: float = 50.0
-    rate_hz: float = 10.0
-    noise_pos_m: float = 0.05
-    noise_vel_mps: float = 0.01
-    features: bool = False
-    feature_length_m: float = 10.0
-    feature_vel_mps: float = 1.0
-
-    def __post_init__(self):
-        if not isinstance(self.features, bool):
-            raise NeuroedgeError(f"sensor.features must be true or false, got {self.features!r}")
-        for name in ("range_m", "rate_hz", "feature_length_m", "feature_vel_mps"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and not isinstance(v, bool)
-                    and math.isfinite(v) and v > 0):
-                raise NeuroedgeError(f"sensor.{name} must be a number > 0, got {v!r}")
-        for name in ("noise_pos_m", "noise_vel_mps"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and not isinstance(v, bool)
-                    and math.isfinite(v) and v >= 0):
-                raise NeuroedgeError(f"sensor.{name} must be a number >= 0, got {v!r}")
+    range_m: Number = param(
+        50.0, "An obstacle is seen when its centre lies within this distance of the chaser "
+        "(m).", gt=0)
+    rate_hz: Number = param(
+        10.0, "Samples per second; the sample period is rounded to a whole number of control "
+        "steps (at least one).", gt=0)
+    noise_pos_m: Number = param(
+        0.05, "Standard deviation of each axis of the measured relative position (m).", ge=0)
+    noise_vel_mps: Number = param(
+        0.01, "Standard deviation of each axis of the measured relative velocity (m/s).", ge=0)
+    features: Flag = param(
+        False, "Learned avoidance: feed the network's state basis the obstacle-relative "
+        "features of :func:`obstacle_features` beside the plant state, and (with the rehearsal "
+        "design) rehearse episodes with random obstacles (:mod:`neuroedge.sim.avoidance`).")
+    feature_length_m: Number = param(10.0, "``L`` of :func:`obstacle_features`.", gt=0)
+    feature_vel_mps: Number = param(1.0, "``s_v`` of :func:`obstacle_features`.", gt=0)
 
     def period_steps(self, dt: float) -> int:
         """Control steps between two samples (at least 1).
@@ -91,14 +68,6 @@ class SensorParams:
         """
         return max(1, int(round(1.0 / (self.rate_hz * dt))))
 
-    @classmethod
-    def field_names(cls) -> set[str]:
-        """Names of the ``[sensor]`` keys."""
-        return {f.name for f in fields(cls)}
-
-    def to_dict(self) -> dict:
-        """The parameters as a plain dictionary."""
-        return asdict(self)
 
 
 @dataclass

@@ -51,82 +51,39 @@ a generic solver's arithmetic, not a measurement.
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import asdict, dataclass, fields
+from typing import Literal
 
 import numpy as np
 from numba import njit
 
+from neuroedge._checks import Flag, Integer, Number, param, spec
 from neuroedge.errors import NeuroedgeError
 
 METHODS = ("projection", "osqp")
 """Accepted values of ``method`` in :class:`ShieldParams`."""
 
 
-@dataclass(frozen=True)
+@spec("shield")
 class ShieldParams:
-    """The scenario's ``[shield]`` table: the safety filter on the edge's output.
+    """The scenario's ``[shield]`` table: the safety filter on the edge's output."""
 
-    Parameters
-    ----------
-    enabled : bool
-        Whether the shield filters the edge's output (a ``[shield]`` table turns it on).
-    method : {"projection", "osqp"}
-        Closed-form projection for one sphere, or the CBF-QP with OSQP.
-    alpha1, alpha2 : float
-        HOCBF rates (1/s), > 0, with ``(alpha1 + alpha2) dt < 1``.
-    margin : float
-        Added to every keep-out radius (m), >= 0: absorbs sensor noise, the constant-velocity
-        extrapolation between samples and the sampled-data error.
-    u_max : float or None
-        Box bound on each thrust component (m/s^2); None: unbounded.
-    max_tracks : int
-        Obstacle rows of the QP (osqp), >= 1.
-    active_tol : float
-        A step counts as an intervention when ``max|u - u_hat| > active_tol`` (m/s^2).
-    """
-
-    enabled: bool = True
-    method: str = "projection"
-    alpha1: float = 0.12
-    alpha2: float = 0.27
-    margin: float = 0.3
-    u_max: float | None = None
-    max_tracks: int = 4
-    active_tol: float = 1e-7
-
-    def __post_init__(self):
-        def bad(name, why):
-            raise NeuroedgeError(f"shield.{name} {why}")
-
-        if not isinstance(self.enabled, bool):
-            bad("enabled", f"must be true or false, got {self.enabled!r}")
-        if self.method not in METHODS:
-            bad("method", f"must be one of {METHODS}, got {self.method!r}")
-        for name in ("alpha1", "alpha2", "active_tol"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and not isinstance(v, bool)
-                    and math.isfinite(v) and v > 0):
-                bad(name, f"must be a number > 0, got {v!r}")
-        if not (isinstance(self.margin, int | float) and math.isfinite(self.margin)
-                and self.margin >= 0):
-            bad("margin", f"must be a number >= 0, got {self.margin!r}")
-        if self.u_max is not None and not (isinstance(self.u_max, int | float)
-                                           and math.isfinite(self.u_max) and self.u_max > 0):
-            bad("u_max", f"must be a number > 0, got {self.u_max!r}")
-        if not isinstance(self.max_tracks, int) or isinstance(self.max_tracks, bool) \
-                or self.max_tracks < 1:
-            bad("max_tracks", f"must be a positive integer, got {self.max_tracks!r}")
-
-    @classmethod
-    def field_names(cls) -> set[str]:
-        """Names of the ``[shield]`` keys."""
-        return {f.name for f in fields(cls)}
-
-    def to_dict(self) -> dict:
-        """The parameters as a plain dictionary."""
-        return asdict(self)
+    enabled: Flag = param(
+        True, "Whether the shield filters the edge's output (a ``[shield]`` table turns it "
+        "on).")
+    method: Literal[METHODS] = param(
+        "projection", "Closed-form projection for one sphere, or the CBF-QP with OSQP.")
+    alpha1: Number = param(0.12, "HOCBF rate (1/s), with ``(alpha1 + alpha2) dt < 1``.", gt=0)
+    alpha2: Number = param(0.27, "HOCBF rate (1/s), with ``(alpha1 + alpha2) dt < 1``.", gt=0)
+    margin: Number = param(
+        0.3, "Added to every keep-out radius (m): absorbs sensor noise, the constant-velocity "
+        "extrapolation between samples and the sampled-data error.", ge=0)
+    u_max: Number | None = param(
+        None, "Box bound on each thrust component (m/s^2); None: unbounded.", gt=0)
+    max_tracks: Integer = param(4, "Obstacle rows of the QP (osqp).", ge=1)
+    active_tol: Number = param(
+        1e-7, "A step counts as an intervention when ``max|u - u_hat| > active_tol`` "
+        "(m/s^2).", gt=0)
 
 
 @njit(cache=True)

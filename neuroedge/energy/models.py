@@ -16,26 +16,30 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
+
+from neuroedge._checks import Number, param, spec
 
 
-@dataclass(frozen=True)
+@spec("energy")
 class EnergyModel:
-    """Energy figures (pJ unless said)."""
+    """Energy figures (pJ unless said), the scenario's ``[energy]`` table."""
 
-    pJ_per_spike: float = 23.6
-    loihi_syn_spike_op: float = 23.6
-    loihi_syn_update: float = 120.0
-    loihi_neuron_inactive: float = 52.0
-    loihi_neuron_active: float = 81.0
-    loihi_tile_spike: float = 1.7
-    fp32_mult: float = 3.7
-    fp32_add: float = 0.9
-    fp32_mac: float = 4.6
-    tanh_macs: float = 10.0
-    radio_J_per_bit: float = 5e-8
+    pJ_per_spike: Number = param(23.6, "Energy of one spike (seed section 4.1).", gt=0)
+    loihi_syn_spike_op: Number = param(23.6, "Loihi synaptic spike op.", gt=0)
+    loihi_syn_update: Number = param(120.0, "Loihi synaptic update.", gt=0)
+    loihi_neuron_inactive: Number = param(52.0, "Loihi neuron update, inactive.", gt=0)
+    loihi_neuron_active: Number = param(81.0, "Loihi neuron update, active (it spiked).",
+                                        gt=0)
+    loihi_tile_spike: Number = param(1.7, "Loihi within-tile spike.", gt=0)
+    fp32_mult: Number = param(3.7, "fp32 multiply (Horowitz 2014, 45 nm).", gt=0)
+    fp32_add: Number = param(0.9, "fp32 add (Horowitz 2014, 45 nm).", gt=0)
+    fp32_mac: Number = param(4.6, "fp32 multiply-accumulate.", gt=0)
+    tanh_macs: Number = param(10.0, "A tanh counted as this many MACs.", gt=0)
+    radio_J_per_bit: Number = param(5e-8, "Radio energy per bit (J/bit).", gt=0)
 
     def as_dict(self) -> dict:
+        """The figures as a plain dictionary."""
         return asdict(self)
 
 

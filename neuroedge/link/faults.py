@@ -3,44 +3,40 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+from pydantic import BeforeValidator
 
-from neuroedge.errors import NeuroedgeError
+from neuroedge._checks import Integer, Number, param, spec
 
 
-@dataclass(frozen=True)
+def _windows(v):
+    """``outages``: a list of ``[t0, t1]`` pairs of finite times with ``0 <= t0 <= t1``."""
+    if isinstance(v, str | bytes | dict) or not hasattr(v, "__iter__"):
+        raise ValueError("must be a list of [t0, t1] pairs")
+    out = []
+    for w in v:
+        ts = tuple(w) if isinstance(w, list | tuple) else ()
+        if (len(ts) != 2 or any(isinstance(t, bool) or not isinstance(t, int | float)
+                                for t in ts)
+                or not all(math.isfinite(t) for t in ts) or ts[1] < ts[0] or ts[0] < 0):
+            raise ValueError(f"entries must be [t0, t1] with 0 <= t0 <= t1 (s), not {w!r}")
+        out.append((float(ts[0]), float(ts[1])))
+    return tuple(out)
+
+
+@spec("link")
 class LinkFaults:
-    """Fault model of a link.
+    """Fault model of a link (the fault keys of the scenario's ``[link]`` table)."""
 
-    Parameters
-    ----------
-    loss : float
-        Probability that any one message is lost, in [0, 1).
-    latency_steps : int
-        One-way delay of the cloud's ``u`` in control steps (the edge is taught with a stale u).
-    outages : tuple of (t0, t1)
-        Windows (s) in which every message is lost, both ways.
-    """
-
-    loss: float = 0.0
-    latency_steps: int = 0
-    outages: tuple[tuple[float, float], ...] = ()
-
-    def __post_init__(self):
-        if not (isinstance(self.loss, int | float) and 0 <= self.loss < 1):
-            raise NeuroedgeError(f"link.loss must be in [0, 1), got {self.loss!r}")
-        if not isinstance(self.latency_steps, int) or self.latency_steps < 0:
-            raise NeuroedgeError(
-                f"link.latency_steps must be an integer >= 0, got {self.latency_steps!r}"
-            )
-        out = []
-        for w in self.outages:
-            if len(w) != 2 or not all(math.isfinite(float(v)) for v in w) or w[1] < w[0]:
-                raise NeuroedgeError(f"link.outages entries must be [t0, t1], got {w!r}")
-            out.append((float(w[0]), float(w[1])))
-        object.__setattr__(self, "outages", tuple(out))
+    loss: Number = param(0.0, "Probability that any one message is lost, in [0, 1).",
+                         ge=0, lt=1)
+    latency_steps: Integer = param(
+        0, "One-way delay of the cloud's ``u`` in control steps (the edge is taught with a "
+        "stale u).", ge=0)
+    outages: Annotated[tuple[tuple[float, float], ...], BeforeValidator(_windows)] = param(
+        (), "Windows ``[t0, t1]`` (s) in which every message is lost, both ways.")
 
     def lost(self, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Which of the messages sent at times ``t`` are lost."""

@@ -16,7 +16,16 @@ import numpy as np
 
 from neuroedge._checks import as_vector
 from neuroedge.config.scenario import Scenario
-from neuroedge.config.specs import TeachingParams
+from neuroedge.config.specs import (
+    EXTRA_PLANT_KEYS,
+    CWPlantSpec,
+    LTIPlantSpec,
+    TeachingParams,
+    check_controller,
+    check_obstacles,
+    check_plant,
+    weight_matrix,
+)
 from neuroedge.control import LQRController
 from neuroedge.control.apf import PotentialFieldController
 from neuroedge.control.autoconfig import autoconfigure, config_floats
@@ -31,54 +40,16 @@ from neuroedge.plants.cw import CWPlant, mean_motion
 from neuroedge.sim.avoidance import augmented_params
 from neuroedge.snn import NetworkParams
 
-PLANT_KEYS = {
-    "lti": {"kind", "A", "B", "x0"},
-    "cw": {"kind", "x0", "variant", "mu_earth_km3s2", "radius_km"},
-}
-CONTROLLER_KEYS = {
-    "lqr": {"kind", "Q", "R"},
-    "cbf": {"kind", "Q", "R", "alpha1", "alpha2", "margin", "u_max", "solver"},
-    "apf": {"kind", "Q", "R", "gain", "influence_radius", "u_max"},
-}
-OBSTACLE_KEYS = {"center", "radius", "velocity", "motion"}
-
-
-def _check_keys(section: str, d: dict, allowed: set[str]) -> None:
-    for key in d:
-        if key not in allowed:
-            raise NeuroedgeError(f"unknown scenario key '{section}.{key}'")
-
-
-def _weight(name: str, v, n: int) -> np.ndarray:
-    """A weight matrix given as a matrix, a diagonal list or a scalar (times identity)."""
-    try:
-        arr = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise NeuroedgeError(f"{name} must be a number, a list or a matrix of numbers, got "
-                             f"{v!r}") from None
-    if not np.all(np.isfinite(arr)):
-        raise NeuroedgeError(f"{name} contains NaN or inf")
-    if arr.ndim == 0:
-        return float(arr) * np.eye(n)
-    if arr.ndim == 1:
-        if arr.size != n:
-            raise NeuroedgeError(f"{name} diagonal has {arr.size} entries, expected {n}")
-        return np.diag(arr)
-    if arr.shape != (n, n):
-        raise NeuroedgeError(f"{name} has shape {arr.shape}, expected ({n}, {n})")
-    return arr
-
 
 def _cw_plant(plant: dict, dt: float) -> CWPlant:
-    n = mean_motion(plant.get("mu_earth_km3s2", 398600.0), plant.get("radius_km", 6771.0))
-    return CWPlant(dt=dt, x0=plant["x0"], n=n, variant=plant.get("variant", "hill"))
+    p = CWPlantSpec(**plant)
+    return CWPlant(dt=dt, x0=p.x0, n=mean_motion(p.mu_earth_km3s2, p.radius_km),
+                   variant=p.variant)
 
 
 def _lti_plant(plant: dict, dt: float) -> LTIPlant:
-    for req in ("A", "B"):
-        if req not in plant:
-            raise NeuroedgeError(f"plant.{req} is required for kind 'lti'")
-    return LTIPlant(plant["A"], plant["B"], dt=dt, x0=plant["x0"])
+    p = LTIPlantSpec(**plant)
+    return LTIPlant(p.A, p.B, dt=dt, x0=p.x0)
 
 
 #: ``kind -> builder(table, dt)`` of the scenario's ``[plant]``.
@@ -95,10 +66,11 @@ def register_plant(kind: str, builder: Callable, keys: set[str]) -> None:
     builder : callable
         ``builder(table, dt) -> plant``.
     keys : set of str
-        The keys its ``[plant]`` table may hold (``kind`` and ``x0`` are added).
+        The keys its ``[plant]`` table may hold (``kind`` and ``x0`` are added); checked when
+        a scenario loads.
     """
     PLANTS[kind] = builder
-    PLANT_KEYS[kind] = set(keys) | {"kind", "x0"}
+    EXTRA_PLANT_KEYS[kind] = set(keys) | {"kind", "x0"}
 
 
 def free_kinds(*kinds: str) -> None:
@@ -130,31 +102,14 @@ def build_plant(plant: dict, dt: float) -> LTIPlant:
     LTIPlant
         The plant (a :class:`~neuroedge.plants.cw.CWPlant` for ``kind = "cw"``).
     """
-    kind = plant.get("kind", "lti")
-    if kind not in PLANTS:
-        raise NeuroedgeError(f"plant.kind must be one of {tuple(PLANTS)}, got {kind!r}")
-    _check_keys("plant", plant, PLANT_KEYS[kind])
-    return PLANTS[kind](plant, dt)
+    check_plant(plant)
+    return PLANTS[plant.get("kind", "lti")](plant, dt)
 
 
 def build_obstacles(obstacles: list, plant) -> list[SphereObstacle]:
     """The scenario's ``[[obstacles]]``: keep-out spheres (static, linear or CW drift)."""
-    out = []
-    for i, ob in enumerate(obstacles):
-        if not isinstance(ob, dict):
-            raise NeuroedgeError(f"obstacles[{i}] must be a table")
-        for key in ob:
-            if key not in OBSTACLE_KEYS:
-                raise NeuroedgeError(f"unknown scenario key 'obstacles[{i}].{key}'")
-        for req in ("center", "radius"):
-            if req not in ob:
-                raise NeuroedgeError(f"obstacles[{i}].{req} is required")
-        try:
-            out.append(SphereObstacle(ob["center"], ob["radius"], ob.get("velocity", (0, 0, 0)),
-                                      ob.get("motion", "linear"), getattr(plant, "n", None)))
-        except NeuroedgeError as exc:
-            raise NeuroedgeError(f"obstacles[{i}]: {exc}") from None
-    return out
+    return [SphereObstacle(ob.center, ob.radius, ob.velocity, ob.motion, getattr(plant, "n", None))
+            for ob in check_obstacles(obstacles)]
 
 
 def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
@@ -165,14 +120,10 @@ def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
     LQR plus an artificial potential field (no guarantee).
     """
     kind = controller.get("kind", "lqr")
-    if kind not in CONTROLLER_KEYS:
-        raise NeuroedgeError(
-            f"controller.kind must be one of {tuple(CONTROLLER_KEYS)}, got {kind!r}"
-        )
-    _check_keys("controller", controller, CONTROLLER_KEYS[kind])
     n, m = plant.n_states, plant.n_inputs
-    Q = _weight("controller.Q", controller.get("Q", 1.0), n)
-    R = _weight("controller.R", controller.get("R", 1.0), m)
+    ctl = check_controller(controller, (n, m))
+    Q = weight_matrix("controller.Q", ctl.Q, n)
+    R = weight_matrix("controller.R", ctl.R, m)
     lqr = LQRController(plant.A, plant.B, Q, R)
     if kind == "lqr":
         return lqr
@@ -181,16 +132,11 @@ def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
     try:
         if kind == "cbf":
             return CBFSafetyFilter(
-                lqr, list(obstacles), plant.A, plant.B, plant.dt,
-                alpha1=controller.get("alpha1", 0.12), alpha2=controller.get("alpha2", 0.27),
-                u_max=controller.get("u_max"), solver=controller.get("solver", "osqp"),
-                margin=controller.get("margin", 0.0),
-            )
+                lqr, list(obstacles), plant.A, plant.B, plant.dt, alpha1=ctl.alpha1,
+                alpha2=ctl.alpha2, u_max=ctl.u_max, solver=ctl.solver, margin=ctl.margin)
         return PotentialFieldController(
-            lqr, list(obstacles), gain=controller.get("gain", 0.05),
-            influence_radius=controller.get("influence_radius", 10.0),
-            u_max=controller.get("u_max"),
-        )
+            lqr, list(obstacles), gain=ctl.gain, influence_radius=ctl.influence_radius,
+            u_max=ctl.u_max)
     except NeuroedgeError as exc:
         raise NeuroedgeError(f"controller: {exc}") from None
 

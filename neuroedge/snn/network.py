@@ -7,10 +7,12 @@ the compiled kernel that steps it (:class:`EdgeNetwork`, :mod:`neuroedge.snn.ker
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import AfterValidator, BeforeValidator
 
+from neuroedge._checks import Integer, Number, Numbers, param, spec
 from neuroedge.errors import NeuroedgeError
 from neuroedge.snn import event as EV
 from neuroedge.snn import kernel as K
@@ -23,140 +25,103 @@ SCHEMES = ("substep", "seed-literal")
 INTEGRATORS = ("substep", "event")
 
 
-@dataclass(frozen=True)
+def _positive_entries(v):
+    if v is not None and not all(x > 0 for x in v):
+        raise ValueError("entries must be > 0")
+    return v
+
+
+def _increment(v):
+    """``spike_increment``: ``"dt"`` or a number > 0."""
+    if v == "dt" and isinstance(v, str):
+        return v
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating) \
+            or not (math.isfinite(v) and v > 0):
+        raise ValueError("must be 'dt' or a number > 0")
+    return float(v)
+
+
+def _window(v):
+    """``k_anneal``: ``[t0, t1]`` with ``t0 <= t1``."""
+    ts = tuple(v) if isinstance(v, list | tuple) else ()
+    if len(ts) != 2 or any(isinstance(t, bool) or not isinstance(t, int | float) for t in ts) \
+            or not all(math.isfinite(t) for t in ts) or ts[1] < ts[0]:
+        raise ValueError("must be [t0, t1] with t0 <= t1")
+    return (float(ts[0]), float(ts[1]))
+
+
+@spec("network")
 class NetworkParams:
-    """Parameters of the edge network (seed section 3.1, Tables 1-2; SPEC.md section 2).
+    """Parameters of the edge network (seed section 3.1, Tables 1-2; SPEC.md section 2)."""
 
-    Parameters
-    ----------
-    N : int
-        Number of LIF neurons.
-    n_basis : int or None
-        Number of dendritic basis functions ``Nb`` (columns of ``Omega_s``); None: ``N``.
-    lam : float
-        Leak rate lambda of ``V`` and ``r`` (1/s), eq. (2), (9).
-    mu, nu : float
-        Quadratic and linear spike costs, eq. (3), (5); ``Omega_f = D^T D + mu I``.
-    k : float
-        Gain of the error feedback ``k D^T e``, eq. (9).
-    eta : float
-        Learning rate of the slow weights, eq. (10).
-    decoder : {"gaussian", "fixed-norm"}
-        ``gaussian``: entries of ``D`` drawn from N(0, ``decoder_var``) (the seed's "covariance").
-        ``fixed-norm``: every column ``D_i`` has norm ``decoder_norm`` and a random direction
-        (random sign when m = 1).
-    decoder_var, decoder_norm : float
-        See ``decoder``. ``|D_i| * spike_increment * output_scale`` is the step a spike moves
-        ``u_hat`` by: it sets the quantisation floor (rms error ~ 0.3-0.4 of it).
-    substeps : int
-        Network sub-steps per control step (default 10: 1 ms at dt = 10 ms). ``k h`` must stay
-        well below 1 for the feedback loop to be stable.
-    spike_rule : {"one", "greedy", "all"}
-        ``one`` (default): at most one spike per sub-step, the neuron furthest above threshold
-        (Boerlin et al. 2013). ``greedy``: the neuron furthest above threshold fires, its reset
-        is applied, and the choice repeats until none is above threshold (no rate limit; each
-        spike still lowers the cost). ``all``: every neuron above threshold fires at once
-        (overshoots and "ping-pongs" when several share a direction).
-    spike_increment : float or "dt"
-        What one spike adds to ``r_i``: 1 (delta spikes) or ``"dt"``, the control step (the seed
-        authors' 0/1 spike held over a step). Thresholds follow: eq. (5) generalised to an
-        increment ``a`` is ``T_i = (a |D_i|^2 + nu + a mu) / 2`` (a spike fires only if it
-        lowers the cost (3)).
-    scheme : {"substep", "seed-literal"}
-        ``seed-literal`` forces one Euler step per control step and ``spike_rule = "all"``: the
-        seed's scheme, kept to show its behaviour (with k = 500, k dt = 5 it is unstable).
-    integrator : {"substep", "event"}
-        ``substep`` (default): :func:`kernel.run_steps`, ``substeps`` sub-steps per control step
-        with ``spike_rule``. ``event``: :func:`event.run_events`, exact between spikes (the
-        closed form of eq. (2), (9), (10) with the basis held over a control step), each spike
-        at its threshold-crossing time; the first neuron to cross fires and its fast reset is
-        applied at that instant (``substeps`` and ``spike_rule`` are then unused). Needs
-        ``basis_input = "state"`` and ``scheme = "substep"``. See docs/integrators.md.
-    basis_input : {"rate", "state"}
-        ``rate``: ``psi = tanh(M^T r + theta)`` (the seed). ``state``: ``psi = tanh(W_x^T
-        (x / x_s) + theta)`` from the plant's measured state (never K, A or B).
-    basis_gain_var, basis_bias_var : float
-        Variances of the entries of ``M`` (or ``W_x``) and of ``theta``.
-    state_scale : tuple of float or None
-        ``x_s`` (state mode); None: ones.
-    output_scale : float
-        ``u_s``: the network encodes ``u / u_s``.
-    k_anneal : tuple (t0, t1) or None
-        Ramp ``k`` linearly from its value at ``t0`` to 0 at ``t1`` (s); 0 after.
-    seed : int
-        Seed of the random decoder, basis and faults.
-    """
-
-    N: int = 30
-    n_basis: int | None = None
-    lam: float = 1e-3
-    mu: float = 1e-3
-    nu: float = 1e-3
-    k: float = 500.0
-    eta: float = 1e-3
-    decoder: str = "gaussian"
-    decoder_var: float = 10.0
-    decoder_norm: float = 0.1
-    substeps: int = 10
-    spike_rule: str = "one"
-    spike_increment: float | str = "dt"
-    scheme: str = "substep"
-    integrator: str = "substep"
-    basis_input: str = "rate"
-    basis_gain_var: float = 1.0
-    basis_bias_var: float = 1.0
-    state_scale: tuple[float, ...] | None = None
-    output_scale: float = 1.0
-    k_anneal: tuple[float, float] | None = None
-    seed: int = 0
+    N: Integer = param(30, "Number of LIF neurons.", ge=1)
+    n_basis: Integer | None = param(
+        None, "Number of dendritic basis functions ``Nb`` (columns of ``Omega_s``); None: "
+        "``N``.", ge=1)
+    lam: Number = param(1e-3, "Leak rate lambda of ``V`` and ``r`` (1/s), eq. (2), (9).", ge=0)
+    mu: Number = param(1e-3, "Quadratic spike cost, eq. (3), (5); ``Omega_f = D^T D + mu I``.",
+                       ge=0)
+    nu: Number = param(1e-3, "Linear spike cost, eq. (3), (5).", ge=0)
+    k: Number = param(500.0, "Gain of the error feedback ``k D^T e``, eq. (9).", ge=0)
+    eta: Number = param(1e-3, "Learning rate of the slow weights, eq. (10).", ge=0)
+    decoder: Literal[DECODERS] = param(
+        "gaussian", "``gaussian``: entries of ``D`` drawn from N(0, ``decoder_var``) (the seed's "
+        "\"covariance\"). ``fixed-norm``: every column ``D_i`` has norm ``decoder_norm`` and a "
+        "random direction (random sign when m = 1).")
+    decoder_var: Number = param(
+        10.0, "Variance of the entries of ``D`` (``gaussian``). ``|D_i| * spike_increment * "
+        "output_scale`` is the step a spike moves ``u_hat`` by: it sets the quantisation floor "
+        "(rms error ~ 0.3-0.4 of it).", gt=0)
+    decoder_norm: Number = param(0.1, "Norm of every column ``D_i`` (``fixed-norm``).", gt=0)
+    substeps: Integer = param(
+        10, "Network sub-steps per control step (default 10: 1 ms at dt = 10 ms). ``k h`` must "
+        "stay well below 1 for the feedback loop to be stable.", ge=1, le=100_000)
+    spike_rule: Literal[tuple(SPIKE_RULES)] = param(
+        "one", "``one`` (default): at most one spike per sub-step, the neuron furthest above "
+        "threshold (Boerlin et al. 2013). ``greedy``: the neuron furthest above threshold "
+        "fires, its reset is applied, and the choice repeats until none is above threshold "
+        "(no rate limit; each spike still lowers the cost). ``all``: every neuron above "
+        "threshold fires at once (overshoots and \"ping-pongs\" when several share a "
+        "direction).")
+    spike_increment: Annotated[float | Literal["dt"], BeforeValidator(_increment)] = param(
+        "dt", "What one spike adds to ``r_i``: a number (1: delta spikes) or ``\"dt\"``, the "
+        "control step (the seed authors' 0/1 spike held over a step). Thresholds follow: eq. "
+        "(5) generalised to an increment ``a`` is ``T_i = (a |D_i|^2 + nu + a mu) / 2`` (a "
+        "spike fires only if it lowers the cost (3)).")
+    scheme: Literal[SCHEMES] = param(
+        "substep", "``seed-literal`` forces one Euler step per control step and ``spike_rule = "
+        "\"all\"``: the seed's scheme, kept to show its behaviour (with k = 500, k dt = 5 it "
+        "is unstable).")
+    integrator: Literal[INTEGRATORS] = param(
+        "substep", "``substep`` (default): :func:`kernel.run_steps`, ``substeps`` sub-steps per "
+        "control step with ``spike_rule``. ``event``: :func:`event.run_events`, exact between "
+        "spikes (the closed form of eq. (2), (9), (10) with the basis held over a control "
+        "step), each spike at its threshold-crossing time; the first neuron to cross fires "
+        "and its fast reset is applied at that instant (``substeps`` and ``spike_rule`` are "
+        "then unused). Needs ``basis_input = \"state\"`` and ``scheme = \"substep\"``. See "
+        "docs/integrators.md.")
+    basis_input: Literal[tuple(BASIS_INPUTS)] = param(
+        "rate", "``rate``: ``psi = tanh(M^T r + theta)`` (the seed). ``state``: ``psi = "
+        "tanh(W_x^T (x / x_s) + theta)`` from the plant's measured state (never K, A or B).")
+    basis_gain_var: Number = param(1.0, "Variance of the entries of ``M`` (or ``W_x``).", ge=0)
+    basis_bias_var: Number = param(1.0, "Variance of the entries of ``theta``.", ge=0)
+    state_scale: Annotated[Numbers | None, AfterValidator(_positive_entries)] = param(
+        None, "``x_s`` (state mode), one entry > 0 per state; None: ones.")
+    output_scale: Number = param(1.0, "``u_s``: the network encodes ``u / u_s``.", gt=0)
+    k_anneal: Annotated[tuple[float, float] | None, BeforeValidator(_window)] = param(
+        None, "``[t0, t1]``: ramp ``k`` linearly from its value at ``t0`` to 0 at ``t1`` (s); "
+        "0 after. None: no ramp.")
+    seed: Integer = param(0, "Seed of the random decoder, basis and faults.", ge=0,
+                          lt=2**63)
 
     def __post_init__(self):
-        def bad(name, why):
-            raise NeuroedgeError(f"network.{name} {why}")
-
-        if not isinstance(self.N, int) or isinstance(self.N, bool) or self.N < 1:
-            bad("N", f"must be a positive integer, got {self.N!r}")
-        if self.n_basis is not None and (not isinstance(self.n_basis, int) or self.n_basis < 1):
-            bad("n_basis", f"must be a positive integer, got {self.n_basis!r}")
-        for name in ("lam", "mu", "nu", "k", "eta", "basis_gain_var", "basis_bias_var"):
-            v = getattr(self, name)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-                bad(name, f"must be a finite number >= 0, got {v!r}")
-        for name in ("decoder_var", "decoder_norm", "output_scale"):
-            v = getattr(self, name)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                bad(name, f"must be a finite number > 0, got {v!r}")
-        if self.decoder not in DECODERS:
-            bad("decoder", f"must be one of {DECODERS}, got {self.decoder!r}")
-        if not isinstance(self.substeps, int) or self.substeps < 1:
-            bad("substeps", f"must be a positive integer, got {self.substeps!r}")
-        if self.spike_rule not in SPIKE_RULES:
-            bad("spike_rule", f"must be one of {tuple(SPIKE_RULES)}, got {self.spike_rule!r}")
-        if self.spike_increment != "dt" and not (
-            isinstance(self.spike_increment, int | float) and self.spike_increment > 0
-        ):
-            bad("spike_increment", f"must be 'dt' or a number > 0, got {self.spike_increment!r}")
-        if self.scheme not in SCHEMES:
-            bad("scheme", f"must be one of {SCHEMES}, got {self.scheme!r}")
-        if self.basis_input not in BASIS_INPUTS:
-            bad("basis_input", f"must be one of {tuple(BASIS_INPUTS)}, got {self.basis_input!r}")
-        if self.integrator not in INTEGRATORS:
-            bad("integrator", f"must be one of {INTEGRATORS}, got {self.integrator!r}")
         if self.integrator == "event" and self.basis_input != "state":
-            bad("integrator", "'event' needs basis_input = 'state' (the rate basis "
+            raise NeuroedgeError(
+                "network.integrator 'event' needs basis_input = 'state' (the rate basis "
                 "psi = tanh(M^T r + theta) moves between spikes: no closed form)")
         if self.integrator == "event" and self.scheme != "substep":
-            bad("integrator", f"'event' cannot be combined with scheme = {self.scheme!r}")
-        if self.k_anneal is not None:
-            ka = tuple(self.k_anneal)
-            if len(ka) != 2 or not all(isinstance(v, int | float) for v in ka) or ka[1] < ka[0]:
-                bad("k_anneal", f"must be [t0, t1] with t0 <= t1, got {self.k_anneal!r}")
-            object.__setattr__(self, "k_anneal", (float(ka[0]), float(ka[1])))
-        if self.state_scale is not None:
-            xs = tuple(float(v) for v in self.state_scale)
-            if not all(math.isfinite(v) and v > 0 for v in xs):
-                bad("state_scale", f"entries must be finite and > 0, got {self.state_scale!r}")
-            object.__setattr__(self, "state_scale", xs)
+            raise NeuroedgeError(
+                f"network.integrator 'event' cannot be combined with scheme = {self.scheme!r}")
 
     @property
     def nb(self) -> int:
@@ -173,12 +138,6 @@ class NetworkParams:
     def increment(self, dt: float) -> float:
         return float(dt) if self.spike_increment == "dt" else float(self.spike_increment)
 
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def field_names(cls) -> set[str]:
-        return {f.name for f in fields(cls)}
 
 
 class EdgeNetwork:
