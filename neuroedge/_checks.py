@@ -121,6 +121,7 @@ _EXPLAIN = {
     "less_than": "must be < {lt}",
     "literal_error": "must be one of {expected}",
     "missing_argument": "is required",
+    "missing": "is required",
     "too_short": "must have at least {min_length} entries",
     "too_long": "must have at most {max_length} entries",
     "tuple_type": "must be a list",
@@ -163,7 +164,7 @@ def explain(section: str, exc: ValidationError) -> str:
         what = _EXPLAIN[kind].format(**ctx)
     else:
         what = err["msg"][:1].lower() + err["msg"][1:]
-    if kind == "missing_argument":
+    if kind in ("missing_argument", "missing"):
         return f"{where} {what}"
     return f"{where} {what}, got {err.get('input')!r}"
 

@@ -27,10 +27,33 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
 
 
 def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+    text : str
+
+    Returns
+    -------
+    Path
+    """
     return atomic_write(path, lambda p: Path(p).write_text(text))
 
 
 def write_json(path: str | Path, obj) -> Path:
+    """Write ``obj`` as indented JSON to ``path`` atomically (NumPy scalars as floats).
+
+    Parameters
+    ----------
+    path : str or Path
+    obj : object
+        Anything :func:`json.dumps` takes.
+
+    Returns
+    -------
+    Path
+    """
     return write_text(path, json.dumps(obj, indent=2, default=float) + "\n")
 
 
@@ -42,3 +65,46 @@ def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
         return atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, bbox_inches="tight"))
     finally:
         plt.close(fig)
+
+
+def check_output_dir(path: str | Path, what: str = "--out") -> Path:
+    """Check, before anything runs, that ``path`` is (or can become) a writable folder.
+
+    Nothing is created: the nearest existing folder on the way is probed with a temporary file
+    that is removed at once.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder.
+    what : str
+        How the error names it (the option).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    NeuroedgeError
+        ``path`` or one of its parents is a file, or the folder cannot be written.
+    """
+    from neuroedge.errors import NeuroedgeError
+
+    path = Path(path)
+    existing = path
+    while not existing.exists():
+        if existing.parent == existing:
+            break
+        existing = existing.parent
+    if existing.exists() and not existing.is_dir():
+        where = "is a file" if existing == path else f"lies under a file ({existing})"
+        raise NeuroedgeError(f"{what} {path} {where}, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as exc:
+        raise NeuroedgeError(f"{what} {path}: cannot write in {existing} ({exc.strerror})") \
+            from None
+    return path

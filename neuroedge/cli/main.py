@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from neuroedge.errors import NeuroedgeError
-from neuroedge.io import write_json
+from neuroedge.io import check_output_dir, write_json
 from neuroedge.sim.monitor import EXIT_DIVERGED
 
 app = typer.Typer(
@@ -21,6 +21,8 @@ app = typer.Typer(
     help="Neuromorphic cloud-edge control: reproduce and extend the seed's experiments.",
 )
 console = Console()
+#: Exit code after Ctrl-C (128 + SIGINT), as a shell reports it.
+EXIT_INTERRUPTED = 130
 if not console.is_terminal:  # files and pipes: room for the wide tables
     console = Console(width=160)
 
@@ -118,14 +120,21 @@ def run_cmd(
     if scenario is None and scenario_file is None:
         raise NeuroedgeError("give a SCENARIO name or --scenario FILE")
     scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
-    res = run(scn)
-    out = out or Path("results") / scn.name
-    if figures:
-        from neuroedge.report import write_run
+    out = check_output_dir(out or Path("results") / scn.name)
+    try:
+        res = run(scn)
+    except KeyboardInterrupt:
+        interrupted("nothing was written (the run had not finished)")
+    try:
+        if figures:
+            from neuroedge.report import write_run
 
-        write_run(res, out)
-    else:
-        res.write(out)
+            write_run(res, out)
+        else:
+            res.write(out)
+    except KeyboardInterrupt:
+        interrupted(f"the run finished; the files already in {out} are complete (each is "
+                    "written to a temporary file and renamed), the others were not written")
     print_summary(res.summary, f"{scn.name}: N={scn.network.N}, seed={scn.network.seed}, "
                   f"link={scn.schedule}, eta={scn.network.eta}")
     console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
@@ -133,6 +142,18 @@ def run_cmd(
     print_verdict(res.summary)
     if res.summary.get("verdict") == "diverged":
         raise typer.Exit(EXIT_DIVERGED)
+
+
+def interrupted(kept: str):
+    """Ctrl-C: one line saying what was kept, exit code 130.
+
+    Parameters
+    ----------
+    kept : str
+        What is on disk now.
+    """
+    print(f"neuroedge: interrupted: {kept}", file=sys.stderr)
+    raise typer.Exit(EXIT_INTERRUPTED)
 
 
 def print_verdict(summary: dict) -> None:
@@ -175,7 +196,9 @@ def autonomy_cmd(
     from neuroedge.studies import autonomy as au
 
     designs = tuple(design) or ("live", "rehearsal", "probe")
-    out = out or Path("results") / f"autonomy-{scenario}"
+    if seeds < 1:
+        raise NeuroedgeError(f"--seeds must be >= 1, got {seeds}")
+    out = check_output_dir(out or Path("results") / f"autonomy-{scenario}")
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task("autonomy", total=None)
         records, examples = au.compare(
@@ -225,6 +248,7 @@ def reproduce_cmd(
     """
     from neuroedge.studies.reproduce import reproduce
 
+    check_output_dir(out)
     console.print(f"neuroedge reproduce{' --quick' if quick else ''}: expected duration "
                   f"{'about 1.5' if quick else 'about 2'} minutes on 2 cores")
     res = reproduce(out, quick=quick, jobs=jobs, progress=console.print)
@@ -260,9 +284,21 @@ def animate_cmd(
 
 
 @app.command("scenarios")
-def scenarios_cmd() -> None:
-    """List the built-in scenarios."""
+def scenarios_cmd(
+    schema: bool = typer.Option(False, "--schema",
+                                help="print every scenario key (type, bounds, default, doc)"),
+    markdown: bool = typer.Option(False, "--markdown",
+                                  help="with --schema: as Markdown (docs/scenario-schema.md)"),
+) -> None:
+    """List the built-in scenarios, or print the scenario schema generated from the
+    declarations of its keys."""
     from neuroedge.config.scenario import builtin_names, load_scenario
+
+    if schema:
+        from neuroedge.config.schema import schema_markdown, schema_toml
+
+        sys.stdout.write(schema_markdown() if markdown else schema_toml())
+        return
 
     for name in builtin_names():
         first = load_scenario(name).description.strip().splitlines()
@@ -292,9 +328,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         print(f"neuroedge: error: {exc.format_message()}", file=sys.stderr)
         return 2
-    except typer.Abort:
-        print("neuroedge: aborted", file=sys.stderr)
-        return 130
+    except (typer.Abort, KeyboardInterrupt):
+        print("neuroedge: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return rc if isinstance(rc, int) else 0
 
 

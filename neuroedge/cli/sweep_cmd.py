@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import typer
@@ -64,6 +65,7 @@ def sweep_cmd(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     from neuroedge.config.scenario import load_scenario, parse_set
+    from neuroedge.io import check_output_dir
     from neuroedge.studies.sweep import parse_grid, parse_seeds, sweep
     from neuroedge.studies.sweep.backends import check_backend
 
@@ -72,7 +74,7 @@ def sweep_cmd(
     parse_seeds(seeds)
     check_backend(backend)
     scn = load_scenario(scenario)
-    out = out or Path("results") / f"sweep-{scn.name}"
+    out = check_output_dir(out or Path("results") / f"sweep-{scn.name}")
     with Progress("[progress.description]{task.description}", BarColumn(),
                   MofNCompleteColumn(), TimeElapsedColumn(), console=console,
                   transient=True) as bar:
@@ -82,9 +84,10 @@ def sweep_cmd(
                        out=out, progress=lambda d, n: bar.update(task, completed=d, total=n),
                        log=lambda msg: bar.console.print(msg))
         except KeyboardInterrupt:
-            bar.console.print(f"interrupted: the finished runs are in {out}/runs; "
-                              "run the same command again to resume")
-            raise
+            kept = len(list((out / "runs").glob("*.json"))) if (out / "runs").is_dir() else 0
+            print(f"neuroedge: interrupted: {kept} finished run(s) kept in {out}/runs (no "
+                  "sweep.nc); run the same command again to resume", file=sys.stderr)
+            raise typer.Exit(130) from None
     from neuroedge.report.sweep_figures import (
         ERROR,
         MSE,

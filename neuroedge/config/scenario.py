@@ -107,9 +107,18 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     p = Path(name_or_path)
     names = builtin_names()
     if p.suffix == ".toml" or (str(name_or_path) not in names and p.exists()):
-        if not p.is_file():
+        if not p.exists():
             raise NeuroedgeError(f"scenario file {str(p)!r} does not exist")
-        raw = _read_toml(p.read_text(), str(p))
+        if p.is_dir():
+            raise NeuroedgeError(f"scenario {str(p)!r} is a folder, not a TOML file")
+        if not p.is_file():
+            raise NeuroedgeError(f"scenario {str(p)!r} is not a regular file (a TOML file is "
+                                 "expected)")
+        try:
+            text = p.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise NeuroedgeError(f"scenario file {str(p)!r} cannot be read: {exc}") from None
+        raw = _read_toml(text, str(p))
     else:
         if str(name_or_path) not in names:
             raise NeuroedgeError(

@@ -185,11 +185,13 @@ class LTIPlantSpec:
     def __post_init__(self):
         n = len(self.A)
         if len(self.A[0]) != n:
-            raise NeuroedgeError(f"plant.A must be square, got {n} x {len(self.A[0])}")
+            raise NeuroedgeError(f"plant.A must be square, got shape ({n}, {len(self.A[0])})")
         if len(self.B) != n:
-            raise NeuroedgeError(f"plant.B has {len(self.B)} rows, A has {n}")
+            raise NeuroedgeError(f"plant.B has shape ({len(self.B)}, {len(self.B[0])}), "
+                                 f"expected ({n}, m): A has {n} rows")
         if len(self.x0) != n:
-            raise NeuroedgeError(f"plant.x0 has {len(self.x0)} entries, A has {n} rows")
+            raise NeuroedgeError(
+                f"plant.x0 has length {len(self.x0)}, expected {n} (A has {n} rows)")
 
     @property
     def dims(self) -> tuple[int, int]:

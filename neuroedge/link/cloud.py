@@ -9,6 +9,27 @@ from neuroedge.errors import NeuroedgeError
 CLOUD_MODES = ("model", "measured")
 
 
+def as_input(value, t: float) -> np.ndarray:
+    """A controller's output as a float vector, or a one-line error.
+
+    Parameters
+    ----------
+    value : array_like
+        What ``policy(x, t)`` returned.
+    t : float
+        When (s), for the error.
+
+    Returns
+    -------
+    ndarray (m,)
+    """
+    try:
+        return np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise NeuroedgeError(
+            f"the controller returned {value!r} at t={t:g}, not a vector of numbers") from None
+
+
 class CloudService:
     """What the cloud computes: the teacher ``u``.
 
@@ -43,7 +64,7 @@ class CloudService:
         x[0] = x0
         Ad, Bd, dt, policy = self.Ad, self.Bd, self.dt, self.policy
         for i in range(n):
-            ui = np.asarray(policy(x[i], i * dt), dtype=float).reshape(-1)
+            ui = as_input(policy(x[i], i * dt), i * dt)
             if ui.size != m:
                 raise NeuroedgeError(f"the controller returned {ui.size} inputs, expected {m}")
             u[i] = ui
@@ -79,4 +100,4 @@ class CloudService:
         """The teacher ``u`` at ``step`` (from the plant's ``state`` in measured mode)."""
         if self.mode == "model" or state is None:
             return self.u_ref[step]
-        return np.asarray(self.policy(np.asarray(state), step * self.dt), dtype=float).reshape(-1)
+        return as_input(self.policy(np.asarray(state), step * self.dt), step * self.dt)

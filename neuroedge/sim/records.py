@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
+
+from neuroedge.errors import NeuroedgeError
 
 
 @dataclass
@@ -20,7 +23,7 @@ class Records:
     received: np.ndarray  # (n,) uint8: a u from the cloud arrived at this step
     checks: np.ndarray  # (n,) uint8: a threshold check was made at this step
     k: np.ndarray  # (n,) feedback gain in force
-    spikes: np.ndarray  # (n, N) spikes per neuron and step
+    spikes: np.ndarray  # (n, N) int64 spikes per neuron and step (cannot overflow)
     omega_row: np.ndarray  # (n, Nb) first row of Omega_s at the end of each step
     u_plant: np.ndarray  # (n, m) what the plant received (u_applied after the edge shield)
     obs: np.ndarray | None = None  # (n+1, nx + nf) the basis' observation (learned avoidance)
@@ -31,6 +34,7 @@ class Records:
 
     @property
     def n_run(self) -> int:
+        """Steps actually run."""
         return self.t.size if self.n_end < 0 else self.n_end
 
     def truncated(self) -> Records:
@@ -47,18 +51,120 @@ class Records:
             safe_from=self.safe_from, ready_at=self.ready_at, handover_at=self.handover_at)
 
     def kernel_view(self) -> dict:
+        """The arrays the kernel writes in place (``x`` is the observation when learned
+        avoidance adds features)."""
         return {"x": self.x if self.obs is None else self.obs, "u_hat": self.u_hat,
                 "u_applied": self.u_applied, "spikes": self.spikes,
                 "omega_row": self.omega_row}
 
 
+#: dtype of the per-step spike counts: a greedy neuron may fire up to
+#: ``MAX_GREEDY_SPIKES`` x ``substeps`` times in a step, more than an int16 (or int32) holds.
+SPIKE_DTYPE = np.int64
+
+
 def allocate(n: int, nx: int, m: int, N: int, Nb: int, dt: float, x0) -> Records:
+    """Zeroed records of a run of ``n`` steps.
+
+    Parameters
+    ----------
+    n : int
+        Control steps.
+    nx, m : int
+        State and input dimensions.
+    N, Nb : int
+        Neurons and basis functions.
+    dt : float
+        Control period (s).
+    x0 : array_like
+        Initial state.
+
+    Returns
+    -------
+    Records
+    """
     x = np.zeros((n + 1, nx))
     x[0] = x0
     return Records(
         t=np.arange(n) * dt, x=x, u_hat=np.zeros((n, m)), u_applied=np.zeros((n, m)),
         u_teacher=np.zeros((n, m)),
         taught=np.zeros(n, np.uint8), received=np.zeros(n, np.uint8),
-        checks=np.zeros(n, np.uint8), k=np.zeros(n), spikes=np.zeros((n, N), np.int16),
+        checks=np.zeros(n, np.uint8), k=np.zeros(n), spikes=np.zeros((n, N), SPIKE_DTYPE),
         omega_row=np.zeros((n, Nb)), u_plant=np.zeros((n, m)),
     )
+
+
+def estimate_bytes(n: int, nx: int, m: int, N: int, Nb: int) -> int:
+    """Memory a run of ``n`` steps needs, roughly: its records and its network's matrices.
+
+    Parameters
+    ----------
+    n : int
+        Control steps.
+    nx, m : int
+        State and input dimensions.
+    N, Nb : int
+        Neurons and basis functions.
+
+    Returns
+    -------
+    int
+        Bytes (float64 everywhere; the spike counts are int64).
+    """
+    per_step = (nx + 1) + 5 * m + 6 + N + Nb  # x, u_*, flags and k, spikes, omega_row
+    network = 2 * N * N + 2 * N * Nb + max(N, nx) * Nb + m * N + 16 * (N + Nb)
+    return 8 * (n * per_step + 2 * network)  # x2: the kernel's working copies
+
+
+def available_bytes() -> int | None:
+    """Memory available to this process now (``MemAvailable`` of /proc/meminfo, else the
+    physical memory), or None when unknown.
+
+    Returns
+    -------
+    int or None
+    """
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_memory(n: int, nx: int, m: int, N: int, Nb: int) -> None:
+    """Refuse a run that cannot fit in memory, before anything is allocated.
+
+    Parameters
+    ----------
+    n : int
+        Control steps.
+    nx, m : int
+        State and input dimensions.
+    N, Nb : int
+        Neurons and basis functions.
+
+    Raises
+    ------
+    NeuroedgeError
+        The estimate (:func:`estimate_bytes`) exceeds the memory available.
+    """
+    need, have = estimate_bytes(n, nx, m, N, Nb), available_bytes()
+    if have is not None and need > have:
+        raise NeuroedgeError(
+            f"the run needs about {_size(need)} of memory (network.N = {N}, Nb = {Nb}, "
+            f"{n} steps), more than the {_size(have)} available: lower network.N or the "
+            "duration")
+
+
+def _size(b: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if b < 1024 or unit == "TiB":
+            return f"{b:.3g} {unit}"
+        b /= 1024
+    return f"{b:.3g} TiB"

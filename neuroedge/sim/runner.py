@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 import time
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from neuroedge.sim.loop import closed_loop
 from neuroedge.sim.metrics import normalized_error, summarize
 from neuroedge.sim.monitor import Monitor, verdict
 from neuroedge.sim.readiness import ReadinessCheck
-from neuroedge.sim.records import Records
+from neuroedge.sim.records import Records, check_memory
 from neuroedge.sim.result import RunResult, to_dataset
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
 from neuroedge.snn import EdgeNetwork
@@ -89,6 +90,7 @@ def run(
         s0 = start_step if start_step is not None else 0
         lk.send_blob(Kind.CONFIG, s0, s0 * dt, net_config["setup_floats"])
     n_feat = 0 if sensing is None else sensing.n_features
+    check_memory(n_steps, plant.n_states + n_feat, m, net_params.N, net_params.nb)
     net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
     safety = scn.safety
     monitor = Monitor(safety, net.x_scale[:plant.n_states])
@@ -142,6 +144,8 @@ def run(
     wall = time.perf_counter() - t_live
     wall_total = time.perf_counter() - t0
     ended_early = rec.n_end >= 0
+    if rec.n_end == 0:  # the first step failed: keep it, the metrics need one step
+        rec.n_end = 1
     rec = rec.truncated()  # a failed run ends at its last good state: no NaN reaches a metric
     n_run = rec.n_run
     x_ref = cloud.x_ref[:n_run + 1]
@@ -210,6 +214,7 @@ def run(
     if reasons and summary["verdict"] == "ok":
         summary["verdict"] = "degraded"
     summary["verdict_reasons"] = reasons
+    _drop_nonfinite(summary)
     ds = to_dataset(scn, rec, u_eval, x_ref, net, lk, summary)
     if obst_pos is not None:
         ds["obstacle_position"] = (("time", "obstacle", "axis"), obst_pos[:-1])
@@ -245,6 +250,20 @@ def cloud_on_plant(plant, policy, n_steps: int, dt: float):
             if not np.all(np.isfinite(x[i + 1])):
                 return None
     return x
+
+
+def _drop_nonfinite(summary: dict) -> None:
+    """No NaN or inf in a summary: such a metric becomes None and is named in
+    ``nonfinite_metrics``; a run whose maximum deviation or control MSE is not finite (they
+    overflow only when the run does) is ``diverged``."""
+    bad = sorted(k for k, v in summary.items()
+                 if isinstance(v, float | np.floating) and not math.isfinite(v))
+    for k in bad:
+        summary[k] = None
+    if bad:
+        summary["nonfinite_metrics"] = bad
+        if {"state_deviation_max", "control_mse"} & set(bad):
+            summary["verdict"] = "diverged"
 
 
 def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_early: bool,

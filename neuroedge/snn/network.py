@@ -42,7 +42,9 @@ def _increment(v):
 
 
 def _window(v):
-    """``k_anneal``: ``[t0, t1]`` with ``t0 <= t1``."""
+    """``k_anneal``: ``[t0, t1]`` with ``t0 <= t1``, or None."""
+    if v is None:
+        return None
     ts = tuple(v) if isinstance(v, list | tuple) else ()
     if len(ts) != 2 or any(isinstance(t, bool) or not isinstance(t, int | float) for t in ts) \
             or not all(math.isfinite(t) for t in ts) or ts[1] < ts[0]:

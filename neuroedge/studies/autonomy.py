@@ -18,6 +18,7 @@ from neuroedge.config.scenario import builtin_names, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.sim import assemble, run
 from neuroedge.sim.metrics import cut_metrics, obstacle_metrics
+from neuroedge.studies.sweep.grid import parse_seeds
 
 KEYS = (
     "controller", "design", "seed", "normalized_control_error_after_cut",
@@ -32,7 +33,8 @@ KEYS = (
 def _record(controller: str, design: str, seed: int, s: dict) -> dict:
     rec = {"controller": controller, "design": design, "seed": seed}
     for k in KEYS[3:]:
-        v = s.get(k, float("nan"))
+        v = s.get(k)
+        v = float("nan") if v is None else v  # None: not defined for this run
         rec[k] = v if not isinstance(v, np.generic) else v.item()
     return rec
 
@@ -80,14 +82,28 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     schedule : {"teach", "cut"}
         Before the cut the state network is taught at every step (``teach``) or with the
         seed's periodic checks (``cut``).
+    cut : float
+        Time (s) at which the link is cut, within the run.
+    designs : sequence of str
+        Teaching designs of the state network (``live``, ``rehearsal``, ``probe``).
+    seeds : int or sequence of int
+        ``range(seeds)`` for an integer (>= 1), else the seeds themselves (not empty).
+    nengo : bool
+        Include Nengo PES when the ``peers`` extra is installed.
+    progress : callable, optional
+        ``progress(n_done, n_total, what)``.
     overrides : dict, optional
         Scenario keys to change in the state network's scenario (e.g. ``network.N``).
     shield : bool, optional
         Also run every state-network design with the edge shield on (``state-network+shield``).
         None (default): when the scenario has obstacles.
 
-    Returns the records (one per controller, design and seed) and example trajectories
-    (seed 0) for the figure.
+    Returns
+    -------
+    records : list of dict
+        One per controller, design and seed.
+    examples : dict
+        Example trajectories (the first seed) for the figure.
     """
     if schedule not in ("teach", "cut"):
         raise NeuroedgeError(f"--schedule must be 'teach' or 'cut', got {schedule!r}")
@@ -101,7 +117,7 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     for d in designs:
         if d not in ("live", "rehearsal", "probe"):
             raise NeuroedgeError(f"unknown design {d!r}; expected live, rehearsal or probe")
-    seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    seed_list = parse_seeds(seeds)
     records, examples = [], {}
     s, tr = cloud_only(base, cut)
     for seed in seed_list:

@@ -247,8 +247,10 @@ def _gather(records: dict, grid_N: list[int], grid_seed: list[int]) -> xr.Datase
     kinds: dict[str, str] = {}
     for n in grid_N:
         for s in grid_seed:
-            for k, v in records[(n, s)]["summary"].items():
-                if k in COORD_KEYS or not _is_number(v):
+            summary = records[(n, s)]["summary"]
+            undefined = set(summary.get("nonfinite_metrics") or ())  # numbers that were NaN
+            for k, v in summary.items():
+                if k in COORD_KEYS or not (_is_number(v) or k in undefined):
                     continue
                 if k not in kinds:
                     names.append(k)

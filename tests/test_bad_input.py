@@ -1,0 +1,222 @@
+"""Issue 11, "Defects on bad input and signals": each case, through the CLI or the API, ends
+in one line naming what is wrong (exit 2), a clear verdict, or exit 130 with what was kept."""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+import neuroedge as ne
+from neuroedge import NeuroedgeError
+from neuroedge.cli.main import main
+from neuroedge.plants import LTIPlant
+
+SHORT = ["--set", "simulation.duration=0.5", "--no-figures"]
+A, B = [[0.0, 1.0], [-2.0, 0.0]], [[0.0], [1.0]]
+
+
+def _one_line(capsys, rc, want, code=2):
+    err = capsys.readouterr().err
+    lines = err.strip("\n").split("\n")
+    assert rc == code, err
+    assert len(lines) == 1, err
+    assert want in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.fixture
+def no_run(monkeypatch):
+    """Any run started is a failure of the test: the error must come before."""
+    def boom(*a, **k):
+        raise AssertionError("the run started")
+    monkeypatch.setattr("neuroedge.sim.runner.run", boom)
+
+
+@pytest.mark.parametrize("args, want", [
+    (["--seed", "-1"], "network.seed must be >= 0"),
+    (["--set", "network.seed=1.5"], "network.seed must be an integer"),
+    (["--set", "network.k=true"], "network.k must be a number, not a boolean"),
+    (["--set", "link.latency_steps=true"], "link.latency_steps must be an integer, not a bool"),
+    (["--set", "link.latency_steps=1000000000"], "link.latency_steps = 1000000000 is not "
+                                                 "shorter than the run"),
+    (["--set", "link.outages=[[-5, -1]]"], "link.outages entries must be [t0, t1] with 0 <= t0"),
+    (["--set", "link.outages=[[100, 200]]"], "starts at or after the end of the run"),
+    (["--set", "controller.alphaa1=0.3"], "unknown scenario key 'controller.alphaa1'"),
+    (["--set", "safety.monitor=1"], "safety.monitor must be true or false"),
+])
+def test_bad_value_is_one_line_before_running(args, want, tmp_path, capsys, no_run):
+    rc = main(["run", "linear", *SHORT, *args, "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, want)
+    assert not (tmp_path / "o").exists()
+
+
+def test_out_is_a_file(tmp_path, capsys, no_run):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    rc = main(["run", "linear", *SHORT, "--out", str(f)])
+    _one_line(capsys, rc, "is a file, not a folder")
+
+
+def test_out_under_a_file(tmp_path, capsys, no_run):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    rc = main(["run", "linear", *SHORT, "--out", str(f / "sub")])
+    _one_line(capsys, rc, "lies under a file")
+
+
+def test_out_unwritable(tmp_path, capsys, no_run):
+    if os.geteuid() == 0:  # root writes anywhere a mode allows: use a read-only file system
+        target = "/sys/neuroedge-out"
+        if not os.path.isdir("/sys") or os.access("/sys", os.W_OK) and _writable("/sys"):
+            pytest.skip("no unwritable folder available")
+    else:
+        d = tmp_path / "ro"
+        d.mkdir()
+        d.chmod(0o500)
+        target = str(d / "out")
+    rc = main(["run", "linear", *SHORT, "--out", target])
+    _one_line(capsys, rc, "cannot write in")
+
+
+def _writable(d: str) -> bool:
+    import tempfile
+    try:
+        with tempfile.TemporaryFile(dir=d):
+            return True
+    except OSError:
+        return False
+
+
+def test_out_checked_for_sweep_and_autonomy(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    rc = main(["sweep", "linear", "--N", "5", "--seeds", "1", "--out", str(f)])
+    _one_line(capsys, rc, "is a file")
+    rc = main(["autonomy", "linear", "--cut", "3", "--seeds", "1", "--out", str(f)])
+    _one_line(capsys, rc, "is a file")
+
+
+def test_huge_network_refused_up_front(tmp_path, capsys):
+    rc = main(["run", "linear", *SHORT, "--N", "1000000", "--out", str(tmp_path / "o")])
+    line = _one_line(capsys, rc, "of memory")
+    assert "TiB" in line and "network.N = 1000000" in line
+
+
+def test_memory_estimate_counts_the_weights():
+    from neuroedge.sim.records import estimate_bytes
+    # the N x N fast weights and D^T D alone, for N = 1e6
+    assert estimate_bytes(1000, 2, 1, 10**6, 10**6) > 2 * 8 * 10**12
+
+
+@pytest.mark.parametrize("seeds", ["0", "-2"])
+def test_autonomy_without_seeds_is_an_error(seeds, tmp_path, capsys):
+    rc = main(["autonomy", "linear", "--cut", "3", "--seeds", seeds, "--no-nengo",
+               "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, "--seeds must be >= 1")
+    with pytest.raises(NeuroedgeError, match="seeds"):
+        from neuroedge.studies.autonomy import compare
+        compare("linear", 3.0, seeds=[], nengo=False)
+
+
+def test_scenario_dev_null_and_folder(tmp_path, capsys):
+    rc = main(["run", "--scenario", "/dev/null"])
+    _one_line(capsys, rc, "is not a regular file")
+    rc = main(["run", "--scenario", str(tmp_path)])
+    _one_line(capsys, rc, "is a folder, not a TOML file")
+
+
+def test_plant_with_a_string_dt_is_one_line():
+    with pytest.raises(NeuroedgeError, match="dt must be a number"):
+        LTIPlant(A, B, "x")
+
+
+def test_controller_returning_a_string_is_one_line():
+    with pytest.raises(NeuroedgeError, match="the controller returned 'abc' at t=0"):
+        ne.run("linear", controller=lambda x, t: "abc",
+               overrides={"simulation.duration": 0.2})
+
+
+def test_controller_returning_1e300_gives_a_verdict_not_nan():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = ne.run("linear", controller=lambda x, t: np.array([1e300]),
+                     overrides={"simulation.duration": 1.0})
+    s = res.summary
+    assert s["verdict"] == "diverged"
+    json.dumps(s, allow_nan=False)  # no NaN or inf anywhere in the summary
+    assert "state_deviation_max" in s["nonfinite_metrics"]
+    assert s["state_deviation_max"] is None
+
+
+def test_numpy_integer_is_an_integer():
+    scn = ne.load_scenario("linear", {"network.N": np.int64(10), "network.seed": np.int32(3)})
+    assert scn.network.N == 10 and type(scn.network.N) is int
+    assert type(scn.network.seed) is int
+    assert ne.NetworkParams(N=np.int64(7)).N == 7
+
+
+def test_spike_counts_cannot_overflow():
+    """``plant.x0 = [5e5, 2e5]``: u is huge, a greedy neuron fires more than an int16 holds in
+    one step; the counts stay exact and positive."""
+    res = ne.run("linear", overrides={"plant.x0": [5e5, 2e5], "simulation.duration": 0.3})
+    spikes = res.records.spikes
+    assert spikes.dtype == np.int64
+    assert spikes.max() > np.iinfo(np.int16).max  # would have wrapped before
+    assert res.summary["spikes"] == int(spikes.sum()) > 0
+    assert res.summary["energy_pJ"] > 0
+
+
+def test_ctrl_c_during_run_exits_130_and_says_nothing_was_written(monkeypatch, tmp_path,
+                                                                  capsys):
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr("neuroedge.sim.runner.run", interrupted)
+    out = tmp_path / "o"
+    rc = main(["run", "linear", *SHORT, "--out", str(out)])
+    _one_line(capsys, rc, "interrupted: nothing was written", code=130)
+    assert not out.exists()
+
+
+def test_ctrl_c_during_sweep_exits_130_and_says_what_was_kept(monkeypatch, tmp_path, capsys):
+    out = tmp_path / "s"
+
+    def interrupted(scn, grid, seeds, *, out, **k):
+        (out / "runs").mkdir(parents=True)
+        (out / "runs" / "N5_seed0.json").write_text("{}")
+        raise KeyboardInterrupt
+    monkeypatch.setattr("neuroedge.studies.sweep.sweep", interrupted)
+    rc = main(["sweep", "linear", "--N", "5", "--seeds", "2", "--out", str(out)])
+    line = _one_line(capsys, rc, "interrupted: 1 finished run(s) kept in", code=130)
+    assert "resume" in line
+
+
+def test_scenario_tables_validated_at_load():
+    with pytest.raises(NeuroedgeError, match="unknown scenario key 'controller.alphaa1'"):
+        ne.load_scenario("linear", {"controller.alphaa1": 0.3})
+    with pytest.raises(NeuroedgeError, match=r"obstacles\[0\]\.radius must be > 0"):
+        ne.load_scenario("rendezvous-static", {"obstacles": [{"center": [0, 0, 0],
+                                                              "radius": -1}]})
+    with pytest.raises(NeuroedgeError, match="controller.Q has shape"):
+        ne.load_scenario("linear", {"controller.Q": [[1, 0, 0]] * 3})
+    with pytest.raises(NeuroedgeError, match="plant.variant must be one of"):
+        ne.load_scenario("rendezvous", {"plant.variant": "kepler"})
+
+
+def test_sweep_with_a_misspelt_controller_key_fails_up_front(no_run):
+    from neuroedge.studies.sweep import sweep
+    with pytest.raises(NeuroedgeError, match="unknown scenario key 'controller.QQ'"):
+        sweep("linear", [5, 10], 2, overrides={"controller.QQ": 1.0})
+
+
+def test_summary_of_a_good_run_has_no_nan():
+    """A metric that is not defined (no untaught step in a run taught throughout) is None and
+    named, not NaN; the verdict is unaffected."""
+    s = ne.run("linear", overrides={"simulation.duration": 0.5}).summary
+    json.dumps(s, allow_nan=False)
+    assert s["verdict"] == "ok"
+    assert s["normalized_control_error_untaught"] is None
+    assert s["nonfinite_metrics"] == ["normalized_control_error_untaught"]
