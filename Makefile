@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench brian2-env clean venv lock
+.PHONY: run test lint bench brian2-env clean venv lock docs
 
 venv: $(STAMP)
 
@@ -52,5 +52,11 @@ bench: $(STAMP) brian2-env
 	$(BIN)/python benchmarks/bench_peers.py
 	$(BIN)/python benchmarks/bench_shield.py
 
+# the API reference (mkdocs-material + mkdocstrings), strict: a warning is an error
+docs: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[docs]"
+	$(BIN)/python docs/make_api.py
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results .pytest_cache site docs/api

@@ -15,8 +15,8 @@ import pytest
 import neuroedge as ne
 from neuroedge import NeuroedgeError
 from neuroedge._checks import declared
-from neuroedge.config.schema import schema_markdown, schema_toml, tables
 from neuroedge.config.scenario import KIND_TABLES, TABLES
+from neuroedge.config.schema import schema_markdown, schema_toml, tables
 
 DOCS = Path(__file__).parents[1] / "docs"
 

@@ -268,7 +268,7 @@ def animate_cmd(
     run_dir: Path = typer.Argument(..., help="folder written by `neuroedge run`"),
     out: Path | None = typer.Option(None, "--out", help="output file"),
     frames: int = typer.Option(120, "--frames", help="number of frames"),
-    fps: int = typer.Option(15, "--fps"),
+    fps: int = typer.Option(15, "--fps", help="frames per second"),
     fmt: str = typer.Option("gif", "--format", help="gif (Pillow) or mp4 (imageio-ffmpeg)"),
 ) -> None:
     """Render a run as the seed's supplementary video: 3-D motion, raster, energy."""

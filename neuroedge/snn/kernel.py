@@ -30,7 +30,7 @@ C_LEARN_SUBSTEPS = 1
 class Net(NamedTuple):
     """What is fixed over a run: scalars of the scheme and the network's fixed matrices.
 
-    Parameters
+    Attributes
     ----------
     substeps : int
         Sub-steps per control step.
@@ -84,7 +84,7 @@ class Net(NamedTuple):
 class State(NamedTuple):
     """What the kernel updates in place.
 
-    Parameters
+    Attributes
     ----------
     V : ndarray (N,)
         Membrane potentials.
@@ -105,7 +105,7 @@ class State(NamedTuple):
 class Inputs(NamedTuple):
     """What arrives per control step ``n``.
 
-    Parameters
+    Attributes
     ----------
     u_teacher : ndarray (n_steps, m)
         The teacher's ``u`` (0 where none).
@@ -130,7 +130,7 @@ class Inputs(NamedTuple):
 class Plant(NamedTuple):
     """The plant stepped inside the kernel.
 
-    Parameters
+    Attributes
     ----------
     lti : bool
         True: ``x[n+1] = Ad x[n] + Bd u_app[n]`` in the kernel; False: the caller steps the plant.
@@ -148,7 +148,7 @@ class Plant(NamedTuple):
 class Rec(NamedTuple):
     """Per-step records, written at index ``n``.
 
-    Parameters
+    Attributes
     ----------
     x : ndarray (n_steps + 1, nx)
         Plant state (read at ``n``; written at ``n + 1`` when the plant is LTI).
