@@ -84,7 +84,7 @@ def free_kinds(*kinds: str) -> None:
     for kind in kinds:
         if kind not in ("lti", "cw"):
             PLANTS.pop(kind, None)
-            PLANT_KEYS.pop(kind, None)
+            EXTRA_PLANT_KEYS.pop(kind, None)
 
 
 def build_plant(plant: dict, dt: float) -> LTIPlant:
