@@ -23,7 +23,21 @@ from neuroedge.errors import NeuroedgeError
 
 
 def as_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
-    """Convert ``value`` to a finite float matrix of ``shape`` (None = any) or raise."""
+    """Convert ``value`` to a finite float matrix of ``shape`` (None = any) or raise.
+
+    Parameters
+    ----------
+    name : str
+        The field, for the error.
+    value : array_like
+        The matrix.
+    shape : tuple of (int or None)
+        Expected ``(rows, columns)``; None: any.
+
+    Returns
+    -------
+    ndarray
+    """
     try:
         arr = np.atleast_2d(np.asarray(value, dtype=float))
     except (TypeError, ValueError) as exc:
@@ -39,7 +53,21 @@ def as_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndar
 
 
 def as_vector(name: str, value, n: int | None = None) -> np.ndarray:
-    """Convert ``value`` to a finite float vector of length ``n`` (None = any) or raise."""
+    """Convert ``value`` to a finite float vector of length ``n`` (None = any) or raise.
+
+    Parameters
+    ----------
+    name : str
+        The field, for the error.
+    value : array_like
+        The vector (flattened).
+    n : int, optional
+        Expected length; None: any.
+
+    Returns
+    -------
+    ndarray
+    """
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
@@ -52,7 +80,19 @@ def as_vector(name: str, value, n: int | None = None) -> np.ndarray:
 
 
 def as_positive(name: str, value) -> float:
-    """A positive finite number, or a one-line error naming ``name``."""
+    """A positive finite number, or a one-line error naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The field, for the error.
+    value : float
+        The number.
+
+    Returns
+    -------
+    float
+    """
     try:
         value = float(value)
     except (TypeError, ValueError):

@@ -149,8 +149,9 @@ def problems(qualname: str, obj, kind: str) -> list[str]:
     out = []
     if kind == "class":
         init = obj.__dict__.get("__init__")
-        if init is None and not hasattr(obj, "__dataclass_fields__"):
-            return out
+        if not getattr(init, "__module__", "").startswith("neuroedge") and not hasattr(
+                obj, "__dataclass_fields__"):
+            return out  # no constructor of its own (a Protocol, a NamedTuple, an Enum)
         if hasattr(obj, "__dataclass_fields__"):
             params = list(obj.__dataclass_fields__)
         else:

@@ -65,6 +65,14 @@ SUMMARY_ROWS = [
 
 
 def print_summary(summary: dict, title: str) -> None:
+    """The main metrics of a run's summary as a table on the console.
+
+    Parameters
+    ----------
+    summary : dict
+        The run's summary.
+    title : str
+    """
     table = Table(title=title, show_header=True, header_style="bold")
     table.add_column("metric")
     table.add_column("value", justify="right")
@@ -157,7 +165,13 @@ def interrupted(kept: str):
 
 
 def print_verdict(summary: dict) -> None:
-    """One line: the run's verdict, with what the monitor did (a warning unless ``ok``)."""
+    """One line: the run's verdict, with what the monitor did (a warning unless ``ok``).
+
+    Parameters
+    ----------
+    summary : dict
+        The run's summary (``verdict``, ``monitor_events``, ``ended_at_s``).
+    """
     v = summary.get("verdict", "?")
     events = summary.get("monitor_events") or []
     what = "; ".join(f"{e['reason']} at {e['t']:g} s -> {e.get('action', '-')}" for e in events)
@@ -314,7 +328,18 @@ _register_zoo(app)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: bad input becomes one line on stderr and exit code 2."""
+    """Entry point: bad input becomes one line on stderr and exit code 2.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0, 2 (bad input), 3 (diverged), 130 (interrupted).
+    """
     try:
         rc = app(args=argv, standalone_mode=False)  # click returns the code of typer.Exit
     except NeuroedgeError as exc:
@@ -335,4 +360,5 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
+    """The ``neuroedge`` console script: :func:`main`, its code as the exit status."""
     sys.exit(main())

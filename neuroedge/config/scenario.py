@@ -51,7 +51,36 @@ SECTIONS = ("name", "description", "plant", "controller", "obstacles", *TABLES)
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario. ``raw`` is the merged TOML it was built from."""
+    """A validated scenario. ``raw`` is the merged TOML it was built from.
+
+    Parameters
+    ----------
+    name, description : str
+    plant, controller : dict
+        The validated ``[plant]`` and ``[controller]`` tables (built by
+        :mod:`neuroedge.sim.assembly`).
+    dt, duration : float
+        Control period and length of the run (s).
+    cloud : {"model", "measured"}
+        Where the cloud's teacher comes from.
+    network : NetworkParams
+    schedule : Schedule
+    e_th : tuple of float
+        Thresholds of the periodic check.
+    faults : LinkFaults
+    energy : EnergyModel
+    obstacles : list of dict
+        The validated ``[[obstacles]]`` tables.
+    teaching : TeachingParams
+    safety : SafetyParams
+    sensor : SensorParams or None
+        The edge's obstacle sensor (``[sensor]``; None: none).
+    shield : ShieldParams or None
+        The edge shield (``[shield]``; None: none).
+    network_config : {"manual", "auto"}
+    raw : dict
+        The merged TOML the scenario was built from.
+    """
 
     name: str
     description: str
@@ -79,11 +108,27 @@ class Scenario:
         return int(round(self.duration / self.dt))
 
     def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
-        """A new scenario with dotted keys (``network.k``) replaced; validated again."""
+        """A new scenario with dotted keys (``network.k``) replaced; validated again.
+
+        Parameters
+        ----------
+        overrides : dict
+            Dotted keys and their new values.
+
+        Returns
+        -------
+        Scenario
+        """
         return from_dict(apply_overrides(self.raw, overrides))
 
 
 def builtin_names() -> list[str]:
+    """The names of the built-in scenarios (``neuroedge/config/scenarios``).
+
+    Returns
+    -------
+    list of str
+    """
     files = resources.files("neuroedge.config") / "scenarios"
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
@@ -103,6 +148,10 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     name_or_path : str or Path
     overrides : dict, optional
         Dotted keys to replace, e.g. ``{"network.N": 50, "link.schedule": "always"}``.
+
+    Returns
+    -------
+    Scenario
     """
     p = Path(name_or_path)
     names = builtin_names()
@@ -132,7 +181,16 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value: TOML syntax (``3``, ``1e-3``, ``[1, 2]``, ``true``) or a bare string."""
+    """A ``--set`` value: TOML syntax (``3``, ``1e-3``, ``[1, 2]``, ``true``) or a bare string.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    object
+    """
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -140,6 +198,17 @@ def parse_value(text: str) -> Any:
 
 
 def parse_set(items: list[str]) -> dict[str, Any]:
+    """``--set KEY=VALUE`` items as dotted overrides.
+
+    Parameters
+    ----------
+    items : list of str
+        ``KEY=VALUE`` (the value in TOML syntax, see :func:`parse_value`).
+
+    Returns
+    -------
+    dict
+    """
     out = {}
     for item in items:
         if "=" not in item:
@@ -150,6 +219,19 @@ def parse_set(items: list[str]) -> dict[str, Any]:
 
 
 def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
+    """A copy of a raw scenario with dotted keys replaced (not validated).
+
+    Parameters
+    ----------
+    raw : dict
+        The scenario's tables.
+    overrides : dict
+        Dotted keys (``network.N``) and values.
+
+    Returns
+    -------
+    dict
+    """
     raw = copy.deepcopy(raw)
     for key, value in overrides.items():
         parts = key.split(".")

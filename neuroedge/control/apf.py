@@ -89,14 +89,31 @@ class PotentialFieldController:
         self.last_u_nom: np.ndarray | None = None
 
     def interaction_window(self) -> tuple[float, float] | None:
-        """``(first, last)`` time at which repulsion was applied, or None."""
+        """``(first, last)`` time at which repulsion was applied, or None.
+
+        Returns
+        -------
+        tuple of float or None
+        """
         idx = np.flatnonzero(self.active_log)
         if idx.size == 0:
             return None
         return self.t_log[idx[0]], self.t_log[idx[-1]]
 
     def repulsion(self, x, t: float) -> np.ndarray:
-        """The summed repulsive acceleration ``-grad U_rep`` at (x, t), shape (3,)."""
+        """The summed repulsive acceleration ``-grad U_rep`` at (x, t), shape (3,).
+
+        Parameters
+        ----------
+        x : array_like
+            The chaser's state (position = states 0-2).
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+        """
         x = as_vector("x", x)
         if x.size < 3:
             raise NeuroedgeError(f"x must hold at least the 3 position states, got {x.size}")

@@ -75,7 +75,25 @@ def policy_gain(policy, n: int, m: int, x_scale: np.ndarray) -> np.ndarray:
 
 
 def nominal_run(Ad, Bd, policy, x0, dt: float, n_steps: int):
-    """The cloud's closed loop on its model from ``x0``: ``x`` (n+1, nx), ``u`` (n, m)."""
+    """The cloud's closed loop on its model from ``x0``: ``x`` (n+1, nx), ``u`` (n, m).
+
+    Parameters
+    ----------
+    Ad, Bd : ndarray
+        The cloud's discrete model.
+    policy : callable
+        ``u = policy(x, t)``.
+    x0 : ndarray
+        Initial state.
+    dt : float
+        Control period (s).
+    n_steps : int
+
+    Returns
+    -------
+    x : ndarray, shape (n_steps + 1, nx)
+    u : ndarray, shape (n_steps, m)
+    """
     x = np.empty((n_steps + 1, x0.size))
     u = np.empty((n_steps, Bd.shape[1]))
     x[0] = x0
@@ -206,7 +224,17 @@ def autoconfigure(A, B, dt: float, policy, x0, *, duration: float, deadline: flo
 
 
 def config_floats(cfg: dict) -> int:
-    """Number of floats the set-up message carries (every chosen number, flattened)."""
+    """Number of floats the set-up message carries (every chosen number, flattened).
+
+    Parameters
+    ----------
+    cfg : dict
+        What :func:`autoconfigure` returned.
+
+    Returns
+    -------
+    int
+    """
     count = 0
     for table in ("network", "teaching"):
         for v in cfg[table].values():

@@ -228,7 +228,12 @@ class CBFSafetyFilter:
         return float(np.mean(self.solve_times)) if self.solve_times else float("nan")
 
     def interaction_window(self) -> tuple[float, float] | None:
-        """``(first, last)`` time at which the filter was active, or None if it never was."""
+        """``(first, last)`` time at which the filter was active, or None if it never was.
+
+        Returns
+        -------
+        tuple of float or None
+        """
         idx = np.flatnonzero(self.active_log)
         if idx.size == 0:
             return None
@@ -260,6 +265,17 @@ class CBFSafetyFilter:
         """``(h, psi1)`` for each obstacle at state ``x``, time ``t``; shape (k, 2).
 
         A state with both ``>= 0`` for every obstacle is inside the forward-invariant safe set.
+
+        Parameters
+        ----------
+        x : array_like
+            The chaser's state.
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        ndarray, shape (k, 2)
         """
         x = as_vector("x", x, self.n_states)
         return self._rows(x, float(t))[2]
@@ -407,7 +423,19 @@ class CBFSafetyFilter:
         return u
 
     def active(self, x, t: float) -> bool:
-        """Whether the filter would change ``u_nom`` at (x, t), without logging or counting."""
+        """Whether the filter would change ``u_nom`` at (x, t), without logging or counting.
+
+        Parameters
+        ----------
+        x : array_like
+            The chaser's state.
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        bool
+        """
         logs = (self.qp_failures, self.n_solves, self.solve_times, self.active_log, self.t_log,
                 self.last_u_nom, self.last_status)
         self.solve_times, self.active_log, self.t_log = [], [], []

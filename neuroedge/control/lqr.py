@@ -18,6 +18,18 @@ def lqr(A, B, Q, R) -> np.ndarray:
     """Continuous-time LQR gain ``K`` minimising ``int x'Qx + u'Ru`` (seed eq. 19-20).
 
     Solved by python-control with ``method='scipy'``; ``u = -K x``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    Q : array_like, shape (n, n)
+    R : array_like, shape (m, m)
+
+    Returns
+    -------
+    ndarray, shape (m, n)
+        ``K``, with ``u = -K x``.
     """
     A = as_matrix("A", A, (None, None))
     n = A.shape[0]

@@ -75,29 +75,81 @@ class SphereObstacle:
         return t
 
     def state(self, t: float) -> np.ndarray:
-        """Centre state ``[c, c_dot]`` at time ``t``, shape (6,)."""
+        """Centre state ``[c, c_dot]`` at time ``t``, shape (6,).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        ndarray, shape (6,)
+        """
         t = self._check_t(t)
         if self.motion == "linear":
             return np.concatenate([self.center + self.velocity * t, self.velocity])
         return cw_closed_form(self._x0, t, self.n)[0]
 
     def position(self, t: float) -> np.ndarray:
-        """Centre position ``c(t)`` (m), shape (3,)."""
+        """Centre position ``c(t)`` (m), shape (3,).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+        """
         return self.state(t)[:3]
 
     def velocity_at(self, t: float) -> np.ndarray:
-        """Centre velocity ``c_dot(t)`` (m/s), shape (3,)."""
+        """Centre velocity ``c_dot(t)`` (m/s), shape (3,).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+        """
         return self.state(t)[3:]
 
     def acceleration_at(self, t: float) -> np.ndarray:
-        """Centre acceleration ``c_ddot(t)`` (m/s^2), shape (3,): zero for linear motion."""
+        """Centre acceleration ``c_ddot(t)`` (m/s^2), shape (3,): zero for linear motion.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+        """
         if self.motion == "linear":
             self._check_t(t)
             return np.zeros(3)
         return self._drift @ self.state(t)
 
     def distance(self, p, t: float) -> float:
-        """Distance from point ``p`` to the centre at time ``t`` (m); inside if < ``radius``."""
+        """Distance from point ``p`` to the centre at time ``t`` (m); inside if < ``radius``.
+
+        Parameters
+        ----------
+        p : array_like, shape (3,)
+            A point (m).
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        float
+        """
         return float(np.linalg.norm(as_vector("p", p, 3) - self.position(t)))
 
     def __repr__(self) -> str:
@@ -107,7 +159,16 @@ class SphereObstacle:
 
 
 def obstacle_list(obstacles) -> list[SphereObstacle]:
-    """A list of :class:`SphereObstacle` (one obstacle alone is accepted), or an error."""
+    """A list of :class:`SphereObstacle` (one obstacle alone is accepted), or an error.
+
+    Parameters
+    ----------
+    obstacles : SphereObstacle or sequence of SphereObstacle
+
+    Returns
+    -------
+    list of SphereObstacle
+    """
     if isinstance(obstacles, SphereObstacle):
         obstacles = [obstacles]
     obstacles = list(obstacles)

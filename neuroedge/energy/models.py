@@ -39,7 +39,12 @@ class EnergyModel:
     radio_J_per_bit: Number = param(5e-8, "Radio energy per bit (J/bit).", gt=0)
 
     def as_dict(self) -> dict:
-        """The figures as a plain dictionary."""
+        """The figures as a plain dictionary.
+
+        Returns
+        -------
+        dict
+        """
         return asdict(self)
 
 
@@ -47,7 +52,31 @@ def energy_report(
     model: EnergyModel, *, spikes: int, N: int, Nb: int, m: int, nx: int, steps: int,
     substeps: int, learn_substeps: int, basis_input: str, bytes_total: int,
 ) -> dict:
-    """All energy estimates of one run, in pJ (radio also in J)."""
+    """All energy estimates of one run, in pJ (radio also in J).
+
+    Parameters
+    ----------
+    model : EnergyModel
+    spikes : int
+        Spikes emitted.
+    N, Nb : int
+        Neurons and basis functions.
+    m, nx : int
+        Input and state (observation) dimensions.
+    steps, substeps : int
+        Control steps and network sub-steps per control step.
+    learn_substeps : int
+        Sub-steps at which the slow weights were updated.
+    basis_input : {"rate", "state"}
+    bytes_total : int
+        Bytes that crossed the link, both ways.
+
+    Returns
+    -------
+    dict
+        Every estimate (``energy_pJ``, ``energy_loihi_ops_pJ``, ``energy_conventional_pJ``,
+        ``energy_radio_pJ``, ...) and the op counts behind them.
+    """
     sub = steps * substeps
     rate = basis_input == "rate"
     # Loihi op counts

@@ -78,7 +78,12 @@ DEFAULT_MAX_RATES = (200.0, 400.0)
 
 
 def available() -> bool:
-    """Whether ``nengo`` can be imported."""
+    """Whether ``nengo`` can be imported.
+
+    Returns
+    -------
+    bool
+    """
     try:
         import nengo  # noqa: F401
     except ImportError:

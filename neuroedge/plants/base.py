@@ -30,7 +30,25 @@ class Plant(Protocol):
     dt: float
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        """Apply ``u`` held over one control period; return the new state."""
+        """Apply ``u`` held over one control period; return the new state.
+
+        Parameters
+        ----------
+        u : ndarray, shape (m,)
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
 
     def reset(self, x0: np.ndarray | None = None) -> np.ndarray:
-        """Reset to ``x0`` (or the initial state) and return it."""
+        """Reset to ``x0`` (or the initial state) and return it.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n,), optional
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """

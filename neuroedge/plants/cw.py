@@ -194,5 +194,19 @@ class CWPlant(LTIPlant):
 
 
 def cw_plant(dt: float, x0=None, n: float | None = None, variant: str = "hill") -> CWPlant:
-    """Factory for :class:`CWPlant` (same parameters); the front door in python-control style."""
+    """Factory for :class:`CWPlant` (same parameters); the front door in python-control style.
+
+    Parameters
+    ----------
+    dt : float
+        Control period (s).
+    x0 : array_like, shape (6,), optional
+    n : float, optional
+        Mean motion (rad/s); default :func:`mean_motion`.
+    variant : {"hill", "seed-printed"}
+
+    Returns
+    -------
+    CWPlant
+    """
     return CWPlant(dt=dt, x0=x0, n=n, variant=variant)

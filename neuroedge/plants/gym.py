@@ -77,7 +77,18 @@ class GymPlant:
 
     def reset(self, x0=None) -> np.ndarray:
         """Reset the environment (with the seed given at construction); ``x0`` is not
-        supported by Gymnasium's API and must be None."""
+        supported by Gymnasium's API and must be None.
+
+        Parameters
+        ----------
+        x0 : array_like, optional
+            Not supported by every environment (see above).
+
+        Returns
+        -------
+        ndarray
+            The first observation.
+        """
         if x0 is not None:
             raise NeuroedgeError("a Gymnasium environment cannot be reset to a given state")
         obs, _ = self.env.reset(seed=self._seed)
@@ -87,7 +98,18 @@ class GymPlant:
 
     def step(self, u) -> np.ndarray:
         """One environment step with action ``u`` (cast to the action space's shape and
-        dtype; the environment applies its own bounds)."""
+        dtype; the environment applies its own bounds).
+
+        Parameters
+        ----------
+        u : array_like
+            The action.
+
+        Returns
+        -------
+        ndarray
+            The new observation.
+        """
         if self.terminated:
             if self.on_terminated == "nan":
                 self.state = np.full(self.n_states, np.nan)

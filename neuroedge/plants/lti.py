@@ -72,17 +72,53 @@ class LTIPlant:
 
     @classmethod
     def from_statespace(cls, sys, dt: float, x0=None) -> LTIPlant:
-        """Build from a continuous python-control ``StateSpace`` (only A and B are used)."""
+        """Build from a continuous python-control ``StateSpace`` (only A and B are used).
+
+        Parameters
+        ----------
+        sys : control.StateSpace
+            A continuous-time system.
+        dt : float
+            Control period (s).
+        x0 : array_like, optional
+            Initial state (default zeros).
+
+        Returns
+        -------
+        LTIPlant
+        """
         if getattr(sys, "dt", 0) not in (0, None):
             raise NeuroedgeError("from_statespace expects a continuous-time StateSpace (dt=0)")
         return cls(np.asarray(sys.A), np.asarray(sys.B), dt=dt, x0=x0)
 
     def step(self, u) -> np.ndarray:
+        """One exact ZOH step ``x <- Ad x + Bd u``.
+
+        Parameters
+        ----------
+        u : array_like, shape (m,)
+            Held over the control period.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The new state.
+        """
         u = np.asarray(u, dtype=float).reshape(self.n_inputs)
         self.state = self.Ad @ self.state + self.Bd @ u
         return self.state
 
     def reset(self, x0=None) -> np.ndarray:
+        """Back to ``x0`` (the given one, or the initial state).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,), optional
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
         if x0 is not None:
             self.x0 = as_vector("x0", x0, self.n_states)
         self.state = self.x0.copy()

@@ -48,6 +48,8 @@ class ZooPlant:
     handover : float
         Deadline of the handover (s): the link is cut then.
     description : str
+    notes : dict
+        What is known about the entry (sources, caveats).
     """
 
     name: str
@@ -92,7 +94,17 @@ class InvertedPendulum:
                          + u / (self.m * self.l ** 2)])
 
     def step(self, u) -> np.ndarray:
-        """One control step with ``u`` held (RK4)."""
+        """One control step with ``u`` held (RK4).
+
+        Parameters
+        ----------
+        u : array_like, shape (1,)
+
+        Returns
+        -------
+        ndarray
+            The new state.
+        """
         u = float(np.asarray(u, dtype=float).reshape(-1)[0])
         x, h = self.state, self.dt
         k1 = self._f(x, u)
@@ -103,14 +115,28 @@ class InvertedPendulum:
         return self.state
 
     def reset(self, x0=None) -> np.ndarray:
-        """Back to ``x0`` (or the initial state)."""
+        """Back to ``x0`` (or the initial state).
+
+        Parameters
+        ----------
+        x0 : array_like, optional
+
+        Returns
+        -------
+        ndarray
+        """
         if x0 is not None:
             self.x0 = as_vector("x0", x0, 2).copy()
         self.state = self.x0.copy()
         return self.state
 
     def linearisation(self) -> LTIPlant:
-        """The cloud's model: the linearisation at the upright equilibrium."""
+        """The cloud's model: the linearisation at the upright equilibrium.
+
+        Returns
+        -------
+        LTIPlant
+        """
         A = [[0.0, 1.0], [self.g / self.l, -self.b]]
         B = [[0.0], [1.0 / (self.m * self.l ** 2)]]
         return LTIPlant(A, B, self.dt, self.x0)
@@ -170,7 +196,12 @@ _BUILDERS = {"cartpole": _cartpole, "pendulum": _pendulum, "motor": _motor,
 
 
 def names() -> list[str]:
-    """The zoo's plant names."""
+    """The zoo's plant names.
+
+    Returns
+    -------
+    list of str
+    """
     return list(_BUILDERS)
 
 

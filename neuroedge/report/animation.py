@@ -38,12 +38,21 @@ def animate(run_dir: str | Path, out: str | Path | None = None, *, frames: int =
     ----------
     run_dir : path
         A folder written by ``neuroedge run`` (holds ``result.nc`` and ``summary.json``).
+    out : path, optional
+        The file to write (default ``run_dir/animation.gif`` or ``.mp4``).
     frames : int
         Number of frames, spread evenly over the run.
+    fps : int
+        Frames per second.
     fmt : {"gif", "mp4"}
         ``mp4`` needs imageio-ffmpeg.
     progress : callable, optional
         ``progress(done, total)`` per frame.
+
+    Returns
+    -------
+    Path
+        The file written.
     """
     run_dir = Path(run_dir)
     nc = run_dir / "result.nc"

@@ -14,7 +14,22 @@ from neuroedge.io import save_figure  # noqa: E402
 
 
 def figure(examples: dict, cut: float, path: Path) -> Path:
-    """u against u_hat and the plant's path against the cloud's, the cut marked (seed 0)."""
+    """u against u_hat and the plant's path against the cloud's, the cut marked (seed 0).
+
+    Parameters
+    ----------
+    examples : dict
+        ``controller -> trajectories`` of the first seed
+        (:func:`neuroedge.studies.autonomy.compare`).
+    cut : float
+        Time of the cut (s).
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
     names = list(examples)
     fig, axes = plt.subplots(len(names), 2, figsize=(11, 2.3 * len(names) + 0.6),
                              squeeze=False)

@@ -39,7 +39,21 @@ def _shade_untaught(ax, ds: xr.Dataset) -> None:
 
 
 def fig_states(ds: xr.Dataset, path: Path, labels=None) -> Path:
-    """Seed Fig. 3 / 9: plant states under u_hat against the cloud's reference."""
+    """Seed Fig. 3 / 9: plant states under u_hat against the cloud's reference.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run (:func:`neuroedge.sim.result.to_dataset`).
+    path : Path
+        The PNG to write.
+    labels : list of str, optional
+        One label per state.
+
+    Returns
+    -------
+    Path
+    """
     nx = ds.sizes["state"]
     fig, axes = plt.subplots(nx, 1, figsize=(7, 1.9 * nx + 0.5), sharex=True, squeeze=False)
     for q, ax in enumerate(axes[:, 0]):
@@ -80,7 +94,19 @@ def fig_control(ds: xr.Dataset, path: Path) -> Path:
 
 
 def fig_raster(ds: xr.Dataset, path: Path) -> Path:
-    """Seed Fig. 5a / 11a: spike raster, with energy per step and cumulative energy."""
+    """Seed Fig. 5a / 11a: spike raster, with energy per step and cumulative energy.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run (:func:`neuroedge.sim.result.to_dataset`).
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
     spk = ds.spikes.values
     n_idx, i_idx = np.nonzero(spk)
     t = ds.time.values
@@ -102,7 +128,19 @@ def fig_raster(ds: xr.Dataset, path: Path) -> Path:
 
 
 def fig_weights(ds: xr.Dataset, path: Path) -> Path:
-    """Seed Fig. 6: the first row of Omega_s over time."""
+    """Seed Fig. 6: the first row of Omega_s over time.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run (:func:`neuroedge.sim.result.to_dataset`).
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
     fig, ax = plt.subplots(figsize=(7, 3.2))
     ax.plot(ds.time, ds.omega_s_row0, lw=0.8)
     ax.set_xlabel("time (s)")
@@ -120,7 +158,19 @@ def _sphere(ax, c, r, **kw):
 
 
 def fig_trajectory3d(ds: xr.Dataset, path: Path) -> Path:
-    """Seed Fig. 8 / 12 / 16: the chaser's path in 3D, cloud against plant, with obstacles."""
+    """Seed Fig. 8 / 12 / 16: the chaser's path in 3D, cloud against plant, with obstacles.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run (:func:`neuroedge.sim.result.to_dataset`).
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
     fig = plt.figure(figsize=(6.5, 5.5))
     ax = fig.add_subplot(projection="3d")
     ax.plot(*ds.x_ref.values[:, :3].T, **CLOUD)
@@ -201,7 +251,19 @@ def fig_control_window(ds: xr.Dataset, path: Path) -> Path:
 
 
 def run_figures(ds: xr.Dataset, out: Path) -> list[Path]:
-    """All figures of one run into ``out``."""
+    """All figures of one run into ``out``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    out : Path
+        The folder.
+
+    Returns
+    -------
+    list of Path
+    """
     out = Path(out)
     figs = [
         fig_states(ds, out / "fig3_states.png"),

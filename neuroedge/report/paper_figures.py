@@ -77,7 +77,19 @@ def fig4_control_over_N(runs: dict, path: Path) -> Path:
 
 
 def fig6_weights_over_N(runs: dict, path: Path) -> Path:
-    """Seed Fig. 6: first row of Omega_s over time, one panel per N."""
+    """Seed Fig. 6: first row of Omega_s over time, one panel per N.
+
+    Parameters
+    ----------
+    runs : dict
+        ``N -> dataset`` of the runs to compare.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
     fig, axes = plt.subplots(len(runs), 1, figsize=(7, 2.6 * len(runs)), sharex=True,
                              squeeze=False)
     for ax, (N, ds) in zip(axes[:, 0], runs.items(), strict=False):

@@ -47,6 +47,16 @@ VERDICT_COLOR = {"reproduced": "#d8f0d8", "differs": "#f8e0c0",
 
 
 def fmt(v) -> str:
+    """A number or flag for a table: thousands separators for ints, 4 significant digits.
+
+    Parameters
+    ----------
+    v : object
+
+    Returns
+    -------
+    str
+    """
     if isinstance(v, bool) or v is None:
         return str(v)
     if isinstance(v, int):

@@ -118,13 +118,36 @@ def region_boundary(ds: xr.Dataset, metric: str = ERROR, tol: float = 0.10) -> i
 
 
 def plateau(ds: xr.Dataset, metric: str = ERROR) -> float:
-    """The plateau of :func:`region_boundary`: median of the per-N medians, largest third."""
+    """The plateau of :func:`region_boundary`: median of the per-N medians, largest third.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep (dimensions ``N``, ``seed``).
+    metric : str
+        A data variable.
+
+    Returns
+    -------
+    float
+    """
     Ns, med = _medians(ds, metric)
     return float(np.median(med[-max(1, math.ceil(len(Ns) / 3)):]))
 
 
 def nearest_N(ds: xr.Dataset, n: int) -> int:
-    """The grid's size closest to ``n`` (the smaller one on a tie)."""
+    """The grid's size closest to ``n`` (the smaller one on a tie).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep (dimension ``N``).
+    n : int
+
+    Returns
+    -------
+    int
+    """
     Ns = np.asarray(ds.N.values)
     return int(Ns[np.lexsort((Ns, np.abs(Ns - n)))[0]])
 

@@ -107,7 +107,19 @@ def build_plant(plant: dict, dt: float) -> LTIPlant:
 
 
 def build_obstacles(obstacles: list, plant) -> list[SphereObstacle]:
-    """The scenario's ``[[obstacles]]``: keep-out spheres (static, linear or CW drift)."""
+    """The scenario's ``[[obstacles]]``: keep-out spheres (static, linear or CW drift).
+
+    Parameters
+    ----------
+    obstacles : list of dict
+        The ``[[obstacles]]`` tables.
+    plant : LTIPlant
+        The cloud's model (its mean motion ``n`` drives ``motion = "cw"``).
+
+    Returns
+    -------
+    list of SphereObstacle
+    """
     return [SphereObstacle(ob.center, ob.radius, ob.velocity, ob.motion, getattr(plant, "n", None))
             for ob in check_obstacles(obstacles)]
 
@@ -118,6 +130,21 @@ def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
     ``lqr``: ``u = -K x``. ``cbf``: LQR nominal through the CBF-QP safety filter that keeps the
     chaser outside every keep-out sphere (the filter's sphere is ``radius + margin``). ``apf``:
     LQR plus an artificial potential field (no guarantee).
+
+    Parameters
+    ----------
+    controller : dict
+        The ``[controller]`` table (validated by
+        :func:`neuroedge.config.specs.check_controller`).
+    plant : LTIPlant
+        The cloud's model of the plant.
+    obstacles : sequence of SphereObstacle
+        Needed by ``cbf`` and ``apf``.
+
+    Returns
+    -------
+    callable
+        ``u = policy(x, t)``.
     """
     kind = controller.get("kind", "lqr")
     n, m = plant.n_states, plant.n_inputs

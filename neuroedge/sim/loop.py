@@ -36,10 +36,16 @@ def closed_loop(
     link : Link
         The only way to the cloud.
     schedule : Schedule
+    n_steps : int
+        Control steps to run.
+    dt : float
+        Control period (s).
     e_th : ndarray (m,)
         Per-input error thresholds of the periodic check.
     cloud_mode : {"model", "measured"}
         Where the cloud's teacher comes from (see :class:`~neuroedge.link.CloudService`).
+    k_anneal : tuple (t0, t1), optional
+        Ramp of the feedback gain to 0 (see :class:`~neuroedge.snn.NetworkParams`).
     progress : callable, optional
         ``progress(n_done, n_total)``.
     u_probe : ndarray (n_steps, m), optional

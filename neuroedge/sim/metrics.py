@@ -12,13 +12,32 @@ ENERGY_COUNTS = ("energy_pJ", "energy_loihi_ops_pJ", "loihi_synaptic_ops",
 
 
 def normalized_error(u: np.ndarray, u_hat: np.ndarray) -> float:
-    """``||u - u_hat||_2 / ||u||_2`` over the stacked time series (nan if ``u`` is all zero)."""
+    """``||u - u_hat||_2 / ||u||_2`` over the stacked time series (nan if ``u`` is all zero).
+
+    Parameters
+    ----------
+    u, u_hat : ndarray, shape (n, m)
+        The reference and its reproduction.
+
+    Returns
+    -------
+    float
+    """
     den = float(np.linalg.norm(u))
     return float(np.linalg.norm(u - u_hat)) / den if den > 0 else float("nan")
 
 
 def count_windows(mask: np.ndarray) -> int:
-    """Number of maximal runs of True in ``mask`` (learning windows)."""
+    """Number of maximal runs of True in ``mask`` (learning windows).
+
+    Parameters
+    ----------
+    mask : ndarray of bool
+
+    Returns
+    -------
+    int
+    """
     mask = np.asarray(mask, dtype=bool)
     if mask.size == 0:
         return 0
@@ -216,6 +235,22 @@ def obstacle_metrics(obstacles, dt: float, x: np.ndarray, x_ref: np.ndarray):
     """Closest approach of the plant and of the cloud's path to the obstacles' centres.
 
     Returns the metrics and the obstacle positions (n+1, n_obstacles, 3).
+
+    Parameters
+    ----------
+    obstacles : list of SphereObstacle
+    dt : float
+        Control period (s).
+    x : ndarray, shape (n + 1, nx)
+        The plant's states.
+    x_ref : ndarray, shape (n + 1, nx)
+        The cloud's states.
+
+    Returns
+    -------
+    dict, ndarray
+        The metrics (``min_obstacle_distance_plant``, ...) and the obstacles' positions
+        over time ``(n + 1, k, 3)``.
     """
     t = np.arange(x.shape[0]) * dt
     pos = np.stack([np.array([ob.position(ti) for ti in t]) for ob in obstacles], axis=1)

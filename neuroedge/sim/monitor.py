@@ -59,7 +59,12 @@ class Monitor:
         self._zmin = math.inf
 
     def taught(self, x: np.ndarray) -> None:
-        """Widen the envelope by the states ``x`` (k, nx) the edge was taught at."""
+        """Widen the envelope by the states ``x`` (k, nx) the edge was taught at.
+
+        Parameters
+        ----------
+        x : ndarray, shape (k, nx)
+        """
         x = np.atleast_2d(np.asarray(x, dtype=float))
         if x.size:
             z = np.abs(x / self.x_scale)
@@ -69,11 +74,21 @@ class Monitor:
         self._zmin = math.inf  # a new autonomous period starts after teaching
 
     def widen(self, box) -> None:
-        """Widen the envelope by a box ``|x_i| <= box_i`` (the rehearsal box)."""
+        """Widen the envelope by a box ``|x_i| <= box_i`` (the rehearsal box).
+
+        Parameters
+        ----------
+        box : array_like, shape (nx,)
+        """
         self.env = np.maximum(self.env, np.abs(np.asarray(box, dtype=float)) / self.x_scale)
 
     def envelope(self) -> np.ndarray:
-        """The envelope in ``z`` units, each component floored at 10 % of the largest."""
+        """The envelope in ``z`` units, each component floored at 10 % of the largest.
+
+        Returns
+        -------
+        ndarray
+        """
         top = float(self.env.max()) if self.env.size else 0.0
         if top <= 0:
             return np.ones_like(self.env)
@@ -82,7 +97,22 @@ class Monitor:
     def review(self, x: np.ndarray, n0: int, dt: float) -> tuple[int, str] | None:
         """Review the autonomous states ``x`` (k, nx) of steps ``n0 .. n0 + k - 1``; the
         first event ``(step, reason)`` or None. Only the last state of the block is judged
-        (the monitor looks every ``monitor_every`` steps), the running minimum uses all."""
+        (the monitor looks every ``monitor_every`` steps), the running minimum uses all.
+
+        Parameters
+        ----------
+        x : ndarray, shape (k, nx)
+            The states.
+        n0 : int
+            Step of the first.
+        dt : float
+            Control period (s).
+
+        Returns
+        -------
+        tuple (int, str) or None
+            The step and the reason of the first event, or None.
+        """
         p = self.params
         if not p.monitor or len(x) == 0:
             return None
@@ -108,13 +138,27 @@ class Monitor:
         return n, reason
 
     def acted(self, action: str) -> None:
-        """Record what the edge did on its last event (``cloud`` or ``safe-mode:<mode>``)."""
+        """Record what the edge did on its last event (``cloud`` or ``safe-mode:<mode>``).
+
+        Parameters
+        ----------
+        action : str
+        """
         if self.events:
             self.events[-1]["action"] = action
 
 
 def first_nonfinite(x: np.ndarray) -> int | None:
-    """Index of the first row of ``x`` with a NaN or inf, or None."""
+    """Index of the first row of ``x`` with a NaN or inf, or None.
+
+    Parameters
+    ----------
+    x : ndarray
+
+    Returns
+    -------
+    int or None
+    """
     bad = ~np.all(np.isfinite(x), axis=1)
     return int(np.argmax(bad)) if bad.any() else None
 
@@ -140,6 +184,28 @@ def verdict(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: flo
         The run had a link cut.
     ready : bool or None
         The readiness check passed before the cut (None: the schedule has no check).
+
+    Parameters
+    ----------
+    finite : bool
+        The run reached its end (no non-finite or runaway state).
+    max_dev : float
+        Maximum deviation from the cloud's path over the run.
+    max_dev_target : float
+        The deviation the target applies to (after the cut or handover, else over the run).
+    x0_norm : float
+        ``|x0|``.
+    params : SafetyParams
+    safe_mode_entered : bool
+    cut : bool
+        The link was cut within the run.
+    ready : bool or None
+        The readiness check passed (None: no check).
+
+    Returns
+    -------
+    str
+        ``ok``, ``degraded``, ``not-ready``, ``safe-mode`` or ``diverged``.
     """
     scale = x0_norm if x0_norm > 0 else 1.0
     if not finite or not math.isfinite(max_dev) or max_dev > params.divergence_factor * scale:

@@ -51,7 +51,16 @@ class ReadinessCheck:
         self.history: list[dict] = []
 
     def upload_floats(self, net) -> int:
-        """Floats in the READOUT message: ``Omega_s``, ``V``, ``r`` and the state."""
+        """Floats in the READOUT message: ``Omega_s``, ``V``, ``r`` and the state.
+
+        Parameters
+        ----------
+        net : EdgeNetwork
+
+        Returns
+        -------
+        int
+        """
         return int(net.Omega_s.size + net.V.size + net.r.size + net.n_states)
 
     def __call__(self, net, x_now: np.ndarray, n: int) -> bool:

@@ -12,7 +12,45 @@ from neuroedge.errors import NeuroedgeError
 
 @dataclass
 class Records:
-    """Per-step records of one run (index n: control step n, at t = n dt)."""
+    """Per-step records of one run (index n: control step n, at t = n dt).
+
+    Attributes
+    ----------
+    t : ndarray
+        (n,).
+    x : ndarray
+        (n+1, nx) plant state.
+    u_hat : ndarray
+        (n, m) the network's output at the end of step n: its reproduction of u.
+    u_applied : ndarray
+        (n, m) its output at the start of step n, held on the plant.
+    u_teacher : ndarray
+        (n, m) the u the edge received (0 where none).
+    taught : ndarray
+        (n,) uint8: feedback and learning on.
+    received : ndarray
+        (n,) uint8: a u from the cloud arrived at this step.
+    checks : ndarray
+        (n,) uint8: a threshold check was made at this step.
+    k : ndarray
+        (n,) feedback gain in force.
+    spikes : ndarray
+        (n, N) int64 spikes per neuron and step (cannot overflow).
+    omega_row : ndarray
+        (n, Nb) first row of Omega_s at the end of each step.
+    u_plant : ndarray
+        (n, m) what the plant received (u_applied after the edge shield).
+    obs : ndarray or None
+        (n+1, nx + nf) the basis' observation (learned avoidance).
+    n_end : int
+        Steps actually run (< n when the run ended early: diverged).
+    safe_from : int or None
+        First step in the edge's safe mode.
+    ready_at : int or None
+        Step of the first readiness check that passed.
+    handover_at : int or None
+        Step at which the edge went on its own (handover or cut).
+    """
 
     t: np.ndarray  # (n,)
     x: np.ndarray  # (n+1, nx) plant state
@@ -38,7 +76,12 @@ class Records:
         return self.t.size if self.n_end < 0 else self.n_end
 
     def truncated(self) -> Records:
-        """The records of the steps actually run (all of them unless the run ended early)."""
+        """The records of the steps actually run (all of them unless the run ended early).
+
+        Returns
+        -------
+        Records
+        """
         n = self.n_run
         if n == self.t.size:
             return self
@@ -52,7 +95,12 @@ class Records:
 
     def kernel_view(self) -> dict:
         """The arrays the kernel writes in place (``x`` is the observation when learned
-        avoidance adds features)."""
+        avoidance adds features).
+
+        Returns
+        -------
+        dict
+        """
         return {"x": self.x if self.obs is None else self.obs, "u_hat": self.u_hat,
                 "u_applied": self.u_applied, "spikes": self.spikes,
                 "omega_row": self.omega_row}

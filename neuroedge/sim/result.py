@@ -67,7 +67,25 @@ def _attr(v):
 
 
 def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
-    """The run as a labelled dataset, every parameter in its attributes."""
+    """The run as a labelled dataset, every parameter in its attributes.
+
+    Parameters
+    ----------
+    scn : Scenario
+    rec : Records
+        The steps run.
+    u_eval : ndarray, shape (n, m)
+        The cloud's ``u`` at every step (the error reference).
+    x_ref : ndarray, shape (n + 1, nx)
+        The cloud's states.
+    net : EdgeNetwork
+    link : Link
+    summary : dict
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     n = rec.t.size
     p = net.params
     e_step = rec.spikes.sum(axis=1) * scn.energy.pJ_per_spike

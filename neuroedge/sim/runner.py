@@ -62,6 +62,11 @@ def run(
     compare_free : bool
         With obstacles: also run the same scenario without them (same seed and N) and report
         ``energy_increase_vs_free``.
+
+    Returns
+    -------
+    RunResult
+        The dataset, the summary (with its ``verdict``) and the records.
     """
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if overrides:
@@ -312,7 +317,16 @@ def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_ea
 
 
 def free_scenario(scn: Scenario) -> Scenario:
-    """The same scenario without obstacles, its cloud the nominal LQR."""
+    """The same scenario without obstacles, its cloud the nominal LQR.
+
+    Parameters
+    ----------
+    scn : Scenario
+
+    Returns
+    -------
+    Scenario
+    """
     raw = dict(scn.raw)
     raw.pop("obstacles", None)
     raw.pop("shield", None)

@@ -29,7 +29,19 @@ __all__ = ["DESIGNS", "TeachingParams", "probe_signal", "rehearsal_initial_state
 
 def rehearsal_initial_states(tp: TeachingParams, x0: np.ndarray,
                              rng: np.random.Generator) -> np.ndarray:
-    """Initial states of the rehearsal episodes, uniform in ``[-range, range]``."""
+    """Initial states of the rehearsal episodes, uniform in ``[-range, range]``.
+
+    Parameters
+    ----------
+    tp : TeachingParams
+    x0 : ndarray
+        The run's initial state (the range defaults to 1.2 ``|x0|``).
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    ndarray, shape (episodes, nx)
+    """
     rng_ = np.asarray(tp.state_range if tp.state_range is not None else np.abs(x0) * 1.2)
     if rng_.size != x0.size:
         raise NeuroedgeError(
@@ -110,7 +122,23 @@ def rehearse(net, link, tp: TeachingParams, ts: np.ndarray, nx: int, dt: float,
 
 def probe_signal(tp: TeachingParams, n_steps: int, dt: float, u_ref: np.ndarray,
                  seed: int) -> np.ndarray:
-    """A multisine probing input (n_steps, m) of amplitude ``probe_amplitude * max|u|``."""
+    """A multisine probing input (n_steps, m) of amplitude ``probe_amplitude * max|u|``.
+
+    Parameters
+    ----------
+    tp : TeachingParams
+    n_steps : int
+    dt : float
+        Control period (s).
+    u_ref : ndarray, shape (n_steps, m)
+        The cloud's reference ``u``.
+    seed : int
+        Seed of the phases.
+
+    Returns
+    -------
+    ndarray, shape (n_steps, m)
+    """
     rng = np.random.default_rng([seed, 13])
     m = u_ref.shape[1]
     t = np.arange(n_steps) * dt

@@ -138,6 +138,17 @@ class NetworkParams:
         return "all" if self.scheme == "seed-literal" else self.spike_rule
 
     def increment(self, dt: float) -> float:
+        """What one spike adds to ``r_i`` at control period ``dt``.
+
+        Parameters
+        ----------
+        dt : float
+            Control period (s).
+
+        Returns
+        -------
+        float
+        """
         return float(dt) if self.spike_increment == "dt" else float(self.spike_increment)
 
 
@@ -201,11 +212,27 @@ class EdgeNetwork:
         return int(self.counters[K.C_LEARN_SUBSTEPS])
 
     def readout(self) -> np.ndarray:
-        """``u_hat = u_s D r`` now (eq. 1)."""
+        """``u_hat = u_s D r`` now (eq. 1).
+
+        Returns
+        -------
+        ndarray, shape (m,)
+        """
         return self.params.output_scale * (self.D @ self.r)
 
     def k_schedule(self, t: np.ndarray, k_anneal: tuple[float, float] | None) -> np.ndarray:
-        """Per-step feedback gain: ``k`` until t0, linear ramp to 0 at t1, 0 after."""
+        """Per-step feedback gain: ``k`` until t0, linear ramp to 0 at t1, 0 after.
+
+        Parameters
+        ----------
+        t : ndarray
+            Times (s).
+        k_anneal : tuple (t0, t1) or None
+
+        Returns
+        -------
+        ndarray
+        """
         k = np.full(t.shape, float(self.params.k))
         if k_anneal is not None:
             t0, t1 = k_anneal
@@ -216,7 +243,12 @@ class EdgeNetwork:
         return k
 
     def kernel_net(self) -> K.Net:
-        """The fixed part of the kernel's arguments (:class:`kernel.Net`)."""
+        """The fixed part of the kernel's arguments (:class:`kernel.Net`).
+
+        Returns
+        -------
+        kernel.Net
+        """
         p = self.params
         return K.Net(
             int(p.effective_substeps), float(self.h), float(p.lam), float(self.incr),
@@ -226,7 +258,12 @@ class EdgeNetwork:
         )
 
     def kernel_state(self) -> K.State:
-        """The state the kernel updates in place (:class:`kernel.State`)."""
+        """The state the kernel updates in place (:class:`kernel.State`).
+
+        Returns
+        -------
+        kernel.State
+        """
         return K.State(self.V, self.r, self.Omega_s, self.counters)
 
     def run(self, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, rec, c_in=None,

@@ -43,6 +43,17 @@ def cloud_only(base, cut: float) -> tuple[dict, dict]:
     """A plant driven by the cloud's u directly; after the cut it holds the last u received.
 
     Returns the metrics and the trajectories (for the figure).
+
+    Parameters
+    ----------
+    base : Scenario
+    cut : float
+        Time of the cut (s).
+
+    Returns
+    -------
+    dict, dict
+        The metrics and the trajectories.
     """
     dt, n = base.dt, base.n_steps
     sysm = assemble(base)
@@ -185,6 +196,15 @@ def table(records: list[dict]) -> list[dict]:
     ``{key}_worst``): the worst is the minimum over seeds for a closest approach
     (``min_obstacle_distance_plant``, ``min_obstacle_clearance_plant``), the maximum for every
     other key (errors, deviations, counts; ``keepout_entered_plant``: 1 if any seed entered).
+
+    Parameters
+    ----------
+    records : list of dict
+        What :func:`compare` returned.
+
+    Returns
+    -------
+    list of dict
     """
     groups: dict[tuple, list] = {}
     for r in records:

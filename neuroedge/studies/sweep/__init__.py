@@ -282,6 +282,14 @@ def without_timing(ds: xr.Dataset) -> xr.Dataset:
     """The dataset without what measures time (for comparing two sweeps of the same grid).
 
     Drops the variables in :data:`TIMING_METRICS` and the attributes in :data:`TIMING_ATTRS`.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+
+    Returns
+    -------
+    xarray.Dataset
     """
     out = ds.drop_vars([v for v in TIMING_METRICS if v in ds.data_vars])
     out.attrs = {k: v for k, v in ds.attrs.items() if k not in TIMING_ATTRS}

@@ -38,7 +38,16 @@ class _Task:
 
 
 def run_file_name(N: int, seed: int) -> str:
-    """File name of one stored run: ``N{N}_seed{seed}.json``."""
+    """File name of one stored run: ``N{N}_seed{seed}.json``.
+
+    Parameters
+    ----------
+    N, seed : int
+
+    Returns
+    -------
+    str
+    """
     return f"N{N}_seed{seed}.json"
 
 
