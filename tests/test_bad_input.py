@@ -220,3 +220,12 @@ def test_summary_of_a_good_run_has_no_nan():
     assert s["verdict"] == "ok"
     assert s["normalized_control_error_untaught"] is None
     assert s["nonfinite_metrics"] == ["normalized_control_error_untaught"]
+
+
+def test_front_page_bad_input_section():
+    from neuroedge.studies.badinput import CASES, bad_input_section
+    sec = bad_input_section(None, True)
+    assert len(sec.rows) == len(CASES)
+    for r in sec.rows:
+        assert r["exit"] == 2, r
+        assert r["message"].startswith("neuroedge: error: ") and "\n" not in r["message"], r

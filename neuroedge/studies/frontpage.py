@@ -101,4 +101,5 @@ def _load_builtin_sections() -> None:
 BUILTIN_SECTION_MODULES: list[str] = [
     "neuroedge.studies.keepout", "neuroedge.studies.zoo",
     "neuroedge.studies.integrators",
+    "neuroedge.studies.badinput",
 ]
