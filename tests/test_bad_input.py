@@ -162,7 +162,8 @@ def test_numpy_integer_is_an_integer():
 def test_spike_counts_cannot_overflow():
     """``plant.x0 = [5e5, 2e5]``: u is huge, a greedy neuron fires more than an int16 holds in
     one step; the counts stay exact and positive."""
-    res = ne.run("linear", overrides={"plant.x0": [5e5, 2e5], "simulation.duration": 0.3})
+    res = ne.run("linear", overrides={"plant.x0": [5e5, 2e5], "simulation.duration": 0.3,
+                                      "link.u_max": 1e12})  # the link bounds u otherwise
     spikes = res.records.spikes
     assert spikes.dtype == np.int64
     assert spikes.max() > np.iinfo(np.int16).max  # would have wrapped before

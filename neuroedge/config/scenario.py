@@ -78,6 +78,8 @@ class Scenario:
     shield : ShieldParams or None
         The edge shield (``[shield]``; None: none).
     network_config : {"manual", "auto"}
+    link : LinkParams
+        The link protocol's settings (timers, bounds, identity).
     raw : dict
         The merged TOML the scenario was built from.
     """
