@@ -34,6 +34,10 @@ def link_setup(scn: Scenario, nx: int, m: int, output_scale: float, measured: bo
         The cloud computes u from the measured state.
     table : ndarray (E, S, nx + m), optional
         The rehearsal table.
+
+    Returns
+    -------
+    LinkSetup
     """
     p = scn.link
     u_max = p.u_max if p.u_max is not None else 1000.0 * output_scale
@@ -51,6 +55,10 @@ def open_step(scn: Scenario, ts_rehearsal=None) -> int | None:
     scn : Scenario
     ts_rehearsal : ndarray, optional
         Sample times of a rehearsal episode (the download starts before t = 0).
+
+    Returns
+    -------
+    int or None
     """
     dt = scn.dt
     if ts_rehearsal is not None:
@@ -70,6 +78,11 @@ def check_link_settings(scn: Scenario, start_step: int | None) -> list[str]:
     scn : Scenario
     start_step : int or None
         The step the session opens at (the run's first link step).
+
+    Returns
+    -------
+    list of str
+        The warnings.
     """
     f, p, dt = scn.faults, scn.link, scn.dt
     L = f.latency_steps
@@ -100,6 +113,11 @@ def link_problems(scn: Scenario, s: dict) -> list[str]:
     scn : Scenario
     s : dict
         The run's summary.
+
+    Returns
+    -------
+    list of str
+        The reasons (empty: none).
     """
     why = []
     if scn.schedule.cut_step(scn.dt) != 0 and s.get("taught_fraction", 0) == 0:

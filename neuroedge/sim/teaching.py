@@ -54,6 +54,19 @@ def rehearsal_table(cloud, tp: TeachingParams, x0: np.ndarray, seed: int):
 
     Returns the sample times within an episode (S,) and the table (E, S, nx + m) of
     (state, u) samples the cloud serves over the link.
+
+    Parameters
+    ----------
+    cloud : CloudService
+    tp : TeachingParams
+    x0 : ndarray
+        The run's initial state.
+    seed : int
+
+    Returns
+    -------
+    ts : ndarray, shape (S,)
+    table : ndarray, shape (E, S, nx + m)
     """
     rng = np.random.default_rng([seed, 11])
     x0s = rehearsal_initial_states(tp, x0, rng)
@@ -63,7 +76,21 @@ def rehearsal_table(cloud, tp: TeachingParams, x0: np.ndarray, seed: int):
 
 def rehearsal_start_step(window_s: float | None, n_samples: int, dt: float) -> int:
     """First step (negative) of the rehearsal download: ``window_s`` before t = 0, by default
-    three times the time the samples take at one per step, plus one second."""
+    three times the time the samples take at one per step, plus one second.
+
+    Parameters
+    ----------
+    window_s : float or None
+        ``link.rehearsal_window_s``.
+    n_samples : int
+        Samples to download.
+    dt : float
+        Control period (s).
+
+    Returns
+    -------
+    int
+    """
     if window_s is None:
         return -(3 * n_samples + int(round(1.0 / dt)))
     return -int(math.ceil(window_s / dt - 1e-9))
@@ -75,6 +102,24 @@ def rehearse(net, link, tp: TeachingParams, ts: np.ndarray, nx: int, dt: float,
     ``start_step`` and t = 0 (the same clock as the manoeuvre, faults applied).
 
     Returns counters of the phase: spikes, samples delivered, learning sub-steps, wall time.
+
+    Parameters
+    ----------
+    net : EdgeNetwork
+    link : Link
+    tp : TeachingParams
+    ts : ndarray, shape (S,)
+        Sample times within an episode (s).
+    nx : int
+        State dimension of a sample.
+    dt : float
+        Control period (s).
+    start_step : int
+        The (negative) step the download starts at.
+
+    Returns
+    -------
+    dict
     """
     t_start = time.perf_counter()
     table, got = link.rehearsal(start_step, 0)
