@@ -1,65 +1,95 @@
-"""Bad input, as a user meets it: each case of issue 11 run through the command line, with the
-exit code and the one line it prints (a front-page section, computed live in about a second).
+"""Bad input, as a user meets it: each case of issue 11 with the one line it is rejected with
+(a front-page section, computed live in about a second).
 
-Every case fails before any simulation starts, so the section costs no run.
+Each case calls the function the command line calls (the CLI prints the same message after
+``neuroedge: error:`` and exits with code 2; ``tests/test_bad_input.py`` checks that through the
+CLI). Every case fails before any simulation starts, so the section costs no run.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
 import tempfile
 from pathlib import Path
 
+from neuroedge.config.scenario import load_scenario
+from neuroedge.errors import NeuroedgeError
+from neuroedge.io import check_output_dir
 from neuroedge.studies.frontpage import Section, register
 
 __all__ = ["CASES", "check_cases"]
 
-#: ``(what, arguments of neuroedge)``; ``{tmp}`` is a scratch folder holding a file ``afile``.
+
+def _load(**overrides):
+    return lambda tmp: load_scenario("linear", overrides)
+
+
+def _run_big(tmp):
+    from neuroedge.sim import run
+    return run("linear", overrides={"network.N": 1_000_000})
+
+
+def _sweep_typo(tmp):
+    from neuroedge.studies.sweep import sweep
+    return sweep("linear", [5], 1, overrides={"controller.QQ": 1.0})
+
+
+def _autonomy_no_seed(tmp):
+    from neuroedge.studies.autonomy import compare
+    return compare("linear", 3.0, seeds=0, nengo=False)
+
+
+#: ``(what, the command line that meets it, callable(tmp) that must raise NeuroedgeError)``;
+#: ``tmp`` is a scratch folder holding a file ``afile``.
 CASES = [
-    ("negative seed", ["run", "linear", "--seed", "-1"]),
-    ("fractional seed", ["run", "linear", "--set", "network.seed=1.5"]),
-    ("boolean as a number", ["run", "linear", "--set", "network.k=true"]),
-    ("boolean as an integer", ["run", "linear", "--set", "link.latency_steps=true"]),
-    ("latency longer than the run", ["run", "linear", "--set",
-                                     "link.latency_steps=1000000000"]),
-    ("outage before t = 0", ["run", "linear", "--set", "link.outages=[[-5, -1]]"]),
-    ("outage after the run", ["run", "linear", "--set", "link.outages=[[100, 200]]"]),
-    ("misspelt controller key", ["run", "linear", "--set", "controller.alphaa1=0.3"]),
-    ("misspelt key in a sweep", ["sweep", "linear", "--N", "5", "--seeds", "1", "--set",
-                                 "controller.QQ=1", "--out", "{tmp}/sweep"]),
-    ("--out is a file", ["run", "linear", "--out", "{tmp}/afile"]),
-    ("--out under a file", ["run", "linear", "--out", "{tmp}/afile/sub"]),
-    ("a million neurons", ["run", "linear", "--N", "1000000", "--out", "{tmp}/big"]),
-    ("autonomy over no seed", ["autonomy", "linear", "--cut", "3", "--seeds", "0"]),
-    ("scenario /dev/null", ["run", "--scenario", "/dev/null"]),
-    ("scenario is a folder", ["run", "--scenario", "{tmp}"]),
+    ("negative seed", "neuroedge run linear --seed -1", _load(**{"network.seed": -1})),
+    ("fractional seed", "neuroedge run linear --set network.seed=1.5",
+     _load(**{"network.seed": 1.5})),
+    ("boolean as a number", "--set network.k=true", _load(**{"network.k": True})),
+    ("boolean as an integer", "--set link.latency_steps=true",
+     _load(**{"link.latency_steps": True})),
+    ("latency longer than the run", "--set link.latency_steps=1000000000",
+     _load(**{"link.latency_steps": 1_000_000_000})),
+    ("outage before t = 0", "--set 'link.outages=[[-5, -1]]'",
+     _load(**{"link.outages": [[-5, -1]]})),
+    ("outage after the run", "--set 'link.outages=[[100, 200]]'",
+     _load(**{"link.outages": [[100, 200]]})),
+    ("misspelt controller key", "--set controller.alphaa1=0.3",
+     _load(**{"controller.alphaa1": 0.3})),
+    ("misspelt key in a sweep", "neuroedge sweep linear --N 5 --seeds 1 --set controller.QQ=1",
+     _sweep_typo),
+    ("--out is a file", "neuroedge run linear --out afile",
+     lambda tmp: check_output_dir(Path(tmp) / "afile")),
+    ("--out under a file", "neuroedge run linear --out afile/sub",
+     lambda tmp: check_output_dir(Path(tmp) / "afile" / "sub")),
+    ("a million neurons", "neuroedge run linear --N 1000000", _run_big),
+    ("autonomy over no seed", "neuroedge autonomy linear --cut 3 --seeds 0",
+     _autonomy_no_seed),
+    ("scenario /dev/null", "neuroedge run --scenario /dev/null",
+     lambda tmp: load_scenario("/dev/null")),
+    ("scenario is a folder", "neuroedge run --scenario DIR", lambda tmp: load_scenario(tmp)),
 ]
 
 
 def check_cases() -> list[dict]:
-    """Run every case of :data:`CASES` through :func:`neuroedge.cli.main.main`.
+    """Run every case of :data:`CASES`.
 
     Returns
     -------
     list of dict
-        ``case``, ``command``, ``exit`` (the exit code) and ``message`` (what it printed on
-        stderr, one line when the input is rejected as it should be).
+        ``case``, ``command`` and ``message``: the one line of the
+        :class:`~neuroedge.errors.NeuroedgeError` it raised, or ``NOT REJECTED`` when it raised
+        none.
     """
-    from neuroedge.cli.main import main
-
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         (Path(tmp) / "afile").write_text("not a folder\n")
-        for what, args in CASES:
-            argv = [a.replace("{tmp}", tmp) for a in args]
-            err = io.StringIO()
-            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-                rc = main(argv)
-            msg = err.getvalue().strip().replace(tmp, "TMP")
-            shown = " ".join(a.replace("{tmp}", "TMP") for a in args)
-            rows.append({"case": what, "command": f"neuroedge {shown}", "exit": rc,
-                         "message": msg})
+        for what, command, fn in CASES:
+            try:
+                fn(tmp)
+                msg = "NOT REJECTED"
+            except NeuroedgeError as exc:
+                msg = str(exc).replace(tmp, "DIR")
+            rows.append({"case": what, "command": command, "message": msg})
     return rows
 
 
@@ -79,13 +109,14 @@ def bad_input_section(out: Path, quick: bool) -> Section:
     Section
     """
     rows = check_cases()
-    ok = sum(r["exit"] == 2 and r["message"].count("\n") == 0 for r in rows)
+    ok = sum(r["message"] != "NOT REJECTED" and "\n" not in r["message"] for r in rows)
     return Section(
         title="Bad input: one line naming what is wrong, before anything runs",
-        text=(f"{ok} of {len(rows)} cases end with exit code 2 and one line on stderr. Every "
-              "scenario key is declared once (type, bounds, doc) and the whole scenario is "
-              "validated when it loads; the schema is `neuroedge scenarios --schema`."),
-        columns=["case", "command", "exit", "message"],
+        text=(f"{ok} of {len(rows)} cases are rejected with one line (the command line prints "
+              "it after `neuroedge: error:` and exits with code 2). Every scenario key is "
+              "declared once (type, bounds, doc) and the whole scenario is validated when it "
+              "loads; the schema is `neuroedge scenarios --schema`."),
+        columns=["case", "command", "message"],
         rows=rows,
         command="python -c 'from neuroedge.studies.badinput import check_cases; "
                 "print(check_cases())'")
