@@ -391,10 +391,10 @@ def test_a_lost_subscribe_is_retried_until_the_stream_starts():
             break
     else:
         pytest.fail("no seed lost the first subscribe only")
-    # resent with a doubling backoff (5, 10, 20 ... steps) until acknowledged (by its ACK or
-    # the first u streamed; both may be lost too, then it is resent once more)
+    # resent with a doubling backoff (5, 10, 20, then every 25 steps) until acknowledged (by
+    # its ACK or the first u streamed; both may be lost too, then it is resent once more)
     gaps = np.diff(sub["step"])
-    np.testing.assert_array_equal(gaps, 5 * 2 ** np.arange(gaps.size))
+    np.testing.assert_array_equal(gaps, np.minimum(5 * 2 ** np.arange(gaps.size), 25))
     first_ok = int(sub["step"][np.argmin(sub["lost"])])
     rec = res.records
     assert not rec.received[:first_ok].any()

@@ -325,6 +325,9 @@ _register_sweep(app)
 from neuroedge.cli.zoo_cmd import register as _register_zoo  # noqa: E402
 
 _register_zoo(app)
+from neuroedge.cli.faults_cmd import register as _register_faults  # noqa: E402
+
+_register_faults(app)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,7 +19,7 @@ class LinkParams:
     max_age_s: Number = param(
         1.0, "A message older than this on the receiver's clock is rejected as stale.", gt=0)
     retry_s: Number = param(0.05, "First retry of an unacknowledged request.", gt=0)
-    retry_max_s: Number = param(1.0, "Cap of the retry's doubling backoff.", gt=0)
+    retry_max_s: Number = param(0.25, "Cap of the retry's doubling backoff.", gt=0)
     replay_window: Integer = param(
         64, "Sequence numbers that may arrive out of order (sliding anti-replay window).",
         ge=1, le=1024)

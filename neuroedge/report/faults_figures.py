@@ -1,0 +1,82 @@
+"""Figures of a fault grid (``neuroedge faults``): each metric against each fault axis."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+#: metric -> axis label
+METRICS = {
+    "normalized_control_error_after_cut": "normalized control error after the cut",
+    "normalized_control_error": "normalized control error",
+    "final_position_error_m": "final position error (m)",
+    "min_obstacle_distance_plant": "closest approach to an obstacle (m)",
+}
+AXES = {"loss": "loss probability", "latency_steps": "latency (control steps)",
+        "outage": "outage window"}
+
+
+def fault_figures(rows: list[dict], out: str | Path, scenario: str) -> list[Path]:
+    """One PNG per (metric, fault axis with several values): median over seeds, min-max band,
+    one line per combination of the other axes.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of :func:`neuroedge.studies.faults.faults`.
+    out : str or Path
+    scenario : str
+
+    Returns
+    -------
+    list of Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    written = []
+    key = {"outage": lambda v: "none" if v is None else f"{v[0]:g}:{v[1]:g}"}
+    for axis, alabel in AXES.items():
+        values = sorted({key.get(axis, lambda v: v)(r[axis]) for r in rows},
+                        key=lambda v: (isinstance(v, str), v))
+        if len(values) < 2:
+            continue
+        others = [a for a in AXES if a != axis]
+        for metric, mlabel in METRICS.items():
+            if not any(metric in r for r in rows):
+                continue
+            fig, ax = plt.subplots(figsize=(5.5, 3.6))
+            groups = sorted({tuple(key.get(a, lambda v: v)(r[a]) for a in others)
+                             for r in rows}, key=str)
+            for g in groups:
+                xs, med, lo, hi = [], [], [], []
+                for i, v in enumerate(values):
+                    vals = [r[metric] for r in rows if metric in r
+                            and key.get(axis, lambda v: v)(r[axis]) == v
+                            and tuple(key.get(a, lambda v: v)(r[a]) for a in others) == g]
+                    if vals:
+                        xs.append(i if isinstance(v, str) else v)
+                        med.append(np.median(vals))
+                        lo.append(np.min(vals))
+                        hi.append(np.max(vals))
+                lab = ", ".join(f"{a}={v}" for a, v in zip(others, g, strict=True))
+                ax.plot(xs, med, "o-", label=lab)
+                ax.fill_between(xs, lo, hi, alpha=0.2)
+            if isinstance(values[0], str):
+                ax.set_xticks(range(len(values)), values)
+            ax.set_xlabel(alabel)
+            ax.set_ylabel(mlabel)
+            n_seeds = len({r["seed"] for r in rows})
+            ax.set_title(f"{scenario}: median and range over {n_seeds} seeds", fontsize=9)
+            if len(groups) > 1:
+                ax.legend(fontsize=7)
+            fig.tight_layout()
+            p = out / f"faults_{metric}_vs_{axis}.png"
+            fig.savefig(p, dpi=110)
+            plt.close(fig)
+            written.append(p)
+    return written
