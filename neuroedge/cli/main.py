@@ -105,6 +105,8 @@ def run_cmd(
         None, "--scenario", help="scenario TOML file (takes the place of SCENARIO)"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the figures"),
+    transport: str = typer.Option("inprocess", "--transport", help="inprocess, or zenoh: "
+                                  "the cloud in a child process over loopback (lock-step)"),
 ) -> None:
     """Run one scenario; print a summary and its verdict; write result.nc, summary.json and
     figures. Exit code 3 when the verdict is ``diverged`` (after writing the results)."""
@@ -129,8 +131,16 @@ def run_cmd(
         raise NeuroedgeError("give a SCENARIO name or --scenario FILE")
     scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
     out = check_output_dir(out or Path("results") / scn.name)
+    if transport not in ("inprocess", "zenoh"):
+        raise NeuroedgeError(f"--transport must be inprocess or zenoh, got {transport!r}")
     try:
-        res = run(scn)
+        if transport == "zenoh":
+            from neuroedge.cli.link_cmd import local_cloud
+
+            with local_cloud(scenario_file or scenario, overrides) as link_factory:
+                res = run(scn, link=link_factory)
+        else:
+            res = run(scn)
     except KeyboardInterrupt:
         interrupted("nothing was written (the run had not finished)")
     try:
@@ -328,6 +338,9 @@ _register_zoo(app)
 from neuroedge.cli.faults_cmd import register as _register_faults  # noqa: E402
 
 _register_faults(app)
+from neuroedge.cli.link_cmd import register as _register_link  # noqa: E402
+
+_register_link(app)
 
 
 def main(argv: list[str] | None = None) -> int:

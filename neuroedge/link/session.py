@@ -129,7 +129,13 @@ class EdgeLink(Link):
 
         step = max(int(step), self.now if self.now is not None else int(step))
         self._advance(step)
-        cloud = self.transport.cloud
+        cloud = getattr(self.transport, "cloud", None)
+        if cloud is None:  # a remote cloud: an upload counts, a download is not modelled
+            if Kind(kind) < 16 and self.edge.linked:
+                self.edge._send(Kind(kind), step, np.zeros(int(n_floats)))
+                self._pump(step)
+                return not bool(self.log.table()["lost"][-1])
+            return Kind(kind) >= 16
         if Kind(kind) < 16:
             if not self.edge.linked:
                 return False

@@ -12,7 +12,8 @@ from neuroedge.link import Dims, LinkSetup
 from neuroedge.link.wire import load_key
 from neuroedge.sim.teaching import rehearsal_start_step
 
-__all__ = ["LinkWarning", "check_link_settings", "link_problems", "link_setup", "open_step"]
+__all__ = ["LinkWarning", "check_link_settings", "cloud_endpoint", "link_problems", "link_setup",
+           "open_step", "zenoh_link_factory"]
 
 
 class LinkWarning(UserWarning):
@@ -131,3 +132,67 @@ def link_problems(scn: Scenario, s: dict) -> list[str]:
     if fe is not None and fe > max(1.0, 2.0 * fc):
         why.append(f"off target: {fe:.3g} m from the target (cloud {fc:.3g} m)")
     return why
+
+
+def cloud_endpoint(scn: Scenario, key: bytes | None = None):
+    """The cloud's side of ``scn``'s link as a separate process serves it: a function
+    ``make(send) -> CloudEndpoint`` (the scenario's controller on the cloud's model, its
+    rehearsal table).
+
+    Parameters
+    ----------
+    scn : Scenario
+    key : bytes, optional
+        The edge's key (default: ``link.key_file`` or ``NEUROEDGE_LINK_KEY``).
+    """
+    from neuroedge.link.protocol import CloudEndpoint
+    from neuroedge.sim.assembly import assemble
+    from neuroedge.sim.teaching import rehearsal_table
+
+    system = assemble(scn)
+    cloud = system.cloud
+    table = None
+    if system.teaching.design == "rehearsal":
+        _, table = rehearsal_table(cloud, system.teaching, system.x0, system.network.seed)
+    setup = link_setup(scn, system.plant.n_states, system.n_inputs,
+                       system.network.output_scale, system.cloud_mode == "measured", table)
+    key = key or setup.key
+    if key is None:
+        raise NeuroedgeError("the cloud needs the edge's key: --key-file FILE or the "
+                             "environment variable NEUROEDGE_LINK_KEY")
+
+    def make(send):
+        return CloudEndpoint(key, setup.dims, setup.params, scn.dt, cloud, send,
+                             rehearsal=table)
+
+    return make
+
+
+def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float = 5.0):
+    """``link(cloud, faults, seed)`` for :func:`neuroedge.run`: the edge's protocol over the
+    zenoh transport to a cloud at ``connect``.
+
+    Parameters
+    ----------
+    connect : str
+        The cloud's endpoint (``tcp/127.0.0.1:7447``).
+    key : bytes, optional
+        The edge's key (default: the scenario's ``link.key_file`` or the environment).
+    timeout_s : float
+        Wait for the cloud's answer to a clock frame before taking the step as silent.
+    """
+    from neuroedge.link.protocol import EdgeEndpoint
+    from neuroedge.link.session import EdgeLink
+    from neuroedge.link.zenoh_transport import ZenohTransport
+
+    def make(cloud, faults, seed):
+        setup = cloud.link_setup
+        k = key or setup.key
+        if k is None:
+            raise NeuroedgeError("the edge needs its key: --key-file FILE or the environment "
+                                 "variable NEUROEDGE_LINK_KEY")
+        tr = ZenohTransport(connect, faults, seed, cloud.dt, setup.params.edge_id, timeout_s)
+        edge = EdgeEndpoint(k, setup.dims, setup.params, cloud.dt, tr.send_up)
+        return EdgeLink(tr, edge, faults.latency_steps)
+
+    return make

@@ -1,0 +1,170 @@
+"""``neuroedge cloud serve`` and ``neuroedge edge run``: cloud and edge as two processes over
+eclipse-zenoh (lock-step), and the helper behind ``neuroedge run --transport zenoh``.
+
+:func:`register` adds the commands to a typer app; ``cli/main.py`` wires it in.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+console = Console()
+cloud_app = typer.Typer(help="The cloud side of the link, as its own process.",
+                        no_args_is_help=True)
+edge_app = typer.Typer(help="The edge side of the link, as its own process.",
+                       no_args_is_help=True)
+
+
+def _scenario(scenario: str, set_: list[str], key_file: Path | None):
+    from neuroedge.config.scenario import load_scenario, parse_set
+
+    overrides = parse_set(set_)
+    if key_file is not None:
+        overrides["link.key_file"] = str(key_file)
+    return load_scenario(scenario, overrides)
+
+
+@cloud_app.command("serve")
+def cloud_serve(
+    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    listen: str = typer.Option(..., "--listen", help="endpoint, e.g. tcp/127.0.0.1:7447"),
+    key_file: Path | None = typer.Option(None, "--key-file", help="the edge's key (hex); "
+                                         "else NEUROEDGE_LINK_KEY"),
+    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    idle: float = typer.Option(60.0, "--idle", help="exit after this long without a frame (s)"),
+) -> None:
+    """Serve one edge of SCENARIO over zenoh until it says goodbye."""
+    from neuroedge.link.zenoh_transport import serve
+    from neuroedge.sim.link_setup import cloud_endpoint
+
+    scn = _scenario(scenario, set_, key_file)
+    make = cloud_endpoint(scn)
+    from neuroedge.link.zenoh_transport import open_session
+
+    session = open_session(listen=listen)
+    print(f"cloud: serving {scn.name} on {listen}", flush=True)
+    try:
+        n = serve(make, listen, scn.link.edge_id, session=session, idle_s=idle)
+    finally:
+        session.close()
+    print(f"cloud: done after {n} clock frames", flush=True)
+
+
+@edge_app.command("run")
+def edge_run(
+    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    connect: str = typer.Option(..., "--connect", help="the cloud's endpoint"),
+    key_file: Path | None = typer.Option(None, "--key-file", help="this edge's key (hex); "
+                                         "else NEUROEDGE_LINK_KEY"),
+    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
+) -> None:
+    """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json."""
+    from neuroedge.cli.main import print_summary, print_verdict
+    from neuroedge.sim.link_setup import zenoh_link_factory
+    from neuroedge.sim.runner import run
+
+    scn = _scenario(scenario, set_, key_file)
+    res = run(scn, link=zenoh_link_factory(connect))
+    out = out or Path("results") / scn.name
+    res.write(out)
+    print_summary(res.summary, f"{scn.name} over zenoh ({connect})")
+    print_verdict(res.summary)
+    console.print(f"wrote {out / 'result.nc'}, {out / 'summary.json'}")
+
+
+def free_port() -> int:
+    """A free TCP port on the loopback interface."""
+    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def local_cloud(scenario: str, overrides: dict, key_file: str | None = None):
+    """A ``neuroedge cloud serve`` child process on a free loopback port; yields the link
+    factory of an edge connected to it; the child is ended on exit.
+
+    Parameters
+    ----------
+    scenario : str
+        Name or TOML file.
+    overrides : dict
+        Dotted scenario keys (passed to the child as ``--set``).
+    key_file : str, optional
+        The key file (default: a fresh random key handed over in the environment).
+    """
+    from neuroedge.link.wire import KEY_ENV
+    from neuroedge.sim.link_setup import zenoh_link_factory
+
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    env = dict(os.environ)
+    if key_file is None and env.get(KEY_ENV) is None:
+        env[KEY_ENV] = secrets.token_hex(32)
+    sets = []
+    for k, v in overrides.items():
+        sets += ["--set", f"{k}={_toml(v)}"]
+    cmd = [sys.executable, "-c", "from neuroedge.cli.main import entry; entry()", "cloud",
+           "serve", str(scenario),
+           "--listen", ep, "--idle", "30", *sets]
+    if key_file is not None:
+        cmd += ["--key-file", str(key_file)]
+    child = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             text=True)
+    try:
+        line = child.stdout.readline()
+        if "serving" not in line:
+            rest = child.stdout.read() if child.poll() is not None else ""
+            raise_error(f"the cloud process did not start: {(line + rest).strip()}")
+        old = os.environ.get(KEY_ENV)
+        os.environ[KEY_ENV] = env.get(KEY_ENV, old or "")
+        try:
+            yield zenoh_link_factory(ep)
+        finally:
+            if old is None:
+                os.environ.pop(KEY_ENV, None)
+            else:
+                os.environ[KEY_ENV] = old
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            child.wait(timeout=5)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait(timeout=5)
+
+
+def raise_error(msg: str):
+    from neuroedge.errors import NeuroedgeError
+
+    raise NeuroedgeError(msg)
+
+
+def _toml(v) -> str:
+    import json
+
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return json.dumps(v)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``cloud`` and ``edge`` to ``app``.
+
+    Parameters
+    ----------
+    app : typer.Typer
+    """
+    app.add_typer(cloud_app, name="cloud")
+    app.add_typer(edge_app, name="edge")
+

@@ -1,0 +1,246 @@
+"""The network transport: eclipse-zenoh in peer mode on explicit endpoints, lock-step.
+
+Key expressions, per edge ``E``: ``neuroedge/E/up`` (edge -> cloud) and ``neuroedge/E/down``
+(cloud -> edge). Every zenoh sample is one frame: a one-byte tag then its body.
+
+* ``D`` + datagram: a protocol datagram (docs/protocol.md), the only frames counted as traffic.
+* ``T`` + step (i64): the edge's clock has reached ``step``; the cloud handles what has
+  arrived, runs its timers for ``step`` and answers ``E``.
+* ``E`` + step (i64) + next (i64): the cloud is done with ``step``; its next unprompted event
+  is at step ``next``.
+* ``B``: the edge is done; the cloud may exit.
+
+Lock-step: the clock frames make a run as fast as possible and deterministic; the fault model
+is applied on the edge's side exactly as in the in-process transport, so both give the same
+spikes, errors and bytes. Multicast scouting is off: peers find each other only through the
+endpoints given.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+
+from neuroedge.errors import NeuroedgeError
+from neuroedge.link.faults import LinkFaults
+from neuroedge.link.messages import LinkStats, MessageLog
+from neuroedge.link.transport import Transport, fault_channels
+from neuroedge.link.wire import _HEADER
+
+_STEP = struct.Struct("<q")
+_DONE = struct.Struct("<qq")
+
+
+def check_endpoint(endpoint: str) -> str:
+    """A zenoh endpoint ``tcp/HOST:PORT`` (or ``udp/...``), else a one-line error.
+
+    Parameters
+    ----------
+    endpoint : str
+    """
+    proto, _, rest = str(endpoint).partition("/")
+    host, _, port = rest.rpartition(":")
+    if proto not in ("tcp", "udp") or not host or not port.isdigit() or not (
+            0 < int(port) < 65536):
+        raise NeuroedgeError(f"endpoint {endpoint!r}: expected tcp/HOST:PORT, e.g. "
+                             "tcp/127.0.0.1:7447")
+    return endpoint
+
+
+def open_session(listen: str | None = None, connect: str | None = None):
+    """A zenoh peer session listening on / connecting to explicit endpoints, no scouting.
+
+    Parameters
+    ----------
+    listen, connect : str, optional
+        Endpoints (``tcp/127.0.0.1:7447``).
+    """
+    try:
+        import zenoh
+    except ImportError:
+        raise NeuroedgeError("the zenoh transport needs eclipse-zenoh (a dependency of "
+                             "neuroedge): pip install 'eclipse-zenoh>=1.10,<2'") from None
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("listen/endpoints",
+                      f'["{check_endpoint(listen)}"]' if listen else "[]")
+    conf.insert_json5("connect/endpoints",
+                      f'["{check_endpoint(connect)}"]' if connect else "[]")
+    try:
+        return zenoh.open(conf)
+    except Exception as exc:  # zenoh raises its own error type
+        where = listen or connect
+        raise NeuroedgeError(f"cannot open a zenoh session on {where}: "
+                             f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
+
+
+def keys(edge_id: int) -> tuple[str, str]:
+    """The up and down key expressions of edge ``edge_id``.
+
+    Parameters
+    ----------
+    edge_id : int
+    """
+    return f"neuroedge/{edge_id}/up", f"neuroedge/{edge_id}/down"
+
+
+class ZenohTransport(Transport):
+    """The edge's side of the zenoh transport (lock-step).
+
+    Parameters
+    ----------
+    connect : str
+        The cloud's endpoint.
+    faults : LinkFaults
+    seed : int
+    dt : float
+    edge_id : int
+    timeout_s : float
+        How long to wait for the cloud's answer to a clock frame before the step is taken
+        as silent (the cloud is gone).
+    """
+
+    def __init__(self, connect: str, faults: LinkFaults, seed: int, dt: float,
+                 edge_id: int = 0, timeout_s: float = 5.0, session=None):
+        self.stats, self.log = LinkStats(), MessageLog()
+        self.up, self.down = fault_channels(faults, seed, dt, self.stats, self.log)
+        self.session = session or open_session(connect=connect)
+        up_key, down_key = keys(edge_id)
+        self.pub = self.session.declare_publisher(up_key)
+        self.sub = self.session.declare_subscriber(down_key)
+        self.timeout_s = float(timeout_s)
+        self.cloud_next = 0
+        self.cloud_silent_steps = 0
+        self._wait_for_cloud(patience=max(2 * self.timeout_s, 1.0))
+
+    def _wait_for_cloud(self, patience: float = 10.0) -> None:
+        """Clock frames until the cloud answers (the peers may still be connecting)."""
+        t_end = time.monotonic() + patience
+        while time.monotonic() < t_end:
+            self.pub.put(b"T" + _STEP.pack(-(1 << 62)))
+            if self._until_done(-(1 << 62), 0.2) is not None:
+                return
+        raise NeuroedgeError("no cloud answered on the zenoh link (is `neuroedge cloud serve` "
+                             "running on that endpoint?)")
+
+    def _until_done(self, step: int, timeout: float):
+        out = []
+        t_end = time.monotonic() + timeout
+        while True:
+            left = t_end - time.monotonic()
+            if left <= 0:
+                return None
+            s = self.sub.try_recv()
+            if s is None:
+                time.sleep(min(5e-5, left))
+                continue
+            frame = s.payload.to_bytes()
+            tag = frame[:1]
+            if tag == b"D":
+                out.append(frame[1:])
+            elif tag == b"E":
+                done, nxt = _DONE.unpack_from(frame, 1)
+                if done == step:
+                    self.cloud_next = nxt
+                    return out
+
+    def send_up(self, data, step, kind, seq):
+        self.up.offer(data, step, kind, seq)
+
+    def pump(self, step):
+        n_up = 0
+        for d in self.up.due(step):
+            self.pub.put(b"D" + d)
+            n_up += 1
+        self.pub.put(b"T" + _STEP.pack(step))
+        got = self._until_done(step, self.timeout_s)
+        if got is None:
+            self.cloud_silent_steps += 1
+            got = []
+        for d in got:
+            if len(d) >= _HEADER.size:
+                kind, seq = d[3], struct.unpack_from("<I", d, 10)[0]
+            else:
+                kind, seq = 0, 0
+            self.down.offer(d, step, kind, seq)
+        return self.down.due(step), n_up
+
+    def next_event(self, step):
+        nxt = self.cloud_next
+        a = self.down.next_arrival()
+        if a is not None:
+            nxt = min(nxt, a)
+        return max(nxt, step)
+
+    def close(self):
+        try:
+            self.pub.put(b"B")
+            time.sleep(0.05)
+        finally:
+            self.session.close()
+
+
+def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: float = 60.0,
+          log=None) -> int:
+    """Serve one edge over zenoh until it says goodbye (``B``) or is silent ``idle_s``.
+
+    Parameters
+    ----------
+    endpoint_cloud : callable
+        ``endpoint_cloud(send) -> CloudEndpoint``.
+    listen : str
+        The endpoint to listen on.
+    edge_id : int
+    session : zenoh.Session, optional
+    idle_s : float
+    log : callable, optional
+
+    Returns
+    -------
+    int
+        Clock frames answered.
+    """
+    own = session is None
+    session = session or open_session(listen=listen)
+    up_key, down_key = keys(edge_id)
+    pub = session.declare_publisher(down_key)
+    sub = session.declare_subscriber(up_key)
+    cloud = endpoint_cloud(lambda data, step, kind, seq: pub.put(b"D" + data))
+    step, answered = 0, 0
+    pending: list[bytes] = []
+    last = time.monotonic()
+    try:
+        while True:
+            s = sub.try_recv()
+            if s is None:
+                if time.monotonic() - last > idle_s:
+                    break
+                time.sleep(5e-5)
+                continue
+            last = time.monotonic()
+            frame = s.payload.to_bytes()
+            tag = frame[:1]
+            if tag == b"D":
+                pending.append(frame[1:])  # sent at the step of the clock frame that follows
+            elif tag == b"T":
+                (t,) = _STEP.unpack_from(frame, 1)
+                if t > -(1 << 61):
+                    step = t
+                    for d in pending:
+                        cloud.receive(d, step)
+                    pending.clear()
+                    cloud.tick(step)
+                    nxt = cloud.next_event(step + 1)
+                else:
+                    nxt = 0
+                pub.put(b"E" + _DONE.pack(t, nxt))
+                answered += 1
+            elif tag == b"B":
+                break
+    finally:
+        if own:
+            session.close()
+    if log:
+        log(f"served {answered} clock frames")
+    return answered

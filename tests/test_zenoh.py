@@ -1,0 +1,96 @@
+"""The eclipse-zenoh transport on loopback: lock-step equality with the in-process transport,
+two processes, bad endpoints and keys. Every test is bounded in time and leaves no process
+(the cloud runs in a daemon thread that exits on the edge's goodbye, or in a child process
+that the fixture kills)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+
+import numpy as np
+import pytest
+
+import neuroedge as ne
+from neuroedge import NeuroedgeError
+from neuroedge.cli.link_cmd import free_port
+from neuroedge.cli.main import main
+from neuroedge.config.scenario import load_scenario
+from neuroedge.link.zenoh_transport import check_endpoint, open_session, serve
+from neuroedge.sim.link_setup import cloud_endpoint, zenoh_link_factory
+
+pytest.importorskip("zenoh")
+KEY = "00112233445566778899aabbccddeeff"
+
+
+@pytest.fixture
+def key_env(monkeypatch):
+    monkeypatch.setenv("NEUROEDGE_LINK_KEY", KEY)
+
+
+def _cloud_thread(scn, ep):
+    th = threading.Thread(target=serve, args=(cloud_endpoint(scn), ep),
+                          kwargs={"idle_s": 20}, daemon=True)
+    th.start()
+    return th
+
+
+@pytest.mark.parametrize("overrides", [{"link.loss": 0.3}, {"link.latency_steps": 3}])
+def test_lock_step_zenoh_equals_in_process(key_env, overrides):
+    scn = load_scenario("linear-autonomy", overrides)
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = _cloud_thread(scn, ep)
+    rz = ne.run(scn, link=zenoh_link_factory(ep))
+    th.join(10)
+    assert not th.is_alive()  # the cloud ended on the edge's goodbye
+    ri = ne.run(scn)
+    np.testing.assert_array_equal(rz.records.spikes, ri.records.spikes)
+    np.testing.assert_array_equal(rz.records.u_hat, ri.records.u_hat)
+    np.testing.assert_array_equal(rz.records.taught, ri.records.taught)
+    for k in ("normalized_control_error_after_cut", "messages_up", "messages_down",
+              "bytes_up", "bytes_down", "messages_lost", "link_retries", "u_held_steps"):
+        assert rz.summary[k] == ri.summary[k], k
+    assert sum(rz.summary["messages_rejected"].values()) == 0
+
+
+def test_run_transport_zenoh_two_processes(tmp_path):
+    outs = {}
+    for transport in ("zenoh", "inprocess"):
+        outs[transport] = tmp_path / transport
+        assert main(["run", "linear-autonomy", "--transport", transport, "--no-figures",
+                     "--set", "link.loss=0.1", "--out", str(outs[transport])]) == 0
+    z, i = (json.loads((outs[t] / "summary.json").read_text()) for t in ("zenoh", "inprocess"))
+    for k in ("spikes", "normalized_control_error", "normalized_control_error_after_cut",
+              "messages_up", "messages_down", "bytes_up", "bytes_down", "messages_lost"):
+        assert z[k] == i[k], k
+
+
+@pytest.mark.parametrize("ep", ["tcp/127.0.0.1", "tcp/127.0.0.1:0", "http/127.0.0.1:80",
+                                "tcp/:7447", "tcp/127.0.0.1:99999"])
+def test_bad_endpoints_are_one_line_errors(ep):
+    with pytest.raises(NeuroedgeError, match="endpoint"):
+        check_endpoint(ep)
+
+
+def test_an_endpoint_that_cannot_bind_is_an_error():
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(NeuroedgeError, match="cannot open a zenoh session"):
+            open_session(listen=f"tcp/127.0.0.1:{port}")
+
+
+def test_no_cloud_and_no_key_are_errors(monkeypatch, tmp_path):
+    monkeypatch.delenv("NEUROEDGE_LINK_KEY", raising=False)
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    assert main(["edge", "run", "linear-autonomy", "--connect", ep, "--out",
+                 str(tmp_path / "e")]) == 2  # no key
+    (tmp_path / "empty.key").write_text("")
+    assert main(["cloud", "serve", "linear-autonomy", "--listen", ep, "--key-file",
+                 str(tmp_path / "empty.key")]) == 2
+    monkeypatch.setenv("NEUROEDGE_LINK_KEY", KEY)
+    scn = load_scenario("linear-autonomy", {"simulation.duration": 0.5})
+    with pytest.raises(NeuroedgeError, match="no cloud answered"):
+        ne.run(scn, link=zenoh_link_factory(ep, timeout_s=0.5))
