@@ -94,3 +94,66 @@ def test_no_cloud_and_no_key_are_errors(monkeypatch, tmp_path):
     scn = load_scenario("linear-autonomy", {"simulation.duration": 0.5})
     with pytest.raises(NeuroedgeError, match="no cloud answered"):
         ne.run(scn, link=zenoh_link_factory(ep, timeout_s=0.5))
+
+
+@pytest.fixture
+def children():
+    procs = []
+    yield procs
+    for p in procs:  # no process left behind
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=10)
+
+
+def _start_cloud(scenario, ep, sets, procs):
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", "from neuroedge.cli.main import entry; entry()",
+                          "cloud", "serve", scenario, "--listen", ep, "--idle", "30", *sets],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    procs.append(p)
+    assert "serving" in p.stdout.readline()
+    return p
+
+
+def test_the_cloud_killed_and_restarted_the_edge_resynchronises(key_env, children):
+    import time
+
+    ov = {"simulation.duration": 8.0, "link.schedule": "teach:6.0",
+          "network.k_anneal": [3.0, 6.0]}
+    sets = [a for k, v in ov.items() for a in ("--set", f"{k}={json.dumps(v)}")]
+    scn = load_scenario("linear-autonomy", ov)
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    _start_cloud("linear-autonomy", ep, sets, children)
+    state = {}
+
+    def tap(step, got):
+        if "killed" not in state and step >= 100:  # t = 1 s
+            children[0].kill()  # SIGKILL
+            children[0].wait()
+            state["killed"] = step
+            _start_cloud("linear-autonomy", ep, sets, children)  # up again within seconds
+        return []
+
+    make = zenoh_link_factory(ep)
+
+    def factory(cloud, faults, seed):
+        lk = make(cloud, faults, seed)
+        lk.tap = tap
+        return lk
+
+    t0 = time.perf_counter()
+    res = ne.run(scn, link=factory)
+    assert time.perf_counter() - t0 < 120
+    s = res.summary
+    assert state["killed"] == 100
+    # silent for link.timeout_s, then declared lost; a new session opened; taught again
+    assert s["link_lost_events"] == 1 and s["link_handshakes"] == 2
+    (t_lost, t_back), = s["link_lost_periods"]
+    assert t_lost == pytest.approx(1.0, abs=0.02) and 4.0 < t_back < 6.0
+    taught = res.records.taught.astype(bool)
+    assert taught[:100].all() and not taught[110:400].any()
+    assert taught[int(t_back / 0.01) + 1:600].all()
+    assert s["cloud_silent_steps"] > 0

@@ -41,11 +41,20 @@ def cloud_serve(
                                          "else NEUROEDGE_LINK_KEY"),
     set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
     idle: float = typer.Option(60.0, "--idle", help="exit after this long without a frame (s)"),
+    edges: int = typer.Option(1, "--edges", help="serve edges 0 .. EDGES-1 at once, edge i "
+                              "with network.seed = i and its key in KEY_DIR/edge-i.key"),
+    key_dir: Path | None = typer.Option(None, "--key-dir", help="folder of the edges' keys "
+                                        "(with --edges)"),
+    report: Path | None = typer.Option(None, "--report", help="write the cloud's counters "
+                                       "(frames, datagrams, CPU time) to this JSON file"),
 ) -> None:
-    """Serve one edge of SCENARIO over zenoh until it says goodbye."""
+    """Serve one edge of SCENARIO over zenoh until it says goodbye (or several: --edges)."""
     from neuroedge.link.zenoh_transport import serve
     from neuroedge.sim.link_setup import cloud_endpoint
 
+    if edges > 1 or key_dir is not None:
+        _serve_many(scenario, listen, set_, edges, key_dir, idle, report)
+        return
     scn = _scenario(scenario, set_, key_file)
     make = cloud_endpoint(scn)
     from neuroedge.link.zenoh_transport import open_session
@@ -57,6 +66,31 @@ def cloud_serve(
     finally:
         session.close()
     print(f"cloud: done after {n} clock frames", flush=True)
+
+
+def _serve_many(scenario, listen, set_, edges, key_dir, idle, report) -> None:
+    from neuroedge.errors import NeuroedgeError
+    from neuroedge.io import write_json
+    from neuroedge.link.zenoh_transport import open_session, serve_many
+    from neuroedge.sim.link_setup import cloud_endpoint
+
+    if edges < 1 or key_dir is None:
+        raise NeuroedgeError("--edges N needs N >= 1 and --key-dir DIR (DIR/edge-i.key)")
+    makers = {}
+    for i in range(edges):
+        scn = _scenario(scenario, [*set_, f"network.seed={i}", f"link.edge_id={i}"],
+                        Path(key_dir) / f"edge-{i}.key")
+        makers[i] = cloud_endpoint(scn)
+    session = open_session(listen=listen)
+    print(f"cloud: serving {edges} edges of {scenario} on {listen}", flush=True)
+    try:
+        out = serve_many(makers, listen, session=session, idle_s=idle)
+    finally:
+        session.close()
+    if report is not None:
+        write_json(report, out)
+    print(f"cloud: done: {out['datagrams']} datagrams in, {sum(out['sent'].values())} out, "
+          f"{out['cpu_s']:.2f} s CPU over {out['wall_s']:.2f} s", flush=True)
 
 
 @edge_app.command("run")

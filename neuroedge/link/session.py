@@ -184,6 +184,9 @@ class EdgeLink(Link):
         """The link's counters for ``summary.json``."""
         out = self.edge.summary(self.dt)
         out["u_held_steps"] = self.held
+        silent = getattr(self.transport, "cloud_silent_steps", None)
+        if silent is not None:
+            out["cloud_silent_steps"] = silent
         cloud = getattr(self.transport, "cloud", None)
         if cloud is not None and hasattr(cloud, "rejected"):
             out["messages_rejected_cloud"] = cloud.rejected

@@ -98,7 +98,8 @@ class ZenohTransport(Transport):
     edge_id : int
     timeout_s : float
         How long to wait for the cloud's answer to a clock frame before the step is taken
-        as silent (the cloud is gone).
+        as silent (the cloud is gone); once it is, each step waits only 20 ms until the
+        cloud answers again (a restarted cloud).
     """
 
     def __init__(self, connect: str, faults: LinkFaults, seed: int, dt: float,
@@ -111,7 +112,9 @@ class ZenohTransport(Transport):
         self.sub = self.session.declare_subscriber(down_key)
         self.timeout_s = float(timeout_s)
         self.cloud_next = 0
-        self.cloud_silent_steps = 0
+        self.cloud_silent_steps = 0  # steps the cloud did not answer (gone or restarting)
+        self.cloud_gone = False
+        self.gone_wait_s = 0.02
         self._wait_for_cloud(patience=max(2 * self.timeout_s, 1.0))
 
     def _wait_for_cloud(self, patience: float = 10.0) -> None:
@@ -154,10 +157,15 @@ class ZenohTransport(Transport):
             self.pub.put(b"D" + d)
             n_up += 1
         self.pub.put(b"T" + _STEP.pack(step))
-        got = self._until_done(step, self.timeout_s)
+        # a cloud that did not answer is waited for briefly until it answers again
+        got = self._until_done(step, self.gone_wait_s if self.cloud_gone else self.timeout_s)
         if got is None:
             self.cloud_silent_steps += 1
+            self.cloud_gone = True
+            self.cloud_next = step + 1
             got = []
+        else:
+            self.cloud_gone = False
         for d in got:
             if len(d) >= _HEADER.size:
                 kind, seq = d[3], struct.unpack_from("<I", d, 10)[0]
@@ -244,3 +252,78 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
     if log:
         log(f"served {answered} clock frames")
     return answered
+
+
+def serve_many(makers: dict, listen: str, session=None, idle_s: float = 60.0) -> dict:
+    """Serve several edges at once over one zenoh session (one cloud, one loop): each edge
+    ``E`` on its own key expressions with its own :class:`CloudEndpoint` and key.
+
+    Parameters
+    ----------
+    makers : dict
+        ``edge_id -> make(send) -> CloudEndpoint``.
+    listen : str
+    session : zenoh.Session, optional
+    idle_s : float
+        Exit when every edge has said goodbye, or after this long without a frame.
+
+    Returns
+    -------
+    dict
+        ``frames`` and ``datagrams`` handled, ``cpu_s`` (process time of the loop),
+        ``wall_s``, per edge ``steps`` (clock frames answered).
+    """
+    own = session is None
+    session = session or open_session(listen=listen)
+    edges = {}
+    for e, make in makers.items():
+        up_key, down_key = keys(e)
+        pub = session.declare_publisher(down_key)
+        edges[e] = {"sub": session.declare_subscriber(up_key), "pub": pub,
+                    "cloud": make(lambda data, step, kind, seq, pub=pub: pub.put(b"D" + data)),
+                    "pending": [], "step": 0, "steps": 0, "done": False}
+    frames = datagrams = 0
+    last = time.monotonic()
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    try:
+        while not all(ed["done"] for ed in edges.values()):
+            busy = False
+            for ed in edges.values():
+                while True:
+                    s = ed["sub"].try_recv()
+                    if s is None:
+                        break
+                    busy = True
+                    frames += 1
+                    frame = s.payload.to_bytes()
+                    tag = frame[:1]
+                    if tag == b"D":
+                        ed["pending"].append(frame[1:])
+                        datagrams += 1
+                    elif tag == b"T":
+                        (t,) = _STEP.unpack_from(frame, 1)
+                        nxt = 0
+                        if t > -(1 << 61):
+                            ed["step"] = t
+                            for d in ed["pending"]:
+                                ed["cloud"].receive(d, t)
+                            ed["pending"].clear()
+                            ed["cloud"].tick(t)
+                            nxt = ed["cloud"].next_event(t + 1)
+                            ed["steps"] += 1
+                        ed["pub"].put(b"E" + _DONE.pack(t, nxt))
+                    elif tag == b"B":
+                        ed["done"] = True
+            if busy:
+                last = time.monotonic()
+            elif time.monotonic() - last > idle_s:
+                break
+            else:
+                time.sleep(5e-5)
+    finally:
+        if own:
+            session.close()
+    return {"frames": frames, "datagrams": datagrams, "cpu_s": time.process_time() - cpu0,
+            "wall_s": time.perf_counter() - wall0,
+            "steps": {e: ed["steps"] for e, ed in edges.items()},
+            "sent": {e: ed["cloud"].codec.seq for e, ed in edges.items()}}
