@@ -48,7 +48,13 @@ def cloud_serve(
     report: Path | None = typer.Option(None, "--report", help="write the cloud's counters "
                                        "(frames, datagrams, CPU time) to this JSON file"),
 ) -> None:
-    """Serve one edge of SCENARIO over zenoh until it says goodbye (or several: --edges)."""
+    """Serve one edge of SCENARIO over zenoh until it says goodbye (or several: --edges).
+
+    Parameters
+    ----------
+    scenario, listen, key_file, set_, idle, edges, key_dir, report
+        The command's arguments and options (``--help``).
+    """
     from neuroedge.link.zenoh_transport import serve
     from neuroedge.sim.link_setup import cloud_endpoint
 
@@ -102,7 +108,13 @@ def edge_run(
     set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
 ) -> None:
-    """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json."""
+    """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json.
+
+    Parameters
+    ----------
+    scenario, connect, key_file, set_, out
+        The command's arguments and options (``--help``).
+    """
     from neuroedge.cli.main import print_summary, print_verdict
     from neuroedge.sim.link_setup import zenoh_link_factory
     from neuroedge.sim.runner import run
@@ -117,7 +129,12 @@ def edge_run(
 
 
 def free_port() -> int:
-    """A free TCP port on the loopback interface."""
+    """A free TCP port on the loopback interface.
+
+    Returns
+    -------
+    int
+    """
     with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -136,6 +153,11 @@ def local_cloud(scenario: str, overrides: dict, key_file: str | None = None):
         Dotted scenario keys (passed to the child as ``--set``).
     key_file : str, optional
         The key file (default: a fresh random key handed over in the environment).
+
+    Yields
+    ------
+    callable
+        The link factory.
     """
     from neuroedge.link.wire import KEY_ENV
     from neuroedge.sim.link_setup import zenoh_link_factory
@@ -177,6 +199,12 @@ def local_cloud(scenario: str, overrides: dict, key_file: str | None = None):
 
 
 def raise_error(msg: str):
+    """Raise a :class:`NeuroedgeError`.
+
+    Parameters
+    ----------
+    msg : str
+    """
     from neuroedge.errors import NeuroedgeError
 
     raise NeuroedgeError(msg)

@@ -37,6 +37,10 @@ def check_endpoint(endpoint: str) -> str:
     Parameters
     ----------
     endpoint : str
+
+    Returns
+    -------
+    str
     """
     proto, _, rest = str(endpoint).partition("/")
     host, _, port = rest.rpartition(":")
@@ -54,6 +58,10 @@ def open_session(listen: str | None = None, connect: str | None = None):
     ----------
     listen, connect : str, optional
         Endpoints (``tcp/127.0.0.1:7447``).
+
+    Returns
+    -------
+    zenoh.Session
     """
     try:
         import zenoh
@@ -81,6 +89,10 @@ def keys(edge_id: int) -> tuple[str, str]:
     Parameters
     ----------
     edge_id : int
+
+    Returns
+    -------
+    tuple of str
     """
     return f"neuroedge/{edge_id}/up", f"neuroedge/{edge_id}/down"
 
@@ -100,6 +112,8 @@ class ZenohTransport(Transport):
         How long to wait for the cloud's answer to a clock frame before the step is taken
         as silent (the cloud is gone); once it is, each step waits only 20 ms until the
         cloud answers again (a restarted cloud).
+    session : zenoh.Session, optional
+        An open session (default: a new one connected to ``connect``).
     """
 
     def __init__(self, connect: str, faults: LinkFaults, seed: int, dt: float,
@@ -149,9 +163,27 @@ class ZenohTransport(Transport):
                     return out
 
     def send_up(self, data, step, kind, seq):
+        """Queue a datagram for the cloud (sent at the next :meth:`pump`).
+
+        Parameters
+        ----------
+        data, step, kind, seq
+            The datagram, its send step, kind and sequence number.
+        """
         self.up.offer(data, step, kind, seq)
 
     def pump(self, step):
+        """Send what is due, a clock frame, and collect the cloud's datagrams of ``step``.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        tuple
+            Datagrams for the edge, and the number sent to the cloud.
+        """
         n_up = 0
         for d in self.up.due(step):
             self.pub.put(b"D" + d)
@@ -175,6 +207,16 @@ class ZenohTransport(Transport):
         return self.down.due(step), n_up
 
     def next_event(self, step):
+        """The next step at which the cloud or the wire has something.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        int
+        """
         nxt = self.cloud_next
         a = self.down.next_arrival()
         if a is not None:
@@ -182,6 +224,7 @@ class ZenohTransport(Transport):
         return max(nxt, step)
 
     def close(self):
+        """Say goodbye to the cloud and close the session."""
         try:
             self.pub.put(b"B")
             time.sleep(0.05)

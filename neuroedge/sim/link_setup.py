@@ -144,6 +144,10 @@ def cloud_endpoint(scn: Scenario, key: bytes | None = None):
     scn : Scenario
     key : bytes, optional
         The edge's key (default: ``link.key_file`` or ``NEUROEDGE_LINK_KEY``).
+
+    Returns
+    -------
+    callable
     """
     from neuroedge.link.protocol import CloudEndpoint
     from neuroedge.sim.assembly import assemble
@@ -180,6 +184,10 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
         The edge's key (default: the scenario's ``link.key_file`` or the environment).
     timeout_s : float
         Wait for the cloud's answer to a clock frame before taking the step as silent.
+
+    Returns
+    -------
+    callable
     """
     from neuroedge.link.protocol import EdgeEndpoint
     from neuroedge.link.session import EdgeLink

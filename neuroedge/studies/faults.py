@@ -42,6 +42,10 @@ def parse_outage(text: str) -> tuple[float, float] | None:
     Parameters
     ----------
     text : str
+
+    Returns
+    -------
+    tuple of float or None
     """
     s = str(text).strip()
     if s.lower() in ("none", "-", ""):
@@ -62,6 +66,10 @@ def setting_label(setting: dict) -> str:
     Parameters
     ----------
     setting : dict
+
+    Returns
+    -------
+    str
     """
     def fmt(v):
         if v is None:
@@ -164,6 +172,10 @@ def write_faults(rows: list[dict], out: str | Path, scenario: str) -> Path:
     out : str or Path
     scenario : str
         The scenario's name (an attribute of both files).
+
+    Returns
+    -------
+    Path
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -203,6 +215,10 @@ def median_table(rows: list[dict], metric: str) -> list[tuple[str, float, float,
     ----------
     rows : list of dict
     metric : str
+
+    Returns
+    -------
+    list of tuple
     """
     out = []
     for s in sorted({r["setting"] for r in rows}):
