@@ -40,7 +40,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from neuroedge.snn.kernel import C_LEARN_SUBSTEPS, C_SPIKES, _tanh
+from neuroedge.snn.kernel import C_LEARN_SUBSTEPS, C_SPIKES, _end_of_step, _tanh
 
 _NSERIES = 14  # terms of the series below lam s = 0.1: truncation < 0.1^14 / 16!
 _ROOT_ITERS = 80
@@ -334,19 +334,7 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
         else:
             for b in range(Nb):
                 rec_omega_row[n, b] = Omega_s[0, b]
-        for j in range(m):
-            s_ = 0.0
-            for i in range(N):
-                s_ += D[j, i] * r[i]
-            rec_uhat[n, j] = u_scale * s_
-        if lti:
-            for q in range(nx):
-                s_ = 0.0
-                for p in range(nx):
-                    s_ += Ad[q, p] * rec_x[n, p]
-                for j in range(m):
-                    s_ += Bd[q, j] * rec_uapp[n, j]
-                rec_x[n + 1, q] = s_
+        _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)
     if pending:
         for i in range(N):
             g = gpend[i]

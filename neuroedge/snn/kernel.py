@@ -181,6 +181,28 @@ def _tanh(x):
     return (e - 1.0) / (e + 1.0)
 
 
+@njit(cache=True, inline="always")
+def _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp):
+    """The end of control step ``n``, shared by both integrators: eq. (1) ``u_hat = u_s D r``
+    into ``rec_uhat[n]``, then (LTI plants) the exact zero-order-hold step
+    ``x[n+1] = Ad x[n] + Bd u_app[n]`` on the output read at the start of the step."""
+    m, N = D.shape
+    nx = rec_x.shape[1]
+    for j in range(m):
+        s_ = 0.0
+        for i in range(N):
+            s_ += D[j, i] * r[i]
+        rec_uhat[n, j] = u_scale * s_
+    if lti:
+        for q in range(nx):
+            s_ = 0.0
+            for p in range(nx):
+                s_ += Ad[q, p] * rec_x[n, p]
+            for j in range(m):
+                s_ += Bd[q, j] * rec_uapp[n, j]
+            rec_x[n + 1, q] = s_
+
+
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"}, error_model="numpy", nogil=True)
 def run_steps(n0, n1, net, state, inputs, plant, rec):
     """Step the edge network and the plant over control steps ``n0 <= n < n1``.
@@ -429,17 +451,4 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
             pending = False
         for b in range(Nb):
             rec_omega_row[n, b] = Omega_s[0, b]
-        for j in range(m):
-            s_ = 0.0
-            for i in range(N):
-                s_ += D[j, i] * r[i]
-            rec_uhat[n, j] = u_scale * s_
-        # ---- plant, exact zero-order hold on the output read at t_n
-        if lti:
-            for q in range(nx):
-                s_ = 0.0
-                for p in range(nx):
-                    s_ += Ad[q, p] * rec_x[n, p]
-                for j in range(m):
-                    s_ += Bd[q, j] * rec_uapp[n, j]
-                rec_x[n + 1, q] = s_
+        _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)
