@@ -107,3 +107,47 @@ def test_autonomy_table_says_when_the_nengo_rows_are_absent(monkeypatch):
     assert nengo[0]["seeds"] == 0
     others = [r for r in rows if r["controller"] != "nengo-pes"]
     assert others and all(r["seeds"] == 1 for r in others)
+    # both errors after the cut in every row; the cloud-only plant holds what it outputs
+    for r in others:
+        for k in ("normalized_control_error_after_cut",
+                  "normalized_control_error_applied_after_cut"):
+            assert r[f"{k}_median"] == r[f"{k}_median"]  # not nan
+    cloud = next(r for r in records if r["controller"] == "cloud-only")
+    assert cloud["normalized_control_error_applied_after_cut"] == \
+        cloud["normalized_control_error_after_cut"]
+
+
+def test_cut_metrics_causal_error_by_hand():
+    import numpy as np
+
+    from neuroedge.sim.metrics import cut_metrics
+
+    # 4 steps of a 1-input plant, cut at step 2: only steps 2 and 3 count after the cut
+    u = np.array([[100.0], [-50.0], [3.0], [4.0]])  # |u[2:]| = 5
+    u_hat = np.array([[0.0], [0.0], [3.0], [3.5]])  # end of step: |(0, 0.5)| / 5 = 0.1
+    u_applied = np.array([[9.0], [9.0], [3.0], [1.0]])  # held: |(0, 3)| / 5 = 0.6
+    x = np.zeros((5, 2))
+    s = cut_metrics(x, x, u, u_hat, 2, u_applied=u_applied)
+    assert s["normalized_control_error_after_cut"] == pytest.approx(0.1, rel=1e-12)
+    assert s["normalized_control_error_applied_after_cut"] == pytest.approx(0.6, rel=1e-12)
+    # without a held u (no sub-steps: cloud-only, Nengo) the output is what the plant held
+    s = cut_metrics(x, x, u, u_hat, 2)
+    assert s["normalized_control_error_applied_after_cut"] == pytest.approx(0.1, rel=1e-12)
+    # no cut, no after-cut keys
+    assert "normalized_control_error_applied_after_cut" not in cut_metrics(x, x, u, u_hat, 4)
+
+
+def test_run_reports_the_causal_error_after_the_cut():
+    import numpy as np
+
+    res = ne.run("linear-autonomy", overrides={"simulation.duration": 1.0,
+                                                "link.schedule": "teach:0.5"})
+    s, ds = res.summary, res.dataset
+    cut = int(round(0.5 / s["dt"]))
+    u, u_applied = ds.u.values[cut:], ds.u_applied.values[cut:]
+    assert s["normalized_control_error_applied_after_cut"] == pytest.approx(
+        np.linalg.norm(u - u_applied) / np.linalg.norm(u), rel=1e-9)
+    # after the cut no feedback pulls u_hat toward u within a step, so the two errors nearly
+    # agree; they still differ, so the check above tells u_applied from u_hat
+    assert s["normalized_control_error_applied_after_cut"] != pytest.approx(
+        s["normalized_control_error_after_cut"], rel=1e-6)

@@ -33,6 +33,7 @@ SUMMARY_ROWS = [
     ("normalized_control_error_taught", "  ... at taught steps", "{:.4f}"),
     ("normalized_control_error_untaught", "  ... at steps without the teacher", "{:.4f}"),
     ("normalized_control_error_after_cut", "  ... after the cut", "{:.4f}"),
+    ("normalized_control_error_applied_after_cut", "  ... after the cut, causal", "{:.4f}"),
     ("control_mse", "control MSE", "{:.3e}"),
     ("state_deviation_max", "max plant deviation from the cloud", "{:.4f}"),
     ("state_deviation_max_after_cut", "  ... after the cut", "{:.4f}"),
@@ -235,6 +236,7 @@ def autonomy_cmd(
     rows = au.table(records)
     table = Table(title=f"{scenario}: link cut at {cut:g} s, {seeds} seeds (median / worst)")
     cols = [("normalized_control_error_after_cut", "ctrl err after cut", "{:.3f}"),
+            ("normalized_control_error_applied_after_cut", "causal", "{:.3f}"),
             ("state_deviation_max_after_cut", "max dev after cut", "{:.3g}"),
             ("state_deviation_rel_max_after_cut", "max dev / |x0|", "{:.2%}"),
             ("final_position_error_m", "final pos err (m)", "{:.3g}"),

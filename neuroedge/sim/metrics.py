@@ -45,7 +45,7 @@ def count_windows(mask: np.ndarray) -> int:
 
 
 def cut_metrics(x: np.ndarray, x_ref: np.ndarray, u: np.ndarray, u_hat: np.ndarray,
-                cut: int | None) -> dict:
+                cut: int | None, u_applied: np.ndarray | None = None) -> dict:
     """After-cut and final metrics of one run, shared by the engine, the studies and the peers.
 
     Parameters
@@ -56,11 +56,17 @@ def cut_metrics(x: np.ndarray, x_ref: np.ndarray, u: np.ndarray, u_hat: np.ndarr
         The cloud's u and the controller's output.
     cut : int or None
         Control step at which the link is cut (None or >= n: no cut).
+    u_applied : ndarray (n, m), optional
+        The u the plant held over each step (the network's output at the start of the step,
+        before any feedback sub-step of that step). None: ``u_hat`` is what the plant held
+        (a controller without sub-steps, e.g. the cloud-only plant or Nengo's).
 
     Returns
     -------
     dict
-        ``state_deviation_final``; after a cut ``normalized_control_error_after_cut``,
+        ``state_deviation_final``; after a cut ``normalized_control_error_after_cut`` (of
+        ``u_hat``, the end-of-step output), ``normalized_control_error_applied_after_cut``
+        (of ``u_applied``, the causal error: what the plant felt),
         ``state_deviation_max_after_cut``, ``state_deviation_rel_max_after_cut`` (relative to
         ``|x_ref[0]|``), ``control_rmse_after_cut``; for a 6-state plant (the rendezvous)
         ``final_position_error_m`` and ``final_position_error_cloud_m``.
@@ -72,6 +78,8 @@ def cut_metrics(x: np.ndarray, x_ref: np.ndarray, u: np.ndarray, u_hat: np.ndarr
     if cut is not None and cut < n:
         err = u[cut:] - u_hat[cut:]
         s["normalized_control_error_after_cut"] = normalized_error(u[cut:], u_hat[cut:])
+        held = u_hat if u_applied is None else u_applied
+        s["normalized_control_error_applied_after_cut"] = normalized_error(u[cut:], held[cut:])
         s["state_deviation_max_after_cut"] = float(dev[cut:].max())
         s["state_deviation_rel_max_after_cut"] = (
             float(dev[cut:].max() / x0n) if x0n > 0 else float("nan"))
@@ -202,7 +210,7 @@ def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=Non
     cut = scenario.schedule.cut_step(scenario.dt)
     if cut is not None and cut < n:
         s["cut_time"] = scenario.schedule.cut_time
-    s.update(cut_metrics(rec.x, x_ref, u_eval, rec.u_hat, cut))
+    s.update(cut_metrics(rec.x, x_ref, u_eval, rec.u_hat, cut, u_applied=rec.u_applied))
     s["teaching_design"] = system.teaching.design
     if phase:
         s.update(phase)
