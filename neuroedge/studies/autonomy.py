@@ -22,7 +22,8 @@ from neuroedge.studies.sweep.grid import parse_seeds
 
 KEYS = (
     "controller", "design", "seed", "normalized_control_error_after_cut",
-    "normalized_control_error_applied_after_cut", "state_deviation_max_after_cut", "state_deviation_rel_max_after_cut",
+    "normalized_control_error_applied_after_cut", "state_deviation_max_after_cut",
+    "state_deviation_rel_max_after_cut",
     "state_deviation_final", "final_position_error_m", "min_obstacle_distance_plant",
     "min_obstacle_clearance_plant", "keepout_entered_plant", "shield_interventions",
     "shield_energy_pJ", "keepout_radius", "spikes", "energy_pJ", "messages_down", "messages_up",
