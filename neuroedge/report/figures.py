@@ -67,16 +67,39 @@ def fig_states(ds: xr.Dataset, path: Path, labels=None) -> Path:
     return _save(fig, path)
 
 
-def fig_control(ds: xr.Dataset, path: Path) -> Path:
-    """Seed Fig. 4 / 10: u from the cloud against u_hat from the edge network, and the error;
-    one row per input (u and u_hat on the left, the error on the right)."""
+def _control_rows(ds: xr.Dataset, sharex: bool):
+    """A figure with one row per input: u against u_hat on the left (with the legend), an
+    empty axis for the error on the right; returns the figure and its (m, 2) axes."""
     m = ds.sizes["input"]
-    fig, axes = plt.subplots(m, 2, figsize=(12, 2.8 * m + 0.9), sharex=True, squeeze=False,
+    fig, axes = plt.subplots(m, 2, figsize=(12, 2.8 * m + 0.9), sharex=sharex, squeeze=False,
                              gridspec_kw={"width_ratios": [3, 2]}, constrained_layout=True)
     for j in range(m):
+        axes[j, 0].plot(ds.time, ds.u[:, j], **{**CLOUD, "label": "u (cloud)"})
+        axes[j, 0].plot(ds.time, ds.u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
+    axes[0, 0].legend(fontsize=9, loc="best")
+    return fig, axes
+
+
+def fig_control(ds: xr.Dataset, path: Path) -> Path:
+    """Seed Fig. 4 / 10: u from the cloud against u_hat from the edge network, and the error;
+    one row per input (u and u_hat on the left, the error on the right).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run (:func:`neuroedge.sim.result.to_dataset`): ``u`` and ``u_hat`` of shape
+        (time, input); the title quotes its ``summary.normalized_control_error`` (end of step)
+        and ``summary.normalized_control_error_applied`` (causal) attributes.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    fig, axes = _control_rows(ds, sharex=True)
+    for j in range(ds.sizes["input"]):
         ax = axes[j, 0]
-        ax.plot(ds.time, ds.u[:, j], **{**CLOUD, "label": "u (cloud)"})
-        ax.plot(ds.time, ds.u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
         ax.set_ylabel(f"$u_{j + 1}$")
         _shade_untaught(ax, ds)
         ax2 = axes[j, 1]
@@ -85,7 +108,6 @@ def fig_control(ds: xr.Dataset, path: Path) -> Path:
         _shade_untaught(ax2, ds)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    axes[0, 0].legend(fontsize=9, loc="best")
     nce = float(ds.attrs.get("summary.normalized_control_error", float("nan")))
     nca = float(ds.attrs.get("summary.normalized_control_error_applied", float("nan")))
     fig.suptitle(f"{ds.attrs.get('scenario', '')}: control signal, normalized error {nce:.3f} "
@@ -228,15 +250,25 @@ def _shade_interaction(ax, ds: xr.Dataset) -> None:
 
 def fig_control_window(ds: xr.Dataset, path: Path) -> Path:
     """Seed Fig. 10 / 14 / 18: u and u_hat with the interaction window shaded, and the error
-    over the first 5 s (error convergence); one row per input."""
-    m = ds.sizes["input"]
-    fig, axes = plt.subplots(m, 2, figsize=(12, 2.8 * m + 0.9), squeeze=False,
-                             gridspec_kw={"width_ratios": [3, 2]}, constrained_layout=True)
+    over the first 5 s (error convergence); one row per input.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run (:func:`neuroedge.sim.result.to_dataset`) of a rendezvous: ``u`` and ``u_hat``
+        (time, input) in m/s^2; the window comes from its ``summary.interaction_start_s`` and
+        ``summary.interaction_end_s`` attributes (none shaded when absent or nan).
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    fig, axes = _control_rows(ds, sharex=False)
     early = ds.time.values <= 5.0
-    for j in range(m):
+    for j in range(ds.sizes["input"]):
         ax = axes[j, 0]
-        ax.plot(ds.time, ds.u[:, j], **{**CLOUD, "label": "u (cloud)"})
-        ax.plot(ds.time, ds.u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
         _shade_interaction(ax, ds)
         ax.set_ylabel(f"$u_{j + 1}$ (m/s$^2$)")
         ax2 = axes[j, 1]
@@ -244,7 +276,6 @@ def fig_control_window(ds: xr.Dataset, path: Path) -> Path:
         ax2.set_ylabel(f"$e_{j + 1}$ (m/s$^2$)")
     axes[-1, 0].set_xlabel("time (s)")
     axes[-1, 1].set_xlabel("time (s), first 5 s")
-    axes[0, 0].legend(fontsize=9, loc="best")
     fig.suptitle(f"{ds.attrs.get('scenario', '')}: control inputs (orange: interaction "
                  "window) and the error over the first 5 s")
     return _save(fig, path)

@@ -17,7 +17,21 @@ COLORS = ["tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 def fig3_states_over_N(runs: dict, path: Path) -> Path:
     """Seed Fig. 3: plant states for several N against the cloud's states; below each state,
     how the smaller networks' states differ from the largest one's (the curves above may lie on
-    top of each other)."""
+    top of each other).
+
+    Parameters
+    ----------
+    runs : dict
+        ``N -> dataset`` (:func:`neuroedge.sim.result.to_dataset`) of runs of one scenario on
+        the same time grid; the cloud's states are drawn from the first, the differences are
+        taken from the largest N.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
     first = next(iter(runs.values()))
     n_big = max(runs)
     big = runs[n_big]
@@ -46,7 +60,21 @@ def fig3_states_over_N(runs: dict, path: Path) -> Path:
 
 def fig4_control_over_N(runs: dict, path: Path) -> Path:
     """Seed Fig. 4: u_hat for several N against the cloud's u; below, ``u - u_hat`` per N and
-    how the smaller networks' u_hat differ from the largest one's."""
+    how the smaller networks' u_hat differ from the largest one's.
+
+    Parameters
+    ----------
+    runs : dict
+        ``N -> dataset`` (:func:`neuroedge.sim.result.to_dataset`) of runs of one scenario on
+        the same time grid; only the first input is drawn, the cloud's u from the first run,
+        the differences from the largest N.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
     first = next(iter(runs.values()))
     n_big = max(runs)
     big = runs[n_big]

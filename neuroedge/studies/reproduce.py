@@ -46,6 +46,23 @@ def convergence_time(ds, horizon: float = 5.0, frac: float = 0.1, window: float 
 
     The first t such that, over the rest of the first ``horizon`` s, the moving rms of
     ``e_j`` over ``window`` s stays below ``frac`` times ``|u_j(0)|``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run (:func:`neuroedge.sim.result.to_dataset`) with ``u`` and ``u_hat`` of shape
+        (time, input).
+    horizon : float
+        Length (s) of the start of the run that is looked at.
+    frac : float
+        Tolerance as a fraction of ``|u_j(0)|`` (of ``max |u_j|`` when ``u_j(0) = 0``).
+    window : float
+        Length (s) of the moving rms window.
+
+    Returns
+    -------
+    list of float
+        One time (s) per input; 0.0 when the error is within tolerance from the start.
     """
     t = ds.time.values
     sel = t <= horizon
@@ -68,7 +85,23 @@ Tolerance = tuple
 
 
 def tolerance_text(tol: Tolerance) -> str:
-    """The tolerance as the report shows it (``"±10 %"``, ``"±0.5"``, ``"<= 2"``)."""
+    """The tolerance as the report shows it (``"±10 %"``, ``"±0.5"``, ``"<= 2"``).
+
+    Parameters
+    ----------
+    tol : tuple
+        A claim's tolerance (:data:`Tolerance`): ``("rel", f)``, ``("abs", d)``,
+        ``("max", v)``, ``("min", v)`` or ``("range", lo, hi)``.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        An unknown kind of tolerance.
+    """
     kind = tol[0]
     if kind == "rel":
         return f"±{100 * tol[1]:g} %"
@@ -159,7 +192,24 @@ def _context(s: dict, s_eta0: dict) -> dict:
 
 def first_time_within(t: np.ndarray, y: np.ndarray, frac: float = 0.05) -> float:
     """The first time after which ``y`` (time x k) stays within ``frac`` of its final value
-    (relative to the largest final entry): when the slow weights have converged (Fig. 6)."""
+    (relative to the largest final entry): when the slow weights have converged (Fig. 6).
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Times (s).
+    y : ndarray, shape (n,) or (n, k)
+        The series (e.g. the first row of Omega_s over time).
+    frac : float
+        Tolerance as a fraction of the largest ``|y[-1]|`` (of the largest ``|y|`` when the
+        final values are all zero).
+
+    Returns
+    -------
+    float
+        The time (s); ``t[0]`` when ``y`` is within tolerance throughout, nan when it leaves
+        the tolerance at the last sample.
+    """
     y = np.asarray(y, dtype=float).reshape(len(t), -1)
     ref = y[-1]
     scale = float(np.abs(ref).max()) or float(np.abs(y).max()) or 1.0
@@ -169,7 +219,20 @@ def first_time_within(t: np.ndarray, y: np.ndarray, frac: float = 0.05) -> float
 
 
 def fluctuation_domain(ds, t0: float, t1: float) -> float:
-    """Peak-to-peak of ``e = u - u_hat`` (first input) over ``[t0, t1)`` (Fig. 4's insets)."""
+    """Peak-to-peak of ``e = u - u_hat`` (first input) over ``[t0, t1)`` (Fig. 4's insets).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run with ``u`` and ``u_hat`` (time, input).
+    t0, t1 : float
+        The window (s), ``t0`` included, ``t1`` not.
+
+    Returns
+    -------
+    float
+        ``max e - min e`` in the units of u; nan when the window holds no step.
+    """
     t = ds.time.values
     sel = (t >= t0) & (t < t1)
     e = (ds.u.values[:, 0] - ds.u_hat.values[:, 0])[sel]
@@ -178,7 +241,18 @@ def fluctuation_domain(ds, t0: float, t1: float) -> float:
 
 def turning_point(ds) -> float:
     """The time at which u (first input) turns from rising to declining (or back): the seed's
-    "most nonlinear region" of Fig. 4, the first extremum after the first step."""
+    "most nonlinear region" of Fig. 4, the first extremum after the first step.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run with ``u`` (time, input).
+
+    Returns
+    -------
+    float
+        The time (s) of the first sign change of ``du/dt``; nan when u is monotonic.
+    """
     u = ds.u.values[:, 0]
     du = np.diff(u)
     flips = np.flatnonzero(np.sign(du[1:]) != np.sign(du[:-1]))
@@ -186,20 +260,72 @@ def turning_point(ds) -> float:
 
 
 def window_values(ds, a: float, b: float, var: str):
-    """``ds[var]`` over ``[a, b)`` in s."""
+    """``ds[var]`` over ``[a, b)`` in s.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    a, b : float
+        The window (s), ``a`` included, ``b`` not.
+    var : str
+        A variable of ``ds`` with ``time`` as its first dimension (e.g.
+        ``energy_per_step_pJ``).
+
+    Returns
+    -------
+    ndarray
+        Its values at the steps in the window (time first).
+    """
     t = ds.time.values
     return ds[var].values[(t >= a) & (t < b)]
 
 
 def time_settled(t: np.ndarray, y: np.ndarray, frac: float) -> float:
-    """First time after which ``|y|`` (any column) stays below ``frac`` times its maximum."""
+    """First time after which ``|y|`` (any column) stays below ``frac`` times its maximum.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Times (s).
+    y : ndarray, shape (n,) or (n, k)
+        The series (e.g. u of a run).
+    frac : float
+        Threshold as a fraction of ``max |y|`` over all columns and times.
+
+    Returns
+    -------
+    float
+        The time (s); ``t[-1]`` when the last sample is still above, ``t[0]`` when no sample
+        is.
+    """
     a = np.abs(np.asarray(y, dtype=float)).reshape(len(t), -1)
     bad = np.flatnonzero(a.max(axis=1) > frac * a.max())
     return float(t[min(bad[-1] + 1, len(t) - 1)]) if bad.size else float(t[0])
 
 
 def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> dict:
-    """Run everything and write ``out/report.md``, ``out/report.html``, ``out/claims.json``."""
+    """Run everything and write ``out/report.md``, ``out/report.html``, ``out/claims.json``.
+
+    Parameters
+    ----------
+    out : Path
+        Output folder (created); the runs, sweeps and figures go into subfolders.
+    quick : bool
+        A smaller N-sweep (7 sizes x 3 seeds instead of 20 x 10) and a 40-frame video
+        instead of 150 frames.
+    jobs : int
+        Parallel jobs of the N-sweeps.
+    progress : callable
+        ``progress(line)`` is called with one line of text per stage.
+
+    Returns
+    -------
+    dict
+        ``claims`` (the rows of the claims table, as in ``claims.json``), ``figures``
+        (caption -> PNG or GIF path) and ``meta`` (``quick``, ``jobs``, the sweep's grid and
+        seeds, ``timings_s`` per stage in s).
+    """
     from neuroedge.report import paper_figures as pf
     from neuroedge.report import sweep_figures as sf
     from neuroedge.report.animation import animate
