@@ -5,7 +5,13 @@ from __future__ import annotations
 
 import json
 import os
+import selectors
+import signal
+import subprocess
+import sys
+import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -193,6 +199,94 @@ def test_ctrl_c_during_sweep_exits_130_and_says_what_was_kept(monkeypatch, tmp_p
     rc = main(["sweep", "linear", "--N", "5", "--seeds", "2", "--out", str(out)])
     line = _one_line(capsys, rc, "interrupted: 1 finished run(s) kept in", code=130)
     assert "resume" in line
+
+
+def _start_cli(args: list[str]) -> subprocess.Popen:
+    """``neuroedge ARGS`` in its own process group, as a shell starts a job: a Ctrl-C at the
+    terminal is a SIGINT to every process of the group."""
+    script = Path(sys.executable).with_name("neuroedge")
+    cmd = [str(script)] if script.is_file() else [
+        sys.executable, "-c", "from neuroedge.cli.main import entry; entry()"]
+    return subprocess.Popen([*cmd, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def _ctrl_c(proc: subprocess.Popen, timeout: float = 60.0) -> tuple[int, str, str]:
+    """SIGINT to the process group; its exit code, stdout and stderr within ``timeout`` s."""
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail(f"still running {timeout} s after Ctrl-C")
+    return proc.returncode, out, err
+
+
+def _wait_for(proc: subprocess.Popen, ready, timeout: float, what: str) -> str:
+    """Read ``proc``'s stdout until ``ready(text so far)``; fail after ``timeout`` s."""
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    text, t_end = "", time.monotonic() + timeout
+    while not ready(text):
+        if proc.poll() is not None:
+            pytest.fail(f"exited ({proc.returncode}) before {what}: {proc.stderr.read()}")
+        if time.monotonic() > t_end:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            pytest.fail(f"no {what} within {timeout} s")
+        if sel.select(timeout=0.2):
+            text += proc.stdout.readline()
+    sel.close()
+    return text
+
+
+def test_real_ctrl_c_during_run(tmp_path):
+    """A real SIGINT in the middle of a long run: exit 130, one line, no file written."""
+    out = tmp_path / "o"
+    # 300,000 steps: about 5 s of loop on a free core, longer than the test waits
+    proc = _start_cli(["run", "linear", "--set", "simulation.duration=3000", "--no-figures",
+                       "--out", str(out)])
+    _wait_for(proc, lambda t: "running linear" in t, 120, "start line")
+    time.sleep(1.0)  # into the simulation (the line is printed just before it starts)
+    assert proc.poll() is None, "the run ended before the Ctrl-C"
+    rc, _, err = _ctrl_c(proc)
+    lines = err.strip("\n").split("\n")
+    assert rc == 130, err
+    assert len(lines) == 1 and lines[0] == (
+        "neuroedge: interrupted: nothing was written (the run had not finished)"), err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_real_ctrl_c_during_sweep(tmp_path, jobs):
+    """A real SIGINT to the sweep (and its workers) once some runs are stored: exit 130, one
+    line with the number of runs kept, each of them complete, no sweep.nc, no temporary file."""
+    out = tmp_path / "s"
+    args = ["sweep", "linear", "--N", "5,10", "--seeds", "40", "--jobs", str(jobs), "--set",
+            "simulation.duration=2.0", "--out", str(out)]
+    proc = _start_cli(args)
+    runs = out / "runs"
+    t_end = time.monotonic() + 180
+    while not (runs.is_dir() and len(list(runs.glob("*.json"))) >= 2):
+        assert proc.poll() is None, f"exited ({proc.returncode}): {proc.stderr.read()}"
+        assert time.monotonic() < t_end, "no run stored within 180 s"
+        time.sleep(0.1)
+    rc, _, err = _ctrl_c(proc)
+    lines = err.strip("\n").split("\n")
+    assert rc == 130, err
+    assert len(lines) == 1, err
+    kept = sorted(runs.glob("*.json"))
+    assert lines[0] == (f"neuroedge: interrupted: {len(kept)} finished run(s) kept in {out}/runs "
+                        "(no sweep.nc); run the same command again to resume")
+    assert 2 <= len(kept) < 80  # interrupted mid-sweep
+    for f in kept:  # what is kept is whole: every file parses and holds its run's summary
+        rec = json.loads(f.read_text())
+        assert "normalized_control_error" in json.dumps(rec)
+    # no temporary file of the atomic writes left behind, nothing that looks finished
+    assert sorted(out.rglob("*")) == sorted([runs, *kept])
+    assert not (out / "sweep.nc").exists()
 
 
 def test_scenario_tables_validated_at_load():

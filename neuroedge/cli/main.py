@@ -134,6 +134,8 @@ def run_cmd(
     out = check_output_dir(out or Path("results") / scn.name)
     if transport not in ("inprocess", "zenoh"):
         raise NeuroedgeError(f"--transport must be inprocess or zenoh, got {transport!r}")
+    console.print(f"running {scn.name}: {scn.n_steps} steps of {scn.dt:g} s (Ctrl-C stops it; "
+                  f"nothing is written to {out} before it ends)")
     try:
         if transport == "zenoh":
             from neuroedge.cli.link_cmd import local_cloud
