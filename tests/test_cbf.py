@@ -281,6 +281,62 @@ def test_osqp_and_clarabel_agree():
     assert any(fo.active_log)
 
 
+# ---------------------------------------------------------------- closed form, one sphere
+# The closed form (projection; with a box, the multiplier found on the breakpoints of
+# clip(u_nom + lambda g)) against OSQP on random states, static, linear and CW-drifting
+# spheres, with and without a box: the same u, and the same infeasible cases.
+@settings(max_examples=200, deadline=None)
+@given(e=unit, gap=st.floats(-1.0, 8.0), v=st.tuples(*[st.floats(-2, 2)] * 3),
+       u_nom=st.tuples(*[st.floats(-1, 1)] * 3), ov=st.tuples(*[st.floats(-0.3, 0.3)] * 3),
+       t=st.floats(0, 100), u_max=st.one_of(st.none(), st.floats(0.005, 1.0)),
+       motion=st.sampled_from(["linear", "cw"]))
+def test_closed_form_solves_the_qp_as_osqp(e, gap, v, u_nom, ov, t, u_max, motion):
+    ob = SphereObstacle(CENTER, RADIUS, velocity=ov, motion=motion)
+    x = np.r_[ob.position(t) + (RADIUS + gap) * e / np.linalg.norm(e), v]
+    kw = dict(u_max=u_max, margin=0.3)
+    fo = CBFSafetyFilter(const(u_nom), [ob], A, B, DT, ALPHA1, ALPHA2, solver="osqp", **kw)
+    fc = CBFSafetyFilter(const(u_nom), [ob], A, B, DT, ALPHA1, ALPHA2, solver="closed-form",
+                         **kw)
+    uo, uc = fo(x, t), fc(x, t)
+    G, f, _ = fo._rows(x, t)
+    g, lo = G[0] / np.linalg.norm(G[0]), -f[0] / np.linalg.norm(G[0])
+    if fo.qp_failures != fc.qp_failures:  # only on the edge of feasibility
+        assert u_max is not None and abs(u_max * np.abs(g).sum() - lo) < 1e-6
+        return
+    np.testing.assert_allclose(uc, uo, atol=1e-6)
+    if fc.qp_failures == 0:  # KKT: feasible, u = clip(u_nom + lam g), lam >= 0, complementary
+        assert g @ uc >= lo - 1e-9
+        un = np.asarray(u_nom)
+        lam = 0.0 if g @ np.clip(un, -(u_max or np.inf), u_max or np.inf) >= lo else None
+        if lam is None:
+            assert abs(g @ uc - lo) < 1e-9
+            free = np.abs(uc) < (u_max or np.inf) - 1e-12
+            if free.any() and np.any(g[free] != 0):
+                i = np.flatnonzero(free & (g != 0))[0]
+                assert (uc[i] - un[i]) / g[i] >= -1e-12
+
+
+def test_closed_form_rollout_is_the_loop_of_calls():
+    ob = SphereObstacle(**MOVING)
+    for u_max in (None, 0.01):
+        fo = CBFSafetyFilter(LQR, [ob], A, B, DT, ALPHA1, ALPHA2, u_max=u_max, margin=0.5)
+        fc = CBFSafetyFilter(LQR, [ob], A, B, DT, ALPHA1, ALPHA2, u_max=u_max, margin=0.5,
+                             solver="closed-form")
+        xo, uo = fo.rollout(X0, AD, BD, 7000)  # OSQP, a call per step
+        xc, uc = fc.rollout(X0, AD, BD, 7000)  # compiled
+        np.testing.assert_allclose(uc, uo, atol=1e-7)
+        np.testing.assert_allclose(xc, xo, atol=1e-5)
+        assert fc.active_log == fo.active_log and fc.t_log == fo.t_log
+        assert fc.qp_failures == fo.qp_failures and fc.n_solves == fo.n_solves == 7000
+        assert any(fc.active_log)
+
+
+def test_closed_form_takes_one_sphere_only():
+    with pytest.raises(NeuroedgeError, match="one sphere"):
+        CBFSafetyFilter(LQR, [SphereObstacle(CENTER, RADIUS), SphereObstacle(-CENTER, RADIUS)],
+                        A, B, DT, ALPHA1, ALPHA2, solver="closed-form")
+
+
 # ---------------------------------------------------------------- closed-loop rendezvous
 def test_rendezvous_static_obstacle_on_nominal_path():
     ob = SphereObstacle(**STATIC)

@@ -244,7 +244,8 @@ class CBFSpec:
     alpha2: Number = param(0.27, "HOCBF rate (1/s).", gt=0)
     margin: Number = param(0.0, "Added to every keep-out radius in the filter (m).", ge=0)
     u_max: Number | None = param(None, "Box bound on each input; None: unbounded.", gt=0)
-    solver: Literal[SOLVERS] = param("osqp", "QP solver.")
+    solver: Literal[SOLVERS] = param(
+        "osqp", "QP solver; ``closed-form``: the exact solution for one sphere.")
 
 
 @spec("controller")

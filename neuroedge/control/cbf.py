@@ -62,6 +62,20 @@ for the solver).
 
 Solvers
 -------
+``closed-form`` (one sphere): the QP has one affine constraint, so it is solved exactly without
+an iterative solver. Without a box it is the Euclidean projection onto the half-space
+:math:`\hat g^\top u \ge l`, :math:`u = u_{nom} + \max(0, l - \hat g^\top u_{nom})\,\hat g`.
+With the box, the KKT conditions give :math:`u(\lambda) = \mathrm{clip}(u_{nom} + \lambda
+\hat g, -u_{max}, u_{max})` for the constraint's multiplier :math:`\lambda \ge 0`;
+:math:`\hat g^\top u(\lambda)` is piecewise linear and nondecreasing in :math:`\lambda`, with
+breakpoints where a component reaches the box, so the smallest :math:`\lambda` meeting the
+constraint is found exactly by walking those (at most ``2 m``) breakpoints; if even
+:math:`\lambda \to \infty` (every component at the box along :math:`\hat g`) falls short, the
+QP is infeasible and the fallback below applies. Checked against OSQP on random states
+(``tests/test_cbf.py``). With an LQR nominal (:class:`~neuroedge.control.lqr.LQRController`) and
+a sphere moving linearly, :meth:`CBFSafetyFilter.rollout` runs a whole closed loop compiled
+(numba), with the same arithmetic as a call per step.
+
 The QP is set up **once** at construction: OSQP with ``setup`` and then
 ``update(q=..., l=..., u=..., Ax=...)`` each step (the constraint matrix keeps a fixed dense
 sparsity pattern, explicit zeros included); Clarabel likewise with ``DefaultSolver(...)`` and
@@ -89,19 +103,190 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 from neuroedge._checks import as_matrix, as_positive, as_vector
-from neuroedge.control.lqr import Policy
+from neuroedge.control.lqr import LQRController, Policy
 from neuroedge.control.obstacles import SphereObstacle, obstacle_list
 from neuroedge.errors import NeuroedgeError
 
-SOLVERS = ("osqp", "clarabel")
+SOLVERS = ("osqp", "clarabel", "closed-form")
 """Accepted values of ``solver`` in :class:`CBFSafetyFilter`."""
 
 _FEAS_TOL = 1e-6  # accepted constraint residual of a returned solution, m/s^2 (rows normalised)
 
 
 _positive = as_positive
+
+
+@njit(cache=True)
+def _qp_one(u_nom, g, lo, u_max, out):
+    """Exact ``argmin ||u - u_nom||^2 s.t. g.u >= lo`` (and ``|u_i| <= u_max`` if
+    ``u_max > 0``) into ``out``; ``g`` has unit norm. Returns False if infeasible (module
+    docstring, Solvers)."""
+    m = u_nom.shape[0]
+    gu = 0.0
+    for i in range(m):
+        gu += g[i] * u_nom[i]
+    if u_max <= 0.0:  # no box: projection onto the half-space
+        lam = max(0.0, lo - gu)
+        for i in range(m):
+            out[i] = u_nom[i] + lam * g[i]
+        return True
+    phi = 0.0
+    top = 0.0
+    for i in range(m):
+        out[i] = min(max(u_nom[i], -u_max), u_max)
+        phi += g[i] * out[i]
+        top += abs(g[i]) * u_max
+    if phi >= lo:
+        return True
+    if top < lo:
+        return False
+    # breakpoints of lambda where a component reaches (or leaves) the box
+    bp = np.empty(2 * m + 1)
+    nb = 0
+    for i in range(m):
+        if g[i] != 0.0:
+            for edge in (-u_max, u_max):
+                b = (edge - u_nom[i]) / g[i]
+                if b > 0.0:
+                    bp[nb] = b
+                    nb += 1
+    bp = np.sort(bp[:nb])
+    lam_prev, phi_prev = 0.0, phi
+    lam = 0.0
+    for q in range(nb + 1):
+        if q == nb:  # cannot happen (top >= lo), but never loop past the last breakpoint
+            lam = lam_prev
+            break
+        b = bp[q]
+        ph = 0.0
+        for i in range(m):
+            ph += g[i] * min(max(u_nom[i] + b * g[i], -u_max), u_max)
+        if ph >= lo:
+            if ph > phi_prev:
+                lam = lam_prev + (lo - phi_prev) / (ph - phi_prev) * (b - lam_prev)
+            else:
+                lam = b
+            break
+        lam_prev, phi_prev = b, ph
+    for i in range(m):
+        out[i] = min(max(u_nom[i] + lam * g[i], -u_max), u_max)
+    return True
+
+
+@njit(cache=True)
+def _filter_one(x, t, u_nom, Ap, ApA, ApB, c0, cv, R, a1, a2, u_max, feas_tol, g, u):
+    """One call of the one-sphere filter (rows as ``CBFSafetyFilter._rows``, then
+    :func:`_qp_one` and the fallback), into ``u``; returns 1 if it fell back, else 0."""
+    nx, m = x.shape[0], u_nom.shape[0]
+    fails = 0
+    dd = 0.0
+    dw = 0.0
+    ww = 0.0
+    dp = 0.0
+    d = np.empty(3)
+    for r in range(3):
+        pd = 0.0
+        pa = 0.0
+        for j in range(nx):
+            pd += Ap[r, j] * x[j]
+            pa += ApA[r, j] * x[j]
+        d[r] = x[r] - (c0[r] + cv[r] * t)
+        w = pd - cv[r]
+        dd += d[r] * d[r]
+        dw += d[r] * w
+        ww += w * w
+        dp += d[r] * pa
+    h = dd - R * R
+    hdot = 2.0 * dw
+    f = 2.0 * ww + 2.0 * dp + (a1 + a2) * hdot + a1 * a2 * h
+    nrm = 0.0
+    for i in range(m):
+        gi = 0.0
+        for r in range(3):
+            gi += ApB[r, i] * d[r]
+        g[i] = 2.0 * gi
+        nrm += g[i] * g[i]
+    nrm = np.sqrt(nrm)
+    ok = False
+    if nrm > 1e-12:
+        for i in range(m):
+            g[i] /= nrm
+        lo = -f / nrm
+        ok = _qp_one(u_nom, g, lo, u_max, u)
+        if ok:
+            gu = 0.0
+            for i in range(m):
+                gu += g[i] * u[i]
+                if not np.isfinite(u[i]) or (u_max > 0 and abs(u[i]) > u_max + feas_tol):
+                    ok = False
+            if gu < lo - feas_tol:
+                ok = False
+        if not ok:  # the fallback of CBFSafetyFilter._fallback, one row
+            fails += 1
+            if u_max > 0:
+                big = 0.0
+                for i in range(m):
+                    big = max(big, abs(g[i]))
+                for i in range(m):
+                    u[i] = u_max * g[i] / big
+            else:
+                gu = 0.0
+                for i in range(m):
+                    gu += g[i] * u_nom[i]
+                for i in range(m):
+                    u[i] = u_nom[i] + max(0.0, lo - gu) * g[i]
+    else:  # unactuated row (d = 0): only the box, and a failure if psi2 < 0
+        if f < 0:
+            fails += 1
+        for i in range(m):
+            u[i] = min(max(u_nom[i], -u_max), u_max) if u_max > 0 else u_nom[i]
+    return fails
+
+
+@njit(cache=True)
+def _rollout_one(x0, Ad, Bd, K, Ap, ApA, ApB, c0, cv, R, a1, a2, u_max, dt, n, active_tol,
+                 feas_tol, xs, us, active):
+    """Closed loop ``x+ = Ad x + Bd u`` with ``u`` the one-sphere CBF filter of
+    ``u_nom = -K x`` (sphere centre ``c0 + cv t``, radius ``R`` incl. margin; ``R < 0``: no
+    sphere, ``u = u_nom``). Fills ``xs``, ``us``, ``active``; returns the number of fallback
+    steps."""
+    nx, m = x0.shape[0], K.shape[0]
+    u_nom = np.empty(m)
+    g = np.empty(m)
+    u = np.empty(m)
+    fails = 0
+    for j in range(nx):
+        xs[0, j] = x0[j]
+    for k in range(n):
+        x = xs[k]
+        t = k * dt
+        for i in range(m):
+            acc = 0.0
+            for j in range(nx):
+                acc -= K[i, j] * x[j]
+            u_nom[i] = acc
+        if R < 0.0:
+            for i in range(m):
+                u[i] = u_nom[i]
+        else:
+            fails += _filter_one(x, t, u_nom, Ap, ApA, ApB, c0, cv, R, a1, a2, u_max,
+                                 feas_tol, g, u)
+        change = 0.0
+        for i in range(m):
+            us[k, i] = u[i]
+            change = max(change, abs(u[i] - u_nom[i]))
+        active[k] = change > active_tol
+        for j in range(nx):
+            acc = 0.0
+            for q in range(nx):
+                acc += Ad[j, q] * x[q]
+            for i in range(m):
+                acc += Bd[j, i] * u[i]
+            xs[k + 1, j] = acc
+    return fails
 
 
 class CBFSafetyFilter:
@@ -126,8 +311,9 @@ class CBFSafetyFilter:
         Smaller values start braking earlier and more gently.
     u_max : float, optional
         Box bound ``|u_i| <= u_max`` (m/s^2). None: unbounded.
-    solver : {"osqp", "clarabel"}, optional
-        QP solver, set up once and updated each step.
+    solver : {"osqp", "clarabel", "closed-form"}, optional
+        QP solver, set up once and updated each step; ``closed-form``: the exact solution for
+        at most one sphere (module docstring, Solvers).
     margin : float, optional
         Added to every radius inside the barrier (m), >= 0: absorbs the sampled-data error and
         any tracking error of whatever finally drives the plant. Default 0.
@@ -206,9 +392,15 @@ class CBFSafetyFilter:
         self.active_tol = _positive("active_tol", active_tol)
         if solver not in SOLVERS:
             raise NeuroedgeError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if solver == "closed-form" and len(self.obstacles) > 1:
+            raise NeuroedgeError(f"solver 'closed-form' solves one sphere, got "
+                                 f"{len(self.obstacles)} obstacles: use 'osqp' or 'clarabel'")
         self.solver = solver
+        # one sphere moving linearly: each call is one compiled function (_filter_one)
+        self._compiled_call = (solver == "closed-form" and len(self.obstacles) == 1
+                               and self.obstacles[0].motion == "linear")
         self.reset()
-        if self.obstacles:
+        if self.obstacles and solver != "closed-form":
             self._setup()
 
     # ------------------------------------------------------------------ bookkeeping
@@ -348,6 +540,17 @@ class CBFSafetyFilter:
     def _solve_qp(self, u_nom: np.ndarray, Gn: np.ndarray, lo: np.ndarray) -> np.ndarray | None:
         """Solve ``min ||u - u_nom||^2 s.t. Gn u >= lo`` (+ box); None on any failure."""
         k = len(self.obstacles)
+        if self.solver == "closed-form":
+            self.last_status = "solved"
+            if not np.isfinite(lo[0]):  # the row is void (d = 0, psi2 >= 0): only the box
+                return u_nom.copy() if self.u_max is None else np.clip(u_nom, -self.u_max,
+                                                                       self.u_max)
+            u = np.empty(self.n_inputs)
+            if _qp_one(u_nom, Gn[0], float(lo[0]),
+                       -1.0 if self.u_max is None else self.u_max, u):
+                return u
+            self.last_status = "infeasible"
+            return None
         self._Ax[self._obs_idx] = Gn if self.solver == "osqp" else -Gn
         if self.solver == "osqp":
             self._l[:k] = lo
@@ -390,6 +593,20 @@ class CBFSafetyFilter:
         if not self.obstacles:
             self.active_log.append(False)
             return u_nom.copy()
+        if self._compiled_call:
+            ob = self.obstacles[0]
+            u, g = np.empty(self.n_inputs), np.empty(self.n_inputs)
+            t0 = time.perf_counter()
+            fell = _filter_one(x, t, np.ascontiguousarray(u_nom), self._Ap, self._ApA,
+                               self._ApB, ob.center, ob.velocity, ob.radius + self.margin,
+                               self.alpha1, self.alpha2,
+                               -1.0 if self.u_max is None else self.u_max, _FEAS_TOL, g, u)
+            self.solve_times.append(time.perf_counter() - t0)
+            self.n_solves += 1
+            self.qp_failures += fell
+            self.last_status = "infeasible: fallback" if fell else "solved"
+            self.active_log.append(bool(np.max(np.abs(u - u_nom)) > self.active_tol))
+            return u
         G, f, _ = self._rows(x, t)
         norms = np.linalg.norm(G, axis=1)
         ok = norms > 1e-12
@@ -421,6 +638,68 @@ class CBFSafetyFilter:
             u = self._fallback(u_nom, Gn, lo)
         self.active_log.append(bool(np.max(np.abs(u - u_nom)) > self.active_tol))
         return u
+
+    def rollout(self, x0, Ad, Bd, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The closed loop ``x_{k+1} = Ad x_k + Bd u_k`` with ``u_k = self(x_k, k dt)``.
+
+        Compiled (one call) when the nominal is an
+        :class:`~neuroedge.control.lqr.LQRController`, there is at most one sphere and it moves
+        linearly, and ``solver = "closed-form"``; otherwise a Python loop over calls. Either
+        way the logs and counters grow as by ``n_steps`` calls (the compiled loop records the
+        mean time per step in ``solve_times``).
+
+        Parameters
+        ----------
+        x0 : array_like (n,)
+            Initial state.
+        Ad, Bd : array_like
+            The discrete model the loop runs on.
+        n_steps : int
+            Steps.
+
+        Returns
+        -------
+        x : ndarray (n_steps + 1, n)
+        u : ndarray (n_steps, m)
+        """
+        x0 = as_vector("x0", x0, self.n_states)
+        Ad = np.ascontiguousarray(Ad, dtype=float)
+        Bd = np.ascontiguousarray(Bd, dtype=float)
+        n, m = int(n_steps), self.n_inputs
+        xs = np.empty((n + 1, self.n_states))
+        us = np.empty((n, m))
+        obs = self.obstacles
+        compiled = (isinstance(self.nominal, LQRController)
+                    and (not obs or (self.solver == "closed-form" and len(obs) == 1
+                                     and obs[0].motion == "linear")))
+        if not compiled:
+            xs[0] = x0
+            for k in range(n):
+                us[k] = self(xs[k], k * self.dt)
+                xs[k + 1] = Ad @ xs[k] + Bd @ us[k]
+            return xs, us
+        if obs:
+            c0, cv, radius = obs[0].center, obs[0].velocity, obs[0].radius + self.margin
+        else:
+            c0, cv, radius = np.zeros(3), np.zeros(3), -1.0
+        active = np.zeros(n, dtype=np.bool_)
+        t0 = time.perf_counter()
+        fails = _rollout_one(
+            x0, Ad, Bd, np.ascontiguousarray(self.nominal.K), self._Ap, self._ApA, self._ApB,
+            c0, cv, radius, self.alpha1, self.alpha2,
+            -1.0 if self.u_max is None else self.u_max, self.dt, n, self.active_tol,
+            _FEAS_TOL, xs, us, active)
+        per = (time.perf_counter() - t0) / max(n, 1)
+        self.qp_failures += int(fails)
+        if obs:  # as a call: a solve per step with an obstacle, none without
+            self.n_solves += n
+            self.solve_times.extend([per] * n)
+        self.active_log.extend(active.tolist())
+        self.t_log.extend((np.arange(n) * self.dt).tolist())
+        if n:
+            self.last_u_nom = -self.nominal.K @ xs[n - 1]
+            self.last_status = "solved"
+        return xs, us
 
     def active(self, x, t: float) -> bool:
         """Whether the filter would change ``u_nom`` at (x, t), without logging or counting.

@@ -63,12 +63,16 @@ class CloudService:
         u = np.empty((n, m))
         x[0] = x0
         Ad, Bd, dt, policy = self.Ad, self.Bd, self.dt, self.policy
-        for i in range(n):
-            ui = as_input(policy(x[i], i * dt), i * dt)
-            if ui.size != m:
-                raise NeuroedgeError(f"the controller returned {ui.size} inputs, expected {m}")
-            u[i] = ui
-            x[i + 1] = Ad @ x[i] + Bd @ ui
+        if hasattr(policy, "rollout"):  # a policy that runs its own closed loop (compiled)
+            x, u = policy.rollout(x0, Ad, Bd, n)
+        else:
+            for i in range(n):
+                ui = as_input(policy(x[i], i * dt), i * dt)
+                if ui.size != m:
+                    raise NeuroedgeError(
+                        f"the controller returned {ui.size} inputs, expected {m}")
+                u[i] = ui
+                x[i + 1] = Ad @ x[i] + Bd @ ui
         bad = ~np.isfinite(u).all(axis=1)  # checked once, after the loop (NaN propagates)
         if bad.any():
             raise NeuroedgeError(

@@ -129,22 +129,18 @@ def rehearse_with_obstacles(net, link, cloud, tp, x0: np.ndarray, seed: int, mod
     taught[grid < tp.pause_after_jump] = 0
     dummy_A, dummy_B = np.zeros((nz, nz)), np.zeros((nz, m))
     Ad, Bd = cloud.Ad, cloud.Bd
+    # one sphere per episode: the exact one-sphere solution, compiled (control.cbf, Solvers)
+    solver = "closed-form"
     delivered = 0
     for e in range(x0s.shape[0]):
         # the episode's nominal path, then its obstacle, then the avoiding cloud's episode
-        xn = np.empty((n + 1, nx))
-        xn[0] = x0s[e]
-        for i in range(n):
-            xn[i + 1] = Ad @ xn[i] + Bd @ pol.nominal(xn[i], i * dt)
+        free = CBFSafetyFilter(pol.nominal, [], model.A, model.B, dt, pol.alpha1, pol.alpha2,
+                               u_max=pol.u_max, solver=solver, margin=pol.margin)
+        xn, _ = free.rollout(x0s[e], Ad, Bd, n)
         ob = random_obstacle(orng, xn, dt)
         filt = CBFSafetyFilter(pol.nominal, [ob], model.A, model.B, dt, pol.alpha1, pol.alpha2,
-                               u_max=pol.u_max, solver=pol.solver, margin=pol.margin)
-        x = np.empty((n + 1, nx))
-        u = np.empty((n, m))
-        x[0] = x0s[e]
-        for i in range(n):
-            u[i] = filt(x[i], i * dt)
-            x[i + 1] = Ad @ x[i] + Bd @ u[i]
+                               u_max=pol.u_max, solver=solver, margin=pol.margin)
+        x, u = filt.rollout(x0s[e], Ad, Bd, n)
         obs_state = np.array([ob.state(t) for t in ts])
         d = x[idx, :3] - obs_state[:, :3]
         w = x[idx, 3:6] - obs_state[:, 3:]
