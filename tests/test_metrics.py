@@ -30,13 +30,16 @@ def rehearsed_eta0():
 
 def test_weight_updates_count_the_rehearsal(rehearsed, rehearsed_eta0):
     s = rehearsed
-    # learning sub-steps: 3 episodes x (10 s - 3 s paused) x 100 steps x 10 sub-steps
+    # learning sub-steps, by hand: the rehearsal's 3 episodes x (10 s - 3 s paused) x 100 steps
+    # x 10 sub-steps, and the live run's 1,000 taught steps x 10 sub-steps
+    assert s["weight_updates"] == 3 * 700 * 10 + 1000 * 10
     assert s["rehearsal_weight_updates"] == 3 * 700 * 10
     assert s["weight_updates_live"] == 1000 * 10  # taught at every step until the cut
     assert s["weight_updates"] == s["rehearsal_weight_updates"] + s["weight_updates_live"]
     assert s["synapse_updates"] == s["weight_updates"] * s["N"] * s["n_basis"]
     # network.eta = 0 stops the live run's learning only: the rehearsal still learned
     s0 = rehearsed_eta0
+    assert s0["weight_updates"] == 3 * 700 * 10  # not 0: the rehearsal learned
     assert s0["weight_updates_live"] == 0
     assert s0["weight_updates"] == s0["rehearsal_weight_updates"] == 3 * 700 * 10
 
@@ -52,6 +55,13 @@ def test_duty_cycle_total_covers_the_rehearsal(rehearsed):
 
 def test_every_energy_model_with_and_without_the_rehearsal(rehearsed):
     s, em = rehearsed, EnergyModel()
+    # the totals hold the rehearsal: its synaptic updates, counted by hand (3 episodes x 700
+    # steps x 10 sub-steps, each updating N x Nb weights), are in the Loihi op-level energy,
+    # and its spikes in the spike energy
+    reh_syn_updates = 3 * 700 * 10 * s["N"] * s["n_basis"]
+    assert s["energy_loihi_ops_pJ"] > reh_syn_updates * em.loihi_syn_update
+    assert s["energy_pJ"] == pytest.approx(em.pJ_per_spike * s["spikes"])
+    assert s["spikes"] > s["rehearsal_spikes"] > 0
     for k in ("energy_pJ", "energy_loihi_ops_pJ", "energy_conventional_pJ",
               "loihi_synaptic_updates", "conventional_macs"):
         assert s[k] == pytest.approx(s[f"{k}_live"] + s[f"{k}_rehearsal"], rel=1e-12)
@@ -84,6 +94,36 @@ def test_cli_no_plasticity_learns_nowhere(tmp_path, capsys):
     assert s["eta"] == 0 and s["rehearsal_eta"] == 0
     text = capsys.readouterr().out
     assert "rehearsal included" in text and "causal" in text
+
+
+def test_cli_summary_shows_both_errors(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "linear", "--set", "simulation.duration=1.0", "--no-figures",
+                 "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    text = capsys.readouterr().out
+    for key, label in (("normalized_control_error", "(end of step)"),
+                       ("normalized_control_error_applied", "(causal)")):
+        line = next(ln for ln in text.splitlines() if label in ln)
+        assert f"{s[key]:.4f}" in line, line
+
+
+#: README tables that still show one error (a ratchet: the test fails when one gains the causal
+#: column, until it leaves this set): the benchmark table of `make bench`, the zoo table
+README_TABLES_WITHOUT_CAUSAL = {"closed loop", "plant"}
+
+
+def test_readme_tables_show_both_errors():
+    """Every README table with a column of the control error has the causal one beside it."""
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    words = ("norm. error", "control error", "normalized error", "error after cut")
+    headers = [ln for ln in readme.splitlines()
+               if ln.startswith("| ") and any(w in ln.lower() for w in words)]
+    assert len(headers) >= 3
+    without = {h.split("|")[1].strip() for h in headers if "causal" not in h.lower()}
+    assert without == README_TABLES_WITHOUT_CAUSAL
 
 
 def test_cli_eta_help_says_what_it_does(capsys):
