@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+import neuroedge as ne
 from neuroedge.cli.main import main
 
 CLAIMS = [
@@ -108,3 +109,33 @@ def test_the_video_and_the_sweeps_are_written(report):
     assert (report / "rendezvous-moving" / "seed" / "animation.gif").stat().st_size > 10_000
     for label in ("seed", "always"):
         assert Path(report / f"sweep-{label}" / "sweep.nc").is_file()
+
+
+def test_the_free_twin_is_run_once_and_gives_the_same_summary():
+    """The obstacle runs take their obstacle-free twin's summary from the rendezvous run of
+    the same plan: it is the same run (checked), and passing it in changes no number."""
+    from neuroedge.config.scenario import load_scenario
+    from neuroedge.sim.runner import free_scenario
+    from neuroedge.studies.reproduce import _same_run
+
+    ov = {"simulation.duration": 3.0, "link.check": "seed"}
+    static = load_scenario("rendezvous-static").with_overrides(ov)
+    free = load_scenario("rendezvous").with_overrides(ov)
+    assert _same_run(free_scenario(static), free)
+    assert not _same_run(free_scenario(static), free.with_overrides({"network.eta": 0.0}))
+    computed = ne.run(static).summary
+    passed = ne.run(static, free_summary=ne.run(free).summary).summary
+    for key in ("energy_pJ_free", "spikes_free", "energy_increase_vs_free", "energy_pJ"):
+        assert passed[key] == computed[key], key
+    # what is passed in is used (not run again)
+    assert ne.run(static, free_summary={"energy_pJ": 1.0, "spikes": 1}).summary[
+        "energy_pJ_free"] == 1.0
+
+
+def test_jobs_must_be_a_count(tmp_path):
+    from neuroedge import NeuroedgeError
+    from neuroedge.studies.reproduce import reproduce
+
+    with pytest.raises(NeuroedgeError, match="jobs"):
+        reproduce(tmp_path / "r", quick=True, jobs=0)
+    assert not (tmp_path / "r").exists()

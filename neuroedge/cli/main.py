@@ -267,7 +267,8 @@ def autonomy_cmd(
 def reproduce_cmd(
     out: Path = typer.Option(Path("results/reproduce"), "--out", help="output folder"),
     quick: bool = typer.Option(False, "--quick", help="fewer sizes and seeds (about 1.5 min)"),
-    jobs: int = typer.Option(2, "--jobs", help="parallel jobs for the N-sweep"),
+    jobs: int = typer.Option(2, "--jobs", help="worker processes for the rendezvous runs and the "
+                            "video (1: everything in this process; -1: one per CPU)"),
 ) -> None:
     """Every experiment of the seed; report.html, report.md and claims.json beside it.
 

@@ -38,6 +38,7 @@ def run(
     link=None,
     progress=None,
     compare_free: bool = True,
+    free_summary: dict | None = None,
 ) -> RunResult:
     """Run one scenario: the cloud teaches the edge network, which drives the plant.
 
@@ -62,6 +63,9 @@ def run(
     compare_free : bool
         With obstacles: also run the same scenario without them (same seed and N) and report
         ``energy_increase_vs_free``.
+    free_summary : dict, optional
+        The summary of that obstacle-free twin (:func:`free_scenario`) when the caller has
+        already run it: it is then not run again (the caller vouches it is the same scenario).
 
     Returns
     -------
@@ -162,7 +166,8 @@ def run(
             n_run, m)
     free = None
     if obstacles and compare_free and controller is None:
-        free = run(free_scenario(scn), compare_free=False).summary
+        free = (free_summary if free_summary is not None
+                else run(free_scenario(scn), compare_free=False).summary)
     summary, obst_pos = summarize(
         system=system, rec=rec, u_eval=u_eval, x_ref=x_ref, net=net, link=lk, wall_s=wall,
         wall_total_s=wall_total, phase=phase, spikes_rehearsal=spikes_rehearsal, free=free)

@@ -8,16 +8,20 @@ number is set beside the number we measure, with a verdict and the cause of any 
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
 
 from neuroedge.config.scenario import load_scenario
+from neuroedge.errors import NeuroedgeError
 from neuroedge.io import write_json
 from neuroedge.report import write_run
 from neuroedge.sim import run
 from neuroedge.sim.assembly import assemble
+from neuroedge.sim.runner import free_scenario
 from neuroedge.studies.frontpage import build_sections
 
 #: the reproduction runs the seed's own periodic check (the package's default is "predictive",
@@ -304,8 +308,127 @@ def time_settled(t: np.ndarray, y: np.ndarray, frac: float) -> float:
     return float(t[min(bad[-1] + 1, len(t) - 1)]) if bad.size else float(t[0])
 
 
+#: the rendezvous runs behind the claims, per scenario: the seed schedule (written with its
+#: figures), the same with eta = 0 (the context columns; not written) and the teacher at every
+#: step (its spike count; written without figures)
+RENDEZVOUS_PLANS = {"seed": {}, "seed-eta0": {"network.eta": 0.0},
+                    "always": {"link.schedule": "always"}}
+
+
+def _same_run(a, b) -> bool:
+    """Whether two scenarios differ only in their name and description."""
+    def strip(raw):
+        return {k: v for k, v in raw.items() if k not in ("name", "description")}
+
+    return strip(a.raw) == strip(b.raw)
+
+
+def _rendezvous_job(name: str, label: str, out: Path, free_summary: dict | None):
+    """One run of :data:`RENDEZVOUS_PLANS`: ``(summary, dataset or None)``, written to
+    ``out / name / label`` (eta = 0: not written)."""
+    ov = {**SEED_CHECK, **RENDEZVOUS_PLANS[label]}
+    r = run(name, overrides=ov, compare_free=label != "seed-eta0", free_summary=free_summary)
+    if label == "seed":
+        write_run(r, out / name / label)
+    elif label == "always":
+        r.write(out / name / label)
+    return r.summary, (r.dataset if label == "seed" else None)
+
+
+class _InProcess:
+    """An executor that runs each call when it is submitted (``jobs = 1``)."""
+
+    def submit(self, fn, *args) -> Future:
+        """Run ``fn(*args)`` now; its result (or exception) in a done future."""
+        fut = Future()
+        try:
+            fut.set_result(fn(*args))
+        except Exception as exc:  # noqa: BLE001 - raised again by fut.result()
+            fut.set_exception(exc)
+        return fut
+
+    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+        """Nothing to stop."""
+
+
+def _executor(jobs: int):
+    """``jobs`` worker processes (loky: the function and its arguments pickled, no fork of
+    this process), or :class:`_InProcess` for ``jobs = 1``."""
+    if jobs == 1:
+        return _InProcess()
+    from joblib.externals.loky import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=jobs)
+
+
+class RendezvousRuns:
+    """The rendezvous runs of the claims (:data:`RENDEZVOUS_PLANS`), submitted to ``pool``.
+
+    Each distinct run is computed once: the obstacle-free twin that an obstacle run compares
+    its energy with (``energy_increase_vs_free``) is the ``rendezvous`` run of the same plan
+    when the two scenarios are the same run (checked), so its summary is passed in, not run
+    again. The twins are submitted first (:meth:`__init__`), the obstacle runs (the slow ones:
+    a QP per cloud step) by :meth:`submit_obstacle_runs` once the twins are done.
+
+    Parameters
+    ----------
+    out : Path
+        The report's folder.
+    pool : executor
+        From :func:`_executor`.
+    """
+
+    def __init__(self, out: Path, pool):
+        self.out, self.pool = Path(out), pool
+        self.free_name, self.obstacle_names = RENDEZVOUS[0], RENDEZVOUS[1:]
+        first = [(self.free_name, "seed"), (self.free_name, "always")] + [
+            (n, "seed-eta0") for n in self.obstacle_names] + [(self.free_name, "seed-eta0")]
+        self.futures = {key: pool.submit(_rendezvous_job, *key, self.out, None)
+                        for key in first}
+
+    def submit_obstacle_runs(self) -> None:
+        """Submit the obstacle runs with their twins' summaries (waits for the twins).
+
+        Returns
+        -------
+        None
+        """
+        for n in reversed(self.obstacle_names):  # the moving obstacle first: it is animated
+            for label in ("seed", "always"):
+                ov = {**SEED_CHECK, **RENDEZVOUS_PLANS[label]}
+                twin = _same_run(free_scenario(load_scenario(n).with_overrides(ov)),
+                                 load_scenario(self.free_name).with_overrides(ov))
+                free = self.futures[(self.free_name, label)].result()[0] if twin else None
+                self.futures[(n, label)] = self.pool.submit(_rendezvous_job, n, label,
+                                                            self.out, free)
+
+    def results(self) -> dict:
+        """Wait for every run.
+
+        Returns
+        -------
+        dict
+            ``rv[name][schedule] = (summary, summary_eta0, dataset)`` for ``schedule =
+            "seed"``, ``(summary, None, None)`` for ``"always"``.
+        """
+        done = {key: f.result() for key, f in self.futures.items()}
+        return {n: {"seed": (done[(n, "seed")][0], done[(n, "seed-eta0")][0],
+                             done[(n, "seed")][1]),
+                    "always": (done[(n, "always")][0], None, None)} for n in RENDEZVOUS}
+
+
+def _animation_job(run_dir: Path, frames: int) -> Path:
+    """The moving-obstacle video (a worker's job)."""
+    from neuroedge.report.animation import animate
+
+    return animate(run_dir, frames=frames)
+
+
 def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> dict:
     """Run everything and write ``out/report.md``, ``out/report.html``, ``out/claims.json``.
+
+    With ``jobs > 1`` the rendezvous runs and the video go to ``jobs`` worker processes while
+    this process runs the workbench, the N-sweeps and the capability sections.
 
     Parameters
     ----------
@@ -315,7 +438,8 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
         A smaller N-sweep (7 sizes x 3 seeds instead of 20 x 10) and a 40-frame video
         instead of 150 frames.
     jobs : int
-        Parallel jobs of the N-sweeps.
+        Worker processes for the rendezvous runs and the video (1: everything in this
+        process; -1: one per CPU).
     progress : callable
         ``progress(line)`` is called with one line of text per stage.
 
@@ -324,15 +448,29 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     dict
         ``claims`` (the rows of the claims table, as in ``claims.json``), ``figures``
         (caption -> PNG or GIF path) and ``meta`` (``quick``, ``jobs``, the sweep's grid and
-        seeds, ``timings_s`` per stage in s).
+        seeds, ``timings_s`` per stage in s; the rendezvous stage runs beside the others).
     """
+    if jobs == -1:
+        jobs = os.cpu_count() or 1
+    if not isinstance(jobs, int) or jobs < 1:
+        raise NeuroedgeError(f"jobs must be an integer >= 1 (or -1: one per CPU), got {jobs!r}")
+    pool = _executor(jobs)
+    try:
+        res = _reproduce(Path(out), quick, jobs, progress, pool)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return res
+
+
+def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
+    """:func:`reproduce` with its executor."""
     from neuroedge.report import paper_figures as pf
     from neuroedge.report import sweep_figures as sf
-    from neuroedge.report.animation import animate
     from neuroedge.report.report import write_report
     from neuroedge.studies.sweep import sweep
 
-    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
     timings = {}
@@ -345,8 +483,14 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     step("workbench: N = 5, 15, 30 (Fig. 3, 4), N = 10, 50 (Fig. 6), N = 30 runs")
     t0 = time.perf_counter()
     wb = out / "workbench"
+    # (the first run compiles the kernel, if no cache exists, before the workers load it)
     fig34 = {N: run("linear", overrides={"network.N": N, **SEED_CHECK}).dataset
              for N in WORKBENCH_N_FIG34}
+
+    # -- rendezvous, in the workers (the longest part) --------------------------------------------
+    where = f"in {jobs} worker processes" if jobs > 1 else "here"
+    step(f"rendezvous: 3 scenarios x (seed schedule, eta = 0, always), {where}")
+    rendezvous = RendezvousRuns(out, pool)
     fig6 = {N: run("linear", overrides={"network.N": N, **SEED_CHECK}).dataset
             for N in WORKBENCH_N_FIG6}
     wb.mkdir(parents=True, exist_ok=True)
@@ -367,19 +511,22 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     figures["Fig. 5a (workbench raster and energy, N = 30, seed schedule)"] = (
         wb / "N30-seed" / "fig5a_raster_energy.png")
     timings["workbench"] = time.perf_counter() - t0
+    rendezvous.submit_obstacle_runs()
 
     # -- N-sweep --------------------------------------------------------------------------------
     grid = [5, 10, 15, 20, 30, 40, 50] if quick else list(range(5, 101, 5))
     n_seeds = 3 if quick else 10
+    # the workers are busy with the rendezvous: the sweeps' short runs go in this process
+    sweep_jobs = 1 if jobs > 1 else jobs
     step(f"N-sweeps of the workbench (seed schedule and teacher always): {len(grid)} sizes x "
-         f"{n_seeds} seeds, {jobs} jobs")
+         f"{n_seeds} seeds, here")
     t0 = time.perf_counter()
     sweeps = {}
     plans = {"seed": {}, "always": {"link.schedule": "always"}, "seed-eta0": {"network.eta": 0.0}}
     for label, ov in plans.items():
         d = out / f"sweep-{label}"
-        sweeps[label] = sweep("linear", grid, n_seeds, overrides={**SEED_CHECK, **ov}, jobs=jobs,
-                              out=d)
+        sweeps[label] = sweep("linear", grid, n_seeds, overrides={**SEED_CHECK, **ov},
+                              jobs=sweep_jobs, out=d)
         if label == "seed-eta0":
             continue  # its numbers go into the claims rows
         figures[f"Fig. 5b (normalized error and MSE against N, {label} schedule)"] = (
@@ -388,37 +535,28 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
             sweeps[label], d / "fig5c_energy_vs_N.png")
     timings["sweep"] = time.perf_counter() - t0
 
-    # -- rendezvous ------------------------------------------------------------------------------
-    step("rendezvous: 3 scenarios x (seed schedule, always) x (eta, eta = 0)")
-    t0 = time.perf_counter()
-    rv = {}
-    for name in RENDEZVOUS:
-        res = {}
-        for label, ov in {"seed": {}, "always": {"link.schedule": "always"}}.items():
-            r = run(name, overrides={**SEED_CHECK, **ov})
-            r0 = run(name, overrides={**SEED_CHECK, **ov, "network.eta": 0.0},
-                     compare_free=False)
-            write_run(r, out / name / label)
-            res[label] = (r.summary, r0.summary, r.dataset)
-        rv[name] = res
-        figures[f"{name}: 3D trajectory"] = out / name / "seed" / "fig_trajectory3d.png"
-        figures[f"{name}: control inputs and error convergence"] = (
-            out / name / "seed" / "fig_control_window.png")
-        figures[f"{name}: states"] = out / name / "seed" / "fig3_states.png"
-        figures[f"{name}: spikes and energy"] = out / name / "seed" / "fig5a_raster_energy.png"
-    timings["rendezvous"] = time.perf_counter() - t0
-
-    step("animation of the moving-obstacle run")
-    t0 = time.perf_counter()
-    gif = animate(out / "rendezvous-moving" / "seed", frames=40 if quick else 150)
-    figures["Video: moving-obstacle rendezvous"] = gif
-    timings["animation"] = time.perf_counter() - t0
+    # -- the video, in a worker once its run is written -------------------------------------------
+    rendezvous.futures[("rendezvous-moving", "seed")].result()
+    step(f"animation of the moving-obstacle run, {where}")
+    t_gif = time.perf_counter()
+    gif = pool.submit(_animation_job, out / "rendezvous-moving" / "seed", 40 if quick else 150)
 
     # -- capability sections (beyond the seed) ----------------------------------------------------
     step("capability sections")
     t0 = time.perf_counter()
     sections = build_sections(out / "sections", quick=quick, progress=progress)
     timings["sections"] = time.perf_counter() - t0
+
+    rv = rendezvous.results()
+    timings["rendezvous"] = time.perf_counter() - t_all  # submitted first, in the workers
+    for name in RENDEZVOUS:
+        figures[f"{name}: 3D trajectory"] = out / name / "seed" / "fig_trajectory3d.png"
+        figures[f"{name}: control inputs and error convergence"] = (
+            out / name / "seed" / "fig_control_window.png")
+        figures[f"{name}: states"] = out / name / "seed" / "fig3_states.png"
+        figures[f"{name}: spikes and energy"] = out / name / "seed" / "fig5a_raster_energy.png"
+    figures["Video: moving-obstacle rendezvous"] = gif.result()
+    timings["animation"] = time.perf_counter() - t_gif
 
     # -- claims ---------------------------------------------------------------------------------
     step("claims table and report")
@@ -444,7 +582,8 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool, wb_ds: dict | No
     sweeps : dict
         The N-sweeps ``"seed"``, ``"always"``, ``"seed-eta0"`` (xarray datasets).
     rv : dict
-        ``rv[name][schedule] = (summary, summary_eta0, dataset)`` of the three rendezvous.
+        ``rv[name]["seed"] = (summary, summary_eta0, dataset)`` of the three rendezvous, and
+        ``rv[name]["always"][0]`` the summary with the teacher at every step.
     quick : bool
     wb_ds : dict, optional
         Workbench datasets by N (5, 10, 15, 30, 50: Fig. 3, 4, 6).
@@ -611,7 +750,7 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool, wb_ds: dict | No
     inter_spikes = {}
     for name in RENDEZVOUS:
         s, s0, ds = rv[name]["seed"]
-        a, a0, _ = rv[name]["always"]
+        a = rv[name]["always"][0]
         ctx = _context(s, s0)
         t = ds.time.values
         C.append(claim(
