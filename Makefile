@@ -29,7 +29,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check neuroedge tests benchmarks
 
 test: $(STAMP) lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadgroup  # 2 workers: the tests are independent (tmp dirs, free ports)
 
 # Brian2 (a peer of bench_peers.py) in its own venv: it needs numpy < 2.4, the project pins 2.4.
 BRIAN2_VENV := benchmarks/.venv-brian2

@@ -70,6 +70,7 @@ def report(tmp_path_factory):
     return out
 
 
+@pytest.mark.xdist_group("reproduce")  # one worker runs the report once
 def test_claims_json_has_every_claim_with_a_number(report):
     claims = json.loads((report / "claims.json").read_text())
     names = [c["claim"] for c in claims]
@@ -89,6 +90,7 @@ def test_claims_json_has_every_claim_with_a_number(report):
     assert static["seed_value"] == 8.1e4 and "contradicts" in static["cause"]
 
 
+@pytest.mark.xdist_group("reproduce")  # one worker runs the report once
 def test_report_html_is_well_formed_and_every_image_exists(report):
     page = _Page()
     page.feed((report / "report.html").read_text())
@@ -105,6 +107,7 @@ def test_report_html_is_well_formed_and_every_image_exists(report):
         assert (report / link).is_file(), link
 
 
+@pytest.mark.xdist_group("reproduce")  # one worker runs the report once
 def test_the_video_and_the_sweeps_are_written(report):
     assert (report / "rendezvous-moving" / "seed" / "animation.gif").stat().st_size > 10_000
     for label in ("seed", "always"):
