@@ -33,7 +33,7 @@ def test_grid_rows_files_and_resume(tmp_path):
                   outage=[None, (0.2, 0.3)], seeds=2, overrides=SHORT, out=tmp_path)
     assert len(rows) == 2 * 2 * 2 * 2
     assert {r["label"] for r in rows} == {
-        setting_label({"loss": a, "latency_steps": b, "outage": c})
+        setting_label({"loss": a, "latency_steps": b, "outage": c, "silence": 0.0})
         for a in (0.0, 0.5) for b in (0, 3) for c in (None, (0.2, 0.3))}
     for r in rows:
         for k in ("seed", "normalized_control_error_after_cut", "messages_lost",
@@ -74,3 +74,88 @@ def test_cli_writes_table_files_and_figures(tmp_path, capsys):
     assert (out / "faults.json").exists() and (out / "faults.nc").exists()
     assert (out / "faults_normalized_control_error_after_cut_vs_loss.png").stat().st_size > 0
     assert main(["faults", "linear-autonomy", "--latency", "1.5", "--out", str(out)]) == 2
+
+
+# -- silenced neurons (network.silence, --silence F@T) -------------------------------------
+
+SILENCE = {"simulation.duration": 2.0, "link.schedule": "teach:1.5",
+           "network.k_anneal": [0.75, 1.5], "network.silence_at": 0.5}
+
+
+@pytest.mark.parametrize("integrator", ["substep", "event"])
+def test_silenced_neurons_never_spike_again(integrator):
+    """From the silencing step on, the silenced neurons are quiet (thresholds +inf), the
+    others go on; before it the run is the unsilenced one, and nothing turns NaN."""
+    from neuroedge import run
+
+    base = dict(SILENCE, **{"network.integrator": integrator})
+    ref = run("linear-autonomy", overrides=base)
+    r = run("linear-autonomy", overrides=dict(base, **{"network.silence": 0.5}))
+    at = 50  # 0.5 s at dt = 10 ms
+    N = r.records.spikes.shape[1]
+    idx = np.sort(np.random.default_rng([0, 0x5113]).choice(N, N // 2, replace=False))
+    assert r.summary["neurons_silenced"] == N // 2 and r.summary["silenced_at_s"] == 0.5
+    assert ref.records.spikes[at:, idx].sum() > 0  # they would have spiked
+    assert r.records.spikes[at:, idx].sum() == 0
+    assert r.records.spikes[at:].sum() > 0  # the others still do
+    np.testing.assert_array_equal(r.records.spikes[:at], ref.records.spikes[:at])
+    assert np.all(np.isfinite(r.records.u_hat)) and np.all(np.isfinite(r.records.x))
+    everyone = run("linear-autonomy", overrides=dict(base, **{"network.silence": 1.0}))
+    assert everyone.records.spikes[at:].sum() == 0
+    assert everyone.records.spikes[:at].sum() == ref.records.spikes[:at].sum()
+
+
+def test_silence_zero_changes_nothing():
+    from neuroedge import run
+
+    ref = run("linear-autonomy", overrides=SILENCE)
+    r = run("linear-autonomy", overrides=dict(SILENCE, **{"network.silence": 0.0}))
+    np.testing.assert_array_equal(r.records.spikes, ref.records.spikes)
+    np.testing.assert_array_equal(r.records.u_hat, ref.records.u_hat)
+    assert "neurons_silenced" not in r.summary
+    assert (r.summary["normalized_control_error_after_cut"]
+            == ref.summary["normalized_control_error_after_cut"])
+
+
+def test_silence_outside_the_run_is_an_error():
+    from neuroedge import run
+
+    with pytest.raises(NeuroedgeError, match="silence_at"):
+        run("linear-autonomy", overrides=dict(SILENCE, **{"network.silence": 0.1,
+                                                          "network.silence_at": 5.0}))
+
+
+@pytest.mark.parametrize("text, want", [("0,0.1,0.5", ([0.0, 0.1, 0.5], None)),
+                                        ("0.3@4.5", ([0.3], 4.5)), ("1", ([1.0], None))])
+def test_parse_silence(text, want):
+    from neuroedge.studies.faults import parse_silence
+
+    assert parse_silence(text) == want
+
+
+@pytest.mark.parametrize("text", ["", "1.5", "-0.1", "a", "0.1@", "0.1@-1", "0.1@inf"])
+def test_parse_silence_rejects(text):
+    from neuroedge.studies.faults import parse_silence
+
+    with pytest.raises(NeuroedgeError, match="silence"):
+        parse_silence(text)
+
+
+def test_silence_grid_rows(tmp_path):
+    rows = faults("linear-autonomy", silence=[0.0, 0.5], silence_at=0.5, seeds=1,
+                  overrides=SILENCE, out=tmp_path)
+    assert [r["silence"] for r in rows] == [0.0, 0.5]
+    assert "neurons_silenced" not in rows[0] and rows[1]["neurons_silenced"] == 25
+    assert rows[1]["silenced_at_s"] == 0.5
+    write_faults(rows, tmp_path, "linear-autonomy")
+    ds = xr.open_dataset(tmp_path / "faults.nc", engine="h5netcdf")
+    assert list(ds["silence"].values) == [0.0, 0.5]
+    ds.close()
+
+
+def test_cli_bad_silence_is_one_line(tmp_path, capsys):
+    code = main(["faults", "linear-autonomy", "--silence", "2", "--out", str(tmp_path / "f")])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--silence" in err[0]
+    assert not (tmp_path / "f" / "faults.json").exists()

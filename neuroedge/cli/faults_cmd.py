@@ -33,6 +33,9 @@ def faults_cmd(
                                 help="cloud -> edge latencies in control steps, e.g. 0,5,50"),
     outage: list[str] = typer.Option([], "--outage", help="an outage window T0:T1 (s); "
                                      "repeat for several settings; 'none' for none"),
+    silence: str = typer.Option(
+        "0", "--silence", help="fractions of the edge's neurons silenced (never to spike "
+        "again) at time T: F1,F2,...[@T] (s; default mid-run), e.g. 0,0.1,0.3,0.5@5"),
     seeds: int = typer.Option(10, "--seeds", help="number of seeds (network.seed 0 .. K-1)"),
     set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
     jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
@@ -44,7 +47,13 @@ def faults_cmd(
     faults.json, faults.nc and a figure of each metric against each fault."""
     from neuroedge.config.scenario import load_scenario, parse_set
     from neuroedge.report.faults_figures import fault_figures
-    from neuroedge.studies.faults import faults, median_table, parse_outage, write_faults
+    from neuroedge.studies.faults import (
+        faults,
+        median_table,
+        parse_outage,
+        parse_silence,
+        write_faults,
+    )
 
     overrides = parse_set(set_)
     scn = load_scenario(scenario).with_overrides(overrides) if overrides else \
@@ -55,9 +64,11 @@ def faults_cmd(
 
         raise NeuroedgeError(f"--latency expects integers >= 0 (control steps), got {latency!r}")
     windows = [parse_outage(o) for o in outage] or [None]
+    fractions, silence_at = parse_silence(silence)
     out = out or Path("results") / f"faults-{scn.name}"
     rows = faults(scn, loss=_floats(loss, "--loss"), latency_steps=[int(v) for v in lat],
-                  outage=windows, seeds=seeds, jobs=jobs, backend=backend, out=out)
+                  outage=windows, silence=fractions, silence_at=silence_at, seeds=seeds,
+                  jobs=jobs, backend=backend, out=out)
     write_faults(rows, out, scn.name)
     figs = fault_figures(rows, out, scn.name)
     metric = ("normalized_control_error_after_cut"

@@ -14,7 +14,7 @@ METRICS = {
     "min_obstacle_distance_plant": "closest approach to an obstacle (m)",
 }
 AXES = {"loss": "loss probability", "latency_steps": "latency (control steps)",
-        "outage": "outage window"}
+        "outage": "outage window", "silence": "fraction of the neurons silenced"}
 
 
 def fault_figures(rows: list[dict], out: str | Path, scenario: str) -> list[Path]:
@@ -40,6 +40,7 @@ def fault_figures(rows: list[dict], out: str | Path, scenario: str) -> list[Path
     out = Path(out)
     written = []
     key = {"outage": lambda v: "none" if v is None else f"{v[0]:g}:{v[1]:g}"}
+    rows = [dict(r, silence=r.get("silence", 0.0)) for r in rows]  # rows written before it
     for axis, alabel in AXES.items():
         values = sorted({key.get(axis, lambda v: v)(r[axis]) for r in rows},
                         key=lambda v: (isinstance(v, str), v))

@@ -25,7 +25,30 @@ from neuroedge.sim.result import RunResult, to_dataset
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
 from neuroedge.snn import EdgeNetwork
 
-__all__ = ["free_scenario", "judge", "run"]
+__all__ = ["free_scenario", "judge", "run", "silence_step"]
+
+
+def silence_step(scn: Scenario, net_params) -> int | None:
+    """The control step at which ``network.silence`` strikes (None: no silencing).
+
+    Parameters
+    ----------
+    scn : Scenario
+    net_params : NetworkParams
+
+    Returns
+    -------
+    int or None
+    """
+    if net_params.silence <= 0 or round(net_params.silence * net_params.N) == 0:
+        return None
+    at = net_params.silence_at
+    if at is None:
+        return scn.n_steps // 2
+    if not 0 <= at < scn.duration:
+        raise NeuroedgeError(f"network.silence_at ({at:g} s) is not within the run "
+                             f"[0, {scn.duration:g}) s")
+    return int(round(at / scn.dt))
 
 
 def run(
@@ -101,6 +124,7 @@ def run(
     n_feat = 0 if sensing is None else sensing.n_features
     check_memory(n_steps, plant.n_states + n_feat, m, net_params.N, net_params.nb)
     net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
+    silenced_step = silence_step(scn, net_params)
     safety = scn.safety
     monitor = Monitor(safety, net.x_scale[:plant.n_states])
     if tp.design == "rehearsal":  # the edge was taught in the rehearsal box too
@@ -141,6 +165,8 @@ def run(
         # did; the summary splits them into rehearsal and live (metrics.summarize)
         probe = (probe_signal(tp, n_steps, dt, cloud.u_ref, net_params.seed)
                  if tp.design == "probe" else None)
+        if silenced_step is not None:  # a fault of the edge's own: neurons that fall silent
+            net.silence_at_step(silenced_step, net_params.silence, net_params.seed)
         t_live = time.perf_counter()
         rec = closed_loop(
             net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
@@ -217,6 +243,9 @@ def run(
     if summary.get("keepout_entered_plant") and summary["verdict"] != "diverged":
         summary["verdict"] = "keepout-entered"
     summary.update(lk.summary())
+    if silenced_step is not None:
+        summary["neurons_silenced"] = int(round(net_params.silence * net_params.N))
+        summary["silenced_at_s"] = silenced_step * dt
     if link_warnings:
         summary["warnings"] = link_warnings
     # untaught, rehearsal incomplete, link lost at the end, off target: not "ok"

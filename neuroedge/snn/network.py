@@ -115,6 +115,12 @@ class NetworkParams:
         "0 after. None: no ramp.")
     seed: Integer = param(0, "Seed of the random decoder, basis and faults.", ge=0,
                           lt=2**63)
+    silence: Number = param(
+        0.0, "A fault: the fraction of the neurons silenced at ``silence_at`` (drawn at random "
+        "from ``seed``; ``round(silence * N)`` of them). A silenced neuron's threshold becomes "
+        "+inf: it never spikes again (its decoder column stays).", ge=0, le=1)
+    silence_at: Number | None = param(
+        None, "Time (s) of the live run at which ``silence`` strikes; None: mid-run.", ge=0)
 
     def __post_init__(self):
         if self.integrator == "event" and self.basis_input != "state":
@@ -200,6 +206,32 @@ class EdgeNetwork:
         self.r = np.zeros(N)
         self.h = self.dt / p.effective_substeps
         self.counters = np.zeros(2, dtype=np.int64)
+        self._silence: tuple[int, np.ndarray] | None = None  # (step, neurons) still to come
+        self.silenced: np.ndarray = np.zeros(0, dtype=np.int64)
+
+    def silence_at_step(self, step: int, fraction: float, seed: int) -> np.ndarray:
+        """Schedule the silencing of ``round(fraction * N)`` random neurons at control step
+        ``step`` of the next :meth:`run` calls: from that step on their thresholds are +inf.
+
+        Parameters
+        ----------
+        step : int
+            The first control step at which they no longer spike.
+        fraction : float
+            In [0, 1].
+        seed : int
+            Seed of the draw.
+
+        Returns
+        -------
+        ndarray of int
+            The neurons to be silenced (sorted).
+        """
+        N = self.params.N
+        k = int(round(float(fraction) * N))
+        idx = np.sort(np.random.default_rng([int(seed), 0x5113]).choice(N, k, replace=False))
+        self._silence = (int(step), idx) if k else None
+        return idx
 
     @property
     def spike_count(self) -> int:
@@ -291,6 +323,17 @@ class EdgeNetwork:
         eta : float, optional
             Override the learning rate (e.g. during rehearsal).
         """
+        if self._silence is not None:  # split the block at the silencing
+            at, idx = self._silence
+            kw = dict(lti=lti, Ad=Ad, Bd=Bd, u_teacher=u_teacher, taught=taught,
+                      k_step=k_step, rec=rec, c_in=c_in, eta=eta)
+            if n0 < at < n1:
+                self.run(n0, at, **kw)
+                self.run(at, n1, **kw)
+                return
+            if n0 >= at:
+                self.T[idx] = np.inf  # in place: every kernel's Net sees it
+                self.silenced, self._silence = idx, None
         p = self.params
         c = np.zeros((0, self.m)) if c_in is None else np.asarray(c_in, dtype=float)
         step = EV.run_events if p.integrator == "event" else K.run_steps

@@ -24,16 +24,18 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.io import atomic_write, write_json
 from neuroedge.studies.sweep import parse_seeds, run_file_name, sweep
 
-__all__ = ["FAULT_AXES", "ROW_KEYS", "faults", "parse_outage", "setting_label", "write_faults"]
+__all__ = ["FAULT_AXES", "ROW_KEYS", "faults", "parse_outage", "parse_silence", "setting_label",
+           "write_faults"]
 
 #: The fault axes: name -> the scenario key each sets.
 FAULT_AXES = {"loss": "link.loss", "latency_steps": "link.latency_steps",
-              "outage": "link.outages"}
+              "outage": "link.outages", "silence": "network.silence"}
 #: What each row reports (where the run has it).
 ROW_KEYS = ("normalized_control_error", "normalized_control_error_after_cut",
             "final_position_error_m", "min_obstacle_distance_plant", "keepout_radius",
             "taught_fraction", "messages_lost", "link_retries", "link_lost_events",
-            "u_held_steps", "rehearsal_samples_delivered", "verdict")
+            "u_held_steps", "rehearsal_samples_delivered", "neurons_silenced",
+            "silenced_at_s", "spikes", "verdict")
 
 
 def parse_outage(text: str) -> tuple[float, float] | None:
@@ -58,6 +60,33 @@ def parse_outage(text: str) -> tuple[float, float] | None:
     if not sep or not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
         raise NeuroedgeError(f"--outage {s!r}: expected T0:T1 with T1 > T0 (seconds)")
     return t0, t1
+
+
+def parse_silence(text: str) -> tuple[list[float], float | None]:
+    """``F1,F2,...[@T]``: fractions of the neurons silenced (each in [0, 1]) and the time T
+    (s) at which they fall silent (None: mid-run).
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    tuple
+        The fractions and T.
+    """
+    s = str(text).strip()
+    fr, sep, at = s.partition("@")
+    try:
+        vals = [float(v) for v in fr.split(",") if v.strip()]
+        t = float(at) if sep else None
+    except ValueError:
+        vals, t = [], None
+    if not vals or not all(0.0 <= v <= 1.0 for v in vals) or (
+            t is not None and not (math.isfinite(t) and t >= 0)):
+        raise NeuroedgeError(f"--silence {s!r}: expected fractions in [0, 1] separated by "
+                             "commas, optionally @T (s, >= 0), e.g. 0,0.1,0.3@5")
+    return vals, t
 
 
 def setting_label(setting: dict) -> str:
@@ -92,6 +121,7 @@ def _overrides(setting: dict) -> dict:
 
 def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
            latency_steps: Sequence[int] = (0,), outage: Sequence = (None,),
+           silence: Sequence[float] = (0.0,), silence_at: float | None = None,
            seeds: int | Sequence[int] = 10, overrides: dict | None = None, jobs: int = 1,
            backend: str = "loky", out: str | Path | None = None, progress=None) -> list[dict]:
     """Run ``scenario`` under every combination of the fault settings, over the seeds.
@@ -105,6 +135,11 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
         ``link.latency_steps`` values (cloud -> edge delay in control steps).
     outage : sequence of (t0, t1) or None
         One outage window per setting (None: none).
+    silence : sequence of float
+        ``network.silence`` values: the fraction of the edge's neurons silenced (never to
+        spike again) at ``silence_at``.
+    silence_at : float, optional
+        ``network.silence_at`` (s) for every run (None: mid-run).
     seeds : int or sequence of int
         ``network.seed`` values (an integer K: 0 .. K-1).
     overrides : dict, optional
@@ -122,11 +157,13 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
         One row per run.
     """
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if silence_at is not None:
+        overrides = dict(overrides or {}, **{"network.silence_at": float(silence_at)})
     if overrides:
         scn = scn.with_overrides(overrides)
     seed_list = parse_seeds(seeds)
     axes = {"loss": list(loss), "latency_steps": [int(v) for v in latency_steps],
-            "outage": list(outage)}
+            "outage": list(outage), "silence": [float(v) for v in silence]}
     for name, vals in axes.items():
         if not vals:
             raise NeuroedgeError(f"faults: no values for {name}")
@@ -153,7 +190,7 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
                 row = {"setting": i, "label": setting_label(st),
                        "loss": st["loss"], "latency_steps": st["latency_steps"],
                        "outage": None if st["outage"] is None else list(st["outage"]),
-                       "seed": int(seed)}
+                       "silence": st["silence"], "seed": int(seed)}
                 if rec.get("error"):
                     row["error"] = rec["error"]
                     row["verdict"] = "error"
@@ -201,7 +238,8 @@ def write_faults(rows: list[dict], out: str | Path, scenario: str) -> Path:
                 "label": ("setting", [first[s]["label"] for s in settings]),
                 "loss": ("setting", [first[s]["loss"] for s in settings]),
                 "latency_steps": ("setting", [first[s]["latency_steps"] for s in settings]),
-                "outage": ("setting", [json.dumps(first[s]["outage"]) for s in settings])})
+                "outage": ("setting", [json.dumps(first[s]["outage"]) for s in settings]),
+                "silence": ("setting", [first[s].get("silence", 0.0) for s in settings])})
     ds.attrs["scenario"] = scenario
     atomic_write(out / "faults.nc", lambda p: ds.to_netcdf(p, engine="h5netcdf"))
     write_json(out / "faults.json", {"scenario": scenario, "rows": rows})
