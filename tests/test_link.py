@@ -481,3 +481,70 @@ def test_a_cut_after_the_end_of_the_run_is_no_cut(sched):
     assert res.summary["steps"] == 50
     assert "normalized_control_error_after_cut" not in res.summary
     assert res.records.received[:50].all() if sched.startswith("teach") else True
+
+
+# -- CONFIG, READOUT and READY carry their content ------------------------------------------
+
+
+def test_config_payload_round_trips_the_chosen_configuration():
+    from neuroedge.config.scenario import load_scenario
+    from neuroedge.control.autoconfig import config_floats
+    from neuroedge.sim.assembly import assemble
+    from neuroedge.sim.link_setup import decode_config, encode_config
+
+    cfg = assemble(load_scenario("auto")).network_config
+    p = encode_config(cfg, 2)
+    assert p.size == config_floats(cfg) and np.all(np.isfinite(p))
+    assert decode_config(p, 2) == {"network": cfg["network"], "teaching": cfg["teaching"]}
+    for bad in (p[:-1], np.append(p, 0.0), np.where(np.arange(p.size) == 9, 7.0, p)):
+        with pytest.raises(NeuroedgeError, match="CONFIG"):
+            decode_config(bad, 2)  # short, long, a choice out of range
+
+
+def _auto_with(change):
+    import neuroedge as ne
+
+    def make_link(cloud, faults, seed):
+        change(cloud)
+        return InProcessLink(cloud, faults, seed=seed)
+
+    return ne.run("auto", link=make_link)
+
+
+def test_the_edge_is_built_from_the_config_datagram():
+    def tamper(cloud):  # the cloud sends another lam than it chose
+        cloud.link_config = cloud.link_config.copy()
+        cloud.link_config[2] *= 1.01
+
+    with pytest.raises(NeuroedgeError, match="CONFIG datagram"):
+        _auto_with(tamper)
+
+
+def test_the_handover_follows_the_ready_the_cloud_sends():
+    import neuroedge as ne
+
+    ref = ne.run("auto").summary
+    assert ref["handover_at_s"] < 3.0  # the check passes before the cut
+    seen = []
+
+    def never(cloud):
+        check = cloud.readiness
+
+        def answer(upload, step):
+            seen.append(np.asarray(upload).copy())
+            check(upload, step)
+            return False
+
+        cloud.readiness = answer
+
+    s = _auto_with(never).summary
+    assert s["ready_at_s"] is None and s["handover_at_s"] == 3.0
+    assert seen and all(u.size == ref["readiness"]["upload_floats"] for u in seen)
+    assert any(np.any(u != 0) for u in seen)  # the learned state, not zeros
+
+
+def test_config_survives_loss_by_retries():
+    import neuroedge as ne
+
+    s = ne.run("auto", overrides={"link.loss": 0.5, "network.seed": 3}).summary
+    assert s["network_config"]["mode"] == "auto" and s["taught_fraction"] > 0

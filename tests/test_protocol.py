@@ -68,7 +68,7 @@ def _resealed(data: bytes, key: bytes = KEY, **fields) -> bytes:
     ("trailing garbage", "malformed"), ("bad magic", "malformed"), ("bad version", "malformed"),
     ("flipped bit", "bad_mac"), ("wrong key", "bad_mac"), ("up kind sent down", "malformed"),
     ("unknown kind", "malformed"), ("wrong edge", "malformed"),
-    ("wrong payload length", "malformed"), ("other session", "replay"), ("stale", "stale"),
+    ("wrong payload length", "malformed"), ("other session", None), ("stale", "stale"),
     ("from the future", "stale"), ("NaN u", "out_of_bounds"), ("inf u", "out_of_bounds"),
     ("forged u = 1e9", "out_of_bounds"), ("not a time", "stale"),
 ])
@@ -98,7 +98,10 @@ def test_each_defect_is_rejected_for_its_reason(case, reason):
         "wrong payload length": tx.seal(Kind.CONTROL, SESSION, 100, now, [1.0, 2.0])[0],
     }[case]
     assert rx.open(bad, now, SESSION) is None
-    assert only(rx) == {reason: 1}
+    if reason is None:  # authentic, of another session: dropped, counted apart
+        assert only(rx) == {} and rx.other_session == 1
+    else:
+        assert only(rx) == {reason: 1}
     # the rejection consumed nothing: the genuine message is still accepted
     assert rx.open(good, now, SESSION) is not None
 
@@ -165,7 +168,7 @@ class Attacker:
         self.key, self.dt = key, dt
         self.rng = np.random.default_rng(seed)
         self.seen: list[bytes] = []
-        self.expected = dict.fromkeys(REASONS, 0)
+        self.expected = dict.fromkeys((*REASONS, "other_session"), 0)
         self.forger = Codec(key, "cloud", dims)
         self.n = 0
 
@@ -204,7 +207,7 @@ class Attacker:
             ("malformed", self._keyed(Kind.SUBSCRIBE, session, step, now, [])),
             ("malformed", self._keyed(Kind.CONTROL, session, step, now, [0.1, 0.2])),
             ("malformed", self._keyed(Kind.CONTROL, session, step, now, [0.1], edge=9)),
-            ("replay", self._keyed(Kind.CONTROL, session ^ 1, step, now, [0.1])),
+            ("other_session", self._keyed(Kind.CONTROL, session ^ 1, step, now, [0.1])),
         ]
 
 
@@ -228,9 +231,10 @@ def test_an_attack_of_ten_thousand_messages_is_all_rejected_and_changes_nothing(
     clean, _ = _run()
     res, att = _run(attacker_seed=1)
     assert att.n >= 10_000
-    rej = res.summary["messages_rejected"]
-    assert rej == att.expected  # 100 % rejected, each for the reason it was built with
-    assert all(att.expected[r] > 0 for r in REASONS)
+    rej = dict(res.summary["messages_rejected"],
+               other_session=res.summary["messages_other_session"])
+    assert rej == att.expected  # 100 % dropped, each for the reason it was built with
+    assert all(att.expected[r] > 0 for r in rej)
     assert sum(clean.summary["messages_rejected"].values()) == 0
     np.testing.assert_array_equal(res.records.u_hat, clean.records.u_hat)
     np.testing.assert_array_equal(res.records.spikes, clean.records.spikes)

@@ -157,3 +157,21 @@ def test_the_cloud_killed_and_restarted_the_edge_resynchronises(key_env, childre
     assert taught[:100].all() and not taught[110:400].any()
     assert taught[int(t_back / 0.01) + 1:600].all()
     assert s["cloud_silent_steps"] > 0
+
+
+def test_auto_over_zenoh_is_configured_and_checked_through_the_datagrams(key_env):
+    """``auto``: the edge is built from the CONFIG datagram and the handover decided by the
+    READY the cloud process sends on the edge's READOUT; the same run and bytes as
+    in-process."""
+    scn = load_scenario("auto")
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = _cloud_thread(scn, ep)
+    rz = ne.run(scn, link=zenoh_link_factory(ep))
+    th.join(10)
+    assert not th.is_alive()
+    ri = ne.run(scn)
+    np.testing.assert_array_equal(rz.records.spikes, ri.records.spikes)
+    for k in ("messages_up", "messages_down", "bytes_up", "bytes_down", "handover_at_s",
+              "ready_at_s", "verdict"):
+        assert rz.summary[k] == ri.summary[k], k
+    assert ri.summary["handover_at_s"] is not None

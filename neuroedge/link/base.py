@@ -55,10 +55,37 @@ class Link(ABC):
         """Protocol counters for the run's summary (rejections, retries, link lost)."""
         return {}
 
-    def send_blob(self, kind, step: int, t: float, n_floats: int) -> bool:
-        """Send one counted message of ``n_floats`` floats (the set-up configuration, the
-        readout upload); whether it arrived. The default sends nothing and delivers it."""
-        return True
+    def configuration(self, until_step: int):
+        """The cloud's CONFIG payload once it has arrived (waiting at most until
+        ``until_step``); None if none arrived. The default carries none.
+
+        Parameters
+        ----------
+        until_step : int
+
+        Returns
+        -------
+        ndarray or None
+        """
+        return None
+
+    def readiness_check(self, step: int, t: float, upload, about=None) -> bool | None:
+        """Upload ``upload`` (READOUT) for the cloud's readiness check; whether it passed
+        (READY), None if no answer arrived. The default has no cloud to ask: None.
+
+        Parameters
+        ----------
+        step : int
+        t : float
+        upload : ndarray
+        about : int, optional
+            The step whose state the upload describes (default ``step``).
+
+        Returns
+        -------
+        bool or None
+        """
+        return None
 
     def discard(self, n0: int, n1: int, dt: float) -> None:  # noqa: B027 - optional hook
         """Steps [n0, n1) untaught: count what the cloud still sends after a lost UNSUBSCRIBE."""

@@ -69,7 +69,9 @@ class InProcessLink(EdgeLink):
         def make_cloud(send):
             return CloudEndpoint(key, dims, p, dt, cloud, send,
                                  rehearsal=getattr(cloud, "rehearsal_table", None),
-                                 session=(seed * 2654435761 + 1) & 0xFFFFFFFF or 1)
+                                 session=(seed * 2654435761 + 1) & 0xFFFFFFFF or 1,
+                                 config=getattr(cloud, "link_config", None),
+                                 readiness=getattr(cloud, "readiness", None))
 
         transport = InProcessTransport(make_cloud, self.faults, seed, dt)
         edge = EdgeEndpoint(key, dims, p, dt, transport.send_up)

@@ -112,7 +112,8 @@ class EdgeEndpoint(_Endpoint):
         self.rh_data: np.ndarray | None = None
         self.rh_last_rx: int | None = None
         self.rh_requests = 0
-        self.blobs_seen: set[int] = set()
+        self.config: np.ndarray | None = None  # the CONFIG payload (the cloud's set-up)
+        self.ready: dict[int, float] = {}  # READY answers: READOUT step -> 1.0 / 0.0
 
     # -- the edge's requests ---------------------------------------------------------------
     def open(self, step: int) -> None:
@@ -171,6 +172,15 @@ class EdgeEndpoint(_Endpoint):
             return False
         self._send(Kind.STATE, step, np.asarray(state, dtype=float))
         return True
+
+    def send_readout(self, step: int, upload, about: int | None = None) -> int | None:
+        """Upload the learned readout and state (READOUT, header step ``about``) for the
+        cloud's readiness check, answered by READY (not retried: the next check supersedes
+        it); its seq, or None when not linked."""
+        if not self.linked:
+            return None
+        return self._send(Kind.READOUT, step, np.asarray(upload, dtype=float),
+                          field_step=about)
 
     # -- rehearsal ---------------------------------------------------------------------------
     def rehearsal_start(self, step: int) -> None:
@@ -315,8 +325,12 @@ class EdgeEndpoint(_Endpoint):
                 self.replies[msg.step] = u
             if self.want_stream:
                 self.controls[step] = u
-        elif msg.kind in (Kind.CONFIG, Kind.READY):
-            self.blobs_seen.add(msg.seq)
+        elif msg.kind == Kind.CONFIG:
+            if self.config is None:
+                self.config = msg.payload.copy()
+            self._send(Kind.HEARTBEAT_UP, step, ack=msg.seq)  # the CONFIG's ack
+        elif msg.kind == Kind.READY and msg.payload.size == 1:
+            self.ready[msg.step] = float(msg.payload[0])
         elif msg.kind == Kind.REHEARSAL and self.rh_active:
             e, i = int(msg.payload[0]), int(msg.payload[1])
             self.rh_got[e, i] = True
@@ -329,6 +343,7 @@ class EdgeEndpoint(_Endpoint):
         lost_steps = self.lost_steps
         return {
             "messages_rejected": self.rejected,
+            "messages_other_session": self.codec.other_session,
             "link_retries": self.retries,
             "link_lost_events": self.lost_events,
             "link_lost_s": lost_steps * dt,
@@ -359,10 +374,16 @@ class CloudEndpoint(_Endpoint):
     session : int, optional
         Session id (default: random, non-zero).
     clock : callable, optional
+    config : ndarray, optional
+        The network configuration this cloud chose (the CONFIG payload): sent after the
+        WELCOME of the first session and resent with backoff until the edge acks it.
+    readiness : callable, optional
+        ``readiness(upload, step) -> bool``: the readiness check on a READOUT's payload,
+        answered by READY (1.0 passed, 0.0 not).
     """
 
     def __init__(self, key, dims, params, dt, service, send, rehearsal=None, session=None,
-                 clock=None):
+                 clock=None, config=None, readiness=None):
         super().__init__(key, "cloud", dims, params, dt, send, clock)
         self.service = service
         self.session = int(session) if session else (secrets.randbits(32) or 1)
@@ -373,7 +394,11 @@ class CloudEndpoint(_Endpoint):
         self.rehearsal = rehearsal
         self._rh_step: int | None = None
         self.served = 0
-        self.blobs_seen: set[int] = set()
+        self.config = None if config is None else np.asarray(config, dtype=float)
+        self.config_slot: _Pending | None = None
+        self.config_acked = False
+        self.readiness = readiness
+        self.retries = 0
 
     @property
     def ack(self) -> int:
@@ -393,10 +418,14 @@ class CloudEndpoint(_Endpoint):
             return
         self.codec.window.accept(msg.seq)
         self.last_rx = step
+        if self.config_slot is not None and msg.ack >= self.config_slot.seq:
+            self.config_slot, self.config_acked = None, True
         if k == Kind.HELLO:
             self.peer, self.streaming = True, False
             self.queue.clear()
             self._send(Kind.WELCOME, step, ack=msg.seq)
+            if self.config is not None and not self.config_acked and self.config_slot is None:
+                self._send_config(step, self.retry0)
             return
         if not self.peer:
             return
@@ -414,16 +443,19 @@ class CloudEndpoint(_Endpoint):
             self.last_control_step = max(self.last_control_step, msg.step)
             self._send(Kind.CONTROL, step, u, field_step=msg.step, ack=self.ack)
             self.served += 1
-        elif k == Kind.READOUT:
-            self.blobs_seen.add(msg.seq)
+        elif k == Kind.READOUT and self.readiness is not None:
+            ok = bool(self.readiness(msg.payload, msg.step))
+            self._send(Kind.READY, step, [1.0 if ok else 0.0], field_step=msg.step,
+                       ack=self.ack)
         elif k == Kind.REHEARSAL_REQUEST:
             p = msg.payload.astype(np.int64)
             self.queue = deque(int(i) for f, c in zip(p[0::2], p[1::2], strict=True)
                                for i in range(f, f + c))
 
-    def send_blob(self, kind: Kind, step: int, n_floats: int) -> int:
-        """Send a CONFIG or READY of ``n_floats`` floats; its seq."""
-        return self._send(kind, step, np.zeros(int(n_floats)), ack=self.ack)
+    def _send_config(self, step: int, backoff: int) -> None:
+        seq = self._send(Kind.CONFIG, step, self.config, ack=self.ack)
+        self.config_slot = _Pending(Kind.CONFIG, seq, self.config, step + backoff, backoff,
+                                    sent=step)
 
     def tick(self, step: int) -> None:
         """Stream u of ``step`` (model mode, when subscribed), one rehearsal sample per step,
@@ -431,6 +463,9 @@ class CloudEndpoint(_Endpoint):
         may be lost for a while; a HELLO or UNSUBSCRIBE says more)."""
         if not self.peer:
             return
+        if self.config_slot is not None and step >= self.config_slot.next_step:
+            self.retries += 1
+            self._send_config(step, min(2 * self.config_slot.backoff, self.retry_max))
         if self.last_rx is not None and step - self.last_rx > 10 * self.T_out:
             self.streaming = False  # a long-silent edge is gone: stop spending the radio
             self.queue.clear()
@@ -458,5 +493,9 @@ class CloudEndpoint(_Endpoint):
         if self.queue:
             return step
         if self.streaming and svc.mode == "model" and step < svc.n_steps:
-            return max(step, self.last_control_step + 1)
-        return (self.last_tx if self.last_tx is not None else step) + self.H + 1
+            nxt = max(step, self.last_control_step + 1)
+        else:
+            nxt = (self.last_tx if self.last_tx is not None else step) + self.H + 1
+        if self.config_slot is not None:
+            nxt = min(nxt, max(step, self.config_slot.next_step))
+        return nxt

@@ -122,29 +122,55 @@ class EdgeLink(Link):
         self.edge.controls.clear()
         return u
 
-    def send_blob(self, kind, step, t, n_floats):
-        """One counted message of ``n_floats`` floats (CONFIG and READY down, READOUT up);
-        whether the far end accepted it. Their content is not modelled: zeros of that size."""
-        from neuroedge.link.wire import Kind
+    def configuration(self, until_step: int):
+        """Wait (run the clock) until the cloud's CONFIG has arrived, at most until
+        ``until_step``; its payload, or None if none arrived by then.
 
+        Parameters
+        ----------
+        until_step : int
+
+        Returns
+        -------
+        ndarray or None
+        """
+        if self.now is None:
+            return None
+        s = self.now
+        while self.edge.config is None and s <= until_step:
+            self._at(s)
+            s += 1
+        return self.edge.config
+
+    def readiness_check(self, step, t, upload, about=None):
+        """Upload the learned readout and state (READOUT) for the cloud's readiness check and
+        wait for its READY (one round trip); whether the check passed, None if either
+        message was lost.
+
+        Parameters
+        ----------
+        step : int
+        t : float
+        upload : ndarray
+            The READOUT payload.
+        about : int, optional
+            The step whose state the upload describes (the header's step; default ``step``).
+
+        Returns
+        -------
+        bool or None
+        """
         step = max(int(step), self.now if self.now is not None else int(step))
+        about = step if about is None else int(about)
         self._advance(step)
-        cloud = getattr(self.transport, "cloud", None)
-        if cloud is None:  # a remote cloud: an upload counts, a download is not modelled
-            if Kind(kind) < 16 and self.edge.linked:
-                self.edge._send(Kind(kind), step, np.zeros(int(n_floats)))
-                self._pump(step)
-                return not bool(self.log.table()["lost"][-1])
-            return Kind(kind) >= 16
-        if Kind(kind) < 16:
-            if not self.edge.linked:
-                return False
-            seq = self.edge._send(Kind(kind), step, np.zeros(int(n_floats)))
+        self.edge.ready.pop(about, None)
+        if self.edge.send_readout(step, upload, about) is None:
             self._pump(step)
-            return seq in cloud.blobs_seen
-        seq = cloud.send_blob(Kind(kind), step, n_floats)
+            return None
+        self._pump(step)
         self._at(step + self.latency_steps)
-        return seq in self.edge.blobs_seen
+        ans = self.edge.ready.pop(about, None)
+        return None if ans is None else ans == 1.0
 
     def discard(self, n0, n1, dt):
         """Steps [n0, n1) untaught: nothing to ask; the clock runs through them later."""
@@ -190,6 +216,7 @@ class EdgeLink(Link):
         cloud = getattr(self.transport, "cloud", None)
         if cloud is not None and hasattr(cloud, "rejected"):
             out["messages_rejected_cloud"] = cloud.rejected
+            out["messages_other_session_cloud"] = cloud.codec.other_session
         return out
 
     def close(self):

@@ -9,7 +9,8 @@ One datagram, little-endian, version 1::
 this order, and counts the first failure by reason: length and header fields it can read
 without the key (``malformed``), the tag (``bad_mac``), kind, direction, edge id and exact
 payload length (``malformed``), session and sequence number against a sliding replay window
-(``replay``), the message time against its own clock (``stale``), the payload's finiteness
+(``replay``; an authentic datagram of another session is dropped and counted apart, not as a
+rejection), the message time against its own clock (``stale``), the payload's finiteness
 and declared bounds (``out_of_bounds``). A rejected datagram changes nothing but the counter.
 """
 
@@ -110,6 +111,8 @@ class Dims:
             return n == 2 + self.nx + self.m and self.episodes > 0
         if kind == Kind.REHEARSAL_REQUEST:
             return n % 2 == 0 and 2 <= n <= 2 * MAX_RANGES and self.episodes > 0
+        if kind == Kind.READY:
+            return n == 1
         if kind in BLOB_KINDS:
             return True
         return n == 0
@@ -267,6 +270,7 @@ class Codec:
         self.window = ReplayWindow(window)
         self.seq = 0  # last sequence number sent
         self.rejected = dict.fromkeys(REASONS, 0)
+        self.other_session = 0  # authentic datagrams of another session, dropped
 
     def __repr__(self) -> str:  # never show the key
         return f"Codec(side={self.side!r}, edge={self.edge_id})"
@@ -316,7 +320,13 @@ class Codec:
                 return self.reject("replay")
         elif kind == Kind.WELCOME and sess != session:
             pass  # a new session: fresh by its ack of our HELLO, checked by the edge
-        elif (session is not None and sess != session) or not self.window.fresh(seq):
+        elif session is not None and sess != session:
+            # authentic, but of a session the receiver is not in: one whose WELCOME has not
+            # arrived yet, one closed by a re-handshake, or a replay from another session.
+            # Dropped, and counted apart: not a rejection
+            self.other_session += 1
+            return None
+        elif not self.window.fresh(seq):
             return self.reject("replay")
         if not math.isfinite(t) or now - t > self.max_age or t - now > self.skew:
             return self.reject("stale")

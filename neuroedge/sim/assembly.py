@@ -335,6 +335,28 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None) ->
                   cloud_mode=cloud_mode, sensing=sensing)
 
 
+def params_from_config(cfg: dict):
+    """The network and teaching parameters of a chosen configuration (its ``network`` and
+    ``teaching`` tables, as :func:`autoconfigure` returns them or a CONFIG message carries
+    them).
+
+    Parameters
+    ----------
+    cfg : dict
+
+    Returns
+    -------
+    NetworkParams, TeachingParams
+    """
+    net = cfg["network"]
+    params = NetworkParams(**{**net, "k_anneal": tuple(net["k_anneal"]),
+                              "state_scale": tuple(net["state_scale"])})
+    teach = dict(cfg["teaching"])
+    if "state_range" in teach:
+        teach["state_range"] = tuple(teach["state_range"])
+    return params, TeachingParams(**teach)
+
+
 def auto_params(scn: Scenario, cloud_model, policy, x0, model_only: bool = False):
     """``network.config = "auto"``: the network and teaching parameters chosen by the cloud.
 
@@ -358,13 +380,7 @@ def auto_params(scn: Scenario, cloud_model, policy, x0, model_only: bool = False
     deadline = scn.schedule.cut_time if math.isfinite(scn.schedule.cut_time) else scn.duration
     cfg = autoconfigure(cloud_model.A, cloud_model.B, scn.dt, policy, x0,
                         duration=scn.duration, deadline=deadline, seed=scn.network.seed)
-    net = cfg["network"]
-    params = NetworkParams(**{**net, "k_anneal": tuple(net["k_anneal"]),
-                              "state_scale": tuple(net["state_scale"])})
-    teach = dict(cfg["teaching"])
-    if "state_range" in teach:
-        teach["state_range"] = tuple(teach["state_range"])
-    tp = TeachingParams(**teach)
+    params, tp = params_from_config(cfg)
     given = set(scn.raw.get("network", {})) - {"config", "seed"}
     # the edge learns a feedback law u(x): an open-loop teacher (the cloud's own trajectory)
     # cannot hold an unstable plant, and on a plant that is not the cloud's model it pairs u

@@ -6,14 +6,129 @@ from __future__ import annotations
 import math
 import warnings
 
+import numpy as np
+
 from neuroedge.config.scenario import Scenario
+from neuroedge.config.specs import DESIGNS
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link import Dims, LinkSetup
 from neuroedge.link.wire import load_key
 from neuroedge.sim.teaching import rehearsal_start_step
+from neuroedge.snn.network import BASIS_INPUTS, DECODERS, SPIKE_RULES
 
-__all__ = ["LinkWarning", "check_link_settings", "cloud_endpoint", "link_problems", "link_setup",
-           "open_step", "zenoh_link_factory"]
+__all__ = ["LinkWarning", "check_link_settings", "cloud_endpoint", "cloud_side", "decode_config",
+           "encode_config", "link_problems", "link_setup", "open_step", "zenoh_link_factory"]
+
+# The CONFIG payload (docs/protocol.md, "CONFIG"): every number the cloud chose, one float each
+# (integers exactly, a choice by its index in the list given), in this order. ``"nx"``: one
+# float per plant state. The teaching table's rehearsal keys follow only when its design is
+# "rehearsal".
+_NETWORK_LAYOUT = (
+    ("N", int), ("n_basis", int), ("lam", float), ("mu", float), ("nu", float), ("k", float),
+    ("k_anneal", 2), ("eta", float), ("decoder", DECODERS), ("decoder_norm", float),
+    ("spike_increment", float), ("substeps", int), ("spike_rule", tuple(SPIKE_RULES)),
+    ("basis_input", tuple(BASIS_INPUTS)), ("basis_gain_var", float),
+    ("basis_bias_var", float), ("state_scale", "nx"), ("output_scale", float), ("seed", int))
+_TEACHING_LAYOUT = (("design", DESIGNS),)
+_REHEARSAL_LAYOUT = (
+    ("episodes", int), ("episode_duration", float), ("sample_hz", float),
+    ("state_range", "nx"), ("pause_after_jump", float), ("rehearsal_k", float),
+    ("rehearsal_eta", float))
+
+
+def _layout(teaching_design: str):
+    extra = _REHEARSAL_LAYOUT if teaching_design == "rehearsal" else ()
+    return ([("network", k, t) for k, t in _NETWORK_LAYOUT]
+            + [("teaching", k, t) for k, t in _TEACHING_LAYOUT + extra])
+
+
+def encode_config(cfg: dict, nx: int) -> np.ndarray:
+    """The CONFIG payload of the cloud's chosen configuration (``network`` and ``teaching``
+    tables of :func:`neuroedge.control.autoconfig.autoconfigure`).
+
+    Parameters
+    ----------
+    cfg : dict
+    nx : int
+        Plant states.
+
+    Returns
+    -------
+    ndarray
+        One float per number (``config_floats(cfg)`` of them).
+    """
+    out = []
+    layout = _layout(cfg["teaching"].get("design"))
+    want = {t: [k for tt, k, _ in layout if tt == t] for t in ("network", "teaching")}
+    for t, keys in want.items():
+        if list(cfg[t]) != keys:
+            raise NeuroedgeError(f"CONFIG: the {t} keys {list(cfg[t])} are not the declared "
+                                 f"layout {keys}")
+    for table, key, kind in layout:
+        v = cfg[table][key]
+        if isinstance(kind, tuple):
+            out.append(float(kind.index(v)))
+        elif kind == "nx" or isinstance(kind, int) and not isinstance(kind, bool):
+            n = nx if kind == "nx" else kind
+            if len(v) != n:
+                raise NeuroedgeError(f"CONFIG: {table}.{key} has {len(v)} entries, not {n}")
+            out.extend(float(x) for x in v)
+        elif kind is int:
+            if abs(int(v)) >= 2 ** 53:
+                raise NeuroedgeError(f"CONFIG: {table}.{key} = {v} is not exact as a float")
+            out.append(float(int(v)))
+        else:
+            out.append(float(v))
+    return np.asarray(out, dtype=float)
+
+
+def decode_config(p, nx: int) -> dict:
+    """The configuration carried by a CONFIG payload (the inverse of :func:`encode_config`),
+    or a one-line error if the payload does not fit the layout.
+
+    Parameters
+    ----------
+    p : array_like
+        The payload.
+    nx : int
+        Plant states.
+
+    Returns
+    -------
+    dict
+        ``{"network": {...}, "teaching": {...}}``.
+    """
+    p = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
+    out: dict = {"network": {}, "teaching": {}}
+    i = 0
+    n_net = sum(nx if k == "nx" else (k if isinstance(k, int) else 1)
+                for _, k in _NETWORK_LAYOUT)
+    design_at = n_net
+    if len(p) <= design_at or not (0 <= p[design_at] < len(DESIGNS)) or (
+            p[design_at] != int(p[design_at])):
+        raise NeuroedgeError(f"CONFIG payload of {len(p)} floats does not fit the layout")
+    for table, key, kind in _layout(DESIGNS[int(p[design_at])]):
+        n = nx if kind == "nx" else (kind if isinstance(kind, int) else 1)
+        if i + n > len(p):
+            raise NeuroedgeError(f"CONFIG payload of {len(p)} floats is too short")
+        vals = p[i:i + n]
+        i += n
+        if isinstance(kind, tuple):
+            if not (vals[0] == int(vals[0]) and 0 <= vals[0] < len(kind)):
+                raise NeuroedgeError(f"CONFIG: {table}.{key} index {vals[0]:g} is no choice")
+            v = kind[int(vals[0])]
+        elif kind == "nx" or isinstance(kind, int):
+            v = list(vals)
+        elif kind is int:
+            if vals[0] != int(vals[0]):
+                raise NeuroedgeError(f"CONFIG: {table}.{key} = {vals[0]:g} is no integer")
+            v = int(vals[0])
+        else:
+            v = vals[0]
+        out[table][key] = v
+    if i != len(p):
+        raise NeuroedgeError(f"CONFIG payload has {len(p) - i} floats beyond the layout")
+    return out
 
 
 class LinkWarning(UserWarning):
@@ -134,6 +249,47 @@ def link_problems(scn: Scenario, s: dict) -> list[str]:
     return why
 
 
+def cloud_side(scn: Scenario, system):
+    """What the cloud sends and checks beyond u: the CONFIG payload of the configuration it
+    chose (``network.config = "auto"``) and, under a ``handover:T`` schedule, its readiness
+    check on the edge's READOUT (on its own copy of the edge's network, built from that
+    configuration: the same fixed matrices, the uploaded learned state).
+
+    Parameters
+    ----------
+    scn : Scenario
+    system : System
+        From :func:`neuroedge.sim.assembly.assemble`.
+
+    Returns
+    -------
+    config : ndarray or None
+    readiness : callable or None
+        ``readiness(upload, step) -> bool`` for :class:`~neuroedge.link.CloudEndpoint`.
+    check : ReadinessCheck or None
+    """
+    from neuroedge.sim.readiness import ReadinessCheck
+    from neuroedge.snn import EdgeNetwork
+
+    cfg = system.network_config
+    config = encode_config(cfg, system.plant.n_states) if cfg is not None else None
+    if scn.schedule.kind != "handover":
+        return config, None, None
+    cloud = system.cloud
+    x0n = float(np.linalg.norm(system.x0))
+    check = ReadinessCheck(cloud.Ad, cloud.Bd, system.policy, scn.dt, scn.n_steps,
+                           scn.safety.max_deviation_rel * (x0n if x0n > 0 else 1.0), x0n,
+                           seed=system.network.seed)
+    n_feat = 0 if system.sensing is None else system.sensing.n_features
+    template = EdgeNetwork(system.network, system.n_inputs, system.plant.n_states + n_feat,
+                           scn.dt)
+
+    def readiness(upload, step):
+        return check.from_upload(template, upload, int(step))
+
+    return config, readiness, check
+
+
 def cloud_endpoint(scn: Scenario, key: bytes | None = None):
     """The cloud's side of ``scn``'s link as a separate process serves it: a function
     ``make(send) -> CloudEndpoint`` (the scenario's controller on the cloud's model, its
@@ -165,9 +321,11 @@ def cloud_endpoint(scn: Scenario, key: bytes | None = None):
         raise NeuroedgeError("the cloud needs the edge's key: --key-file FILE or the "
                              "environment variable NEUROEDGE_LINK_KEY")
 
+    config, readiness, _ = cloud_side(scn, system)
+
     def make(send):
         return CloudEndpoint(key, setup.dims, setup.params, scn.dt, cloud, send,
-                             rehearsal=table)
+                             rehearsal=table, config=config, readiness=readiness)
 
     return make
 

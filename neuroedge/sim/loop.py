@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from neuroedge.link.base import Link
-from neuroedge.link.messages import Kind
 from neuroedge.link.schedule import Schedule
 from neuroedge.sim.monitor import Monitor, first_nonfinite
 from neuroedge.sim.records import Records, allocate
@@ -66,9 +65,9 @@ def closed_loop(
         per-step hook that filters the u held on the plant (the edge shield, also in the safe
         mode) and may add sensed obstacle features to the network's basis input; the plant is
         then stepped from Python.
-    readiness : callable, optional
-        ``readiness(net, x, n) -> bool``: the cloud's readiness check (schedule
-        ``handover:T``), after the edge's upload of ``readiness.upload_floats(net)`` floats.
+    readiness : ReadinessCheck, optional
+        Schedule ``handover:T``: the edge uploads ``readiness.upload(net, x)`` (READOUT); the
+        cloud answers whether its readiness check on that upload passed (READY).
 
     Returns
     -------
@@ -261,10 +260,8 @@ def closed_loop(
             if readiness is None:
                 continue
             sent = n - 1 if n == cut else n  # at the cut: the last messages before the link drops
-            if not link.send_blob(Kind.READOUT, sent, sent * dt, readiness.upload_floats(net)):
-                continue
-            ok = readiness(net, rec.x[n], n)
-            if not link.send_blob(Kind.READY, sent, sent * dt, 1) or not ok:
+            # READOUT up, the cloud's check on it, READY down (None: a message was lost)
+            if not link.readiness_check(sent, sent * dt, readiness.upload(net, rec.x[n]), n):
                 continue
             if rec.ready_at is None:
                 rec.ready_at = n

@@ -63,6 +63,50 @@ class ReadinessCheck:
         """
         return int(net.Omega_s.size + net.V.size + net.r.size + net.n_states)
 
+    def upload(self, net, x_now) -> np.ndarray:
+        """The READOUT payload: ``Omega_s`` (row-major), ``V``, ``r``, then the state.
+
+        Parameters
+        ----------
+        net : EdgeNetwork
+        x_now : ndarray
+            The plant's measured state.
+
+        Returns
+        -------
+        ndarray
+            :meth:`upload_floats` floats.
+        """
+        return np.concatenate((net.Omega_s.reshape(-1), net.V, net.r,
+                               np.asarray(x_now, dtype=float).reshape(-1)))
+
+    def from_upload(self, template, payload, n: int) -> bool:
+        """The cloud's check at step ``n`` on what the edge uploaded: ``template`` (the
+        cloud's copy of the edge's network, built from the configuration it chose: the same
+        fixed matrices) with the uploaded ``Omega_s``, ``V``, ``r``, at the uploaded state.
+
+        Parameters
+        ----------
+        template : EdgeNetwork
+        payload : ndarray
+            A READOUT payload (:meth:`upload`).
+        n : int
+
+        Returns
+        -------
+        bool
+        """
+        p = np.asarray(payload, dtype=float)
+        if p.size != self.upload_floats(template):
+            return False
+        net = copy.deepcopy(template)
+        i = net.Omega_s.size
+        N = net.V.size
+        net.Omega_s[:] = p[:i].reshape(net.Omega_s.shape)
+        net.V[:] = p[i:i + N]
+        net.r[:] = p[i + N:i + 2 * N]
+        return self(net, p[i + 2 * N:], n)
+
     def __call__(self, net, x_now: np.ndarray, n: int) -> bool:
         """Check at step ``n`` with the edge's network ``net`` (as uploaded) at ``x_now``."""
         from neuroedge.sim.records import allocate

@@ -12,14 +12,19 @@ import numpy as np
 from neuroedge.config.scenario import Scenario, from_dict, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link import InProcessLink
-from neuroedge.link.messages import Kind
-from neuroedge.sim.assembly import assemble
-from neuroedge.sim.avoidance import rehearse_with_obstacles
-from neuroedge.sim.link_setup import check_link_settings, link_problems, link_setup, open_step
+from neuroedge.sim.assembly import assemble, params_from_config
+from neuroedge.sim.avoidance import augmented_params, rehearse_with_obstacles
+from neuroedge.sim.link_setup import (
+    check_link_settings,
+    cloud_side,
+    decode_config,
+    link_problems,
+    link_setup,
+    open_step,
+)
 from neuroedge.sim.loop import closed_loop
 from neuroedge.sim.metrics import normalized_error, summarize
 from neuroedge.sim.monitor import Monitor, verdict
-from neuroedge.sim.readiness import ReadinessCheck
 from neuroedge.sim.records import Records, check_memory
 from neuroedge.sim.result import RunResult, to_dataset
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
@@ -113,14 +118,27 @@ def run(
                                   getattr(cloud, "rehearsal_table", None))
     start_step = open_step(scn, ts_rehearsal)
     link_warnings = check_link_settings(scn, start_step)
+    # beyond u, the cloud sends the configuration it chose (CONFIG) and answers readiness
+    # checks on the edge's uploads (READOUT -> READY)
+    cloud.link_config, cloud.readiness, check = cloud_side(scn, system)
     make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
     lk = make_link(cloud, scn.faults, scn.network.seed)
     if start_step is not None:
         lk.open(start_step)  # the session opens before the manoeuvre, on the same clock
-    if net_config is not None:
-        # the one set-up message: every number the cloud chose, sent down before the run
-        s0 = start_step if start_step is not None else 0
-        lk.send_blob(Kind.CONFIG, s0, s0 * dt, net_config["setup_floats"])
+    if net_config is not None and start_step is not None:
+        # the edge is configured from the CONFIG datagram alone: every number the cloud chose
+        got = lk.configuration(0)
+        if got is None:
+            lk.close()
+            raise NeuroedgeError("the edge received no configuration (CONFIG) from the cloud "
+                                 "before t = 0: it cannot run (link.loss or outages too high "
+                                 "at the start)")
+        decoded = decode_config(got, plant.n_states)
+        net_params, tp_edge = params_from_config(decoded)
+        if sensing is not None and sensing.n_features:
+            net_params = augmented_params(net_params, plant.n_states)
+        if tp_edge != tp or net_params != system.network:
+            raise NeuroedgeError("the CONFIG datagram does not carry the cloud's configuration")
     n_feat = 0 if sensing is None else sensing.n_features
     check_memory(n_steps, plant.n_states + n_feat, m, net_params.N, net_params.nb)
     net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
@@ -144,11 +162,6 @@ def run(
     if tp.design == "probe" and cloud_mode != "measured":
         raise NeuroedgeError("teaching.design = 'probe' needs simulation.cloud = 'measured' "
                              "(only then does the cloud's u react to the probed state)")
-    check = None
-    if scn.schedule.kind == "handover":
-        check = ReadinessCheck(cloud.Ad, cloud.Bd, policy, dt, n_steps,
-                               safety.max_deviation_rel * (x0n if x0n > 0 else 1.0), x0n,
-                               seed=net_params.seed)
     phase = {}
     t0 = time.perf_counter()
     try:
