@@ -25,34 +25,97 @@ class Link(ABC):
 
     @abstractmethod
     def request(self, step: int, t: float, state=None, arrival_t=None) -> np.ndarray | None:
-        """A threshold check: ask for ``u`` at ``step``; the reply (arriving at ``arrival_t``),
-        or None if it was lost."""
+        """A threshold check: ask for ``u`` at ``step``.
+
+        Parameters
+        ----------
+        step : int
+            The step the check is for (the request leaves then).
+        t : float
+            Its time (s).
+        state : ndarray, optional
+            The measured state, sent along in measured mode.
+        arrival_t : float, optional
+            When the reply is due (s; default ``t``): the check waits until then.
+
+        Returns
+        -------
+        ndarray or None
+            The reply's ``u``, or None if the request or the reply was lost.
+        """
 
     @abstractmethod
     def subscribe(self, step: int, t: float) -> None:
-        """Ask the cloud to stream ``u`` every step (teaching on)."""
+        """Ask the cloud to stream ``u`` every step (teaching on); acknowledged, retried.
+
+        Parameters
+        ----------
+        step : int
+        t : float
+            Time of ``step`` (s).
+        """
 
     @abstractmethod
     def unsubscribe(self, step: int, t: float) -> None:
-        """Stop the stream (teaching off)."""
+        """Stop the stream (teaching off); acknowledged, retried.
+
+        Parameters
+        ----------
+        step : int
+        t : float
+            Time of ``step`` (s).
+        """
 
     def open(self, step: int) -> None:  # noqa: B027 - optional hook
-        """Open the session at ``step`` (before the manoeuvre, a negative step)."""
+        """Open the session at ``step`` (before the manoeuvre: a negative step).
+
+        Parameters
+        ----------
+        step : int
+        """
 
     def rehearsal(self, start_step: int, end_step: int):
-        """Download the cloud's rehearsal table between ``start_step`` and ``end_step``.
+        """Download the cloud's rehearsal table between ``start_step`` and ``end_step`` (< 0).
 
-        Returns the table received (E, S, nx + m) and which samples arrived (E, S).
+        Parameters
+        ----------
+        start_step, end_step : int
+            The download's window on the run's clock.
+
+        Returns
+        -------
+        table : ndarray (E, S, nx + m)
+            The samples received (state, u).
+        got : ndarray (E, S) of bool
+            Which arrived.
         """
         raise NotImplementedError("this link carries no rehearsal")
 
     def rehearsal_samples(self, t, x, u) -> np.ndarray:
-        """Count rehearsal samples (state, u) sent at once; which arrived (bool per sample).
-        The default sends nothing and delivers nothing."""
+        """Count rehearsal samples (state, u) sent at once. The default sends nothing and delivers
+        nothing.
+
+        Parameters
+        ----------
+        t : ndarray (k,)
+            Sample times (s).
+        x : ndarray (k, nx)
+        u : ndarray (k, m)
+
+        Returns
+        -------
+        ndarray (k,) of bool
+            Which arrived.
+        """
         return np.zeros(len(t), dtype=bool)
 
     def summary(self) -> dict:
-        """Protocol counters for the run's summary (rejections, retries, link lost)."""
+        """The link's counters for ``summary.json`` (rejections, retries, link lost, latency).
+
+        Returns
+        -------
+        dict
+        """
         return {}
 
     def configuration(self, until_step: int):
@@ -88,19 +151,54 @@ class Link(ABC):
         return None
 
     def discard(self, n0: int, n1: int, dt: float) -> None:  # noqa: B027 - optional hook
-        """Steps [n0, n1) untaught: count what the cloud still sends after a lost UNSUBSCRIBE."""
+        """Steps [n0, n1) untaught: nothing to ask; what the cloud still sends is counted as the
+        clock runs through them.
+
+        Parameters
+        ----------
+        n0, n1 : int
+            Control steps.
+        dt : float
+            Control period (s).
+        """
 
     @abstractmethod
     def stream(self, n0: int, n1: int, t0: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """The streamed ``u`` received at steps ``n0..n1-1`` (cloud's model mode).
+        """The streamed ``u`` of steps ``n0 .. n1 - 1`` (the cloud's model mode).
 
-        Returns ``u`` (n1 - n0, m) and ``delivered`` (uint8, n1 - n0): 1 where a u arrived,
-        2 where the edge holds the last one over a short gap, 0 where it has none.
+        Parameters
+        ----------
+        n0, n1 : int
+            Control steps.
+        t0 : float
+            Time of ``n0`` (s).
+        dt : float
+            Control period (s).
+
+        Returns
+        -------
+        u : ndarray (n1 - n0, m)
+        delivered : ndarray (n1 - n0,) uint8
+            1 where a u arrived, 2 where the edge holds the last one (at most ``link.hold_s`` old)
+            over a gap, 0 where it has none.
         """
 
     @abstractmethod
     def exchange(self, step: int, t: float, state) -> np.ndarray | None:
-        """Send the measured state up, receive ``u`` (measured mode); None if nothing arrived."""
+        """Send the measured state up and receive the ``u`` computed from it (measured mode).
+
+        Parameters
+        ----------
+        step : int
+        t : float
+            Time of ``step`` (s).
+        state : ndarray (nx,)
+
+        Returns
+        -------
+        ndarray or None
+            ``u``, or None if nothing arrived.
+        """
 
     def close(self) -> None:  # noqa: B027 - optional hook
-        """Release the transport."""
+        """Release the transport (the clock first runs through any discarded steps)."""

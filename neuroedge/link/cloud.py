@@ -57,7 +57,17 @@ class CloudService:
         self.x_ref, self.u_ref = self.reference(np.asarray(x0, dtype=float))
 
     def reference(self, x0):
-        """The cloud's closed loop on its own model: ``x_ref`` (n+1, nx), ``u_ref`` (n, m)."""
+        """The cloud's closed loop on its own model from ``x0``.
+
+        Parameters
+        ----------
+        x0 : ndarray (nx,)
+
+        Returns
+        -------
+        x_ref : ndarray (n_steps + 1, nx)
+        u_ref : ndarray (n_steps, m)
+        """
         n, m = self.n_steps, self.Bd.shape[1]
         x = np.empty((n + 1, x0.size))
         u = np.empty((n, m))
@@ -80,10 +90,24 @@ class CloudService:
         return x, u
 
     def episodes(self, x0s: np.ndarray, duration: float, sample_dt: float):
-        """Rehearsal episodes of the cloud's closed loop on its own model.
+        """Rehearsal episodes of the cloud's closed loop on its own model, sampled every
+        ``sample_dt`` from 0 to ``duration`` inclusive.
 
-        Returns the sample times (s, within an episode), states (E, S, nx) and u (E, S, m),
-        sampled every ``sample_dt`` from 0 to ``duration`` inclusive.
+        Parameters
+        ----------
+        x0s : ndarray (E, nx)
+            Initial states, one per episode.
+        duration : float
+            Episode length (s).
+        sample_dt : float
+            Sample period (s; rounded to whole control steps).
+
+        Returns
+        -------
+        ts : ndarray (S,)
+            Sample times within an episode (s).
+        xs : ndarray (E, S, nx)
+        us : ndarray (E, S, m)
         """
         n = int(round(duration / self.dt))
         every = max(int(round(sample_dt / self.dt)), 1)
@@ -101,7 +125,18 @@ class CloudService:
         return idx * self.dt, np.array(xs), np.array(us)
 
     def control(self, step: int, state=None) -> np.ndarray:
-        """The teacher ``u`` at ``step`` (from the plant's ``state`` in measured mode)."""
+        """The teacher ``u`` at ``step`` (from the plant's ``state`` in measured mode).
+
+        Parameters
+        ----------
+        step : int
+        state : ndarray, optional
+            The measured state (measured mode; ignored in model mode).
+
+        Returns
+        -------
+        ndarray (m,)
+        """
         if self.mode == "model" or state is None:
             return self.u_ref[step]
         return as_input(self.policy(np.asarray(state), step * self.dt), step * self.dt)

@@ -39,7 +39,19 @@ class LinkFaults:
         (), "Windows ``[t0, t1]`` (s) in which every message is lost, both ways.")
 
     def lost(self, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Which of the messages sent at times ``t`` are lost."""
+        """Which of the messages sent at times ``t`` are lost.
+
+        Parameters
+        ----------
+        t : array_like
+            Send times (s).
+        rng : numpy.random.Generator
+            The loss process.
+
+        Returns
+        -------
+        ndarray of bool
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         lost = np.zeros(t.shape, dtype=bool)
         if self.loss > 0:
@@ -47,7 +59,17 @@ class LinkFaults:
         return lost | self.in_outage(t)
 
     def in_outage(self, t: np.ndarray) -> np.ndarray:
-        """Which times ``t`` fall in an outage window."""
+        """Which times ``t`` fall in an outage window.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (s).
+
+        Returns
+        -------
+        ndarray of bool
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.zeros(t.shape, dtype=bool)
         for t0, t1 in self.outages:

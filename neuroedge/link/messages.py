@@ -20,7 +20,17 @@ from neuroedge.link.wire import (  # noqa: F401 - re-exported
 
 @dataclass
 class LinkStats:
-    """Counters of one link. ``messages_*`` count messages sent, lost ones included."""
+    """Counters of one link. ``messages_*`` count messages sent, lost ones included.
+
+    Parameters
+    ----------
+    messages_up, messages_down : int
+        Datagrams sent edge -> cloud and cloud -> edge.
+    bytes_up, bytes_down : int
+        Their bytes.
+    lost_up, lost_down : int
+        How many of them the fault model lost.
+    """
 
     messages_up: int = 0
     messages_down: int = 0
@@ -30,7 +40,12 @@ class LinkStats:
     lost_down: int = 0
 
     def as_dict(self) -> dict:
-        """The counters as a dict."""
+        """The counters as a dict.
+
+        Returns
+        -------
+        dict
+        """
         return dict(self.__dict__)
 
 
@@ -67,5 +82,11 @@ class MessageLog:
         self._n += 1
 
     def table(self) -> np.ndarray:
-        """All messages, in the order sent."""
+        """All messages, in the order sent.
+
+        Returns
+        -------
+        ndarray
+            A structured array with the fields of :attr:`DTYPE`.
+        """
         return np.concatenate(self._chunks + [self._cur[: self._n]])

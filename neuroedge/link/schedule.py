@@ -38,6 +38,19 @@ class Schedule:
     that drift until the next check), or when the signed ``e_j`` of the checks since the edge
     was last taught add up to more than ``check_sum * e_th_j`` (an offset below ``e_th`` that
     the plant integrates cannot accumulate unseen).
+
+    Parameters
+    ----------
+    kind : {"seed", "always", "cut", "teach", "handover"}
+    cut_time : float
+        ``T`` of the cut schedules (s); inf otherwise.
+    first_steps : int
+        Steps taught at the start.
+    check_every : int
+        Steps between periodic checks.
+    check : {"seed", "predictive"}
+    check_sum : float
+        Threshold multiple of the summed check errors (``predictive``).
     """
 
     kind: str
@@ -50,6 +63,23 @@ class Schedule:
     @classmethod
     def parse(cls, text: str, first_steps: int = 50, check_every: int = 50,
               check: str = "predictive", check_sum: float = 10.0) -> Schedule:
+        """A schedule from its text (``seed``, ``always``, ``cut:T``, ``teach:T``, ``handover:T``),
+        or a one-line error.
+
+        Parameters
+        ----------
+        text : str
+        first_steps, check_every : int
+            As for :class:`Schedule` (>= 1).
+        check : str
+            One of :data:`CHECKS`.
+        check_sum : float
+            > 0.
+
+        Returns
+        -------
+        Schedule
+        """
         s = str(text).strip()
         if first_steps < 1 or check_every < 1:
             raise NeuroedgeError("link.first_steps and link.check_every must be >= 1")
@@ -83,7 +113,18 @@ class Schedule:
                 else self.kind)
 
     def cut_step(self, dt: float) -> int | None:
-        """First control step with no link (cut schedules)."""
+        """First control step with no link (cut schedules).
+
+        Parameters
+        ----------
+        dt : float
+            Control period (s).
+
+        Returns
+        -------
+        int or None
+            None for schedules without a cut.
+        """
         if self.kind in ("cut", "teach", "handover"):
             return math.ceil(self.cut_time / dt - 1e-9)
         return None

@@ -32,6 +32,7 @@ class EdgeLink(Link):
         self.n_inputs = endpoint.dims.m
         self.dt = endpoint.dt
         self.now: int | None = None
+        self._pumped: int | None = None  # the last step pumped
         self._until: int | None = None
         self.tap = None  # tap(step, datagrams) -> extra datagrams (tests: an attacker)
         self.hold_steps = int(math.floor(endpoint.params.hold_s / self.dt + 1e-9))
@@ -39,16 +40,26 @@ class EdgeLink(Link):
 
     # -- the clock ---------------------------------------------------------------------------
     def open(self, step: int) -> None:
-        """Open the session at ``step`` (before the manoeuvre: a negative step)."""
+        """Open the session at ``step`` (before the manoeuvre: a negative step).
+
+        Parameters
+        ----------
+        step : int
+        """
         if self.now is None:
             self.now = int(step)
             self.edge.open(self.now)
             self._pump(self.now)
 
     def _pump(self, s: int) -> None:
+        """Step ``s``: the edge's timers, then deliveries both ways until nothing is left.
+        The cloud answers what it receives within the same pump, so another pump is needed
+        only when the edge, receiving, sent something due at ``s``."""
         self.edge.tick(s)
+        tr = self.transport
+        up = getattr(tr, "up", None)
         for _ in range(1000):
-            got, n_up = self.transport.pump(s)
+            got, n_up = tr.pump(s)
             for d in got:
                 self.edge.receive(d, s)
             if self.tap is not None and got:
@@ -56,13 +67,17 @@ class EdgeLink(Link):
                     self.edge.receive(d, s)
             if not got and not n_up:
                 break
+            if up is not None and not up.has_due(s):
+                break
+        self._pumped = s
 
     def _advance(self, step: int) -> None:
         """Run every step before ``step``; ``step`` is then the current one."""
         if self.now is None:
             self.open(step)
         while self.now < step:
-            self._pump(self.now)
+            if self._pumped != self.now:  # a step already pumped has nothing left to do
+                self._pump(self.now)
             nxt = min(self.edge.next_event(self.now + 1),
                       self.transport.next_event(self.now + 1))
             self.now = min(max(nxt, self.now + 1), step) if self.tap is None else self.now + 1
@@ -73,16 +88,50 @@ class EdgeLink(Link):
 
     # -- Link --------------------------------------------------------------------------------
     def subscribe(self, step, t):
+        """Ask the cloud to stream ``u`` every step (teaching on); acknowledged, retried.
+
+        Parameters
+        ----------
+        step : int
+        t : float
+            Time of ``step`` (s).
+        """
         self._advance(step)
         self.edge.set_stream(True, step)
         self._pump(step)
 
     def unsubscribe(self, step, t):
+        """Stop the stream (teaching off); acknowledged, retried.
+
+        Parameters
+        ----------
+        step : int
+        t : float
+            Time of ``step`` (s).
+        """
         self._advance(step)
         self.edge.set_stream(False, step)
         self._pump(step)
 
     def request(self, step, t, state=None, arrival_t=None):
+        """A threshold check: ask for ``u`` at ``step``.
+
+        Parameters
+        ----------
+        step : int
+            The step the check is for (the request leaves then).
+        t : float
+            Its time (s).
+        state : ndarray, optional
+            The measured state, sent along in measured mode.
+        arrival_t : float, optional
+            When the reply is due (s; default ``t``): the check waits until then.
+
+        Returns
+        -------
+        ndarray or None
+            The reply's ``u``, or None if the request or the reply was lost.
+        """
         step = max(int(step), self.now if self.now is not None else step)
         self._advance(step)
         self.edge.replies.pop(step, None)
@@ -96,8 +145,24 @@ class EdgeLink(Link):
         return self.edge.replies.pop(step, None)
 
     def stream(self, n0, n1, t0, dt):
-        """The streamed u at steps [n0, n1): ``ok`` is 1 where one arrived, 2 where the last
-        one (at most ``link.hold_s`` old) is held over a gap, 0 where there is none."""
+        """The streamed ``u`` of steps ``n0 .. n1 - 1`` (the cloud's model mode).
+
+        Parameters
+        ----------
+        n0, n1 : int
+            Control steps.
+        t0 : float
+            Time of ``n0`` (s).
+        dt : float
+            Control period (s).
+
+        Returns
+        -------
+        u : ndarray (n1 - n0, m)
+        delivered : ndarray (n1 - n0,) uint8
+            1 where a u arrived, 2 where the edge holds the last one (at most ``link.hold_s`` old)
+            over a gap, 0 where it has none.
+        """
         u = np.zeros((n1 - n0, self.n_inputs))
         ok = np.zeros(n1 - n0, dtype=np.uint8)
         controls = self.edge.controls
@@ -115,6 +180,20 @@ class EdgeLink(Link):
         return u, ok
 
     def exchange(self, step, t, state):
+        """Send the measured state up and receive the ``u`` computed from it (measured mode).
+
+        Parameters
+        ----------
+        step : int
+        t : float
+            Time of ``step`` (s).
+        state : ndarray (nx,)
+
+        Returns
+        -------
+        ndarray or None
+            ``u``, or None if nothing arrived.
+        """
         self._advance(step)
         self.edge.send_state(step, state)
         self._pump(step)
@@ -173,13 +252,35 @@ class EdgeLink(Link):
         return None if ans is None else ans == 1.0
 
     def discard(self, n0, n1, dt):
-        """Steps [n0, n1) untaught: nothing to ask; the clock runs through them later."""
+        """Steps [n0, n1) untaught: nothing to ask; what the cloud still sends is counted as the
+        clock runs through them.
+
+        Parameters
+        ----------
+        n0, n1 : int
+            Control steps.
+        dt : float
+            Control period (s).
+        """
         self._until = n1 if self._until is None else max(self._until, n1)
 
     def rehearsal_samples(self, t, x, u):
         """Count rehearsal samples sent at once at the current step (the learned-avoidance
         rehearsal's accounting, :mod:`neuroedge.sim.avoidance`): each one a REHEARSAL-sized
-        datagram through the fault channel, not sealed; which arrived."""
+        datagram through the fault channel, not sealed.
+
+        Parameters
+        ----------
+        t : ndarray (k,)
+            Sample times (s).
+        x : ndarray (k, nx)
+        u : ndarray (k, m)
+
+        Returns
+        -------
+        ndarray (k,) of bool
+            Which arrived.
+        """
         from neuroedge.link.wire import Kind, message_bytes
 
         step = self.now if self.now is not None else 0
@@ -191,9 +292,19 @@ class EdgeLink(Link):
         return ok
 
     def rehearsal(self, start_step: int, end_step: int):
-        """Download the rehearsal table between ``start_step`` and ``end_step`` (< 0).
+        """Download the cloud's rehearsal table between ``start_step`` and ``end_step`` (< 0).
 
-        Returns the received table (E, S, nx + m) and which samples arrived (E, S).
+        Parameters
+        ----------
+        start_step, end_step : int
+            The download's window on the run's clock.
+
+        Returns
+        -------
+        table : ndarray (E, S, nx + m)
+            The samples received (state, u).
+        got : ndarray (E, S) of bool
+            Which arrived.
         """
         self.open(start_step)
         self._advance(start_step)
@@ -207,7 +318,12 @@ class EdgeLink(Link):
         return self.edge.rh_data, self.edge.rh_got.copy()
 
     def summary(self) -> dict:
-        """The link's counters for ``summary.json``."""
+        """The link's counters for ``summary.json`` (rejections, retries, link lost, latency).
+
+        Returns
+        -------
+        dict
+        """
         out = self.edge.summary(self.dt)
         out["u_held_steps"] = self.held
         silent = getattr(self.transport, "cloud_silent_steps", None)
@@ -220,6 +336,7 @@ class EdgeLink(Link):
         return out
 
     def close(self):
+        """Release the transport (the clock first runs through any discarded steps)."""
         if self.now is not None and self._until is not None and self._until > self.now:
             self._advance(self._until)
         self.transport.close()

@@ -47,8 +47,24 @@ class FaultChannel:
         return any(t0 <= t < t1 for t0, t1 in self._outages)
 
     def offer(self, data: bytes, step: int, kind: int, seq: int, deliver: bool = True) -> bool:
-        """A datagram sent at ``step``: counted, logged; queued unless lost (or ``deliver``
-        is False: counted only). True if lost."""
+        """A datagram sent at ``step``: counted, logged, and queued for delivery unless lost.
+
+        Parameters
+        ----------
+        data : bytes
+            The datagram.
+        step : int
+            Send step.
+        kind, seq : int
+            Its kind and sequence number (for the log).
+        deliver : bool
+            False: counted and logged only, never delivered.
+
+        Returns
+        -------
+        bool
+            True if the fault model lost it.
+        """
         t = step * self.dt
         lost = self._loss > 0 and self.rng.random() < self._loss
         lost = lost or self._in_outage(t) or (
@@ -69,15 +85,43 @@ class FaultChannel:
         return lost
 
     def due(self, step: int) -> list[bytes]:
-        """Datagrams arriving at or before ``step``, in order."""
+        """Datagrams arriving at or before ``step``, in order (taken off the queue).
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        list of bytes
+        """
         out = []
         q = self.q
         while q and q[0][0] <= step:
             out.append(q.popleft()[1])
         return out
 
+    def has_due(self, step: int) -> bool:
+        """Whether a datagram arrives at or before ``step``.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        bool
+        """
+        return bool(self.q) and self.q[0][0] <= step
+
     def next_arrival(self) -> int | None:
-        """Step of the next arrival, None if nothing is in flight."""
+        """Step of the next arrival.
+
+        Returns
+        -------
+        int or None
+            None if nothing is in flight.
+        """
         return self.q[0][0] if self.q else None
 
 
@@ -89,15 +133,43 @@ class Transport(ABC):
 
     @abstractmethod
     def send_up(self, data: bytes, step: int, kind: int, seq: int) -> None:
-        """Send a datagram to the cloud at ``step``."""
+        """Send a datagram to the cloud at ``step``.
+
+        Parameters
+        ----------
+        data : bytes
+        step : int
+        kind, seq : int
+            Its kind and sequence number (for the log).
+        """
 
     @abstractmethod
     def pump(self, step: int) -> tuple[list[bytes], int]:
-        """Deliver what is due at ``step`` both ways; returns the datagrams for the edge and
-        the number of datagrams delivered to the cloud."""
+        """Deliver what is due at ``step`` both ways.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        got : list of bytes
+            The datagrams for the edge.
+        n_up : int
+            The number of datagrams delivered to the cloud.
+        """
 
     def next_event(self, step: int) -> int:
-        """The next step at which the far side or the wire has something (default: ``step``)."""
+        """The next step at which the far side or the wire has something (default: ``step``).
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        int
+        """
         return step
 
     def close(self) -> None:  # noqa: B027 - optional hook
@@ -115,6 +187,10 @@ def fault_channels(faults: LinkFaults, seed: int, dt: float, stats: LinkStats,
     dt : float
     stats : LinkStats
     log : MessageLog
+
+    Returns
+    -------
+    up, down : FaultChannel
     """
     up = FaultChannel(faults, np.random.default_rng([seed, 7, 0]), 0, dt, stats, log, True)
     down = FaultChannel(faults, np.random.default_rng([seed, 7, 1]), faults.latency_steps, dt,
@@ -140,9 +216,32 @@ class InProcessTransport(Transport):
         self.cloud = make_cloud(self.down.offer)
 
     def send_up(self, data, step, kind, seq):
+        """Send a datagram to the in-process cloud through the up channel.
+
+        Parameters
+        ----------
+        data : bytes
+        step : int
+        kind, seq : int
+            Its kind and sequence number (for the log).
+        """
         self.up.offer(data, step, kind, seq)
 
     def pump(self, step):
+        """Deliver what is due at ``step`` to the cloud, run its timers, and collect what is due
+        for the edge.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        got : list of bytes
+            The datagrams for the edge.
+        n_up : int
+            The number of datagrams delivered to the cloud.
+        """
         n_up = 0
         for d in self.up.due(step):
             self.cloud.receive(d, step)
@@ -151,6 +250,16 @@ class InProcessTransport(Transport):
         return self.down.due(step), n_up
 
     def next_event(self, step):
+        """The next step at which the cloud or either channel has something.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        int
+        """
         nxt = self.cloud.next_event(step)
         for ch in (self.up, self.down):
             a = ch.next_arrival()

@@ -21,9 +21,11 @@ import hmac
 import math
 import os
 import struct
+import sys
 from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -66,6 +68,10 @@ BLOB_KINDS = (Kind.READOUT, Kind.CONFIG, Kind.READY)  # any length up to MAX_PAY
 
 UP_KINDS = tuple(k for k in Kind if k < 16)
 DOWN_KINDS = tuple(k for k in Kind if k >= 16)
+_KIND_OF = {int(k): k for k in Kind}
+_MAX_BYTES = OVERHEAD_BYTES + 8 * MAX_PAYLOAD
+_LITTLE = sys.byteorder == "little"
+_INFS = (math.inf, -math.inf)
 
 
 def message_bytes(payload_len: int) -> int:
@@ -121,7 +127,10 @@ class Dims:
         """Whether the payload ``p`` of a ``kind`` message is finite and within bounds."""
         if kind == Kind.CONTROL and p.size <= 8:  # the common case, without numpy overhead
             um = self.u_max
-            return all(math.isfinite(v) and abs(v) <= um for v in p.tolist())
+            for v in p.tolist():
+                if not -um <= v <= um or v in _INFS:  # NaN fails the comparison
+                    return False
+            return True
         if not np.all(np.isfinite(p)):
             return False
         if kind == Kind.CONTROL:
@@ -143,9 +152,27 @@ class Dims:
         return True
 
 
-@dataclass(frozen=True)
-class Message:
-    """One decoded, verified message."""
+class Message(NamedTuple):
+    """One decoded, verified message (immutable).
+
+    Attributes
+    ----------
+    kind : Kind
+    edge : int
+        The edge's id.
+    session : int
+        The session id.
+    seq : int
+        The sender's sequence number.
+    ack : int
+        The acknowledgement field.
+    step : int
+        The step the message concerns.
+    t : float
+        The sender's time (s).
+    payload : ndarray
+        The payload floats (read-only view of the datagram).
+    """
 
     kind: Kind
     edge: int
@@ -264,9 +291,11 @@ class Codec:
         if side not in ("edge", "cloud"):
             raise NeuroedgeError(f"side must be 'edge' or 'cloud', got {side!r}")
         self.key = bytes(key)
+        self._mac = hmac.new(self.key, digestmod=hashlib.sha256)  # keyed once, copied per use
         self.side, self.dims, self.edge_id = side, dims, int(edge_id)
         self.max_age, self.skew = float(max_age), float(skew)
         self.accepts = DOWN_KINDS if side == "edge" else UP_KINDS
+        self._accepts = frozenset(int(k) for k in self.accepts)
         self.window = ReplayWindow(window)
         self.seq = 0  # last sequence number sent
         self.rejected = dict.fromkeys(REASONS, 0)
@@ -278,12 +307,20 @@ class Codec:
     def seal(self, kind: Kind, session: int, step: int, t: float, payload=(), ack: int = 0
              ) -> tuple[bytes, int]:
         """Encode and authenticate one message; returns the datagram and its seq."""
-        self.seq += 1
-        p = np.ascontiguousarray(payload, dtype="<f8").reshape(-1)
-        head = _HEADER.pack(MAGIC, VERSION, int(kind), self.edge_id, session & 0xFFFFFFFF,
-                            self.seq, ack & 0xFFFFFFFF, int(step), float(t), p.size)
-        body = head + p.tobytes()
-        return body + hmac.digest(self.key, body, hashlib.sha256)[:TAG_BYTES], self.seq
+        self.seq = seq = self.seq + 1
+        if (_LITTLE and type(payload) is np.ndarray and payload.dtype == np.float64
+                and payload.ndim == 1):
+            pb, n = payload.tobytes(), payload.size  # the common case: already the wire's
+        elif isinstance(payload, tuple) and not payload:
+            pb, n = b"", 0
+        else:
+            p = np.ascontiguousarray(payload, dtype="<f8").reshape(-1)
+            pb, n = p.tobytes(), p.size
+        body = _HEADER.pack(MAGIC, VERSION, int(kind), self.edge_id, session & 0xFFFFFFFF, seq,
+                            ack & 0xFFFFFFFF, int(step), float(t), n) + pb
+        mac = self._mac.copy()
+        mac.update(body)
+        return body + mac.digest()[:TAG_BYTES], seq
 
     def reject(self, reason: str) -> None:
         self.rejected[reason] += 1
@@ -302,19 +339,20 @@ class Codec:
     def check(self, data: bytes, now: float, session: int | None) -> Message | None:
         """As :meth:`open` without recording the sequence number."""
         n_data = len(data) if isinstance(data, bytes | bytearray | memoryview) else -1
-        if n_data < OVERHEAD_BYTES or n_data > message_bytes(MAX_PAYLOAD):
+        if n_data < OVERHEAD_BYTES or n_data > _MAX_BYTES:
             return self.reject("malformed")
         magic, ver, kind, edge, sess, seq, ack, step, t, n = _HEADER.unpack_from(data)
-        if magic != MAGIC or ver != VERSION or n_data != message_bytes(n):
+        if magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n:
             return self.reject("malformed")
         body = bytes(data[:-TAG_BYTES])
-        tag = hmac.digest(self.key, body, hashlib.sha256)[:TAG_BYTES]
-        if not hmac.compare_digest(tag, bytes(data[-TAG_BYTES:])):
+        mac = self._mac.copy()
+        mac.update(body)
+        if not hmac.compare_digest(mac.digest()[:TAG_BYTES], bytes(data[-TAG_BYTES:])):
             return self.reject("bad_mac")
-        if kind not in self.accepts or edge != self.edge_id or not self.dims.payload_len(
-                Kind(kind), n):
+        if kind not in self._accepts or edge != self.edge_id or not self.dims.payload_len(
+                _KIND_OF[kind], n):
             return self.reject("malformed")
-        kind = Kind(kind)
+        kind = _KIND_OF[kind]
         if kind == Kind.HELLO:  # opens a session: any session field, seq still fresh
             if not self.window.fresh(seq):
                 return self.reject("replay")
