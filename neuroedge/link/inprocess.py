@@ -38,6 +38,10 @@ def default_dims(cloud: CloudService) -> Dims:
     Parameters
     ----------
     cloud : CloudService
+
+    Returns
+    -------
+    Dims
     """
     return Dims(nx=cloud.Ad.shape[0], m=cloud.Bd.shape[1], measured=cloud.mode == "measured")
 

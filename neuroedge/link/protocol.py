@@ -117,7 +117,12 @@ class EdgeEndpoint(_Endpoint):
 
     # -- the edge's requests ---------------------------------------------------------------
     def open(self, step: int) -> None:
-        """Open the session (HELLO, retried until WELCOME)."""
+        """Open the session (HELLO, retried until WELCOME).
+
+        Parameters
+        ----------
+        step : int
+        """
         self.opened = True
         self._hello(step)
 
@@ -141,7 +146,14 @@ class EdgeEndpoint(_Endpoint):
         self.hello = self._pending(Kind.HELLO, seq, step)
 
     def set_stream(self, want: bool, step: int) -> None:
-        """Ask for the stream of u (teaching on) or its end; acked, retried until acked."""
+        """Ask for the stream of u (teaching on) or its end; acked, retried until acked.
+
+        Parameters
+        ----------
+        want : bool
+            True: SUBSCRIBE; False: UNSUBSCRIBE.
+        step : int
+        """
         self.want_stream = bool(want)
         if not self.linked:
             self.stream_dirty = True
@@ -157,7 +169,19 @@ class EdgeEndpoint(_Endpoint):
         self.stream_dirty = False
 
     def request(self, step: int, state=None) -> bool:
-        """A threshold check: ask for u of ``step`` (not retried: the check is a sample)."""
+        """A threshold check: ask for u of ``step`` (not retried: the check is a sample).
+
+        Parameters
+        ----------
+        step : int
+        state : ndarray, optional
+            The measured state (measured mode).
+
+        Returns
+        -------
+        bool
+            False when not linked (nothing sent).
+        """
         if not self.linked:
             return False
         payload = np.asarray(state, dtype=float) if self.dims.measured else ()
@@ -166,17 +190,42 @@ class EdgeEndpoint(_Endpoint):
         return True
 
     def send_state(self, step: int, state) -> bool:
-        """Send the measured state (measured mode, while taught); the next state supersedes
-        a lost one, so it is not resent."""
+        """Send the measured state (measured mode, while taught); the next state supersedes a lost
+        one, so it is not resent.
+
+        Parameters
+        ----------
+        step : int
+        state : ndarray (nx,)
+
+        Returns
+        -------
+        bool
+            False when not linked or not taught (nothing sent).
+        """
         if not (self.linked and self.want_stream):
             return False
         self._send(Kind.STATE, step, np.asarray(state, dtype=float))
         return True
 
     def send_readout(self, step: int, upload, about: int | None = None) -> int | None:
-        """Upload the learned readout and state (READOUT, header step ``about``) for the
-        cloud's readiness check, answered by READY (not retried: the next check supersedes
-        it); its seq, or None when not linked."""
+        """Upload the learned readout and state (READOUT) for the cloud's readiness check, answered
+        by READY (not retried: the next check supersedes it).
+
+        Parameters
+        ----------
+        step : int
+            The send step.
+        upload : ndarray
+            The payload (:meth:`neuroedge.sim.readiness.ReadinessCheck.upload`).
+        about : int, optional
+            The step of the state uploaded (the header's step; default ``step``).
+
+        Returns
+        -------
+        int or None
+            Its seq, or None when not linked (nothing sent).
+        """
         if not self.linked:
             return None
         return self._send(Kind.READOUT, step, np.asarray(upload, dtype=float),
@@ -184,8 +233,13 @@ class EdgeEndpoint(_Endpoint):
 
     # -- rehearsal ---------------------------------------------------------------------------
     def rehearsal_start(self, step: int) -> None:
-        """Download the rehearsal table (dims.episodes x dims.samples), re-asking what is
-        missing until it is complete or :meth:`rehearsal_stop`."""
+        """Download the rehearsal table (dims.episodes x dims.samples), re-asking what is missing
+        until it is complete or :meth:`rehearsal_stop`.
+
+        Parameters
+        ----------
+        step : int
+        """
         E, S, d = self.dims.episodes, self.dims.samples, self.dims.nx + self.dims.m
         self.rh_active = True
         self.rh_got = np.zeros((E, S), dtype=bool)
@@ -198,6 +252,7 @@ class EdgeEndpoint(_Endpoint):
         return self.rh_got is not None and bool(self.rh_got.all())
 
     def rehearsal_stop(self) -> None:
+        """Stop asking for rehearsal samples (t = 0, or the table is complete)."""
         self.rh_active = False
         self.rehearsal_slot = None
 
@@ -232,7 +287,12 @@ class EdgeEndpoint(_Endpoint):
                         retried=True)
 
     def tick(self, step: int) -> None:
-        """Timers at ``step``: retries, the link-lost timeout, heartbeats, rehearsal re-asks."""
+        """Timers at ``step``: retries, the link-lost timeout, heartbeats, rehearsal re-asks.
+
+        Parameters
+        ----------
+        step : int
+        """
         if not self.opened:
             return
         if self.hello is not None and step >= self.hello.next_step:
@@ -261,7 +321,16 @@ class EdgeEndpoint(_Endpoint):
             self._send(Kind.HEARTBEAT_UP, step)
 
     def next_event(self, step: int) -> int:
-        """The next step at which :meth:`tick` may act (nothing happens before it)."""
+        """The next step at which :meth:`tick` may act (nothing happens before it).
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        int
+        """
         if not self.opened:
             return 1 << 40
         cands = [s.next_step for s in (self.hello, self.stream_slot, self.rehearsal_slot)
@@ -276,7 +345,13 @@ class EdgeEndpoint(_Endpoint):
 
     # -- receiving -------------------------------------------------------------------------
     def receive(self, data: bytes, step: int) -> None:
-        """One datagram from the cloud at ``step``: verified, then acted on (or counted)."""
+        """One datagram from the cloud at ``step``: verified, then acted on (or counted).
+
+        Parameters
+        ----------
+        data : bytes
+        step : int
+        """
         now = self.clock(step)
         msg = self.codec.check(data, now, self.session)
         if msg is None:
@@ -338,7 +413,17 @@ class EdgeEndpoint(_Endpoint):
             self.rh_last_rx = step
 
     def summary(self, dt: float) -> dict:
-        """Counters of the edge's side for ``summary.json``."""
+        """Counters of the edge's side for ``summary.json``.
+
+        Parameters
+        ----------
+        dt : float
+            Control period (s).
+
+        Returns
+        -------
+        dict
+        """
         lat = np.asarray(self.latencies)
         lost_steps = self.lost_steps
         return {
@@ -405,7 +490,13 @@ class CloudEndpoint(_Endpoint):
         return self.codec.window.highest
 
     def receive(self, data: bytes, step: int) -> None:
-        """One datagram from the edge at ``step``."""
+        """One datagram from the edge at ``step``: verified, then answered (or counted).
+
+        Parameters
+        ----------
+        data : bytes
+        step : int
+        """
         msg = self.codec.check(data, self.clock(step), self.session)
         if msg is None:
             return
@@ -458,9 +549,14 @@ class CloudEndpoint(_Endpoint):
                                     sent=step)
 
     def tick(self, step: int) -> None:
-        """Stream u of ``step`` (model mode, when subscribed), one rehearsal sample per step,
-        heartbeats; stop streaming to an edge silent for ten link timeouts (its heartbeats
-        may be lost for a while; a HELLO or UNSUBSCRIBE says more)."""
+        """Stream u of ``step`` (model mode, when subscribed), one rehearsal sample per step, the
+        CONFIG's resends, heartbeats; stop streaming to an edge silent for ten link timeouts (its
+        heartbeats may be lost for a while; a HELLO or UNSUBSCRIBE says more).
+
+        Parameters
+        ----------
+        step : int
+        """
         if not self.peer:
             return
         if self.config_slot is not None and step >= self.config_slot.next_step:
@@ -486,7 +582,16 @@ class CloudEndpoint(_Endpoint):
             self._send(Kind.HEARTBEAT_DOWN, step, ack=self.ack)
 
     def next_event(self, step: int) -> int:
-        """The next step at which :meth:`tick` will send something unprompted."""
+        """The next step at which :meth:`tick` will send something unprompted.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        int
+        """
         if not self.peer:
             return 1 << 40
         svc = self.service

@@ -75,7 +75,17 @@ _INFS = (math.inf, -math.inf)
 
 
 def message_bytes(payload_len: int) -> int:
-    """Size on the wire of a message with ``payload_len`` floats."""
+    """Size on the wire of a message with ``payload_len`` floats.
+
+    Parameters
+    ----------
+    payload_len : int
+
+    Returns
+    -------
+    int
+        ``48 + 8 * payload_len``.
+    """
     return OVERHEAD_BYTES + 8 * int(payload_len)
 
 
@@ -106,7 +116,17 @@ class Dims:
     samples: int = 0
 
     def payload_len(self, kind: Kind, n: int) -> bool:
-        """Whether ``n`` floats is the exact payload length of ``kind``."""
+        """Whether ``n`` floats is the exact payload length of ``kind``.
+
+        Parameters
+        ----------
+        kind : Kind
+        n : int
+
+        Returns
+        -------
+        bool
+        """
         if kind == Kind.REQUEST:
             return n == (self.nx if self.measured else 0)
         if kind == Kind.STATE:
@@ -124,7 +144,18 @@ class Dims:
         return n == 0
 
     def in_bounds(self, kind: Kind, p: np.ndarray) -> bool:
-        """Whether the payload ``p`` of a ``kind`` message is finite and within bounds."""
+        """Whether the payload ``p`` of a ``kind`` message is finite and within bounds.
+
+        Parameters
+        ----------
+        kind : Kind
+        p : ndarray
+            The payload.
+
+        Returns
+        -------
+        bool
+        """
         if kind == Kind.CONTROL and p.size <= 8:  # the common case, without numpy overhead
             um = self.u_max
             for v in p.tolist():
@@ -246,7 +277,16 @@ class ReplayWindow:
         self.mask = 0
 
     def fresh(self, seq: int) -> bool:
-        """Whether ``seq`` has not been seen and is not too old."""
+        """Whether ``seq`` has not been seen and is not too old.
+
+        Parameters
+        ----------
+        seq : int
+
+        Returns
+        -------
+        bool
+        """
         if seq == 0:
             return False
         if seq > self.highest:
@@ -255,7 +295,12 @@ class ReplayWindow:
         return off < self.size and not (self.mask >> off) & 1
 
     def accept(self, seq: int) -> None:
-        """Record ``seq`` as seen (call only after :meth:`fresh` and every other check)."""
+        """Record ``seq`` as seen (call only after :meth:`fresh` and every other check).
+
+        Parameters
+        ----------
+        seq : int
+        """
         if seq > self.highest:
             shift = seq - self.highest
             self.mask = ((self.mask << shift) | 1) & ((1 << self.size) - 1)
@@ -306,7 +351,27 @@ class Codec:
 
     def seal(self, kind: Kind, session: int, step: int, t: float, payload=(), ack: int = 0
              ) -> tuple[bytes, int]:
-        """Encode and authenticate one message; returns the datagram and its seq."""
+        """Encode and authenticate one message (the next sequence number of this side).
+
+        Parameters
+        ----------
+        kind : Kind
+        session : int
+        step : int
+            The step the message concerns.
+        t : float
+            The sender's time (s).
+        payload : array_like
+            Floats (default none).
+        ack : int
+
+        Returns
+        -------
+        data : bytes
+            The datagram.
+        seq : int
+            Its sequence number.
+        """
         self.seq = seq = self.seq + 1
         if (_LITTLE and type(payload) is np.ndarray and payload.dtype == np.float64
                 and payload.ndim == 1):
@@ -323,13 +388,32 @@ class Codec:
         return body + mac.digest()[:TAG_BYTES], seq
 
     def reject(self, reason: str) -> None:
+        """Count one rejection.
+
+        Parameters
+        ----------
+        reason : str
+            One of :data:`REASONS`.
+        """
         self.rejected[reason] += 1
 
     def open(self, data: bytes, now: float, session: int | None) -> Message | None:
-        """Verify one datagram at receiver time ``now``; the message, or None (counted).
+        """Verify one datagram at receiver time ``now`` and record its sequence number.
 
-        ``session``: the session the receiver is in (None: accept any, the cloud before the
-        first HELLO). The replay window is updated only for an accepted message.
+        The replay window is updated only for an accepted message.
+
+        Parameters
+        ----------
+        data : bytes
+        now : float
+            The receiver's clock (s).
+        session : int or None
+            The session the receiver is in (None: accept any).
+
+        Returns
+        -------
+        Message or None
+            None if rejected (counted by reason) or of another session (counted apart).
         """
         msg = self.check(data, now, session)
         if msg is not None:
@@ -337,7 +421,21 @@ class Codec:
         return msg
 
     def check(self, data: bytes, now: float, session: int | None) -> Message | None:
-        """As :meth:`open` without recording the sequence number."""
+        """As :meth:`open` without recording the sequence number.
+
+        Parameters
+        ----------
+        data : bytes
+        now : float
+            The receiver's clock (s).
+        session : int or None
+            The session the receiver is in (None: accept any).
+
+        Returns
+        -------
+        Message or None
+            None if rejected (counted by reason) or of another session (counted apart).
+        """
         n_data = len(data) if isinstance(data, bytes | bytearray | memoryview) else -1
         if n_data < OVERHEAD_BYTES or n_data > _MAX_BYTES:
             return self.reject("malformed")
