@@ -175,3 +175,49 @@ def test_auto_over_zenoh_is_configured_and_checked_through_the_datagrams(key_env
               "ready_at_s", "verdict"):
         assert rz.summary[k] == ri.summary[k], k
     assert ri.summary["handover_at_s"] is not None
+
+
+def test_realtime_pacing_latency_and_overruns(key_env):
+    """``--realtime``: one step per dt of wall clock (the run cannot be faster than its
+    teaching window), the wall-clock latency of u recorded, and a step held up on purpose
+    (50 ms at step 20) counted as an overrun; bounded in time."""
+    import time
+
+    ov = {"simulation.duration": 1.0, "link.schedule": "teach:0.5",
+          "network.k_anneal": [0.25, 0.5]}
+    scn = load_scenario("linear-autonomy", ov)
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = _cloud_thread(scn, ep)
+    make = zenoh_link_factory(ep, realtime=True)
+    held = {}
+
+    def tap(step, got):
+        if step == 20 and "slept" not in held:
+            held["slept"] = True
+            time.sleep(0.05)  # the edge's step overruns its 10 ms budget
+        return []
+
+    def factory(cloud, faults, seed):
+        lk = make(cloud, faults, seed)
+        lk.tap = tap
+        return lk
+
+    t0 = time.perf_counter()
+    res = ne.run(scn, link=factory)
+    wall = time.perf_counter() - t0
+    th.join(10)
+    assert not th.is_alive()
+    s = res.summary
+    assert 0.5 <= wall < 60  # 50 taught steps at 10 ms each, at least
+    assert s["realtime"] and s["realtime_steps"] >= 50
+    assert s["realtime_overruns"] >= 1 and s["realtime_overrun_max_s"] >= 0.03
+    assert s["u_wall_latency_samples"] >= 40
+    assert 0 < s["u_wall_latency_p50_s"] <= s["u_wall_latency_p99_s"] <= s[
+        "u_wall_latency_max_s"] < 5.0
+    assert "realtime" not in ne.run(scn).summary  # lock-step in-process: no such keys
+
+
+def test_realtime_needs_zenoh(tmp_path, capsys):
+    assert main(["run", "linear-autonomy", "--realtime", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--realtime" in err[0]

@@ -47,12 +47,16 @@ def cloud_serve(
                                         "(with --edges)"),
     report: Path | None = typer.Option(None, "--report", help="write the cloud's counters "
                                        "(frames, datagrams, CPU time) to this JSON file"),
+    realtime: bool = typer.Option(False, "--realtime", help="the edge paces in real time "
+                                  "(edge run --realtime): also log the wall-clock interval "
+                                  "between its clock frames and the cloud's time per frame"),
 ) -> None:
     """Serve one edge of SCENARIO over zenoh until it says goodbye (or several: --edges).
+    The cloud is clocked by the edge's clock frames, lock-step or real time alike.
 
     Parameters
     ----------
-    scenario, listen, key_file, set_, idle, edges, key_dir, report
+    scenario, listen, key_file, set_, idle, edges, key_dir, report, realtime
         The command's arguments and options (``--help``).
     """
     from neuroedge.link.zenoh_transport import serve
@@ -68,7 +72,9 @@ def cloud_serve(
     session = open_session(listen=listen)
     print(f"cloud: serving {scn.name} on {listen}", flush=True)
     try:
-        n = serve(make, listen, scn.link.edge_id, session=session, idle_s=idle)
+        n = serve(make, listen, scn.link.edge_id, session=session, idle_s=idle,
+                  log=(lambda msg: print(f"cloud: {msg}", flush=True)) if realtime else None,
+                  realtime=realtime)
     finally:
         session.close()
     print(f"cloud: done after {n} clock frames", flush=True)
@@ -107,12 +113,16 @@ def edge_run(
                                          "else NEUROEDGE_LINK_KEY"),
     set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
+    realtime: bool = typer.Option(False, "--realtime", help="real-time pacing: one control "
+                                  "step per dt of wall clock (100 Hz at dt = 10 ms), never "
+                                  "waiting for a slow cloud; records the wall-clock latency "
+                                  "of u and the steps that overran"),
 ) -> None:
     """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json.
 
     Parameters
     ----------
-    scenario, connect, key_file, set_, out
+    scenario, connect, key_file, set_, out, realtime
         The command's arguments and options (``--help``).
     """
     from neuroedge.cli.main import print_summary, print_verdict
@@ -120,7 +130,7 @@ def edge_run(
     from neuroedge.sim.runner import run
 
     scn = _scenario(scenario, set_, key_file)
-    res = run(scn, link=zenoh_link_factory(connect))
+    res = run(scn, link=zenoh_link_factory(connect, realtime=realtime))
     out = out or Path("results") / scn.name
     res.write(out)
     print_summary(res.summary, f"{scn.name} over zenoh ({connect})")
@@ -141,7 +151,8 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def local_cloud(scenario: str, overrides: dict, key_file: str | None = None):
+def local_cloud(scenario: str, overrides: dict, key_file: str | None = None,
+                realtime: bool = False):
     """A ``neuroedge cloud serve`` child process on a free loopback port; yields the link
     factory of an edge connected to it; the child is ended on exit.
 
@@ -153,6 +164,8 @@ def local_cloud(scenario: str, overrides: dict, key_file: str | None = None):
         Dotted scenario keys (passed to the child as ``--set``).
     key_file : str, optional
         The key file (default: a fresh random key handed over in the environment).
+    realtime : bool
+        Real-time pacing (``--realtime`` of both sides).
 
     Yields
     ------
@@ -171,7 +184,7 @@ def local_cloud(scenario: str, overrides: dict, key_file: str | None = None):
         sets += ["--set", f"{k}={_toml(v)}"]
     cmd = [sys.executable, "-c", "from neuroedge.cli.main import entry; entry()", "cloud",
            "serve", str(scenario),
-           "--listen", ep, "--idle", "30", *sets]
+           "--listen", ep, "--idle", "30", *sets, *(["--realtime"] if realtime else [])]
     if key_file is not None:
         cmd += ["--key-file", str(key_file)]
     child = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -184,7 +197,7 @@ def local_cloud(scenario: str, overrides: dict, key_file: str | None = None):
         old = os.environ.get(KEY_ENV)
         os.environ[KEY_ENV] = env.get(KEY_ENV, old or "")
         try:
-            yield zenoh_link_factory(ep)
+            yield zenoh_link_factory(ep, realtime=realtime)
         finally:
             if old is None:
                 os.environ.pop(KEY_ENV, None)

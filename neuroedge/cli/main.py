@@ -108,6 +108,9 @@ def run_cmd(
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the figures"),
     transport: str = typer.Option("inprocess", "--transport", help="inprocess, or zenoh: "
                                   "the cloud in a child process over loopback (lock-step)"),
+    realtime: bool = typer.Option(False, "--realtime", help="with --transport zenoh: "
+                                  "real-time pacing (one step per dt of wall clock) instead "
+                                  "of lock-step"),
 ) -> None:
     """Run one scenario; print a summary and its verdict; write result.nc, summary.json and
     figures. Exit code 3 when the verdict is ``diverged`` (after writing the results)."""
@@ -134,13 +137,17 @@ def run_cmd(
     out = check_output_dir(out or Path("results") / scn.name)
     if transport not in ("inprocess", "zenoh"):
         raise NeuroedgeError(f"--transport must be inprocess or zenoh, got {transport!r}")
+    if realtime and transport != "zenoh":
+        raise NeuroedgeError("--realtime needs --transport zenoh (in-process runs are "
+                             "lock-step)")
     console.print(f"running {scn.name}: {scn.n_steps} steps of {scn.dt:g} s (Ctrl-C stops it; "
                   f"nothing is written to {out} before it ends)")
     try:
         if transport == "zenoh":
             from neuroedge.cli.link_cmd import local_cloud
 
-            with local_cloud(scenario_file or scenario, overrides) as link_factory:
+            with local_cloud(scenario_file or scenario, overrides,
+                             realtime=realtime) as link_factory:
                 res = run(scn, link=link_factory)
         else:
             res = run(scn)

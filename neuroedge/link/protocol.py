@@ -106,6 +106,8 @@ class EdgeEndpoint(_Endpoint):
         self.lost_periods: list[tuple[int, int]] = []
         self.handshakes = 0
         self.latencies: list[float] = []
+        self.wall_latency = None  # real time: step -> wall time since its cue (the transport)
+        self.wall_latencies: list[float] = []
         # rehearsal
         self.rh_active = False
         self.rh_got: np.ndarray | None = None
@@ -394,6 +396,10 @@ class EdgeEndpoint(_Endpoint):
             self.rehearsal_slot = None
         if msg.kind == Kind.CONTROL:
             self.latencies.append(now - msg.t)
+            if self.wall_latency is not None:
+                w = self.wall_latency(msg.step)
+                if w is not None:
+                    self.wall_latencies.append(w)
             u = msg.payload.copy()
             if msg.step in self.outstanding:
                 self.outstanding.discard(msg.step)
@@ -437,7 +443,17 @@ class EdgeEndpoint(_Endpoint):
             "link_handshakes": self.handshakes,
             "u_latency_p50_s": float(np.percentile(lat, 50)) if lat.size else float("nan"),
             "u_latency_p99_s": float(np.percentile(lat, 99)) if lat.size else float("nan"),
+            **self._wall_summary(),
         }
+
+    def _wall_summary(self) -> dict:
+        if self.wall_latency is None:
+            return {}
+        w = np.asarray(self.wall_latencies)
+        return {"u_wall_latency_p50_s": float(np.percentile(w, 50)) if w.size else None,
+                "u_wall_latency_p99_s": float(np.percentile(w, 99)) if w.size else None,
+                "u_wall_latency_max_s": float(w.max()) if w.size else None,
+                "u_wall_latency_samples": int(w.size)}
 
 
 class CloudEndpoint(_Endpoint):

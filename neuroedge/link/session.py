@@ -326,6 +326,9 @@ class EdgeLink(Link):
         """
         out = self.edge.summary(self.dt)
         out["u_held_steps"] = self.held
+        rt = getattr(self.transport, "realtime_summary", None)
+        if rt is not None:
+            out.update(rt())
         silent = getattr(self.transport, "cloud_silent_steps", None)
         if silent is not None:
             out["cloud_silent_steps"] = silent

@@ -114,10 +114,18 @@ class ZenohTransport(Transport):
         cloud answers again (a restarted cloud).
     session : zenoh.Session, optional
         An open session (default: a new one connected to ``connect``).
+    realtime : bool
+        Real-time pacing: step ``s`` starts at ``epoch + (s - s0) dt`` of the wall clock (the
+        edge waits for it); the edge waits for the cloud's answer to a clock frame at most
+        ``realtime_wait`` of a step, and what arrives later is delivered at its next pump. A
+        step the edge reaches more than one step late has overrun its budget (counted).
+    realtime_wait : float
+        The share of a step the edge waits for the cloud's answer (real time).
     """
 
     def __init__(self, connect: str, faults: LinkFaults, seed: int, dt: float,
-                 edge_id: int = 0, timeout_s: float = 5.0, session=None):
+                 edge_id: int = 0, timeout_s: float = 5.0, session=None,
+                 realtime: bool = False, realtime_wait: float = 0.5):
         self.stats, self.log = LinkStats(), MessageLog()
         self.up, self.down = fault_channels(faults, seed, dt, self.stats, self.log)
         self.session = session or open_session(connect=connect)
@@ -126,9 +134,21 @@ class ZenohTransport(Transport):
         self.sub = self.session.declare_subscriber(down_key)
         self.timeout_s = float(timeout_s)
         self.cloud_next = 0
+        self._late: list[bytes] = []
         self.cloud_silent_steps = 0  # steps the cloud did not answer (gone or restarting)
         self.cloud_gone = False
         self.gone_wait_s = 0.02
+        self.dt = float(dt)
+        self.realtime = bool(realtime)
+        self.realtime_wait = float(realtime_wait)
+        self.rt_epoch: float | None = None  # wall time (monotonic) at which step rt_step0 starts
+        self.rt_step0 = 0
+        self.rt_last = None  # the last step pumped
+        self.rt_steps = 0  # steps paced
+        self.rt_overruns = 0  # steps reached more than one step after their start
+        self.rt_overrun_max_s = 0.0
+        self.rt_unanswered = 0  # clock frames the cloud had not answered within the wait
+        self.rt_sent: dict[int, float] = {}  # step -> wall time its first clock frame left
         self._wait_for_cloud(patience=max(2 * self.timeout_s, 1.0))
 
     def _wait_for_cloud(self, patience: float = 10.0) -> None:
@@ -137,16 +157,23 @@ class ZenohTransport(Transport):
         while time.monotonic() < t_end:
             self.pub.put(b"T" + _STEP.pack(-(1 << 62)))
             if self._until_done(-(1 << 62), 0.2) is not None:
+                self._answered_at = time.monotonic()
                 return
         raise NeuroedgeError("no cloud answered on the zenoh link (is `neuroedge cloud serve` "
                              "running on that endpoint?)")
 
-    def _until_done(self, step: int, timeout: float):
+    def _until_done(self, step: int, timeout: float, partial: bool = False):
+        """The cloud's datagrams until its answer to the clock frame of ``step``; None if it
+        does not come within ``timeout``. ``partial`` (real time): the datagrams that came are
+        kept in ``self._late`` for the caller; those still on the way are read at the next
+        call."""
         out = []
         t_end = time.monotonic() + timeout
         while True:
             left = t_end - time.monotonic()
             if left <= 0:
+                if partial:
+                    self._late = out
                 return None
             s = self.sub.try_recv()
             if s is None:
@@ -184,20 +211,32 @@ class ZenohTransport(Transport):
         tuple
             Datagrams for the edge, and the number sent to the cloud.
         """
+        wait = self.gone_wait_s if self.cloud_gone else self.timeout_s
+        if self.realtime:
+            wait = min(wait, self._pace(step))
         n_up = 0
         for d in self.up.due(step):
             self.pub.put(b"D" + d)
             n_up += 1
+        self.rt_sent.setdefault(step, time.monotonic())
         self.pub.put(b"T" + _STEP.pack(step))
         # a cloud that did not answer is waited for briefly until it answers again
-        got = self._until_done(step, self.gone_wait_s if self.cloud_gone else self.timeout_s)
-        if got is None:
+        got = self._until_done(step, wait, partial=self.realtime)
+        if got is None and self.realtime and (
+                time.monotonic() - self._answered_at <= self.timeout_s):
+            # not answered within this step's wait: what came is delivered now, the rest at
+            # the next pump (real time never waits for a slow cloud)
+            self.rt_unanswered += 1
+            got, self._late = self._late, []
+            self.cloud_next = step + 1
+        elif got is None:
             self.cloud_silent_steps += 1
             self.cloud_gone = True
             self.cloud_next = step + 1
-            got = []
+            got, self._late = self._late, []
         else:
             self.cloud_gone = False
+            self._answered_at = time.monotonic()
         for d in got:
             if len(d) >= _HEADER.size:
                 kind, seq = d[3], struct.unpack_from("<I", d, 10)[0]
@@ -205,6 +244,55 @@ class ZenohTransport(Transport):
                 kind, seq = 0, 0
             self.down.offer(d, step, kind, seq)
         return self.down.due(step), n_up
+
+    def _pace(self, step: int) -> float:
+        """Real time: wait for the start of ``step``; count an overrun if it is more than a
+        step past; the time left to wait for the cloud's answer (s)."""
+        now = time.monotonic()
+        if self.rt_epoch is None:
+            self.rt_epoch, self.rt_step0 = now, step
+        start = self.rt_epoch + (step - self.rt_step0) * self.dt
+        if step != self.rt_last:
+            self.rt_last = step
+            self.rt_steps += 1
+            late = now - start
+            if late > self.dt:
+                self.rt_overruns += 1
+                self.rt_overrun_max_s = max(self.rt_overrun_max_s, late)
+        if now < start:
+            time.sleep(start - now)
+        return max(start + self.realtime_wait * self.dt - time.monotonic(), 0.0)
+
+    def wall_latency(self, step: int) -> float | None:
+        """Real time: the wall time since the first clock frame of ``step`` left (the
+        cloud's cue for the u of that step), None in lock-step.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        float or None
+        """
+        if not self.realtime:
+            return None
+        t = self.rt_sent.get(step)
+        return None if t is None else time.monotonic() - t
+
+    def realtime_summary(self) -> dict:
+        """Real time: pacing counters for ``summary.json`` (empty in lock-step).
+
+        Returns
+        -------
+        dict
+        """
+        if not self.realtime:
+            return {}
+        return {"realtime": True, "realtime_steps": self.rt_steps,
+                "realtime_overruns": self.rt_overruns,
+                "realtime_overrun_max_s": self.rt_overrun_max_s,
+                "realtime_unanswered_steps": self.rt_unanswered}
 
     def next_event(self, step):
         """The next step at which the cloud or the wire has something.
@@ -233,7 +321,7 @@ class ZenohTransport(Transport):
 
 
 def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: float = 60.0,
-          log=None) -> int:
+          log=None, realtime: bool = False) -> int:
     """Serve one edge over zenoh until it says goodbye (``B``) or is silent ``idle_s``.
 
     Parameters
@@ -246,6 +334,10 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
     session : zenoh.Session, optional
     idle_s : float
     log : callable, optional
+    realtime : bool
+        The edge paces in real time: the cloud (clocked by the edge's frames in both modes)
+        also records the wall-clock interval between clock frames and its own time per frame,
+        and logs their median and 99th percentile at the end.
 
     Returns
     -------
@@ -260,6 +352,8 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
     cloud = endpoint_cloud(lambda data, step, kind, seq: pub.put(b"D" + data))
     step, answered = 0, 0
     pending: list[bytes] = []
+    arrivals: list[float] = []  # real time: wall time of each clock frame
+    work: list[float] = []  # real time: the cloud's time per clock frame
     last = time.monotonic()
     try:
         while True:
@@ -287,6 +381,9 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
                     nxt = 0
                 pub.put(b"E" + _DONE.pack(t, nxt))
                 answered += 1
+                if realtime and t > -(1 << 61):
+                    arrivals.append(last)
+                    work.append(time.monotonic() - last)
             elif tag == b"B":
                 break
     finally:
@@ -294,6 +391,13 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
             session.close()
     if log:
         log(f"served {answered} clock frames")
+        if realtime and len(arrivals) > 1:
+            import numpy as np
+
+            gap, w = np.diff(arrivals) * 1e3, np.asarray(work) * 1e3
+            log(f"real time: a clock frame every {np.median(gap):.2f} ms (median; p99 "
+                f"{np.percentile(gap, 99):.2f} ms, steps the edge skipped included); the "
+                f"cloud's time per frame {np.median(w):.3f} ms (p99 {np.percentile(w, 99):.3f})")
     return answered
 
 

@@ -330,7 +330,8 @@ def cloud_endpoint(scn: Scenario, key: bytes | None = None):
     return make
 
 
-def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float = 5.0):
+def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float = 5.0,
+                       realtime: bool = False):
     """``link(cloud, faults, seed)`` for :func:`neuroedge.run`: the edge's protocol over the
     zenoh transport to a cloud at ``connect``.
 
@@ -342,6 +343,9 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
         The edge's key (default: the scenario's ``link.key_file`` or the environment).
     timeout_s : float
         Wait for the cloud's answer to a clock frame before taking the step as silent.
+    realtime : bool
+        Real-time pacing (one step per ``dt`` of wall clock) instead of lock-step; the edge
+        then records the wall-clock delivery latency of u and its overruns.
 
     Returns
     -------
@@ -357,8 +361,11 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
         if k is None:
             raise NeuroedgeError("the edge needs its key: --key-file FILE or the environment "
                                  "variable NEUROEDGE_LINK_KEY")
-        tr = ZenohTransport(connect, faults, seed, cloud.dt, setup.params.edge_id, timeout_s)
+        tr = ZenohTransport(connect, faults, seed, cloud.dt, setup.params.edge_id, timeout_s,
+                            realtime=realtime)
         edge = EdgeEndpoint(k, setup.dims, setup.params, cloud.dt, tr.send_up)
+        if realtime:
+            edge.wall_latency = tr.wall_latency
         return EdgeLink(tr, edge, faults.latency_steps)
 
     return make
