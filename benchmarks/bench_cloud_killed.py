@@ -16,26 +16,17 @@ import argparse
 import os
 import secrets
 import subprocess
-import sys
 import threading
 import time
 
 import neuroedge as ne
-from neuroedge.cli.link_cmd import free_port
+from neuroedge.cli.link_cmd import free_port, start_cloud_process
 from neuroedge.config.scenario import load_scenario
 from neuroedge.sim.link_setup import zenoh_link_factory
 
 
 def start_cloud(scenario: str, ep: str, env: dict) -> subprocess.Popen:
-    cmd = [sys.executable, "-c", "from neuroedge.cli.main import entry; entry()", "cloud",
-           "serve", scenario, "--listen", ep, "--idle", "60"]
-    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True)
-    line = p.stdout.readline()
-    if "serving" not in line:
-        p.kill()
-        raise SystemExit(f"cloud did not start: {line}")
-    return p
+    return start_cloud_process(scenario, ep, env=env, idle=60.0)
 
 
 def main() -> None:
@@ -67,16 +58,9 @@ def main() -> None:
             threading.Thread(target=restart, daemon=True).start()
         return []
 
-    make = zenoh_link_factory(ep)
-
-    def factory(cloud, faults, seed):
-        lk = make(cloud, faults, seed)
-        lk.tap = tap
-        return lk
-
     t0 = time.perf_counter()
     try:
-        res = ne.run(scn, link=factory)
+        res = ne.run(scn, link=zenoh_link_factory(ep, tap=tap))
     finally:
         for c in clouds:
             if c.poll() is None:

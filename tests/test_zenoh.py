@@ -14,7 +14,7 @@ import pytest
 
 import neuroedge as ne
 from neuroedge import NeuroedgeError
-from neuroedge.cli.link_cmd import free_port
+from neuroedge.cli.link_cmd import free_port, start_cloud_process
 from neuroedge.cli.main import main
 from neuroedge.config.scenario import load_scenario
 from neuroedge.link.zenoh_transport import check_endpoint, open_session, serve
@@ -106,16 +106,9 @@ def children():
             p.wait(timeout=10)
 
 
-def _start_cloud(scenario, ep, sets, procs):
-    import subprocess
-    import sys
-
-    p = subprocess.Popen([sys.executable, "-c", "from neuroedge.cli.main import entry; entry()",
-                          "cloud", "serve", scenario, "--listen", ep, "--idle", "30", *sets],
-                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    procs.append(p)
-    assert "serving" in p.stdout.readline()
-    return p
+def _start_cloud(scenario, ep, overrides, procs):
+    procs.append(start_cloud_process(scenario, ep, overrides))
+    return procs[-1]
 
 
 def test_the_cloud_killed_and_restarted_the_edge_resynchronises(key_env, children):
@@ -123,10 +116,9 @@ def test_the_cloud_killed_and_restarted_the_edge_resynchronises(key_env, childre
 
     ov = {"simulation.duration": 8.0, "link.schedule": "teach:6.0",
           "network.k_anneal": [3.0, 6.0]}
-    sets = [a for k, v in ov.items() for a in ("--set", f"{k}={json.dumps(v)}")]
     scn = load_scenario("linear-autonomy", ov)
     ep = f"tcp/127.0.0.1:{free_port()}"
-    _start_cloud("linear-autonomy", ep, sets, children)
+    _start_cloud("linear-autonomy", ep, ov, children)
     state = {}
 
     def tap(step, got):
@@ -134,18 +126,11 @@ def test_the_cloud_killed_and_restarted_the_edge_resynchronises(key_env, childre
             children[0].kill()  # SIGKILL
             children[0].wait()
             state["killed"] = step
-            _start_cloud("linear-autonomy", ep, sets, children)  # up again within seconds
+            _start_cloud("linear-autonomy", ep, ov, children)  # up again within seconds
         return []
 
-    make = zenoh_link_factory(ep)
-
-    def factory(cloud, faults, seed):
-        lk = make(cloud, faults, seed)
-        lk.tap = tap
-        return lk
-
     t0 = time.perf_counter()
-    res = ne.run(scn, link=factory)
+    res = ne.run(scn, link=zenoh_link_factory(ep, tap=tap))
     assert time.perf_counter() - t0 < 120
     s = res.summary
     assert state["killed"] == 100
@@ -188,7 +173,6 @@ def test_realtime_pacing_latency_and_overruns(key_env):
     scn = load_scenario("linear-autonomy", ov)
     ep = f"tcp/127.0.0.1:{free_port()}"
     th = _cloud_thread(scn, ep)
-    make = zenoh_link_factory(ep, realtime=True)
     held = {}
 
     def tap(step, got):
@@ -197,13 +181,8 @@ def test_realtime_pacing_latency_and_overruns(key_env):
             time.sleep(0.05)  # the edge's step overruns its 10 ms budget
         return []
 
-    def factory(cloud, faults, seed):
-        lk = make(cloud, faults, seed)
-        lk.tap = tap
-        return lk
-
     t0 = time.perf_counter()
-    res = ne.run(scn, link=factory)
+    res = ne.run(scn, link=zenoh_link_factory(ep, realtime=True, tap=tap))
     wall = time.perf_counter() - t0
     th.join(10)
     assert not th.is_alive()

@@ -179,21 +179,10 @@ def local_cloud(scenario: str, overrides: dict, key_file: str | None = None,
     env = dict(os.environ)
     if key_file is None and env.get(KEY_ENV) is None:
         env[KEY_ENV] = secrets.token_hex(32)
-    sets = []
-    for k, v in overrides.items():
-        sets += ["--set", f"{k}={_toml(v)}"]
-    cmd = [sys.executable, "-c", "from neuroedge.cli.main import entry; entry()", "cloud",
-           "serve", str(scenario),
-           "--listen", ep, "--idle", "30", *sets, *(["--realtime"] if realtime else [])]
-    if key_file is not None:
-        cmd += ["--key-file", str(key_file)]
-    child = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                             text=True)
+    extra = ["--key-file", str(key_file)] if key_file is not None else []
+    child = start_cloud_process(scenario, ep, overrides, env=env, idle=30.0,
+                                extra=[*extra, *(["--realtime"] if realtime else [])])
     try:
-        line = child.stdout.readline()
-        if "serving" not in line:
-            rest = child.stdout.read() if child.poll() is not None else ""
-            raise_error(f"the cloud process did not start: {(line + rest).strip()}")
         old = os.environ.get(KEY_ENV)
         os.environ[KEY_ENV] = env.get(KEY_ENV, old or "")
         try:
@@ -209,6 +198,48 @@ def local_cloud(scenario: str, overrides: dict, key_file: str | None = None,
         if child.poll() is None:
             child.kill()
             child.wait(timeout=5)
+
+
+def start_cloud_process(scenario: str, ep: str, overrides: dict | None = None, env=None,
+                        idle: float = 30.0, extra=()) -> subprocess.Popen:
+    """Start ``neuroedge cloud serve SCENARIO --listen EP`` as a child process and wait for
+    its "serving" line; a one-line error (the child ended) if it does not come.
+
+    Parameters
+    ----------
+    scenario : str
+    ep : str
+        The endpoint to listen on.
+    overrides : dict, optional
+        Dotted scenario keys (``--set``).
+    env : dict, optional
+        The child's environment (default: this one).
+    idle : float
+        ``--idle`` (s).
+    extra : sequence of str
+        More arguments (``--key-file F``, ``--realtime``).
+
+    Returns
+    -------
+    subprocess.Popen
+        The child (its stdout a text pipe); the caller ends it.
+    """
+    sets = []
+    for k, v in (overrides or {}).items():
+        sets += ["--set", f"{k}={_toml(v)}"]
+    cmd = [sys.executable, "-c", "from neuroedge.cli.main import entry; entry()", "cloud",
+           "serve", str(scenario), "--listen", ep, "--idle", f"{idle:g}", *sets, *extra]
+    child = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             text=True)
+    line = child.stdout.readline()
+    if "serving" not in line:
+        rest = ""
+        if child.poll() is None:
+            child.kill()
+        child.wait(timeout=5)
+        rest = child.stdout.read()
+        raise_error(f"the cloud process did not start: {(line + rest).strip()}")
+    return child
 
 
 def raise_error(msg: str):

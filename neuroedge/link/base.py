@@ -9,6 +9,29 @@ import numpy as np
 from neuroedge.link.messages import LinkStats, MessageLog
 
 
+def inherit_docs(cls):
+    """Class decorator: a method without a docstring of its own takes the one of the method
+    it overrides (the first base class in the MRO that documents it).
+
+    Parameters
+    ----------
+    cls : type
+
+    Returns
+    -------
+    type
+        ``cls``, changed in place.
+    """
+    for name, fn in vars(cls).items():
+        if callable(fn) and not name.startswith("_") and fn.__doc__ is None:
+            for base in cls.__mro__[1:]:
+                doc = getattr(getattr(base, name, None), "__doc__", None)
+                if doc:
+                    fn.__doc__ = doc
+                    break
+    return cls
+
+
 class Link(ABC):
     """Edge-side view of the cloud link.
 

@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 
-from neuroedge.link.base import Link
+from neuroedge.link.base import Link, inherit_docs
 from neuroedge.link.protocol import EdgeEndpoint
 from neuroedge.link.transport import Transport
 
 
+@inherit_docs
 class EdgeLink(Link):
     """A :class:`Link` that speaks the protocol (:class:`EdgeEndpoint`) over ``transport``.
 
@@ -40,12 +41,6 @@ class EdgeLink(Link):
 
     # -- the clock ---------------------------------------------------------------------------
     def open(self, step: int) -> None:
-        """Open the session at ``step`` (before the manoeuvre: a negative step).
-
-        Parameters
-        ----------
-        step : int
-        """
         if self.now is None:
             self.now = int(step)
             self.edge.open(self.now)
@@ -88,50 +83,16 @@ class EdgeLink(Link):
 
     # -- Link --------------------------------------------------------------------------------
     def subscribe(self, step, t):
-        """Ask the cloud to stream ``u`` every step (teaching on); acknowledged, retried.
-
-        Parameters
-        ----------
-        step : int
-        t : float
-            Time of ``step`` (s).
-        """
         self._advance(step)
         self.edge.set_stream(True, step)
         self._pump(step)
 
     def unsubscribe(self, step, t):
-        """Stop the stream (teaching off); acknowledged, retried.
-
-        Parameters
-        ----------
-        step : int
-        t : float
-            Time of ``step`` (s).
-        """
         self._advance(step)
         self.edge.set_stream(False, step)
         self._pump(step)
 
     def request(self, step, t, state=None, arrival_t=None):
-        """A threshold check: ask for ``u`` at ``step``.
-
-        Parameters
-        ----------
-        step : int
-            The step the check is for (the request leaves then).
-        t : float
-            Its time (s).
-        state : ndarray, optional
-            The measured state, sent along in measured mode.
-        arrival_t : float, optional
-            When the reply is due (s; default ``t``): the check waits until then.
-
-        Returns
-        -------
-        ndarray or None
-            The reply's ``u``, or None if the request or the reply was lost.
-        """
         step = max(int(step), self.now if self.now is not None else step)
         self._advance(step)
         self.edge.replies.pop(step, None)
@@ -145,24 +106,6 @@ class EdgeLink(Link):
         return self.edge.replies.pop(step, None)
 
     def stream(self, n0, n1, t0, dt):
-        """The streamed ``u`` of steps ``n0 .. n1 - 1`` (the cloud's model mode).
-
-        Parameters
-        ----------
-        n0, n1 : int
-            Control steps.
-        t0 : float
-            Time of ``n0`` (s).
-        dt : float
-            Control period (s).
-
-        Returns
-        -------
-        u : ndarray (n1 - n0, m)
-        delivered : ndarray (n1 - n0,) uint8
-            1 where a u arrived, 2 where the edge holds the last one (at most ``link.hold_s`` old)
-            over a gap, 0 where it has none.
-        """
         u = np.zeros((n1 - n0, self.n_inputs))
         ok = np.zeros(n1 - n0, dtype=np.uint8)
         controls = self.edge.controls
@@ -180,20 +123,6 @@ class EdgeLink(Link):
         return u, ok
 
     def exchange(self, step, t, state):
-        """Send the measured state up and receive the ``u`` computed from it (measured mode).
-
-        Parameters
-        ----------
-        step : int
-        t : float
-            Time of ``step`` (s).
-        state : ndarray (nx,)
-
-        Returns
-        -------
-        ndarray or None
-            ``u``, or None if nothing arrived.
-        """
         self._advance(step)
         self.edge.send_state(step, state)
         self._pump(step)
@@ -252,16 +181,6 @@ class EdgeLink(Link):
         return None if ans is None else ans == 1.0
 
     def discard(self, n0, n1, dt):
-        """Steps [n0, n1) untaught: nothing to ask; what the cloud still sends is counted as the
-        clock runs through them.
-
-        Parameters
-        ----------
-        n0, n1 : int
-            Control steps.
-        dt : float
-            Control period (s).
-        """
         self._until = n1 if self._until is None else max(self._until, n1)
 
     def rehearsal_samples(self, t, x, u):
@@ -271,15 +190,12 @@ class EdgeLink(Link):
 
         Parameters
         ----------
-        t : ndarray (k,)
-            Sample times (s).
-        x : ndarray (k, nx)
-        u : ndarray (k, m)
+        t, x, u : ndarray
+            Times (k,), states (k, nx) and inputs (k, m) of the samples.
 
         Returns
         -------
         ndarray (k,) of bool
-            Which arrived.
         """
         from neuroedge.link.wire import Kind, message_bytes
 
@@ -292,20 +208,6 @@ class EdgeLink(Link):
         return ok
 
     def rehearsal(self, start_step: int, end_step: int):
-        """Download the cloud's rehearsal table between ``start_step`` and ``end_step`` (< 0).
-
-        Parameters
-        ----------
-        start_step, end_step : int
-            The download's window on the run's clock.
-
-        Returns
-        -------
-        table : ndarray (E, S, nx + m)
-            The samples received (state, u).
-        got : ndarray (E, S) of bool
-            Which arrived.
-        """
         self.open(start_step)
         self._advance(start_step)
         self.edge.rehearsal_start(start_step)
@@ -318,12 +220,6 @@ class EdgeLink(Link):
         return self.edge.rh_data, self.edge.rh_got.copy()
 
     def summary(self) -> dict:
-        """The link's counters for ``summary.json`` (rejections, retries, link lost, latency).
-
-        Returns
-        -------
-        dict
-        """
         out = self.edge.summary(self.dt)
         out["u_held_steps"] = self.held
         rt = getattr(self.transport, "realtime_summary", None)
@@ -339,7 +235,6 @@ class EdgeLink(Link):
         return out
 
     def close(self):
-        """Release the transport (the clock first runs through any discarded steps)."""
         if self.now is not None and self._until is not None and self._until > self.now:
             self._advance(self._until)
         self.transport.close()

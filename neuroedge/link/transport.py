@@ -14,6 +14,7 @@ from collections import deque
 
 import numpy as np
 
+from neuroedge.link.base import inherit_docs
 from neuroedge.link.faults import LinkFaults
 from neuroedge.link.messages import LinkStats, MessageLog
 
@@ -198,6 +199,7 @@ def fault_channels(faults: LinkFaults, seed: int, dt: float, stats: LinkStats,
     return up, down
 
 
+@inherit_docs
 class InProcessTransport(Transport):
     """Cloud endpoint in the same process: datagrams cross through the fault channels.
 
@@ -216,32 +218,9 @@ class InProcessTransport(Transport):
         self.cloud = make_cloud(self.down.offer)
 
     def send_up(self, data, step, kind, seq):
-        """Send a datagram to the in-process cloud through the up channel.
-
-        Parameters
-        ----------
-        data : bytes
-        step : int
-        kind, seq : int
-            Its kind and sequence number (for the log).
-        """
         self.up.offer(data, step, kind, seq)
 
     def pump(self, step):
-        """Deliver what is due at ``step`` to the cloud, run its timers, and collect what is due
-        for the edge.
-
-        Parameters
-        ----------
-        step : int
-
-        Returns
-        -------
-        got : list of bytes
-            The datagrams for the edge.
-        n_up : int
-            The number of datagrams delivered to the cloud.
-        """
         n_up = 0
         for d in self.up.due(step):
             self.cloud.receive(d, step)
@@ -250,16 +229,6 @@ class InProcessTransport(Transport):
         return self.down.due(step), n_up
 
     def next_event(self, step):
-        """The next step at which the cloud or either channel has something.
-
-        Parameters
-        ----------
-        step : int
-
-        Returns
-        -------
-        int
-        """
         nxt = self.cloud.next_event(step)
         for ch in (self.up, self.down):
             a = ch.next_arrival()

@@ -425,16 +425,12 @@ class Codec:
 
         Parameters
         ----------
-        data : bytes
-        now : float
-            The receiver's clock (s).
-        session : int or None
-            The session the receiver is in (None: accept any).
+        data, now, session
+            As for :meth:`open`.
 
         Returns
         -------
         Message or None
-            None if rejected (counted by reason) or of another session (counted apart).
         """
         n_data = len(data) if isinstance(data, bytes | bytearray | memoryview) else -1
         if n_data < OVERHEAD_BYTES or n_data > _MAX_BYTES:

@@ -331,7 +331,7 @@ def cloud_endpoint(scn: Scenario, key: bytes | None = None):
 
 
 def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float = 5.0,
-                       realtime: bool = False):
+                       realtime: bool = False, tap=None):
     """``link(cloud, faults, seed)`` for :func:`neuroedge.run`: the edge's protocol over the
     zenoh transport to a cloud at ``connect``.
 
@@ -346,6 +346,9 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
     realtime : bool
         Real-time pacing (one step per ``dt`` of wall clock) instead of lock-step; the edge
         then records the wall-clock delivery latency of u and its overruns.
+    tap : callable, optional
+        ``tap(step, datagrams) -> extra datagrams``, called on what the edge receives
+        (tests and benchmarks: an attacker, or a hook that kills the cloud).
 
     Returns
     -------
@@ -366,6 +369,8 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
         edge = EdgeEndpoint(k, setup.dims, setup.params, cloud.dt, tr.send_up)
         if realtime:
             edge.wall_latency = tr.wall_latency
-        return EdgeLink(tr, edge, faults.latency_steps)
+        lk = EdgeLink(tr, edge, faults.latency_steps)
+        lk.tap = tap
+        return lk
 
     return make
