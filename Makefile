@@ -52,6 +52,7 @@ bench: $(STAMP) brian2-env
 	$(BIN)/python benchmarks/bench_peers.py
 	$(BIN)/python benchmarks/bench_cloud_killed.py rendezvous-autonomy
 	$(BIN)/python benchmarks/bench_16_edges.py
+	$(BIN)/python benchmarks/bench_link_cost.py
 	$(BIN)/python benchmarks/bench_shield.py
 
 # the API reference (mkdocs-material + mkdocstrings), strict: a warning is an error

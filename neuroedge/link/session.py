@@ -73,9 +73,12 @@ class EdgeLink(Link):
         while self.now < step:
             if self._pumped != self.now:  # a step already pumped has nothing left to do
                 self._pump(self.now)
+            if self.tap is not None or step == self.now + 1:
+                self.now += 1  # the next step is the one asked for: no event to look up
+                continue
             nxt = min(self.edge.next_event(self.now + 1),
                       self.transport.next_event(self.now + 1))
-            self.now = min(max(nxt, self.now + 1), step) if self.tap is None else self.now + 1
+            self.now = min(max(nxt, self.now + 1), step)
 
     def _at(self, step: int) -> None:
         self._advance(step)
