@@ -121,3 +121,16 @@ def test_autonomy_rejects_bad_input(capsys):
 
 def test_rehearsal_message_kind_is_down():
     assert Kind.REHEARSAL not in ne.link.messages.UP_KINDS
+
+
+def test_table_worst_clearance_is_the_minimum_and_entered_seeds_are_counted():
+    from neuroedge.studies.autonomy import table
+
+    recs = [{"controller": "c", "design": "d", "seed": i, "min_obstacle_clearance_plant": v,
+             "keepout_entered_plant": v < 0, "final_position_error_m": e}
+            for i, (v, e) in enumerate([(0.5, 0.2), (-1.0, 0.9), (2.0, 0.1)])]
+    (row,) = table(recs)
+    assert row["min_obstacle_clearance_plant_worst"] == -1.0
+    assert row["min_obstacle_clearance_plant_median"] == 0.5
+    assert row["final_position_error_m_worst"] == 0.9
+    assert row["keepout_entered_seeds"] == 1 and row["seeds"] == 3

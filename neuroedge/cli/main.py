@@ -251,8 +251,9 @@ def autonomy_cmd(
             ("final_position_error_m", "final pos err (m)", "{:.3g}"),
             ("min_obstacle_distance_plant", "min obst dist (m)", "{:.3g}"),
             ("min_obstacle_clearance_plant", "min clearance (m)", "{:.3g}"),
-            ("keepout_entered_plant", "entered (any seed)", "{:.0f}"),
+            ("keepout_entered_plant", "seeds entered", "{:.0f}"),
             ("shield_interventions", "shield steps", "{:.0f}"),
+            ("shield_energy_pJ", "shield pJ", "{:.2g}"),
             ("spikes", "spikes", "{:.0f}"), ("messages_down", "msgs down", "{:.0f}"),
             ("link_duty_cycle", "duty", "{:.0%}")]
     table.add_column("controller")
@@ -263,6 +264,9 @@ def autonomy_cmd(
         cells = []
         for key, _, fmt in cols:
             a, b = r[f"{key}_median"], r[f"{key}_worst"]
+            if key == "keepout_entered_plant" and a == a:  # a count, not median / worst
+                cells.append(f"{r['keepout_entered_seeds']} of {r['seeds']}")
+                continue
             cells.append("-" if a != a else f"{fmt.format(a)} / {fmt.format(b)}")
         table.add_row(r["controller"], r["design"], *cells)
     console.print(table)

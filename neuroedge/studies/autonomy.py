@@ -196,7 +196,8 @@ def table(records: list[dict]) -> list[dict]:
     """Median and worst over seeds per controller and design (``{key}_median``,
     ``{key}_worst``): the worst is the minimum over seeds for a closest approach
     (``min_obstacle_distance_plant``, ``min_obstacle_clearance_plant``), the maximum for every
-    other key (errors, deviations, counts; ``keepout_entered_plant``: 1 if any seed entered).
+    other key (errors, deviations, counts; ``keepout_entered_plant``: 1 if any seed entered),
+    and ``keepout_entered_seeds``, how many seeds entered.
 
     Parameters
     ----------
@@ -212,7 +213,9 @@ def table(records: list[dict]) -> list[dict]:
         groups.setdefault((r["controller"], r["design"]), []).append(r)
     rows = []
     for (c, d), rs in groups.items():
-        row = {"controller": c, "design": d, "seeds": sum(r.get("seed") is not None for r in rs)}
+        row = {"controller": c, "design": d, "seeds": sum(r.get("seed") is not None for r in rs),
+               "keepout_entered_seeds": sum(r.get("keepout_entered_plant") is True
+                                            or r.get("keepout_entered_plant") == 1 for r in rs)}
         for k in KEYS[3:]:
             v = np.array([r.get(k, np.nan) for r in rs], dtype=float)
             row[f"{k}_median"] = float(np.nanmedian(v)) if np.isfinite(v).any() else float("nan")
