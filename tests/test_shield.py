@@ -241,3 +241,19 @@ def test_keepout_rows_verdicts():
                  "d": "target-missed (link down > half)"}
     assert link_up_fraction({"link.loss": 0.5, "link.outages": [[10.0, 70.0]]}, 360.0) == \
         pytest.approx(0.5 * 300 / 360)
+
+
+def test_cloud_killed_in_process_loses_its_session_and_the_edge_reopens():
+    from neuroedge.studies.keepout import cloud_killed_link
+
+    ov = {"link.schedule": "teach:8.0", "network.seed": 1}
+    plain = ne.run("linear-autonomy", overrides=ov).summary
+    killed = ne.run("linear-autonomy", overrides=ov, link=cloud_killed_link(1.0, 5.0)).summary
+    assert plain["link_lost_events"] == 0 and plain["link_handshakes"] == 1
+    # silent from 1 s: declared lost after the 3 s timeout, re-opened with the new cloud
+    assert killed["link_lost_events"] == 1 and killed["link_handshakes"] == 2
+    (t0, t1), = killed["link_lost_periods"]
+    assert 0.9 <= t0 <= 1.0 + 1e-9 and 5.0 <= t1 < 5.5
+    assert killed["messages_up"] > plain["messages_up"]  # HELLO retries into the void
+    with pytest.raises(NeuroedgeError, match="come back"):
+        cloud_killed_link(5.0, 1.0)

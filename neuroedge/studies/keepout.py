@@ -1,8 +1,11 @@
 """Faults and safety together: the link's faults on the obstacle scenarios, the edge shield on.
 
-Each row is one fault setting (random loss, latency, an outage window) on one obstacle scenario
-over several seeds, run through :func:`neuroedge.run` with ``--set``-style overrides
-(``link.loss``, ``link.latency_steps``, ``link.outages``, ``shield.enabled``). A row reports
+Each row is one fault setting (random loss, latency, an outage window, the cloud killed and
+restarted) on one obstacle scenario over several seeds, run through :func:`neuroedge.run` with
+``--set``-style overrides (``link.loss``, ``link.latency_steps``, ``link.outages``,
+``shield.enabled``; the cloud's CBF-QP in closed form, ``controller.solver = "closed-form"``,
+the same QP as OSQP's to its 1e-9 tolerance) or, for the killed cloud, the link of
+:func:`cloud_killed_link` (an in-process cloud restart, :class:`CloudKilled`). A row reports
 ``keepout_entered_plant`` (any seed), ``min_obstacle_clearance_plant`` (minimum over seeds:
 distance to the centre minus the radius, negative = entered), the final position error (median
 and worst) and a verdict:
@@ -29,9 +32,16 @@ from neuroedge.config.scenario import load_scenario
 from neuroedge.control.sensor import ObstacleSensor, SensorParams
 from neuroedge.control.shield import EdgeShield, ShieldParams
 from neuroedge.energy import EnergyModel
+from neuroedge.errors import NeuroedgeError
+from neuroedge.link import InProcessLink
+from neuroedge.link.protocol import CloudEndpoint
+from neuroedge.link.transport import Transport
 from neuroedge.sim.assembly import build_controller, build_obstacles, build_plant
 from neuroedge.sim.runner import run
 from neuroedge.studies.frontpage import Section, register
+
+CLOUD_KILLED = "cloud_killed"
+"""Fault key of the grid (not a scenario key): ``(t_kill, t_back)`` s, see :class:`CloudKilled`."""
 
 FAULTS = (
     ("none", {}),
@@ -42,6 +52,7 @@ FAULTS = (
     ("latency 50", {"link.latency_steps": 50}),
     ("outage [20,40]", {"link.outages": [[20.0, 40.0]]}),
     ("outage [10,70]", {"link.outages": [[10.0, 70.0]]}),
+    ("cloud killed [25,30]", {CLOUD_KILLED: (25.0, 30.0)}),
 )
 """The fault settings of the grid: one factor at a time (label, overrides)."""
 
@@ -49,7 +60,99 @@ SCENARIOS = ("rendezvous-static", "rendezvous-moving")
 KEYS = ("verdict", "keepout_entered_plant", "min_obstacle_clearance_plant",
         "min_obstacle_distance_plant", "keepout_radius", "final_position_error_m",
         "link_duty_cycle", "shield_interventions", "shield_energy_pJ", "energy_pJ",
-        "messages_lost", "wall_s")
+        "messages_lost", "link_lost_events", "link_lost_periods", "link_handshakes", "wall_s")
+
+
+class CloudKilled(Transport):
+    """The in-process cloud killed at ``t_kill`` and a new one started at ``t_back``.
+
+    Wraps the :class:`~neuroedge.link.transport.InProcessTransport` of an
+    :class:`~neuroedge.link.InProcessLink`. From ``t_kill`` the cloud's endpoint is gone:
+    datagrams sent up are lost on arrival and nothing is sent down (datagrams already in
+    flight still arrive). At ``t_back`` a fresh :class:`~neuroedge.link.protocol.CloudEndpoint`
+    takes over, as a restarted ``neuroedge cloud serve`` would: the same key and the same
+    scenario (so the same :class:`~neuroedge.link.cloud.CloudService`: model, reference,
+    rehearsal table), and none of the old session state (a new session id, empty replay
+    window, no stream, no queue). The edge's own protocol state machine has to notice the
+    silence, declare the link lost and open a new session, as over zenoh
+    (``benchmarks/bench_cloud_killed.py``), without the wall-clock waits.
+
+    Parameters
+    ----------
+    inner : InProcessTransport
+    t_kill, t_back : float
+        Times (s) of the kill and of the restart, ``t_back >= t_kill``.
+    dt : float
+        Control period (s).
+    session : int
+        Session id of the restarted cloud.
+    """
+
+    def __init__(self, inner, t_kill: float, t_back: float, dt: float, session: int):
+        self.inner = inner
+        self.stats, self.log, self.up, self.down = inner.stats, inner.log, inner.up, inner.down
+        self.kill_step = int(np.ceil(t_kill / dt - 1e-9))
+        self.back_step = int(np.ceil(t_back / dt - 1e-9))
+        self.session = int(session) or 1
+        self.state = "up"  # up -> dead -> restarted
+
+    def send_up(self, data, step, kind, seq):
+        self.inner.send_up(data, step, kind, seq)
+
+    def pump(self, step):
+        if self.state == "up" and step >= self.kill_step:
+            self.state = "dead"
+        if self.state == "dead" and step >= self.back_step:
+            old = self.inner.cloud
+            self.inner.cloud = CloudEndpoint(
+                old.codec.key, old.dims, old.params, old.dt, old.service, self.down.offer,
+                rehearsal=old.rehearsal, session=self.session)
+            self.state = "restarted"
+        if self.state == "dead":
+            lost = self.up.due(step)  # arrive at a dead process
+            return self.down.due(step), len(lost)
+        return self.inner.pump(step)
+
+    def next_event(self, step):
+        if self.state != "dead":
+            nxt = self.inner.next_event(step)
+            return min(nxt, max(self.kill_step, step)) if self.state == "up" else nxt
+        nxt = self.back_step
+        for ch in (self.up, self.down):
+            a = ch.next_arrival()
+            if a is not None:
+                nxt = min(nxt, a)
+        return max(nxt, step)
+
+    def close(self):
+        self.inner.close()
+
+
+def cloud_killed_link(t_kill: float, t_back: float):
+    """A link factory for :func:`~neuroedge.sim.runner.run` whose cloud is killed at
+    ``t_kill`` and restarted at ``t_back`` (:class:`CloudKilled`).
+
+    Parameters
+    ----------
+    t_kill, t_back : float
+        Seconds.
+
+    Returns
+    -------
+    callable
+        ``factory(cloud, faults, seed) -> InProcessLink``.
+    """
+    if not t_back >= t_kill:
+        raise NeuroedgeError(f"the cloud must come back after it is killed, got "
+                             f"[{t_kill}, {t_back}]")
+
+    def factory(cloud, faults, seed):
+        lk = InProcessLink(cloud, faults, seed=seed)
+        lk.transport = CloudKilled(lk.transport, t_kill, t_back, cloud.dt,
+                                   session=(seed * 2654435761 + 7) & 0xFFFFFFFF)
+        return lk
+
+    return factory
 
 
 def link_up_fraction(overrides: dict, duration: float) -> float:
@@ -67,7 +170,10 @@ def link_up_fraction(overrides: dict, duration: float) -> float:
     float
     """
     up = 1.0 - float(overrides.get("link.loss", 0.0))
-    down = sum(min(t1, duration) - max(t0, 0.0) for t0, t1 in overrides.get("link.outages", []))
+    windows = list(overrides.get("link.outages", []))
+    if CLOUD_KILLED in overrides:
+        windows.append(overrides[CLOUD_KILLED])
+    down = sum(min(t1, duration) - max(t0, 0.0) for t0, t1 in windows)
     return up * (1.0 - down / duration)
 
 
@@ -100,13 +206,17 @@ def grid(scenarios=SCENARIOS, faults=FAULTS, seeds=10, *, shield: bool = True,
     seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
     total = len(scenarios) * len(faults) * len(seed_list)
     out, done = [], 0
-    for name in scenarios:
-        for label, fov in faults:
-            for seed in seed_list:
-                ov = {**fov, "network.seed": seed, "simulation.cloud": cloud}
+    # seed by seed over the whole grid: a grid stopped early has every row on as many seeds
+    for seed in seed_list:
+        for name in scenarios:
+            for label, fov in faults:
+                ov = {**fov, "network.seed": seed, "simulation.cloud": cloud,
+                      "controller.solver": "closed-form"}
+                killed = ov.pop(CLOUD_KILLED, None)
                 if shield:
                     ov["shield.enabled"] = True
-                s = run(name, overrides=ov, compare_free=False).summary
+                s = run(name, overrides=ov, compare_free=False,
+                        link=None if killed is None else cloud_killed_link(*killed)).summary
                 rec = {"scenario": name, "fault": label, "seed": seed, "shield": shield,
                        "cloud": cloud, "link_up_fraction": link_up_fraction(fov, 360.0)}
                 for k in KEYS:
