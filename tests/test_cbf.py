@@ -52,7 +52,7 @@ def closed_loop(filt, steps, x0=X0):
 def test_linear_obstacle_motion():
     ob = SphereObstacle([1, 2, 3], 2.0, velocity=[0.1, 0.0, -0.2])
     np.testing.assert_allclose(ob.position(10.0), [2, 2, 1])
-    np.testing.assert_allclose(ob.velocity_at(10.0), [0.1, 0, -0.2])
+    np.testing.assert_allclose(ob.state(10.0)[3:], [0.1, 0, -0.2])
     np.testing.assert_array_equal(ob.acceleration_at(5.0), np.zeros(3))
     assert not ob.is_static and SphereObstacle([0, 0, 0], 1).is_static
     assert ob.distance([2, 2, 1], 10.0) == pytest.approx(0.0)
@@ -65,7 +65,7 @@ def test_cw_obstacle_drifts_like_the_unforced_plant():
     for _ in range(10000):
         p.step(np.zeros(3))
     np.testing.assert_allclose(ob.position(100.0), p.state[:3], atol=1e-8)
-    np.testing.assert_allclose(ob.velocity_at(100.0), p.state[3:], atol=1e-10)
+    np.testing.assert_allclose(ob.state(100.0)[3:], p.state[3:], atol=1e-10)
     np.testing.assert_allclose(ob.acceleration_at(100.0), (A @ p.state)[3:], atol=1e-12)
 
 

@@ -39,7 +39,7 @@ def test_noise_free_track_of_a_moving_obstacle_is_exact_between_samples():
     p = x[:3] + x[3:] * t
     d, w = tr.relative(p, x[3:], t)
     np.testing.assert_allclose(d, p - ob.position(t), atol=1e-12)
-    np.testing.assert_allclose(w, x[3:] - ob.velocity_at(t), atol=1e-12)
+    np.testing.assert_allclose(w, x[3:] - ob.state(t)[3:], atol=1e-12)
 
 
 def test_noise_has_the_documented_standard_deviation():

@@ -27,13 +27,13 @@ import numpy as np
 
 from neuroedge._checks import as_positive, as_vector
 from neuroedge.control.lqr import Policy
-from neuroedge.control.obstacles import SphereObstacle, obstacle_list
+from neuroedge.control.obstacles import ActivityLog, SphereObstacle, obstacle_list
 from neuroedge.errors import NeuroedgeError
 
 _positive = as_positive
 
 
-class PotentialFieldController:
+class PotentialFieldController(ActivityLog):
     """Nominal policy plus artificial-potential-field repulsion; itself a ``policy(x, t)``.
 
     Parameters
@@ -87,18 +87,6 @@ class PotentialFieldController:
         self.active_log: list[bool] = []
         self.t_log: list[float] = []
         self.last_u_nom: np.ndarray | None = None
-
-    def interaction_window(self) -> tuple[float, float] | None:
-        """``(first, last)`` time at which repulsion was applied, or None.
-
-        Returns
-        -------
-        tuple of float or None
-        """
-        idx = np.flatnonzero(self.active_log)
-        if idx.size == 0:
-            return None
-        return self.t_log[idx[0]], self.t_log[idx[-1]]
 
     def repulsion(self, x, t: float) -> np.ndarray:
         """The summed repulsive acceleration ``-grad U_rep`` at (x, t), shape (3,).

@@ -107,7 +107,7 @@ from numba import njit
 
 from neuroedge._checks import as_matrix, as_positive, as_vector
 from neuroedge.control.lqr import LQRController, Policy
-from neuroedge.control.obstacles import SphereObstacle, obstacle_list
+from neuroedge.control.obstacles import ActivityLog, SphereObstacle, obstacle_list
 from neuroedge.errors import NeuroedgeError
 
 SOLVERS = ("osqp", "clarabel", "closed-form")
@@ -177,11 +177,33 @@ def _qp_one(u_nom, g, lo, u_max, out):
 
 
 @njit(cache=True)
-def _filter_one(x, t, u_nom, Ap, ApA, ApB, c0, cv, R, a1, a2, u_max, feas_tol, g, u):
-    """One call of the one-sphere filter (rows as ``CBFSafetyFilter._rows``, then
-    :func:`_qp_one` and the fallback), into ``u``; returns 1 if it fell back, else 0."""
-    nx, m = x.shape[0], u_nom.shape[0]
-    fails = 0
+def barrier_terms(x, c0, cv, t, R, Ap, ApA, ApB, g):
+    """The terms of one sphere's HOCBF row at state ``x``, compiled (module docstring,
+    Barrier): the centre is ``c0 + cv t`` (moving at ``cv``, no acceleration), the radius
+    ``R`` (margin included). Writes ``g = 2 (A_p B)^T d`` into ``g``.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        The chaser's state.
+    c0, cv : ndarray (3,)
+        Centre at ``t = 0`` and its velocity.
+    t : float
+        Time (s) since ``c0``.
+    R : float
+        Radius (m).
+    Ap, ApA, ApB : ndarray
+        ``A[0:3]``, ``A[0:3] A`` and ``A[0:3] B``.
+    g : ndarray (m,)
+        Output.
+
+    Returns
+    -------
+    h, h_dot, w_dot_w, d_dot_pdd : float
+        ``h = d.d - R^2``, ``h_dot = 2 d.w``, ``w.w`` and ``d.(A_p A x)``; the row is
+        ``g.u >= -f`` with ``f = 2 w.w + 2 d.(A_p A x) + (a1 + a2) h_dot + a1 a2 h``.
+    """
+    nx, m = x.shape[0], g.shape[0]
     dd = 0.0
     dw = 0.0
     ww = 0.0
@@ -199,15 +221,24 @@ def _filter_one(x, t, u_nom, Ap, ApA, ApB, c0, cv, R, a1, a2, u_max, feas_tol, g
         dw += d[r] * w
         ww += w * w
         dp += d[r] * pa
-    h = dd - R * R
-    hdot = 2.0 * dw
-    f = 2.0 * ww + 2.0 * dp + (a1 + a2) * hdot + a1 * a2 * h
-    nrm = 0.0
     for i in range(m):
         gi = 0.0
         for r in range(3):
             gi += ApB[r, i] * d[r]
         g[i] = 2.0 * gi
+    return dd - R * R, 2.0 * dw, ww, dp
+
+
+@njit(cache=True)
+def _filter_one(x, t, u_nom, Ap, ApA, ApB, c0, cv, R, a1, a2, u_max, feas_tol, g, u):
+    """One call of the one-sphere filter (rows as ``CBFSafetyFilter._rows``, then
+    :func:`_qp_one` and the fallback), into ``u``; returns 1 if it fell back, else 0."""
+    m = u_nom.shape[0]
+    fails = 0
+    h, hdot, ww, dp = barrier_terms(x, c0, cv, t, R, Ap, ApA, ApB, g)
+    f = 2.0 * ww + 2.0 * dp + (a1 + a2) * hdot + a1 * a2 * h
+    nrm = 0.0
+    for i in range(m):
         nrm += g[i] * g[i]
     nrm = np.sqrt(nrm)
     ok = False
@@ -289,7 +320,7 @@ def _rollout_one(x0, Ad, Bd, K, Ap, ApA, ApB, c0, cv, R, a1, a2, u_max, dt, n, a
     return fails
 
 
-class CBFSafetyFilter:
+class CBFSafetyFilter(ActivityLog):
     """Minimally invasive HOCBF safety filter around a nominal policy; itself a ``policy(x, t)``.
 
     Parameters
@@ -418,18 +449,6 @@ class CBFSafetyFilter:
     def mean_solve_time_s(self) -> float:
         """Mean wall time of a QP update + solve (s); nan before the first solve."""
         return float(np.mean(self.solve_times)) if self.solve_times else float("nan")
-
-    def interaction_window(self) -> tuple[float, float] | None:
-        """``(first, last)`` time at which the filter was active, or None if it never was.
-
-        Returns
-        -------
-        tuple of float or None
-        """
-        idx = np.flatnonzero(self.active_log)
-        if idx.size == 0:
-            return None
-        return self.t_log[idx[0]], self.t_log[idx[-1]]
 
     # ------------------------------------------------------------------ barrier
     def _rows(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -707,9 +726,9 @@ class CBFSafetyFilter:
         Parameters
         ----------
         x : array_like
-            The chaser's state.
+            The chaser's state at which the filter is asked (not logged).
         t : float
-            Time (s).
+            Time (s) of the question; the counters and logs stay as they were.
 
         Returns
         -------

@@ -92,12 +92,12 @@ class SphereObstacle:
         return cw_closed_form(self._x0, t, self.n)[0]
 
     def position(self, t: float) -> np.ndarray:
-        """Centre position ``c(t)`` (m), shape (3,).
+        """Centre position ``c(t)`` (m), shape (3,): the first half of :meth:`state`.
 
         Parameters
         ----------
         t : float
-            Time (s).
+            Time (s); the centre moves as ``motion`` says.
 
         Returns
         -------
@@ -105,27 +105,13 @@ class SphereObstacle:
         """
         return self.state(t)[:3]
 
-    def velocity_at(self, t: float) -> np.ndarray:
-        """Centre velocity ``c_dot(t)`` (m/s), shape (3,).
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-
-        Returns
-        -------
-        ndarray, shape (3,)
-        """
-        return self.state(t)[3:]
-
     def acceleration_at(self, t: float) -> np.ndarray:
         """Centre acceleration ``c_ddot(t)`` (m/s^2), shape (3,): zero for linear motion.
 
         Parameters
         ----------
         t : float
-            Time (s).
+            Time (s); for ``linear`` motion the result is zero whatever it is.
 
         Returns
         -------
@@ -156,6 +142,26 @@ class SphereObstacle:
         return (f"SphereObstacle(center={self.center.tolist()}, radius={self.radius}, "
                 f"velocity={self.velocity.tolist()}, motion={self.motion!r}"
                 + (f", n={self.n}" if self.n is not None else "") + ")")
+
+
+class ActivityLog:
+    """The log of an avoidance controller's calls: ``t_log`` (time of each call) and
+    ``active_log`` (whether it changed the nominal ``u``), filled by the controller."""
+
+    t_log: list
+    active_log: list
+
+    def interaction_window(self) -> tuple[float, float] | None:
+        """``(first, last)`` time at which the controller changed ``u_nom``, or None if never.
+
+        Returns
+        -------
+        tuple of float or None
+        """
+        idx = np.flatnonzero(self.active_log)
+        if idx.size == 0:
+            return None
+        return self.t_log[idx[0]], self.t_log[idx[-1]]
 
 
 def obstacle_list(obstacles) -> list[SphereObstacle]:

@@ -58,6 +58,7 @@ import numpy as np
 from numba import njit
 
 from neuroedge._checks import Flag, Integer, Number, param, spec
+from neuroedge.control.cbf import barrier_terms
 from neuroedge.errors import NeuroedgeError
 
 METHODS = ("projection", "osqp")
@@ -92,37 +93,17 @@ def _project_one(x, c, cv, dt_since, R, Ap, ApA, ApB, a1, a1_cap, a2, u_nom, out
     arithmetic as :meth:`EdgeShield.rows` and ``_project``). Writes ``out``; returns the
     barrier rate used (``a1 < 0`` on entry: first sight, choose it), the slack, ``g^T g``
     and ``max |u - u_nom|``."""
-    nx, m = x.shape[0], u_nom.shape[0]
-    d = np.empty(3)
-    w = np.empty(3)
-    pdd = np.empty(3)
-    for i in range(3):
-        pd = 0.0
-        pa = 0.0
-        for j in range(nx):
-            pd += Ap[i, j] * x[j]
-            pa += ApA[i, j] * x[j]
-        d[i] = x[i] - (c[i] + cv[i] * dt_since)
-        w[i] = pd - cv[i]
-        pdd[i] = pa
-    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-    h = dd - R * R
-    hdot = 2.0 * (d[0] * w[0] + d[1] * w[1] + d[2] * w[2])
+    m = u_nom.shape[0]
+    g = np.empty(m)
+    h, hdot, ww, dp = barrier_terms(x, c, cv, dt_since, R, Ap, ApA, ApB, g)
     if a1 < 0.0:
         a1 = -a1
         if h > 0.0 and hdot + a1 * h < 0.0:
             a1 = min(1.25 * (-hdot / h), a1_cap)
-    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    dp = d[0] * pdd[0] + d[1] * pdd[1] + d[2] * pdd[2]
     f = 2.0 * ww + 2.0 * dp + (a1 + a2) * hdot + a1 * a2 * h
     gu = 0.0
     gg = 0.0
-    g = np.empty(m)
     for k in range(m):
-        gk = 0.0
-        for i in range(3):
-            gk += ApB[i, k] * d[i]
-        g[k] = 2.0 * gk
         gu += g[k] * u_nom[k]
         gg += g[k] * g[k]
     slack = gu + f
@@ -496,9 +477,9 @@ class EdgeSensing:
         Parameters
         ----------
         t : float
-            Time (s).
+            Time (s), for the tracks' constant-velocity extrapolation.
         x : ndarray
-            The chaser's state.
+            The chaser's state (its own navigation).
         out : ndarray (6,)
 
         Returns

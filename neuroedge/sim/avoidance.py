@@ -28,8 +28,7 @@ from neuroedge.control.cbf import CBFSafetyFilter
 from neuroedge.control.obstacles import SphereObstacle
 from neuroedge.control.sensor import obstacle_features
 from neuroedge.errors import NeuroedgeError
-from neuroedge.sim.records import allocate
-from neuroedge.sim.teaching import rehearsal_initial_states
+from neuroedge.sim.teaching import rehearsal_initial_states, teach_episodes
 
 N_FEATURES = 6
 
@@ -120,47 +119,43 @@ def rehearse_with_obstacles(net, link, cloud, tp, x0: np.ndarray, seed: int, mod
     ts = idx * dt
     grid = np.arange(n) * dt
     nx, m = x0.size, cloud.Bd.shape[1]
-    nz = nx + N_FEATURES
     spikes0, learn0 = net.spike_count, net.learning_substeps
-    rec = allocate(n, nz, m, net.params.N, net.params.nb, dt, np.zeros(nz))
-    kv = rec.kernel_view()
-    k_step = np.full(n, float(tp.rehearsal_k))
-    taught = np.ones(n, np.uint8)
-    taught[grid < tp.pause_after_jump] = 0
-    dummy_A, dummy_B = np.zeros((nz, nz)), np.zeros((nz, m))
     Ad, Bd = cloud.Ad, cloud.Bd
     # one sphere per episode: the exact one-sphere solution, compiled (control.cbf, Solvers)
     solver = "closed-form"
     delivered = 0
-    for e in range(x0s.shape[0]):
-        # the episode's nominal path, then its obstacle, then the avoiding cloud's episode
-        free = CBFSafetyFilter(pol.nominal, [], model.A, model.B, dt, pol.alpha1, pol.alpha2,
-                               u_max=pol.u_max, solver=solver, margin=pol.margin)
-        xn, _ = free.rollout(x0s[e], Ad, Bd, n)
-        ob = random_obstacle(orng, xn, dt)
-        filt = CBFSafetyFilter(pol.nominal, [ob], model.A, model.B, dt, pol.alpha1, pol.alpha2,
-                               u_max=pol.u_max, solver=solver, margin=pol.margin)
-        x, u = filt.rollout(x0s[e], Ad, Bd, n)
-        obs_state = np.array([ob.state(t) for t in ts])
-        d = x[idx, :3] - obs_state[:, :3]
-        w = x[idx, 3:6] - obs_state[:, 3:]
-        us = np.vstack([u, u[-1:]])[idx]
-        ok = link.rehearsal_samples(ts, np.hstack([x[idx], d, w]), us)
-        delivered += int(ok.sum())
-        if ok.sum() < 2:
-            continue
-        t_ok = ts[ok]
-        for q in range(nx):
-            rec.x[:n, q] = np.interp(grid, t_ok, x[idx][ok, q])
-        di = np.column_stack([np.interp(grid, t_ok, d[ok, q]) for q in range(3)])
-        wi = np.column_stack([np.interp(grid, t_ok, w[ok, q]) for q in range(3)])
-        rec.x[:n, nx:] = obstacle_features(di, wi, ob.radius, length_m, vel_mps)
-        rec.x[n] = rec.x[n - 1]
-        for j in range(m):
-            rec.u_teacher[:, j] = np.interp(grid, t_ok, us[ok, j])
-        rec.spikes[:] = 0
-        net.run(0, n, lti=False, Ad=dummy_A, Bd=dummy_B, u_teacher=rec.u_teacher,
-                taught=taught, k_step=k_step, rec=kv, eta=tp.rehearsal_eta)
+
+    def on_grid():
+        nonlocal delivered
+        for e in range(x0s.shape[0]):
+            # the episode's nominal path, then its obstacle, then the avoiding cloud's episode
+            free = CBFSafetyFilter(pol.nominal, [], model.A, model.B, dt, pol.alpha1,
+                                   pol.alpha2, u_max=pol.u_max, solver=solver,
+                                   margin=pol.margin)
+            xn, _ = free.rollout(x0s[e], Ad, Bd, n)
+            ob = random_obstacle(orng, xn, dt)
+            filt = CBFSafetyFilter(pol.nominal, [ob], model.A, model.B, dt, pol.alpha1,
+                                   pol.alpha2, u_max=pol.u_max, solver=solver,
+                                   margin=pol.margin)
+            x, u = filt.rollout(x0s[e], Ad, Bd, n)
+            obs_state = np.array([ob.state(t) for t in ts])
+            d = x[idx, :3] - obs_state[:, :3]
+            w = x[idx, 3:6] - obs_state[:, 3:]
+            us = np.vstack([u, u[-1:]])[idx]
+            ok = link.rehearsal_samples(ts, np.hstack([x[idx], d, w]), us)
+            delivered += int(ok.sum())
+            if ok.sum() < 2:
+                continue
+            t_ok = ts[ok]
+
+            def interp(a, k, t_ok=t_ok, ok=ok):
+                return np.column_stack([np.interp(grid, t_ok, a[ok, q]) for q in range(k)])
+
+            feats = obstacle_features(interp(d, 3), interp(w, 3), ob.radius, length_m,
+                                      vel_mps)
+            yield np.hstack([interp(x[idx], nx), feats]), interp(us, m)
+
+    teach_episodes(net, tp, dt, n, nx + N_FEATURES, m, on_grid())
     return {
         "rehearsal_episodes": int(x0s.shape[0]),
         "rehearsal_messages": int(x0s.shape[0] * ts.size),

@@ -24,7 +24,8 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.link.wire import Kind
 from neuroedge.sim.records import allocate
 
-__all__ = ["DESIGNS", "TeachingParams", "probe_signal", "rehearsal_initial_states", "rehearse"]
+__all__ = ["DESIGNS", "TeachingParams", "probe_signal", "rehearsal_initial_states", "rehearse",
+           "teach_episodes"]
 
 
 def rehearsal_initial_states(tp: TeachingParams, x0: np.ndarray,
@@ -96,6 +97,44 @@ def rehearsal_start_step(window_s: float | None, n_samples: int, dt: float) -> i
     return -int(math.ceil(window_s / dt - 1e-9))
 
 
+def teach_episodes(net, tp: TeachingParams, dt: float, n: int, nz: int, m: int,
+                   episodes) -> None:
+    """Teach ``net`` with its local rule from episodes already on its control grid.
+
+    Each episode is flown open loop from its own samples (no plant): the basis sees ``z``,
+    the error is against ``u``; the feedback gain is ``tp.rehearsal_k``, the learning rate
+    ``tp.rehearsal_eta``, and learning is paused for ``tp.pause_after_jump`` s at the start
+    of each episode (the jump from the previous one).
+
+    Parameters
+    ----------
+    net : EdgeNetwork
+    tp : TeachingParams
+    dt : float
+        Control period (s).
+    n : int
+        Steps per episode.
+    nz, m : int
+        Lengths of the basis input and of ``u``.
+    episodes : iterable of (ndarray (n, nz), ndarray (n, m))
+        ``(z, u)`` of each episode at every control step.
+    """
+    grid = np.arange(n) * dt
+    rec = allocate(n, nz, m, net.params.N, net.params.nb, dt, np.zeros(nz))
+    kv = rec.kernel_view()
+    k_step = np.full(n, float(tp.rehearsal_k))
+    taught = np.ones(n, np.uint8)
+    taught[grid < tp.pause_after_jump] = 0
+    dummy_A, dummy_B = np.zeros((nz, nz)), np.zeros((nz, m))
+    for z, u in episodes:
+        rec.x[:n] = z
+        rec.x[n] = rec.x[n - 1]
+        rec.u_teacher[:] = u
+        rec.spikes[:] = 0
+        net.run(0, n, lti=False, Ad=dummy_A, Bd=dummy_B, u_teacher=rec.u_teacher,
+                taught=taught, k_step=k_step, rec=kv, eta=tp.rehearsal_eta)
+
+
 def rehearse(net, link, tp: TeachingParams, ts: np.ndarray, nx: int, dt: float,
              start_step: int) -> dict:
     """Teach ``net`` from the rehearsal samples the edge downloads over ``link`` between
@@ -128,27 +167,18 @@ def rehearse(net, link, tp: TeachingParams, ts: np.ndarray, nx: int, dt: float,
     grid = np.arange(n) * dt
     m = us.shape[2]
     spikes0, learn0 = net.spike_count, net.learning_substeps
-    rec = allocate(n, nx, m, net.params.N, net.params.nb, dt, np.zeros(nx))
-    kv = rec.kernel_view()
-    k_step = np.full(n, float(tp.rehearsal_k))
-    taught = np.ones(n, np.uint8)
-    taught[grid < tp.pause_after_jump] = 0
-    dummy_A, dummy_B = np.zeros((nx, nx)), np.zeros((nx, m))
-    eta = tp.rehearsal_eta
-    for e in range(xs.shape[0]):
-        ok = got[e]
-        if ok.sum() < 2:
-            continue  # nothing to interpolate between
-        t_ok = ts[ok]
-        # the edge interpolates the samples it received to its own control step
-        for q in range(nx):
-            rec.x[:n, q] = np.interp(grid, t_ok, xs[e][ok, q])
-        rec.x[n] = rec.x[n - 1]
-        for j in range(m):
-            rec.u_teacher[:, j] = np.interp(grid, t_ok, us[e][ok, j])
-        rec.spikes[:] = 0
-        net.run(0, n, lti=False, Ad=dummy_A, Bd=dummy_B, u_teacher=rec.u_teacher,
-                taught=taught, k_step=k_step, rec=kv, eta=eta)
+
+    def on_grid():
+        for e in range(xs.shape[0]):
+            ok = got[e]
+            if ok.sum() < 2:
+                continue  # nothing to interpolate between
+            t_ok = ts[ok]
+            # the edge interpolates the samples it received to its own control step
+            yield (np.column_stack([np.interp(grid, t_ok, xs[e][ok, q]) for q in range(nx)]),
+                   np.column_stack([np.interp(grid, t_ok, us[e][ok, j]) for j in range(m)]))
+
+    teach_episodes(net, tp, dt, n, nx, m, on_grid())
     log = link.log.table()
     return {
         "rehearsal_episodes": int(xs.shape[0]),
