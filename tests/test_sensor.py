@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import neuroedge as ne
 from neuroedge.control.obstacles import SphereObstacle
 from neuroedge.control.sensor import ObstacleSensor, SensorParams, obstacle_features
 from neuroedge.errors import NeuroedgeError
@@ -106,3 +107,15 @@ def test_learned_avoidance_feeds_the_features_to_the_basis():
         k: v for k, v in ov.items() if k != "sensor.features"}, compare_free=False).summary
     # a rehearsal message carries 15 numbers instead of 9
     assert s["bytes_down"] > plain["bytes_down"]
+
+
+def test_conventional_count_includes_the_six_feature_inputs():
+    # the state basis W_x^T z costs nx * Nb MACs per control step: 6 more with the features
+    ov = {"simulation.duration": 2.0, "teaching.episodes": 2}
+    plain = ne.run("rendezvous-static-autonomy", overrides=ov, compare_free=False).summary
+    feat = ne.run("rendezvous-static-autonomy", overrides={**ov, "sensor.features": True},
+                  compare_free=False).summary
+    nb, steps, reh_steps = 50, 200, 2 * 6000
+    assert feat["conventional_macs_live"] - plain["conventional_macs_live"] == steps * 6 * nb
+    assert (feat["conventional_macs_rehearsal"] - plain["conventional_macs_rehearsal"]
+            == reh_steps * 6 * nb)

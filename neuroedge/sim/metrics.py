@@ -191,7 +191,8 @@ def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=Non
         "synapse_updates": (learn_live + learn_rehearsal) * N * Nb,
         "wall_s": wall_s,
     }
-    common = dict(N=N, Nb=Nb, m=m, nx=rec.x.shape[1], substeps=substeps,
+    # nx: the basis input (the plant state, and the 6 obstacle features of learned avoidance)
+    common = dict(N=N, Nb=Nb, m=m, nx=int(np.size(net.x_scale)), substeps=substeps,
                   basis_input=p.basis_input)
     live = energy_report(energy_model, spikes=spikes, steps=n, learn_substeps=learn_live,
                          bytes_total=stats.bytes_up + stats.bytes_down, **common)
