@@ -402,15 +402,21 @@ def frontpage_section(out: Path, quick: bool) -> Section:
               "projection (closed form, one sphere; the same CBF-QP with OSQP is the option "
               "shield.method = \"osqp\"). Here the edge "
               "output is obstacle-blind (the nominal LQR u, what a network that never sees the "
-              "obstacle learns) flown 100 s on each obstacle scenario: without the shield it "
-              "enters the keep-out sphere, with it it does not. The spiking network itself "
-              "with the shield: `neuroedge autonomy rendezvous-static --cut 20` (docs/safety.md)."),
+              "obstacle learns) flown 100 s on each obstacle scenario, one run per row (sensor "
+              "noise seed 0): without the shield it enters the keep-out sphere, with it it "
+              "does not. The spiking network itself with the shield, 10 seeds each, link cut "
+              "before the obstacle (about 3-6 minutes per scenario here; the table is in "
+              "docs/safety.md): `neuroedge autonomy rendezvous-static --cut 20 --seeds 10 "
+              "--design rehearsal --no-nengo` and `neuroedge autonomy rendezvous-moving --cut "
+              "15 --seeds 10 --design rehearsal --no-nengo`; the faults grid with the shield, "
+              "10 seeds: `python -m neuroedge.studies.keepout --seeds 10`."),
         columns=["scenario", "shield", "min clearance (m)", "entered", "interventions",
                  "shield energy (pJ)", "shield wall (s)"],
         rows=rows_,
         figures={"clearance to the keep-out sphere, obstacle-blind edge (red: inside)": fig},
-        command="neuroedge autonomy rendezvous-static --cut 20 --seeds 10; "
-                "python -m neuroedge.studies.keepout --seeds 10",
+        command="neuroedge autonomy rendezvous-static --cut 20 --seeds 10 --design rehearsal "
+                "--no-nengo; neuroedge autonomy rendezvous-moving --cut 15 --seeds 10 --design "
+                "rehearsal --no-nengo; python -m neuroedge.studies.keepout --seeds 10",
     )
 
 
