@@ -15,14 +15,20 @@ SHORT = {"simulation.duration": 4.0}
 
 def test_the_network_never_reads_the_controller_gain_or_model():
     """An opaque controller (a closure: no K, A or B to read) gives the same edge behaviour as
-    the LQR object with the same u."""
-    lqr = ne.LQRController([[0, 1], [-2, 0]], [[0], [1]], np.eye(2), np.eye(1))
+    an LQR object (K, A, B there for anyone to read) with the same u. Both are called step by
+    step (the LQR object's compiled rollout would compute the same u a few ulp apart)."""
+
+    class Readable(ne.LQRController):
+        def __call__(self, x, t=0.0):
+            return -self.K @ x
+
+    lqr = Readable([[0, 1], [-2, 0]], [[0], [1]], np.eye(2), np.eye(1))
     K = lqr.K.copy()
 
     def opaque(x, t):
         return -(K @ x)
 
-    a = ne.run("linear-autonomy", overrides=SHORT)
+    a = ne.run("linear-autonomy", controller=lqr, overrides=SHORT)
     b = ne.run("linear-autonomy", controller=opaque, overrides=SHORT)
     np.testing.assert_allclose(a.records.u_hat, b.records.u_hat, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(a.records.spikes, b.records.spikes)
