@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench brian2-env clean venv lock docs
+.PHONY: run test lint bench brian2-env clean venv lock docs lowest
 
 venv: $(STAMP)
 
@@ -54,6 +54,11 @@ bench: $(STAMP) brian2-env
 	$(BIN)/python benchmarks/bench_16_edges.py
 	$(BIN)/python benchmarks/bench_link_cost.py
 	$(BIN)/python benchmarks/bench_shield.py
+
+# the lower end of pyproject.toml's ranges: every runtime dependency at its floor, in a venv
+# outside the repo, then the suite (minutes of downloads and CPU; not part of `make test`)
+lowest:
+	nice benchmarks/lowest_deps.sh
 
 # the API reference (mkdocs-material + mkdocstrings), strict: a warning is an error
 docs: $(STAMP)
