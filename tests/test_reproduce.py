@@ -103,6 +103,17 @@ def test_report_html_is_well_formed_and_every_image_exists(report):
     md = (report / "report.md").read_text()
     for c in claims:
         assert c["claim"] in md
+    # both errors in the claims table, end of step and causal, each row with its own numbers
+    from neuroedge.report.report import fmt
+
+    html_text = (report / "report.html").read_text()
+    for head in ("norm. error (end of step)", "norm. error (causal: the u the plant held)"):
+        assert head in md and head in html_text
+    rows = {ln.split(" | ")[0].lstrip("| "): ln for ln in md.splitlines() if ln.startswith("| ")}
+    for c in claims:
+        cells = rows[c["claim"]].split(" | ")
+        assert fmt(c["normalized_control_error"]) in cells
+        assert fmt(c["normalized_control_error_applied"]) in cells
     for link in [ln.split("](")[1].rstrip(")") for ln in md.splitlines() if "](" in ln]:
         assert (report / link).is_file(), link
 
