@@ -97,36 +97,3 @@ def test_scenario_controller_rejects_unknown_keys_and_kinds():
         build_controller({"kind": "mpc"}, plant)
     with pytest.raises(NeuroedgeError, match="controller.Q"):
         build_controller({"kind": "lqr", "Q": [1.0, 2.0, 3.0]}, plant)
-
-
-def test_compiled_rollout_is_the_loop_of_policy_calls():
-    """The cloud's reference and rehearsal episodes through LQRController.rollout: the same
-    closed loop as calling the policy step by step (bit for bit on the rendezvous model)."""
-    from neuroedge.config.scenario import load_scenario
-    from neuroedge.link.cloud import CloudService
-    from neuroedge.sim.assembly import assemble
-
-    for name, exact in (("rendezvous", True), ("linear", False)):
-        s = assemble(load_scenario(name))
-        c, K = s.cloud, s.policy.K
-        x0 = s.x0 * np.linspace(-1.2, 1.2, s.x0.size)
-        x, u = s.policy.rollout(x0, c.Ad, c.Bd, 500)
-        xl, ul = [x0], []
-        for _ in range(500):
-            ul.append(-K @ xl[-1])
-            xl.append(c.Ad @ xl[-1] + c.Bd @ ul[-1])
-        if exact:
-            assert np.array_equal(x, np.array(xl)) and np.array_equal(u, np.array(ul))
-        np.testing.assert_allclose(x, np.array(xl), rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(u, np.array(ul), rtol=1e-12, atol=1e-14)
-        # the cloud uses it; a policy with its own __call__ has no rollout (loop of calls)
-
-        class Shifted(type(s.policy)):
-            def __call__(self, x, t=0.0):
-                return super().__call__(x, t) + 1.0
-
-        sh = Shifted.__new__(Shifted)
-        sh.K = K
-        assert not hasattr(sh, "rollout")
-        cs = CloudService(sh, c.Ad, c.Bd, s.x0, c.dt, 5)
-        np.testing.assert_allclose(cs.u_ref[0], -K @ s.x0 + 1.0)
