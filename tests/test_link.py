@@ -548,3 +548,96 @@ def test_config_survives_loss_by_retries():
 
     s = ne.run("auto", overrides={"link.loss": 0.5, "network.seed": 3}).summary
     assert s["network_config"]["mode"] == "auto" and s["taught_fraction"] > 0
+
+
+# -- each request is acknowledged by its own seq --------------------------------------------
+
+
+def _cloud_link(params=None):
+    """An in-process link to a model-mode cloud streaming u = 1 (3 s at 100 Hz); the cloud
+    answers a READOUT with READY 0.0."""
+    from neuroedge.link import CloudService, LinkParams, LinkSetup
+
+    B = np.array([[0.0], [1.0]])
+    cloud = CloudService(lambda x, t: np.array([1.0]), np.eye(2), B * DT, [1.0, 0.0], DT, 300)
+    cloud.readiness = lambda upload, step: False
+    setup = LinkSetup(params or LinkParams(), Dims(nx=2, m=1), bytes(range(32)))
+    return InProcessLink(cloud, LinkFaults(), setup=setup)
+
+
+def _drop_first(link, kind):
+    """Lose the first up-link datagram of ``kind`` (counted and logged as lost)."""
+    up = link.transport.up
+    offer, dropped = up.offer, []
+
+    def filtered(data, step, k, seq, deliver=True):
+        if k == kind and not dropped:
+            dropped.append(seq)
+            up.stats.lost_up += 1  # offer counts it sent; it is lost on the way
+            up.log.append(int(k), seq, step, step * DT, len(data), True)
+            up.stats.messages_up += 1
+            up.stats.bytes_up += len(data)
+            return True
+        return offer(data, step, k, seq, deliver)
+
+    up.offer = filtered
+    return dropped
+
+
+def test_a_later_datagram_does_not_acknowledge_a_lost_subscribe():
+    """The SUBSCRIBE at step 0 is lost; at step 1, before its retry (step 5), the edge uploads
+    a READOUT (higher seq) that the cloud answers. The answer must not acknowledge the lost
+    SUBSCRIBE: it is resent at step 5 and the stream starts there."""
+    link = _cloud_link()
+    link.open(-10)
+    dropped = _drop_first(link, Kind.SUBSCRIBE)
+    link.subscribe(0, 0.0)
+    assert dropped  # the SUBSCRIBE sent at step 0
+    assert link.readiness_check(1, 0.01, np.zeros(3)) is False  # READY arrived
+    u, ok = link.stream(2, 50, 0.02, DT)
+    link.close()
+    log = link.log.table()
+    sub = log[log["kind"] == Kind.SUBSCRIBE]
+    np.testing.assert_array_equal(sub["step"], [0, 5])  # retried after retry_s
+    np.testing.assert_array_equal(sub["lost"], [True, False])
+    np.testing.assert_array_equal(ok, np.arange(2, 50) >= 5)  # taught from the retry on
+    assert link.summary()["link_retries"] == 1
+
+
+def test_a_later_datagram_does_not_acknowledge_a_lost_unsubscribe():
+    """The UNSUBSCRIBE at step 50 is lost; a READOUT at step 51 is answered. The cloud must
+    still be told: the UNSUBSCRIBE is resent at step 55 and the stream stops there."""
+    link = _cloud_link()
+    link.open(-10)
+    link.subscribe(0, 0.0)
+    u, ok = link.stream(0, 50, 0.0, DT)
+    assert ok.all()
+    _drop_first(link, Kind.UNSUBSCRIBE)
+    link.unsubscribe(50, 0.5)
+    assert link.readiness_check(51, 0.51, np.zeros(3)) is False
+    link.discard(52, 200, DT)
+    link.close()
+    log = link.log.table()
+    unsub = log[log["kind"] == Kind.UNSUBSCRIBE]
+    np.testing.assert_array_equal(unsub["step"], [50, 55])
+    ctl = log[log["kind"] == Kind.CONTROL]
+    np.testing.assert_array_equal(ctl["step"], np.arange(55))  # the stream stops at 55
+
+
+def test_a_heartbeat_sooner_than_the_retry_does_not_acknowledge_a_lost_subscribe():
+    """With a heartbeat every other step (``heartbeat_s`` 10 ms, shorter than the 50 ms retry
+    delay), the edge's heartbeat at step 2 is answered before the retry of a lost SUBSCRIBE
+    (step 5). The edge must still be taught: the SUBSCRIBE is resent until acknowledged by its
+    own seq."""
+    from neuroedge.link import LinkParams
+
+    link = _cloud_link(LinkParams(heartbeat_s=0.01))
+    link.open(-10)
+    _drop_first(link, Kind.SUBSCRIBE)
+    link.subscribe(0, 0.0)
+    u, ok = link.stream(0, 100, 0.0, DT)
+    link.close()
+    log = link.log.table()
+    sub = log[log["kind"] == Kind.SUBSCRIBE]
+    np.testing.assert_array_equal(sub["step"], [0, 5])
+    np.testing.assert_array_equal(ok, np.arange(100) >= 5)
