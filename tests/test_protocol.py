@@ -23,6 +23,7 @@ from neuroedge.link.wire import (
     KEY_ENV,
     REASONS,
     TAG_BYTES,
+    VERSION,
     Codec,
     Dims,
     ReplayWindow,
@@ -82,7 +83,7 @@ def test_each_defect_is_rejected_for_its_reason(case, reason):
         "oversized": good + bytes(8 * 600),
         "trailing garbage": good + b"x",
         "bad magic": b"XX" + good[2:],
-        "bad version": good[:2] + b"\x02" + good[3:],
+        "bad version": good[:2] + bytes([VERSION - 1]) + good[3:],  # version 1: other acks
         "flipped bit": good[:25] + bytes([good[25] ^ 1]) + good[26:],
         "wrong key": _resealed(good, key=bytes(32)),
         "up kind sent down": _resealed(good, kind=int(Kind.SUBSCRIBE)),
@@ -251,5 +252,5 @@ def test_header_layout_is_the_documented_one():
     magic, ver, kind, edge, sess, seq_, ack, step, t, n = struct.unpack_from(
         "<2sBBHIIIidH", data)
     assert (magic, ver, kind, edge, sess, seq_, ack, step, t, n) == (
-        b"NE", 1, 18, 0, SESSION, seq, 9, -7, -0.07, 1)
+        b"NE", 2, 18, 0, SESSION, seq, 9, -7, -0.07, 1)
     assert struct.unpack_from("<d", data, 32)[0] == 2.5 and len(data) == 32 + 8 + 16

@@ -27,7 +27,11 @@ def _steps(seconds: float, dt: float) -> int:
 
 @dataclass
 class _Pending:
-    """An acknowledged request in flight: resent with a new seq until acked."""
+    """An acknowledged request in flight: resent with a new seq until acked.
+
+    ``seqs`` holds the seq of every send of this request (the first and its resends, all the
+    same request): an ack naming any of them, and only those, acknowledges it.
+    """
 
     kind: Kind
     seq: int
@@ -36,6 +40,20 @@ class _Pending:
     backoff: int
     sent: int = 0
     retried: bool = False
+    seqs: frozenset = frozenset()
+
+    def acked_by(self, ack: int) -> bool:
+        """Whether an ``ack`` field names one of this request's sends.
+
+        Parameters
+        ----------
+        ack : int
+
+        Returns
+        -------
+        bool
+        """
+        return ack in self.seqs
 
 
 class _Endpoint:
@@ -136,7 +154,7 @@ class EdgeEndpoint(_Endpoint):
     def _pending(self, kind: Kind, seq: int, step: int, payload=None) -> _Pending:
         rto = self.rto
         return _Pending(kind, seq, np.zeros(0) if payload is None else payload, step + rto,
-                        rto, sent=step)
+                        rto, sent=step, seqs=frozenset((seq,)))
 
     def _acked(self, slot: _Pending, step: int) -> None:
         if not slot.retried:  # Karn: a retried request's round trip is ambiguous
@@ -286,7 +304,7 @@ class EdgeEndpoint(_Endpoint):
             self.hello_seqs.add(seq)
         back = min(2 * slot.backoff, self.retry_max)
         return _Pending(slot.kind, seq, slot.payload, step + back, back, sent=step,
-                        retried=True)
+                        retried=True, seqs=slot.seqs | {seq})
 
     def tick(self, step: int) -> None:
         """Timers at ``step``: retries, the link-lost timeout, heartbeats, rehearsal re-asks.
@@ -388,12 +406,15 @@ class EdgeEndpoint(_Endpoint):
             return
         self.codec.window.accept(msg.seq)
         self.last_rx = step
-        if self.stream_slot is not None and msg.ack >= self.stream_slot.seq:
+        # per-request acks: a REHEARSAL names the REHEARSAL_REQUEST it was queued by, every
+        # other kind the SUBSCRIBE or UNSUBSCRIBE in force at the cloud (docs/protocol.md)
+        if msg.kind == Kind.REHEARSAL:
+            if self.rehearsal_slot is not None and self.rehearsal_slot.acked_by(msg.ack):
+                self._acked(self.rehearsal_slot, step)
+                self.rehearsal_slot = None
+        elif self.stream_slot is not None and self.stream_slot.acked_by(msg.ack):
             self._acked(self.stream_slot, step)
             self.stream_slot = None
-        if self.rehearsal_slot is not None and msg.ack >= self.rehearsal_slot.seq:
-            self._acked(self.rehearsal_slot, step)
-            self.rehearsal_slot = None
         if msg.kind == Kind.CONTROL:
             self.latencies.append(now - msg.t)
             if self.wall_latency is not None:
@@ -500,10 +521,14 @@ class CloudEndpoint(_Endpoint):
         self.config_acked = False
         self.readiness = readiness
         self.retries = 0
+        self.stream_ack = 0  # seq of the SUBSCRIBE / UNSUBSCRIBE in force (0: none this session)
+        self.rehearsal_ack = 0  # seq of the REHEARSAL_REQUEST the queue comes from
 
     @property
     def ack(self) -> int:
-        return self.codec.window.highest
+        """The ``ack`` field of a datagram other than ACK, WELCOME and REHEARSAL: the seq of the
+        stream request (SUBSCRIBE or UNSUBSCRIBE) in force, 0 if none in this session."""
+        return self.stream_ack
 
     def receive(self, data: bytes, step: int) -> None:
         """One datagram from the edge at ``step``: verified, then answered (or counted).
@@ -525,23 +550,22 @@ class CloudEndpoint(_Endpoint):
             return
         self.codec.window.accept(msg.seq)
         self.last_rx = step
-        if self.config_slot is not None and msg.ack >= self.config_slot.seq:
+        if self.config_slot is not None and self.config_slot.acked_by(msg.ack):
             self.config_slot, self.config_acked = None, True
         if k == Kind.HELLO:
             self.peer, self.streaming = True, False
             self.queue.clear()
+            self.stream_ack = self.rehearsal_ack = 0
             self._send(Kind.WELCOME, step, ack=msg.seq)
             if self.config is not None and not self.config_acked and self.config_slot is None:
                 self._send_config(step, self.retry0)
             return
         if not self.peer:
             return
-        if k == Kind.SUBSCRIBE:
-            self.streaming = True
-            self._send(Kind.ACK, step, ack=self.ack)
-        elif k == Kind.UNSUBSCRIBE:
-            self.streaming = False
-            self._send(Kind.ACK, step, ack=self.ack)
+        if k in (Kind.SUBSCRIBE, Kind.UNSUBSCRIBE):
+            if msg.seq > self.stream_ack:  # the latest wins: a late older one changes nothing
+                self.streaming, self.stream_ack = k == Kind.SUBSCRIBE, msg.seq
+            self._send(Kind.ACK, step, ack=msg.seq)  # this request's own seq
         elif k in (Kind.REQUEST, Kind.STATE):
             if k == Kind.REQUEST:
                 self.streaming = False  # a check means the edge is on its own
@@ -554,15 +578,17 @@ class CloudEndpoint(_Endpoint):
             ok = bool(self.readiness(msg.payload, msg.step))
             self._send(Kind.READY, step, [1.0 if ok else 0.0], field_step=msg.step,
                        ack=self.ack)
-        elif k == Kind.REHEARSAL_REQUEST:
+        elif k == Kind.REHEARSAL_REQUEST and msg.seq > self.rehearsal_ack:
             p = msg.payload.astype(np.int64)
             self.queue = deque(int(i) for f, c in zip(p[0::2], p[1::2], strict=True)
                                for i in range(f, f + c))
+            self.rehearsal_ack = msg.seq
 
     def _send_config(self, step: int, backoff: int) -> None:
         seq = self._send(Kind.CONFIG, step, self.config, ack=self.ack)
+        seqs = (self.config_slot.seqs if self.config_slot is not None else frozenset()) | {seq}
         self.config_slot = _Pending(Kind.CONFIG, seq, self.config, step + backoff, backoff,
-                                    sent=step)
+                                    sent=step, seqs=seqs)
 
     def tick(self, step: int) -> None:
         """Stream u of ``step`` (model mode, when subscribed), one rehearsal sample per step, the
@@ -593,7 +619,7 @@ class CloudEndpoint(_Endpoint):
             S = self.rehearsal.shape[1]
             e, s = divmod(i, S)
             self._send(Kind.REHEARSAL, step, np.concatenate(([e, s], self.rehearsal[e, s])),
-                       ack=self.ack)
+                       ack=self.rehearsal_ack)
         if self.last_tx is None or step - self.last_tx > self.H:
             self._send(Kind.HEARTBEAT_DOWN, step, ack=self.ack)
 

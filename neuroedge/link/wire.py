@@ -1,6 +1,7 @@
 """The wire format and its security checks (docs/protocol.md is the specification).
 
-One datagram, little-endian, version 1::
+One datagram, little-endian, version 2 (version 1 had the same layout; its ``ack`` was the
+highest seq seen, not the request acknowledged)::
 
     magic "NE" | version u8 | kind u8 | edge u16 | session u32 | seq u32 | ack u32 |
     step i32 | t f64 | n u16 | payload n x f64 | tag 16 bytes
@@ -32,7 +33,7 @@ import numpy as np
 from neuroedge.errors import NeuroedgeError
 
 MAGIC = b"NE"
-VERSION = 1
+VERSION = 2
 _HEADER = struct.Struct("<2sBBHIIIidH")
 HEADER_BYTES = _HEADER.size  # 32
 TAG_BYTES = 16
