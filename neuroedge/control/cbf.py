@@ -670,16 +670,18 @@ class CBFSafetyFilter(ActivityLog):
         Parameters
         ----------
         x0 : array_like (n,)
-            Initial state.
+            The chaser's state at t = 0 (``x[0]``).
         Ad, Bd : array_like
-            The discrete model the loop runs on.
+            The cloud's discrete model (ZOH at ``dt``) that the loop steps.
         n_steps : int
-            Steps.
+            Control steps to fly.
 
         Returns
         -------
         x : ndarray (n_steps + 1, n)
+            The states, ``x0`` first.
         u : ndarray (n_steps, m)
+            The filtered inputs held over each step.
         """
         x0 = as_vector("x0", x0, self.n_states)
         Ad = np.ascontiguousarray(Ad, dtype=float)

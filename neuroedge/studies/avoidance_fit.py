@@ -76,17 +76,17 @@ def _r2(y, yh):
 
 
 def main(argv=None) -> int:
-    """Print the fit and the flown results for one scenario.
+    """``python -m neuroedge.studies.avoidance_fit``: print the fit and the flown results.
 
     Parameters
     ----------
     argv : list of str, optional
-        Command-line arguments.
+        ``[SCENARIO] [--length L] [--seed S]`` (default: ``sys.argv``).
 
     Returns
     -------
     int
-        0.
+        Always 0: the study reports, it does not judge.
     """
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default="rendezvous-static-autonomy")

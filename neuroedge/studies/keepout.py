@@ -34,6 +34,7 @@ from neuroedge.control.shield import EdgeShield, ShieldParams
 from neuroedge.energy import EnergyModel
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link import InProcessLink
+from neuroedge.link.base import inherit_docs
 from neuroedge.link.protocol import CloudEndpoint
 from neuroedge.link.transport import Transport
 from neuroedge.sim.assembly import build_controller, build_obstacles, build_plant
@@ -63,6 +64,7 @@ KEYS = ("verdict", "keepout_entered_plant", "min_obstacle_clearance_plant",
         "messages_lost", "link_lost_events", "link_lost_periods", "link_handshakes", "wall_s")
 
 
+@inherit_docs
 class CloudKilled(Transport):
     """The in-process cloud killed at ``t_kill`` and a new one started at ``t_back``.
 
@@ -97,29 +99,9 @@ class CloudKilled(Transport):
         self.state = "up"  # up -> dead -> restarted
 
     def send_up(self, data, step, kind, seq):
-        """Send a datagram up (through the up channel: lost later if the cloud is dead).
-
-        Parameters
-        ----------
-        data : bytes
-        step : int
-        kind : int
-        seq : int
-        """
         self.inner.send_up(data, step, kind, seq)
 
     def pump(self, step):
-        """Deliver what is due at ``step``: to the cloud if it is alive, else to nobody.
-
-        Parameters
-        ----------
-        step : int
-
-        Returns
-        -------
-        list of bytes, int
-            Datagrams for the edge; datagrams taken off the up channel.
-        """
         if self.state == "up" and step >= self.kill_step:
             self.state = "dead"
         if self.state == "dead" and step >= self.back_step:
@@ -134,16 +116,6 @@ class CloudKilled(Transport):
         return self.inner.pump(step)
 
     def next_event(self, step):
-        """The next step with something to do (the kill and the restart included).
-
-        Parameters
-        ----------
-        step : int
-
-        Returns
-        -------
-        int
-        """
         if self.state != "dead":
             nxt = self.inner.next_event(step)
             return min(nxt, max(self.kill_step, step)) if self.state == "up" else nxt
@@ -155,7 +127,6 @@ class CloudKilled(Transport):
         return max(nxt, step)
 
     def close(self):
-        """Close the wrapped transport."""
         self.inner.close()
 
 
