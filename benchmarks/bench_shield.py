@@ -36,6 +36,7 @@ def time_calls(shield, x, u, tracks, calls: int, repeats: int) -> tuple[float, f
     """Median µs per call over ``repeats`` timings of ``calls`` calls, and pJ per call."""
     times = []
     em = EnergyModel()
+    shield(x, 0.0, u, tracks)  # load the compiled code before timing
     for _ in range(repeats):
         e0 = shield.energy_pJ(em)
         t0 = time.perf_counter()
