@@ -18,6 +18,8 @@ import argparse
 import json
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -29,7 +31,19 @@ from neuroedge.sim.runner import run
 from neuroedge.studies.sweep import parse_grid, sweep, without_timing
 
 OUT = Path(__file__).parent / "results"
-TARGET_S = 60.0
+#: issue 13: the workbench sweep 20 sizes x 10 seeds on 2 cores, process start-up included
+TARGET_S = 1.5
+
+
+def startup_s(repeats: int = 3) -> float:
+    """Median wall time of a fresh interpreter importing neuroedge (what any CLI call pays
+    before its first run)."""
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import neuroedge"], check=True)
+        walls.append(time.perf_counter() - t0)
+    return sorted(walls)[len(walls) // 2]
 
 
 def timed(grid, seeds, jobs, scratch: Path, label: str) -> tuple[float, xr.Dataset]:
@@ -64,9 +78,14 @@ def main() -> None:
         wall2w, ds2w = timed(grid, args.seeds, 2, scratch, "jobs=2 (warm pool)")
     xr.testing.assert_identical(without_timing(ds1), without_timing(ds2))
     xr.testing.assert_identical(without_timing(ds1), without_timing(ds2w))
+    start = startup_s()
+    per_run = ds1.attrs["run_time_total_s"] / n_runs
     print(f"  speed-up jobs=2 vs jobs=1: {wall1 / wall2:.2f}x (cold pool), "
-          f"{wall1 / wall2w:.2f}x (warm pool); target jobs=2 < {TARGET_S:.0f} s: "
-          f"{'met' if wall2 < TARGET_S else 'MISSED'}")
+          f"{wall1 / wall2w:.2f}x (warm pool)")
+    print(f"  start-up (a fresh interpreter importing neuroedge): {start:.2f} s; one run "
+          f"{1e3 * per_run:.1f} ms in this process; start-up + cold jobs=2 = "
+          f"{start + wall2:.2f} s against the target {TARGET_S} s: "
+          f"{'met' if start + wall2 < TARGET_S else 'MISSED'}")
 
     n0, n30 = min(grid), nearest_N(ds1, 30)
     fig5 = {
@@ -91,13 +110,15 @@ def main() -> None:
         "seeds": args.seeds,
         "runs": n_runs,
         "warmup_s": warm,
+        "startup_s": start,
+        "per_run_s": per_run,
         "wall_s": {"jobs1": wall1, "jobs2_cold": wall2, "jobs2_warm": wall2w},
         "sum_run_time_s": {"jobs1": ds1.attrs["run_time_total_s"],
                            "jobs2_cold": ds2.attrs["run_time_total_s"],
                            "jobs2_warm": ds2w.attrs["run_time_total_s"]},
         "speedup": {"cold": wall1 / wall2, "warm": wall1 / wall2w},
         "target_s": TARGET_S,
-        "target_met": wall2 < TARGET_S,
+        "target_met": start + wall2 < TARGET_S,
         "fig5b": fig5,
     }
     OUT.mkdir(exist_ok=True)
