@@ -641,3 +641,44 @@ def test_a_heartbeat_sooner_than_the_retry_does_not_acknowledge_a_lost_subscribe
     sub = log[log["kind"] == Kind.SUBSCRIBE]
     np.testing.assert_array_equal(sub["step"], [0, 5])
     np.testing.assert_array_equal(ok, np.arange(100) >= 5)
+
+
+def test_acks_name_the_request_and_a_late_older_stream_request_changes_nothing():
+    """At the endpoints: the cloud's ACK names the request it answers, its stream and
+    heartbeats name the stream request in force, and a SUBSCRIBE delivered after a newer
+    UNSUBSCRIBE (reordered) is answered but does not restart the stream."""
+    from neuroedge.link import CloudService, LinkParams
+    from neuroedge.link.protocol import CloudEndpoint, EdgeEndpoint
+    from neuroedge.link.wire import _HEADER
+
+    B = np.array([[0.0], [1.0]])
+    svc = CloudService(lambda x, t: np.array([1.0]), np.eye(2), B * DT, [1.0, 0.0], DT, 300)
+    key, dims, p = bytes(range(32)), Dims(nx=2, m=1), LinkParams()
+    up, down = [], []
+    edge = EdgeEndpoint(key, dims, p, DT, lambda d, s, k, q: up.append((k, q, d)))
+    cloud = CloudEndpoint(key, dims, p, DT, svc, lambda d, s, k, q: down.append((k, d)),
+                          session=5)
+
+    def deliver_down(step):
+        for _, d in down:
+            edge.receive(d, step)
+        down.clear()
+
+    def acks(kind):
+        return [_HEADER.unpack_from(d)[6] for k, d in down if k == kind]
+
+    edge.open(0)
+    cloud.receive(up.pop()[2], 0)
+    deliver_down(0)
+    assert edge.linked
+    edge.set_stream(True, 1)
+    edge.set_stream(False, 2)
+    (k1, sub, d_sub), (k2, unsub, d_unsub) = up[-2:]
+    assert (k1, k2) == (Kind.SUBSCRIBE, Kind.UNSUBSCRIBE)
+    cloud.receive(d_unsub, 2)
+    cloud.receive(d_sub, 2)  # the older one, late
+    assert acks(Kind.ACK) == [unsub, sub] and not cloud.streaming
+    cloud.tick(200)
+    assert acks(Kind.HEARTBEAT_DOWN) == [unsub]  # the request in force
+    deliver_down(2)
+    assert edge.stream_slot is None  # the UNSUBSCRIBE's own ACK acknowledged it
