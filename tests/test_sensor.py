@@ -119,3 +119,13 @@ def test_conventional_count_includes_the_six_feature_inputs():
     assert feat["conventional_macs_live"] - plain["conventional_macs_live"] == steps * 6 * nb
     assert (feat["conventional_macs_rehearsal"] - plain["conventional_macs_rehearsal"]
             == reh_steps * 6 * nb)
+
+
+def test_feature_gate_keeps_the_features_only_while_closing():
+    d = np.array([[5.0, 0.0, 0.0], [5.0, 0.0, 0.0], [5.0, 0.0, 0.0]])
+    w = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.3, 0.0]])  # closing, away, beside
+    plain = obstacle_features(d, w, 3.0, 10.0, 1.0)
+    gated = obstacle_features(d, w, 3.0, 10.0, 1.0, gate=True)
+    np.testing.assert_array_equal(gated[0], plain[0])
+    assert np.all(plain[1:, 0] > 0) and not np.any(gated[1:])
+    np.testing.assert_allclose(plain[0, :3], [np.exp(-0.2), 0, 0])

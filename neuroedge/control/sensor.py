@@ -53,6 +53,9 @@ class SensorParams:
         "design) rehearse episodes with random obstacles (:mod:`neuroedge.sim.avoidance`).")
     feature_length_m: Number = param(10.0, "``L`` of :func:`obstacle_features`.", gt=0)
     feature_vel_mps: Number = param(1.0, "``s_v`` of :func:`obstacle_features`.", gt=0)
+    feature_gate: Flag = param(
+        False, "Features only while the chaser closes on the obstacle (``d.w < 0``), zero "
+        "otherwise (``gate`` of :func:`obstacle_features`).")
 
     def period_steps(self, dt: float) -> int:
         """Control steps between two samples (at least 1).
@@ -224,12 +227,13 @@ class ObstacleSensor:
             clear = float(np.linalg.norm(d)) - tr.radius
             if clear < best:
                 best = clear
-                out[:] = obstacle_features(d[None], w[None], tr.radius, length_m, scale_vel)[0]
+                out[:] = obstacle_features(d[None], w[None], tr.radius, length_m, scale_vel,
+                                           gate=self.params.feature_gate)[0]
         return out
 
 
 def obstacle_features(d: np.ndarray, w: np.ndarray, radius, length_m: float,
-                      scale_vel: float) -> np.ndarray:
+                      scale_vel: float, gate: bool = False) -> np.ndarray:
     r"""Obstacle-relative features of the learned-avoidance basis, shape (k, 6).
 
     .. math::
@@ -251,6 +255,9 @@ def obstacle_features(d: np.ndarray, w: np.ndarray, radius, length_m: float,
         Decay length ``L`` (m), > 0.
     scale_vel : float
         Velocity scale ``s_v`` (m/s), > 0.
+    gate : bool, optional
+        Multiply ``g`` by 1 while closing (``d.w < 0``) and 0 otherwise, so that the features
+        are off once the obstacle is behind or at rest beside the chaser.
 
     Returns
     -------
@@ -260,6 +267,8 @@ def obstacle_features(d: np.ndarray, w: np.ndarray, radius, length_m: float,
     w = np.atleast_2d(w)
     dist = np.linalg.norm(d, axis=1)
     g = np.exp(-np.maximum(dist - radius, 0.0) / length_m)
+    if gate:
+        g = g * (np.sum(d * w, axis=1) < 0)
     out = np.empty((d.shape[0], 6))
     safe = np.where(dist > 0, dist, 1.0)
     out[:, :3] = d * (g / safe)[:, None]

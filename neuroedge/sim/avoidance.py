@@ -78,7 +78,7 @@ def random_obstacle(rng: np.random.Generator, path: np.ndarray, dt: float) -> Sp
 
 
 def rehearse_with_obstacles(net, link, cloud, tp, x0: np.ndarray, seed: int, model,
-                            length_m: float, vel_mps: float) -> dict:
+                            length_m: float, vel_mps: float, gate: bool = False) -> dict:
     """Teach ``net`` (augmented basis) from rehearsal episodes with random obstacles.
 
     Parameters
@@ -98,6 +98,8 @@ def rehearse_with_obstacles(net, link, cloud, tp, x0: np.ndarray, seed: int, mod
         The cloud's model (``A``, ``B``) for the episode filters.
     length_m, vel_mps : float
         Feature scales (:func:`~neuroedge.control.sensor.obstacle_features`).
+    gate : bool, optional
+        Features only while closing (``sensor.feature_gate``).
 
     Returns
     -------
@@ -152,7 +154,7 @@ def rehearse_with_obstacles(net, link, cloud, tp, x0: np.ndarray, seed: int, mod
                 return np.column_stack([np.interp(grid, t_ok, a[ok, q]) for q in range(k)])
 
             feats = obstacle_features(interp(d, 3), interp(w, 3), ob.radius, length_m,
-                                      vel_mps)
+                                      vel_mps, gate=gate)
             yield np.hstack([interp(x[idx], nx), feats]), interp(us, m)
 
     teach_episodes(net, tp, dt, n, nx + N_FEATURES, m, on_grid())

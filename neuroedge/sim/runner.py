@@ -170,7 +170,7 @@ def run(
             sp = scn.sensor
             phase = rehearse_with_obstacles(net, lk, cloud, tp, x0, net_params.seed,
                                             system.cloud_model, sp.feature_length_m,
-                                            sp.feature_vel_mps)
+                                            sp.feature_vel_mps, gate=sp.feature_gate)
         elif tp.design == "rehearsal":
             phase = rehearse(net, lk, tp, ts_rehearsal, plant.n_states, dt, start_step)
         spikes_rehearsal = net.spike_count
