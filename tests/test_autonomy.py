@@ -16,7 +16,8 @@ SHORT = {"simulation.duration": 4.0}
 def test_the_network_never_reads_the_controller_gain_or_model():
     """An opaque controller (a closure: no K, A or B to read) gives the same edge behaviour as
     an LQR object (K, A, B there for anyone to read) with the same u. Both are called step by
-    step (the LQR object's compiled rollout would compute the same u a few ulp apart)."""
+    step (a plain LQRController takes the cloud's faster paths, whose u may be a few ulp
+    apart)."""
 
     class Readable(ne.LQRController):
         def __call__(self, x, t=0.0):
