@@ -47,6 +47,7 @@ bench: $(STAMP) brian2-env
 	$(BIN)/python -m pip install --quiet -e ".[dev,peers]"
 	$(BIN)/python benchmarks/bench_loop.py
 	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/bench_rehearsal.py
 	$(BIN)/python benchmarks/bench_integrators.py
 	$(BIN)/python benchmarks/bench_growth.py
 	$(BIN)/python benchmarks/bench_peers.py
