@@ -110,7 +110,7 @@ def test_cli_summary_shows_both_errors(tmp_path, capsys):
 
 #: README tables that still show one error (a ratchet: the test fails when one gains the causal
 #: column, until it leaves this set): the benchmark table of `make bench`, the zoo table
-README_TABLES_WITHOUT_CAUSAL = {"closed loop", "plant"}
+README_TABLES_WITHOUT_CAUSAL = {"closed loop"}
 
 
 def test_readme_tables_show_both_errors():

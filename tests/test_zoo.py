@@ -91,9 +91,13 @@ def test_zoo_cli_prints_one_table_and_writes_json(tmp_path, capsys):
     rc = main(["zoo", "--seeds", "1", "--plant", "two-mass", "--out", str(tmp_path)])
     assert rc == 0
     text = capsys.readouterr().out
-    assert "two-mass" in text and "ok 1/1" in text
+    assert "two-mass" in text and "ok 1/1" in text and "(causal)" in text
     data = json.loads((tmp_path / "zoo.json").read_text())
     assert data["table"][0]["plant"] == "two-mass" and len(data["records"]) == 1
+    rec, row = data["records"][0], data["table"][0]
+    # both errors after the cut: the end-of-step one and the causal one (the u the plant held)
+    assert rec["normalized_control_error_applied_after_cut"] > 0
+    assert row["error_after_cut_causal_median"] == rec["normalized_control_error_applied_after_cut"]
 
 
 def test_front_page_section_of_the_zoo(tmp_path):

@@ -33,7 +33,7 @@ def print_zoo_table(rows: list[dict], title: str) -> None:
     """
     table = Table(title=title, show_header=True, header_style="bold")
     for col in ("plant", "verdict", "ready", "ready_at_s", "handover_at_s",
-                "err after cut", "max dev after handover / |x0| (worst)",
+                "err after cut", "err after cut (causal)", "max dev after handover / |x0| (worst)",
                 "max dev after cut / |x0| (worst)", "spikes", "msgs down", "msgs up",
                 "duty", "teaching", "cloud"):
         table.add_column(col, justify="left" if col in ("plant", "verdict") else "right")
@@ -43,6 +43,7 @@ def print_zoo_table(rows: list[dict], title: str) -> None:
             r["plant"], verdicts, f"{r['ready']}/{r['seeds']}",
             _f(r["ready_at_s_median"], "{:.2f}"), _f(r["handover_at_s_median"], "{:.2f}"),
             _f(r["error_after_cut_median"], "{:.3f}"),
+            _f(r["error_after_cut_causal_median"], "{:.3f}"),
             _f(r["deviation_rel_after_handover_max"], "{:.2%}"),
             _f(r["deviation_rel_after_cut_max"], "{:.2%}"),
             _f(r["spikes_median"], "{:,.0f}"), _f(r["messages_down_median"], "{:,.0f}"),

@@ -12,6 +12,7 @@ from neuroedge.sim.runner import run
 from neuroedge.studies.frontpage import Section, register
 
 COLUMNS = ("verdict", "ready_at_s", "handover_at_s", "normalized_control_error_after_cut",
+           "normalized_control_error_applied_after_cut",
            "state_deviation_rel_max_after_handover", "state_deviation_rel_max_after_cut",
            "spikes", "messages_down", "messages_up", "link_duty_cycle", "ended_at_s")
 
@@ -116,6 +117,8 @@ def zoo_table(records: list[dict]) -> list[dict]:
             "deadline": rs[0]["deadline"],
             "error_after_cut_median": _med([r["normalized_control_error_after_cut"]
                                             for r in rs]),
+            "error_after_cut_causal_median": _med(
+                [r["normalized_control_error_applied_after_cut"] for r in rs]),
             "deviation_rel_after_handover_max": _max(
                 [r["state_deviation_rel_max_after_handover"] for r in rs]),
             "deviation_rel_after_cut_max": _max([r["state_deviation_rel_max_after_cut"]
