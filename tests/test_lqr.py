@@ -65,12 +65,39 @@ def test_controller_is_minus_K_x_as_a_policy():
         ((A_WB, [[0.0], [1.0], [0.0]], np.eye(2), np.eye(1)), "B has shape"),
         ((A_WB, B_WB, np.eye(2), [[np.nan]]), "NaN"),
         # unstable mode that B cannot reach: no stabilising solution
-        (([[1.0, 0.0], [0.0, 1.0]], [[1.0], [0.0]], np.eye(2), np.eye(1)), "LQR design failed"),
+        (([[1.0, 0.0], [0.0, 1.0]], [[1.0], [0.0]], np.eye(2), np.eye(1)),
+         r"LQR design failed: the plant \(A, B\) is not stabilizable.* at 1\b"),
     ],
 )
 def test_bad_problems_raise_a_named_error(args, match):
     with pytest.raises(NeuroedgeError, match=match):
         lqr(*args)
+
+
+def test_unstabilizable_modes_by_the_hautus_test():
+    """Closed-form cases: diag(A) with B reaching only the first state."""
+    from neuroedge.control.lqr import unstabilizable_modes
+
+    B = [[1.0], [0.0], [0.0]]
+    # 1 is reached by B, -1 is stable, 2 is unstable and unreachable
+    assert unstabilizable_modes(np.diag([1.0, -1.0, 2.0]), B) == [2.0]
+    # an unreachable but stable mode is stabilizable, and LQR then solves (against SciPy's CARE)
+    A = np.diag([1.0, -1.0])
+    assert unstabilizable_modes(A, [[1.0], [0.0]]) == []
+    K = lqr(A, [[1.0], [0.0]], np.eye(2), np.eye(1))
+    P = solve_continuous_are(A, np.array([[1.0], [0.0]]), np.eye(2), np.eye(1))
+    np.testing.assert_allclose(K, np.array([[1.0, 0.0]]) @ P, rtol=1e-8)
+    # a pair of unreachable imaginary modes (an undamped oscillator B does not touch)
+    osc = np.array([[0.0, 1.0, 0.0], [-4.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    modes = unstabilizable_modes(osc, [[0.0], [0.0], [1.0]])
+    assert sorted(abs(m.imag) for m in modes) == pytest.approx([2.0, 2.0])
+    # a controllable random system has none (python-control's controllability matrix agrees)
+    import control as ct
+
+    rng = np.random.default_rng(3)
+    A, B = rng.normal(size=(4, 4)), rng.normal(size=(4, 2))
+    assert np.linalg.matrix_rank(ct.ctrb(A, B)) == 4
+    assert unstabilizable_modes(A, B) == []
 
 
 @pytest.mark.parametrize(

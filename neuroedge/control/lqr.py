@@ -40,8 +40,44 @@ def lqr(A, B, Q, R) -> np.ndarray:
     try:
         K, _, _ = ct.lqr(A, B, Q, R, method="scipy")
     except Exception as exc:  # python-control raises several types for unsolvable problems
+        why = unstabilizable_modes(A, B)
+        if why:
+            modes = ", ".join(f"{lam:.4g}" for lam in why)
+            raise NeuroedgeError(
+                f"LQR design failed: the plant (A, B) is not stabilizable: B cannot move its "
+                f"mode(s) at {modes} (eigenvalues of A with real part >= 0)") from None
         raise NeuroedgeError(f"LQR design failed: {exc}") from None
     return np.asarray(K, dtype=float)
+
+
+def unstabilizable_modes(A, B, tol: float = 1e-9) -> list:
+    """Eigenvalues of ``A`` with real part >= 0 that ``B`` cannot move (Hautus / PBH test:
+    ``rank [A - lambda I, B] < n``); empty if ``(A, B)`` is stabilizable.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    tol : float
+        Relative tolerance of the rank decision (on the singular values, scaled by the
+        largest).
+
+    Returns
+    -------
+    list of complex or float
+        The unstabilizable eigenvalues, each once (real ones as float).
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n = A.shape[0]
+    out = []
+    for lam in np.linalg.eigvals(A):
+        if lam.real < 0.0 or any(abs(lam - seen) <= 1e-9 * max(1.0, abs(lam)) for seen in out):
+            continue  # stable, or a repeated eigenvalue already tested
+        sv = np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)
+        if sv[-1] <= tol * max(sv[0], 1.0):  # n singular values: [A - lam I, B] is n x (n+m)
+            out.append(float(lam.real) if lam.imag == 0 else complex(lam))
+    return out
 
 
 class LQRController:

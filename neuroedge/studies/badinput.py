@@ -33,6 +33,12 @@ def _sweep_typo(tmp):
     return sweep("linear", [5], 1, overrides={"controller.QQ": 1.0})
 
 
+def _unstabilizable(tmp):
+    from neuroedge.sim import assemble
+    return assemble(load_scenario("linear", {"plant.A": [[1.0, 0.0], [0.0, 1.0]],
+                                             "plant.B": [[0.0], [1.0]]}))
+
+
 def _autonomy_no_seed(tmp):
     from neuroedge.studies.autonomy import compare
     return compare("linear", 3.0, seeds=0, nengo=False)
@@ -62,6 +68,8 @@ CASES = [
     ("--out under a file", "neuroedge run linear --out afile/sub",
      lambda tmp: check_output_dir(Path(tmp) / "afile" / "sub")),
     ("a million neurons", "neuroedge run linear --N 1000000", _run_big),
+    ("a plant no controller can stabilise",
+     "--set 'plant.A=[[1,0],[0,1]]' --set 'plant.B=[[0],[1]]'", _unstabilizable),
     ("autonomy over no seed", "neuroedge autonomy linear --cut 3 --seeds 0",
      _autonomy_no_seed),
     ("scenario /dev/null", "neuroedge run --scenario /dev/null",
