@@ -43,7 +43,8 @@ def fig_zoo(rows: list[dict], path: Path, target: float = 0.05) -> Path:
                                              for k, v in r["verdicts"].items()),
                 ha="center", fontsize=7)
     ax.set_yscale("log")
+    ax.set_ylim(top=max(vals + [target]) * 4)  # room for the labels above the tallest bar
     ax.set_ylabel("max deviation after handover / |x0|\n(worst seed)")
     ax.set_title("the auto scenario on plants nobody tuned it for")
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="upper right", fontsize=8)
     return save_figure(fig, path)
