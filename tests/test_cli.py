@@ -200,3 +200,20 @@ def test_stale_summary_is_removed_before_a_new_result_is_written(tmp_path):
     (out / "summary.json").write_text('{"stale": true}')
     assert main(["run", "linear", *SHORT, "--no-figures", "--out", str(out)]) == 0
     assert "stale" not in json.loads((out / "summary.json").read_text())
+
+
+def test_realtime_overruns_are_a_warning_and_the_latency_is_shown(capsys):
+    """A real-time run whose steps overran says so on the terminal, with the wall-clock
+    latency of u in the summary table (a run without overruns prints no such warning)."""
+    from neuroedge.cli.main import print_summary, print_verdict
+
+    s = {"verdict": "ok", "realtime": True, "realtime_steps": 301, "realtime_overruns": 11,
+         "realtime_overrun_max_s": 0.052, "realtime_unanswered_steps": 17,
+         "u_wall_latency_p50_s": 0.0005, "u_wall_latency_p99_s": 0.118}
+    print_summary(s, "t")
+    print_verdict(s)
+    out = " ".join(capsys.readouterr().out.split())
+    assert "p99 (s) │ 0.1180" in out and "overran their period │ 11" in out
+    assert "warning: real time: 11 of 301 steps overran their period (at most 52.0 ms late)" in out
+    print_verdict({**s, "realtime_overruns": 0})
+    assert "warning" not in capsys.readouterr().out

@@ -61,6 +61,12 @@ SUMMARY_ROWS = [
     ("weight_updates", "weight updates (sub-steps with learning, rehearsal included)",
      "{:d}"),
     ("weight_updates_live", "  ... in the live run", "{:d}"),
+    ("u_wall_latency_p50_s", "u delivered after its step began, wall clock, p50 (s)",
+     "{:.4f}"),
+    ("u_wall_latency_p99_s", "  ... p99 (s)", "{:.4f}"),
+    ("realtime_overruns", "real-time steps that overran their period", "{:d}"),
+    ("realtime_unanswered_steps", "real-time steps without the cloud's answer in time",
+     "{:d}"),
     ("wall_s", "wall time of the loop (s)", "{:.3f}"),
 ]
 
@@ -201,6 +207,11 @@ def print_verdict(summary: dict) -> None:
     style = "green" if v == "ok" else ("yellow" if v in ("degraded", "not-ready") else "red")
     prefix = "verdict" if v == "ok" else "warning: verdict"
     console.print(f"[{style}]{prefix}: {v}[/{style}]{extra}")
+    over = summary.get("realtime_overruns") or 0
+    if over:
+        late = summary.get("realtime_overrun_max_s") or 0.0
+        console.print(f"[yellow]warning: real time: {over} of {summary.get('realtime_steps')} "
+                      f"steps overran their period (at most {late * 1e3:.1f} ms late)[/yellow]")
 
 
 @app.command("autonomy")
