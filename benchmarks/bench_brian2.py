@@ -31,8 +31,10 @@ Modes:
   teacher ``a(t) = D^T u(t) / u_s`` from a ``TimedArray`` of the rendezvous's LQR input.
 
 Output JSON: wall times (``wall_s`` of ``run()``; for standalone also code generation and
-compilation separately), spikes, normalized error ``||u - u_hat|| / ||u||``, final position
-error.
+compilation separately), spikes, normalized error ``||u - u_hat|| / ||u||`` (``u_hat`` at the
+end of each control step), final position error; for ``closed`` also the causal error
+``normalized_control_error_applied`` (``u_hat`` replaced by the u the plant was stepped with
+over each control step: the ``u_hat`` read at the end of the previous step, 0 over step 0).
 """
 
 from __future__ import annotations
@@ -108,6 +110,7 @@ def main() -> None:
         st = {"x": np.array(task["x0"], float), "n": 0, "psi": None}
         U_rec = np.zeros((n_steps, D.shape[0]))
         Uh_rec = np.zeros((n_steps, D.shape[0]))
+        Ua_rec = np.zeros((n_steps, D.shape[0]))  # the u the plant was stepped with
 
         def control_step():
             n = st["n"]
@@ -116,7 +119,8 @@ def main() -> None:
             if n > 0:  # the end of step n - 1: its reproduction, its weight update, the plant
                 Uh_rec[n - 1] = u_hat
                 Os[:] += eta * np.outer(np.asarray(grp.acc[:]), st["psi"])
-                st["x"] = Ad @ st["x"] + Bd @ st["u_app"]
+                Ua_rec[n - 1] = st["u_app"]
+                st["x"] = Ad @ st["x"] + Bd @ Ua_rec[n - 1]
             if n >= n_steps:
                 return
             x = st["x"]
@@ -136,6 +140,8 @@ def main() -> None:
         control_step()  # close the last step (the operation runs at the start of each step)
         out["normalized_control_error"] = float(np.linalg.norm(U_rec - Uh_rec)
                                                 / np.linalg.norm(U_rec))
+        out["normalized_control_error_applied"] = float(np.linalg.norm(U_rec - Ua_rec)
+                                                        / np.linalg.norm(U_rec))
         out["final_position_error_m"] = float(np.linalg.norm(st["x"][:3]))
         out["target"] = "cython (runtime)"
     else:

@@ -30,7 +30,11 @@ no dendritic basis and no slow weights; neuroedge's kernel still forms ``psi`` a
 ``Omega_s psi`` (N x Nb multiply-adds) every control step, so a row with Nb = 1 shows what that
 pass costs.
 
-Reported for each: steps/s, wall, spikes, normalized error ``||u - u_hat|| / ||u||``, final
+Reported for each: steps/s, wall, spikes, normalized error ``||u - u_hat|| / ||u||`` (``u_hat``
+at the end of each step) and the causal one (``normalized_control_error_applied``: ``u_hat``
+replaced by the u the plant held over the step: ours ``u_applied``; Nengo's the u its plant
+node stepped with, the decoded u sampled at the start of the step, so the two are equal by
+construction; Brian2's the u its ``network_operation`` stepped the plant with), final
 position error; ratios: steps/s of ours over each peer's. Nengo's wall is the simulator's build
 plus run; neuroedge's is its closed loop (``summary["wall_s"]``). Errors and spikes are
 deterministic for a seed; walls are medians over ``--repeats``. Writes
@@ -52,8 +56,11 @@ from pathlib import Path
 import numpy as np
 
 import neuroedge as ne
+from neuroedge.link import InProcessLink
 from neuroedge.peers import available, run_pes
 from neuroedge.sim import assemble
+from neuroedge.sim.loop import closed_loop
+from neuroedge.sim.metrics import normalized_error
 from neuroedge.snn import NetworkParams
 
 sys.path.insert(0, str(Path(__file__).parent))  # bench_loop's helpers
@@ -74,6 +81,12 @@ def nengo_case(seed: int, repeats: int, dt: float | None = None) -> dict:
         runs.append(res["metrics"]["wall_s"] - res["metrics"]["build_s"])
     m = res["metrics"]
     out = {k: m[k] for k in KEYS}
+    u, u_hat = res["u_teacher"], res["u_hat"]
+    # causal: against the u each plant.step received (Nengo's u_hat sampled at the start of the
+    # step and held over it, so equal to normalized_control_error by construction); the decoded
+    # u at the end of step k is the one sampled at the start of step k + 1 (steps 0..n-2)
+    out["normalized_control_error_applied"] = normalized_error(u, res["u_applied"])
+    out["normalized_control_error_decoded_end_of_step"] = normalized_error(u[:-1], u_hat[1:])
     out.update({
         "wall_s": statistics.median(walls), "walls": walls, "build_s": m["build_s"],
         "nengo_dt": res["params"]["dt"], "nengo_steps": m["nengo_steps"],
@@ -93,6 +106,7 @@ def ours_case(overrides: dict | None, repeats: int, scenario: str = SCENARIO) ->
         walls.append(res.summary["wall_s"])
     s = res.summary
     out = {k: s.get(k) for k in KEYS}
+    out["normalized_control_error_applied"] = s["normalized_control_error_applied"]
     out["spikes"] = int(s["spikes"] - s.get("rehearsal_spikes", 0))  # the live run's
     wall = statistics.median(walls)
     out.update({
@@ -199,16 +213,36 @@ def open_ours(integrator: str, repeats: int, n_basis: int | None = None) -> dict
                                               / np.linalg.norm(U))}
 
 
+def _loop_errors(scn, net_cls) -> dict:
+    """Both errors and the spikes of bench_loop's closed loop (run again, untimed): against the
+    cloud's u (``u_ref``, the scenario's cloud is ``model``), of the end-of-step ``u_hat`` and
+    of the ``u_applied`` the plant held over each step."""
+    sysm = assemble(scn)
+    net = net_cls(scn.network, sysm.plant.n_inputs, sysm.plant.n_states, scn.dt)
+    rec = closed_loop(net, sysm.plant, InProcessLink(sysm.cloud, scn.faults, seed=0),
+                      scn.schedule, n_steps=scn.n_steps, dt=scn.dt, e_th=np.asarray(scn.e_th),
+                      cloud_mode=scn.cloud, k_anneal=scn.network.k_anneal)
+    if scn.cloud != "model":
+        raise SystemExit(f"bench_peers: {scn.name}'s cloud is {scn.cloud!r}, expected 'model'")
+    u = sysm.cloud.u_ref[:scn.n_steps]
+    return {"normalized_control_error": normalized_error(u, rec.u_hat),
+            "normalized_control_error_applied": normalized_error(u, rec.u_applied),
+            "spikes": int(rec.spikes.sum()),
+            "final_position_error_m": float(np.linalg.norm(rec.x[-1, :3]))}
+
+
 def numpy_case(seconds: float) -> dict:
-    """The NumPy reference and the compiled kernel in neuroedge's closed loop (36 s)."""
+    """The NumPy reference and the compiled kernel in neuroedge's closed loop (36 s; no
+    rehearsal: bench_loop's loop, the network learning from zero weights)."""
     from bench_loop import NumpyNetwork, loop_once
 
     scn = ne.load_scenario("rendezvous-autonomy", {"simulation.duration": seconds})
     w_np, _ = loop_once(scn, NumpyNetwork)
     w_k = statistics.median(loop_once(scn)[0] for _ in range(3))
     n = scn.n_steps
-    return {"steps": n, "numpy": {"wall_s": w_np, "steps_per_s": n / w_np},
-            "kernel": {"wall_s": w_k, "steps_per_s": n / w_k}}
+    return {"steps": n,
+            "numpy": {"wall_s": w_np, "steps_per_s": n / w_np, **_loop_errors(scn, NumpyNetwork)},
+            "kernel": {"wall_s": w_k, "steps_per_s": n / w_k, **_loop_errors(scn, ne.EdgeNetwork)}}
 
 
 def main() -> None:
@@ -283,7 +317,7 @@ def main() -> None:
     print(f"\nrendezvous, 10 ms control steps; warm-up: neuroedge {warm_ours:.2f} s, "
           f"nengo {warm_nengo:.2f} s\n")
     hdr = (f"{'closed loop':34s} {'steps':>6s} {'steps/s':>9s} {'wall s':>8s} {'spikes':>9s} "
-           f"{'norm.err':>8s} {'final pos m':>11s}")
+           f"{'norm.err':>8s} {'causal':>8s} {'final pos m':>11s}")
     print(hdr)
     npr = results["numpy_reference"]
     rows = [(k, v) for k, v in peers.items() if "error" not in v]
@@ -295,9 +329,11 @@ def main() -> None:
         steps = v.get("steps", v.get("nengo_steps", 0))
         fpe = v.get("final_position_error_m")
         err = v.get("normalized_control_error")
+        cerr = v.get("normalized_control_error_applied")
         print(f"{k:34s} {steps:6d} {sps:9,.0f} {v['wall_s']:8.3f} "
               f"{v.get('spikes', 0) or 0:9,d} "
               f"{'' if err is None else f'{err:8.4f}':>8s} "
+              f"{'' if cerr is None else f'{cerr:8.4f}':>8s} "
               f"{'' if fpe is None else f'{fpe:11.3f}':>11s}")
     print(f"\n{'open tracking network (360 s)':34s} {'steps':>6s} {'steps/s':>9s} "
           f"{'wall s':>8s} {'spikes':>9s} {'norm.err':>8s}")

@@ -109,8 +109,8 @@ def test_cli_summary_shows_both_errors(tmp_path, capsys):
 
 
 #: README tables that still show one error (a ratchet: the test fails when one gains the causal
-#: column, until it leaves this set): the benchmark table of `make bench`, the zoo table
-README_TABLES_WITHOUT_CAUSAL = {"closed loop"}
+#: column, until it leaves this set): none left since the peers table of `make bench` has both
+README_TABLES_WITHOUT_CAUSAL: set[str] = set()
 
 
 def test_readme_tables_show_both_errors():

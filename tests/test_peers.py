@@ -85,6 +85,19 @@ def test_finer_nengo_step_holds_plant():
     np.testing.assert_allclose(res["x_final"], plant.state, rtol=1e-12)
 
 
+def test_u_applied_is_what_the_plant_held(taught):
+    """``u_applied`` (the causal error's u) replays the plant step by step; the decoded u at
+    the end of each step (sampled one step later) does not."""
+    def replay(us):
+        plant = ne.LTIPlant([[0, 1], [-2, 0]], [[0], [1]], dt=0.01, x0=[5, 2])
+        return np.array([plant.step(u).copy() for u in us])
+
+    xs = np.vstack([taught["x"][1:], taught["x_final"]])
+    np.testing.assert_allclose(replay(taught["u_applied"]), xs, rtol=1e-12, atol=1e-12)
+    shifted = np.vstack([taught["u_hat"][1:], taught["u_hat"][-1:]])
+    assert np.abs(replay(shifted) - xs).max() > 1e-6
+
+
 def test_bad_dt():
     with pytest.raises(NeuroedgeError, match="divide"):
         run_pes("linear", dt=0.003)

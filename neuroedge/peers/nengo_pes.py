@@ -164,7 +164,9 @@ def run_pes(
         ``t`` (n,) control-step times; ``x``, ``x_ref`` (n, nx) plant and cloud reference at
         those times, ``x_final``, ``x_ref_final`` (nx,) after the last step (as in neuroedge's
         dataset); ``u_teacher`` (n, m) the cloud's u for the plant's state at every
-        step (fed to PES only before ``cut_time``); ``u_hat`` (n, m) the u applied to the plant;
+        step (fed to PES only before ``cut_time``); ``u_hat`` (n, m) the decoded u sampled at
+        the first Nengo step of each control step; ``u_applied`` (n, m) the u the plant's
+        ``step`` received for each control step (held over it: ``u_hat`` of the same step);
         ``spikes`` (int), ``spikes_per_neuron`` (N,); ``metrics`` (neuroedge summary keys);
         ``params`` (every choice made).
 
@@ -200,6 +202,7 @@ def run_pes(
 
     x_rec = np.empty((n + 1, nx))
     u_hat = np.empty((n, m))
+    u_applied = np.empty((n, m))  # what plant.step received for each control step
     u_teacher = np.empty((n, m))
     out = np.zeros(nx + m)
     every = max(1, n // 100)
@@ -213,7 +216,8 @@ def run_pes(
             return out
         if k != state["k"]:  # first Nengo step of control step k
             if k > 0:
-                plant.step(u_hat[k - 1])
+                u_applied[k - 1] = u_hat[k - 1]
+                plant.step(u_applied[k - 1])
             xk = np.asarray(plant.state, dtype=float)
             x_rec[k] = xk
             u_hat[k] = u_in * us
@@ -251,7 +255,11 @@ def run_pes(
         spk = np.asarray(sim.data[p_spikes])
         weights = np.asarray(sim.data[p_w]) if p_w is not None else None
         weights_t = sim.trange(sample_every=weights_every) if p_w is not None else None
-    x_rec[n] = plant.step(u_hat[n - 1]) if n > 0 else x0
+    if n > 0:
+        u_applied[n - 1] = u_hat[n - 1]
+        x_rec[n] = plant.step(u_applied[n - 1])
+    else:
+        x_rec[n] = x0
     counts = spk.sum(axis=0) * sim_dt  # Nengo's spike output is amplitude / dt for one step
     per_neuron = np.rint(counts).astype(np.int64)
     if np.any(np.abs(counts - per_neuron) > 1e-6):
@@ -269,7 +277,8 @@ def run_pes(
     res = {
         "t": np.arange(n) * ctrl_dt, "x": x_rec[:-1], "x_ref": cloud.x_ref[:-1],
         "x_final": x_rec[-1], "x_ref_final": cloud.x_ref[-1], "u_teacher": u_teacher,
-        "u_hat": u_hat, "u_ref": cloud.u_ref, "spikes": spikes, "spikes_per_neuron": per_neuron,
+        "u_hat": u_hat, "u_applied": u_applied, "u_ref": cloud.u_ref, "spikes": spikes,
+        "spikes_per_neuron": per_neuron,
         "metrics": metrics,
         "params": {"scenario": scn.name, "seed": seed, "n_neurons": int(n_neurons),
                    "dt": sim_dt, "control_dt": ctrl_dt, "hold": hold,
