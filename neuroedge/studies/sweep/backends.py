@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import warnings
 from collections.abc import Callable
 
 from neuroedge.errors import NeuroedgeError
@@ -107,7 +108,11 @@ def _execute(raw: dict, tasks: list[_Task], compare_free: bool, jobs: int, backe
                 for res in gen:
                     on_result(by_key[(res["N"], res["seed"])], res)
             finally:
-                gen.close()  # on an exception: cancel what has not started
+                with warnings.catch_warnings():  # cancelling is the point: the sweep says
+                    warnings.filterwarnings(      # what was kept, joblib need not warn
+                        "ignore", message=r".*tasks which were still being processed",
+                        category=UserWarning)
+                    gen.close()  # on an exception: cancel what has not started
         else:  # store after every chunk of a few runs per worker
             chunk = max(1, n_jobs) * 4
             with Parallel(n_jobs=n_jobs) as par:
