@@ -30,21 +30,25 @@ def test_probe_is_a_bounded_multisine_of_the_declared_frequencies():
 
 
 def test_lqr_episodes_are_the_cloud_episodes_bit_for_bit():
-    """The rehearsal table of an LQR cloud, every episode at once, is the table of the
-    policy-call loop (CloudService.episodes) to the last bit, on both built-in models."""
+    """The rehearsal table of an LQR cloud, every episode at once
+    (LQRController.rollout_many), is the table of the policy-call loop of
+    CloudService.episodes to the last bit, on both built-in models."""
     import pytest
 
     from neuroedge import NeuroedgeError
     from neuroedge.config.scenario import load_scenario
     from neuroedge.sim.assembly import assemble
-    from neuroedge.sim.teaching import lqr_episodes
 
     for name in ("linear-autonomy", "rendezvous-autonomy"):
         s = assemble(load_scenario(name))
         x0s = rehearsal_initial_states(s.teaching, s.x0, np.random.default_rng(3))[:6]
+        lqr_policy = s.cloud.policy
+        s.cloud.policy = lambda x, t, p=lqr_policy: p(x, t)  # a plain callable: one call a step
         want = s.cloud.episodes(x0s, 7.0, 0.5)
-        got = lqr_episodes(s.cloud, x0s, 7.0, 0.5)
+        s.cloud.policy = lqr_policy
+        assert hasattr(lqr_policy, "rollout_many")
+        got = s.cloud.episodes(x0s, 7.0, 0.5)
         for a, b in zip(want, got, strict=True):
             assert a.shape == b.shape and np.array_equal(a, b)
         with pytest.raises(NeuroedgeError, match="non-finite"):
-            lqr_episodes(s.cloud, np.full_like(x0s, np.inf), 1.0, 0.5)
+            s.cloud.episodes(np.full_like(x0s, np.inf), 1.0, 0.5)

@@ -94,3 +94,37 @@ class LQRController:
 
     def __call__(self, x: np.ndarray, t: float = 0.0) -> np.ndarray:
         return -self.K @ x
+
+    def rollout_many(self, x0s: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
+                     n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Closed loops ``u = -K x``, ``x+ = Ad x + Bd u`` from every row of ``x0s`` at once:
+        one stacked matrix product per step instead of a call per loop and step. numpy's
+        stacked ``@`` forms each loop's product as ``-K @ x`` alone does, so every loop is the
+        one :meth:`__call__` step by step gives, bit for bit (tested).
+
+        Parameters
+        ----------
+        x0s : ndarray (E, nx)
+            Initial states.
+        Ad : ndarray (nx, nx)
+        Bd : ndarray (nx, m)
+            The exact discretisation the loops run on.
+        n_steps : int
+
+        Returns
+        -------
+        xs : ndarray (E, n_steps + 1, nx)
+        us : ndarray (E, n_steps, m)
+            Non-finite where a loop diverged (the caller checks).
+        """
+        x = np.array(np.atleast_2d(x0s), dtype=float)[:, :, None]
+        K_neg = -self.K
+        xs = np.empty((x.shape[0], n_steps + 1, x.shape[1]))
+        us = np.empty((x.shape[0], n_steps, K_neg.shape[0]))
+        xs[:, 0] = x[:, :, 0]
+        with np.errstate(all="ignore"):  # a diverging loop shows as non-finite values
+            for i in range(n_steps):
+                u = K_neg @ x
+                x = Ad @ x + Bd @ u
+                us[:, i], xs[:, i + 1] = u[:, :, 0], x[:, :, 0]
+        return xs, us

@@ -112,6 +112,13 @@ class CloudService:
         n = int(round(duration / self.dt))
         every = max(int(round(sample_dt / self.dt)), 1)
         idx = np.arange(0, n + 1, every)
+        if hasattr(self.policy, "rollout_many"):  # every episode at once (the same numbers)
+            x, u = self.policy.rollout_many(x0s, self.Ad, self.Bd, n + 1)
+            bad = ~np.isfinite(u).all(axis=(0, 2))
+            if bad.any():
+                raise NeuroedgeError(f"the controller returned a non-finite u at "
+                                     f"t={np.argmax(bad) * self.dt:g} in a rehearsal episode")
+            return idx * self.dt, x[:, idx], u[:, idx]
         xs, us = [], []
         saved = self.n_steps
         try:

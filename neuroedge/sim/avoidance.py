@@ -127,19 +127,17 @@ def rehearse_with_obstacles(net, link, cloud, tp, x0: np.ndarray, seed: int, mod
     solver = "closed-form"
     delivered = 0
 
+    def cloud_with(obstacles):  # the scenario's cloud filter around other obstacles
+        return CBFSafetyFilter(pol.nominal, obstacles, model.A, model.B, dt, pol.alpha1,
+                               pol.alpha2, u_max=pol.u_max, solver=solver, margin=pol.margin)
+
     def on_grid():
         nonlocal delivered
         for e in range(x0s.shape[0]):
             # the episode's nominal path, then its obstacle, then the avoiding cloud's episode
-            free = CBFSafetyFilter(pol.nominal, [], model.A, model.B, dt, pol.alpha1,
-                                   pol.alpha2, u_max=pol.u_max, solver=solver,
-                                   margin=pol.margin)
-            xn, _ = free.rollout(x0s[e], Ad, Bd, n)
+            xn, _ = cloud_with([]).rollout(x0s[e], Ad, Bd, n)
             ob = random_obstacle(orng, xn, dt)
-            filt = CBFSafetyFilter(pol.nominal, [ob], model.A, model.B, dt, pol.alpha1,
-                                   pol.alpha2, u_max=pol.u_max, solver=solver,
-                                   margin=pol.margin)
-            x, u = filt.rollout(x0s[e], Ad, Bd, n)
+            x, u = cloud_with([ob]).rollout(x0s[e], Ad, Bd, n)
             obs_state = np.array([ob.state(t) for t in ts])
             d = x[idx, :3] - obs_state[:, :3]
             w = x[idx, 3:6] - obs_state[:, 3:]

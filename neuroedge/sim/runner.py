@@ -256,8 +256,8 @@ def run(
     if summary.get("keepout_entered_plant") and summary["verdict"] != "diverged":
         summary["verdict"] = "keepout-entered"
     summary.update(lk.summary())
-    if silenced_step is not None:
-        summary["neurons_silenced"] = int(round(net_params.silence * net_params.N))
+    if silenced_step is not None:  # what the network did, not what was asked
+        summary["neurons_silenced"] = int(net.silenced.size)
         summary["silenced_at_s"] = silenced_step * dt
     if link_warnings:
         summary["warnings"] = link_warnings

@@ -20,13 +20,12 @@ import time
 import numpy as np
 
 from neuroedge.config.specs import DESIGNS, TeachingParams
-from neuroedge.control.lqr import LQRController
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link.wire import Kind
 from neuroedge.sim.records import allocate
 
-__all__ = ["DESIGNS", "TeachingParams", "lqr_episodes", "probe_signal",
-           "rehearsal_initial_states", "rehearse", "teach_episodes"]
+__all__ = ["DESIGNS", "TeachingParams", "probe_signal", "rehearsal_initial_states",
+           "rehearse", "teach_episodes"]
 
 
 def rehearsal_initial_states(tp: TeachingParams, x0: np.ndarray,
@@ -72,52 +71,8 @@ def rehearsal_table(cloud, tp: TeachingParams, x0: np.ndarray, seed: int):
     """
     rng = np.random.default_rng([seed, 11])
     x0s = rehearsal_initial_states(tp, x0, rng)
-    if type(cloud.policy) is LQRController:  # all episodes at once (same numbers)
-        ts, xs, us = lqr_episodes(cloud, x0s, tp.episode_duration, 1.0 / tp.sample_hz)
-    else:
-        ts, xs, us = cloud.episodes(x0s, tp.episode_duration, 1.0 / tp.sample_hz)
+    ts, xs, us = cloud.episodes(x0s, tp.episode_duration, 1.0 / tp.sample_hz)
     return ts, np.concatenate([xs, us], axis=2)
-
-
-def lqr_episodes(cloud, x0s: np.ndarray, duration: float, sample_dt: float):
-    """:meth:`CloudService.episodes <neuroedge.link.cloud.CloudService.episodes>` of an LQR
-    cloud, every episode advanced at once: a stacked matrix product per step instead of a
-    policy call per episode and step. numpy's stacked ``@`` forms each episode's product as
-    ``(-K) @ x`` alone does, so the table is the same, bit for bit (tested).
-
-    Parameters
-    ----------
-    cloud : CloudService
-        Its policy an :class:`~neuroedge.control.lqr.LQRController` (``u = -K x``).
-    x0s : ndarray (E, nx)
-        Initial states.
-    duration, sample_dt : float
-        Episode length and sample period (s).
-
-    Returns
-    -------
-    ts : ndarray (S,)
-    xs : ndarray (E, S, nx)
-    us : ndarray (E, S, m)
-    """
-    n = int(round(duration / cloud.dt))
-    every = max(int(round(sample_dt / cloud.dt)), 1)
-    idx = np.arange(0, n + 1, every)
-    x = np.array(np.atleast_2d(x0s), dtype=float)[:, :, None]
-    K_neg, Ad, Bd = -cloud.policy.K, cloud.Ad, cloud.Bd
-    xs = np.empty((x.shape[0], idx.size, x.shape[1]))
-    us = np.empty((x.shape[0], idx.size, K_neg.shape[0]))
-    k = 0
-    with np.errstate(all="ignore"):  # a diverging episode is reported below
-        for i in range(n + 1):
-            u = K_neg @ x
-            if k < idx.size and idx[k] == i:
-                xs[:, k], us[:, k] = x[:, :, 0], u[:, :, 0]
-                k += 1
-            x = Ad @ x + Bd @ u
-    if not np.all(np.isfinite(us)):
-        raise NeuroedgeError("the cloud's LQR returned a non-finite u in a rehearsal episode")
-    return idx * cloud.dt, xs, us
 
 
 def rehearsal_start_step(window_s: float | None, n_samples: int, dt: float) -> int:
