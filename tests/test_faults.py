@@ -159,3 +159,12 @@ def test_cli_bad_silence_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--silence" in err[0]
     assert not (tmp_path / "f" / "faults.json").exists()
+
+
+def test_silence_applies_when_the_cloud_configures_the_edge():
+    """With ``network.config = "auto"`` the edge's network comes from the cloud's CONFIG; the
+    silence fault is the scenario's and still strikes (it was silently dropped before)."""
+    import neuroedge as ne
+
+    s = ne.run("auto", overrides={"network.silence": 0.5, "network.silence_at": 4.0}).summary
+    assert s["neurons_silenced"] == round(0.5 * s["N"]) and s["silenced_at_s"] == 4.0

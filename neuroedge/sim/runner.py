@@ -36,18 +36,23 @@ __all__ = ["free_scenario", "judge", "run", "silence_step"]
 def silence_step(scn: Scenario, net_params) -> int | None:
     """The control step at which ``network.silence`` strikes (None: no silencing).
 
+    The fault is the scenario's (``scn.network``), also when the cloud chose the edge's
+    network (``network.config = "auto"``: ``net_params`` then come from its CONFIG).
+
     Parameters
     ----------
     scn : Scenario
     net_params : NetworkParams
+        The edge's network (its ``N``).
 
     Returns
     -------
     int or None
     """
-    if net_params.silence <= 0 or round(net_params.silence * net_params.N) == 0:
+    fault = scn.network
+    if fault.silence <= 0 or round(fault.silence * net_params.N) == 0:
         return None
-    at = net_params.silence_at
+    at = fault.silence_at
     if at is None:
         return scn.n_steps // 2
     if not 0 <= at < scn.duration:
@@ -179,7 +184,7 @@ def run(
         probe = (probe_signal(tp, n_steps, dt, cloud.u_ref, net_params.seed)
                  if tp.design == "probe" else None)
         if silenced_step is not None:  # a fault of the edge's own: neurons that fall silent
-            net.silence_at_step(silenced_step, net_params.silence, net_params.seed)
+            net.silence_at_step(silenced_step, scn.network.silence, net_params.seed)
         t_live = time.perf_counter()
         rec = closed_loop(
             net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
