@@ -269,7 +269,10 @@ def test_real_ctrl_c_during_sweep(tmp_path, jobs):
     proc = _start_cli(args)
     runs = out / "runs"
     t_end = time.monotonic() + 180
-    while not (runs.is_dir() and len(list(runs.glob("*.json"))) >= 2):
+    def stored():  # finished run files (pathlib's "*" also matches the ".N..json" temporaries)
+        return sorted(f for f in runs.glob("*.json") if not f.name.startswith("."))
+
+    while not (runs.is_dir() and len(stored()) >= 2):
         assert proc.poll() is None, f"exited ({proc.returncode}): {proc.stderr.read()}"
         assert time.monotonic() < t_end, "no run stored within 180 s"
         time.sleep(0.1)
@@ -277,7 +280,7 @@ def test_real_ctrl_c_during_sweep(tmp_path, jobs):
     lines = err.strip("\n").split("\n")
     assert rc == 130, err
     assert len(lines) == 1, err
-    kept = sorted(runs.glob("*.json"))
+    kept = stored()
     assert lines[0] == (f"neuroedge: interrupted: {len(kept)} finished run(s) kept in {out}/runs "
                         "(no sweep.nc); run the same command again to resume")
     assert 2 <= len(kept) < 80  # interrupted mid-sweep
