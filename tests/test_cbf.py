@@ -337,6 +337,86 @@ def test_closed_form_takes_one_sphere_only():
                         A, B, DT, ALPHA1, ALPHA2, solver="closed-form")
 
 
+# ---------------------------------------------------------------- a rollout shared between runs
+def _moving_osqp():
+    return CBFSafetyFilter(LQR, [SphereObstacle(**MOVING)], A, B, DT, ALPHA1, ALPHA2,
+                           solver="osqp", margin=0.5)
+
+
+def _same_logs(a, b):
+    """Two log_state() dicts are equal (``last_u_nom`` an array)."""
+    return a.keys() == b.keys() and all(
+        np.array_equal(a[k], b[k]) if k == "last_u_nom" else a[k] == b[k] for k in a)
+
+
+def test_adopted_rollout_stands_where_the_rollout_left_the_filter():
+    n = 3000  # 30 s: the filter acts from about 19 s
+    ran = _moving_osqp()
+    xs, _ = ran.rollout(X0, AD, BD, n)
+    logs = ran.log_state()
+    assert sum(logs["active_log"]) > 100 and logs["n_solves"] == n
+    took, fresh = _moving_osqp(), _moving_osqp()
+    took.adopt_rollout(logs, X0, AD, BD, n)
+    fresh.adopt_rollout(logs, X0, AD, BD, n)
+    fresh._replay = None  # the logs without the replay of the solver's warm start
+    assert _same_logs(took.log_state(), logs)
+    assert took.interaction_window() == ran.interaction_window()
+    # later calls (a measured-mode cloud, a rehearsal): bit for bit those of the filter that
+    # ran the rollout, because the rollout is replayed first; without it OSQP's warm start
+    # differs and so do most of the solutions (in the last digits)
+    differ = 0
+    for k in range(50):
+        x, t = xs[-1] + 0.01 * k, (n + k) * DT
+        u = ran(x, t)
+        np.testing.assert_array_equal(took(x, t), u)
+        differ += not np.array_equal(fresh(x, t), u)
+    assert differ > 10
+    assert took.log_state()["active_log"] == ran.log_state()["active_log"]
+    assert took.n_solves == ran.n_solves == n + 50
+
+
+def test_reference_key_names_only_an_unused_filter_with_an_lqr_nominal():
+    f = _moving_osqp()
+    assert f.reference_key() is not None
+    f(X0, 0.0)
+    assert f.reference_key() is None  # its solver carries that call
+    with pytest.raises(NeuroedgeError, match="not been called"):
+        f.adopt_rollout(_moving_osqp().log_state(), X0, AD, BD, 1)
+    assert CBFSafetyFilter(lambda x, t: LQR(x, t), [SphereObstacle(**MOVING)], A, B, DT,
+                           ALPHA1, ALPHA2).reference_key() is None
+
+
+def test_cloud_uses_a_shared_reference_only_when_it_is_its_own():
+    from neuroedge.link.cloud import CloudService
+
+    n = 2500
+    first = CloudService(_moving_osqp(), AD, BD, X0, DT, n)
+    assert not first.reused and first.shared is not None
+    same = _moving_osqp()
+    same.rollout = None  # a reused reference does not run the loop
+    c = CloudService(same, AD, BD, X0, DT, n, shared=first.shared)
+    assert c.reused
+    np.testing.assert_array_equal(c.x_ref, first.x_ref)
+    np.testing.assert_array_equal(c.u_ref, first.u_ref)
+    assert _same_logs(same.log_state(), first.shared.policy_logs)
+    # anything else is refused: computed here, as without a shared reference
+    def other_alpha():
+        return CBFSafetyFilter(LQR, [SphereObstacle(**MOVING)], A, B, DT, ALPHA1 * 1.01,
+                               ALPHA2, solver="osqp", margin=0.5)
+
+    other_x0 = X0.copy()
+    other_x0[0] = np.nextafter(X0[0], np.inf)
+    for make, x0, steps in [(other_alpha, X0, n), (_moving_osqp, other_x0, n),
+                            (_moving_osqp, X0, n - 1), (lambda: LQR, X0, n)]:
+        c = CloudService(make(), AD, BD, x0, DT, steps, shared=first.shared)
+        assert not c.reused
+        if make() is LQR:
+            assert c.shared is None  # an LQR cloud does not name its loop: never shared
+        alone = CloudService(make(), AD, BD, x0, DT, steps)
+        np.testing.assert_array_equal(c.x_ref, alone.x_ref)
+        np.testing.assert_array_equal(c.u_ref, alone.u_ref)
+
+
 # ---------------------------------------------------------------- closed-loop rendezvous
 def test_rendezvous_static_obstacle_on_nominal_path():
     ob = SphereObstacle(**STATIC)

@@ -146,6 +146,51 @@ def test_the_free_twin_is_run_once_and_gives_the_same_summary():
         "energy_pJ_free"] == 1.0
 
 
+def test_an_obstacle_scenario_computes_its_cloud_reference_once():
+    """The eta = 0 run of an obstacle scenario hands its cloud reference (the OSQP closed
+    loop) to the seed and teacher-always runs: they use it (not computed again) and their
+    summaries are what they are without it."""
+    from concurrent.futures import Future
+
+    from neuroedge.studies.reproduce import RENDEZVOUS_PLANS, RendezvousRuns
+
+    timing = {"wall_s", "wall_s_total", "qp_mean_solve_time_s"}
+    ov = {"simulation.duration": 25.0, "link.check": "seed"}  # the filter acts from 22.6 s
+    eta0 = ne.run("rendezvous-static", overrides={**ov, **RENDEZVOUS_PLANS["seed-eta0"]},
+                  compare_free=False)
+    ref = eta0.cloud_reference
+    assert ref is not None and sum(ref.policy_logs["active_log"]) > 0
+    for label in ("seed", "always"):
+        o = {**ov, **RENDEZVOUS_PLANS[label]}
+        alone = ne.run("rendezvous-static", overrides=o, compare_free=False)
+        shared = ne.run("rendezvous-static", overrides=o, compare_free=False,
+                        cloud_reference=ref)
+        assert {k: v for k, v in shared.summary.items() if k not in timing} == {
+            k: v for k, v in alone.summary.items() if k not in timing}
+        assert shared.cloud_reference.digest == ref.digest
+    # the reference is used: a different one with the same digest shows through
+    fake = type(ref)(ref.digest, ref.x, ref.u, {**ref.policy_logs, "qp_failures": 7})
+    assert ne.run("rendezvous-static", overrides=ov, compare_free=False,
+                  cloud_reference=fake).summary["qp_failures"] == 7
+
+    class Recorder:  # a pool that runs nothing: it records what each job is given
+        def __init__(self):
+            self.args = {}
+
+        def submit(self, fn, name, label, out, free, ref=None):
+            self.args[(name, label)] = ref
+            fut = Future()
+            fut.set_result(({"energy_pJ": 1.0, "spikes": 1}, None, f"ref of {name}"))
+            return fut
+
+    pool = Recorder()
+    rv = RendezvousRuns(Path("unused"), pool)
+    rv.submit_obstacle_runs()
+    for n in rv.obstacle_names:
+        assert pool.args[(n, "seed-eta0")] is None
+        assert pool.args[(n, "seed")] == pool.args[(n, "always")] == f"ref of {n}"
+
+
 def test_jobs_must_be_a_count(tmp_path):
     from neuroedge import NeuroedgeError
     from neuroedge.studies.reproduce import reproduce

@@ -98,6 +98,7 @@ incremented and the filter returns, for the *critical* obstacle (the one whose c
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Sequence
 
@@ -431,6 +432,7 @@ class CBFSafetyFilter(ActivityLog):
         self._compiled_call = (solver == "closed-form" and len(self.obstacles) == 1
                                and self.obstacles[0].motion == "linear")
         self.reset()
+        self._replay = None  # a rollout taken over by adopt_rollout, not yet run here
         if self.obstacles and solver != "closed-form":
             self._setup()
 
@@ -444,6 +446,80 @@ class CBFSafetyFilter(ActivityLog):
         self.t_log: list[float] = []
         self.last_u_nom: np.ndarray | None = None
         self.last_status: str | None = None
+
+    _LOGS = ("qp_failures", "n_solves", "solve_times", "active_log", "t_log", "last_u_nom",
+             "last_status")
+
+    def log_state(self) -> dict:
+        """A copy of the logs and counters (:attr:`qp_failures` to :attr:`last_status`).
+
+        Returns
+        -------
+        dict
+            Attribute name -> value (lists and arrays copied).
+        """
+        return {k: copy.copy(getattr(self, k)) for k in self._LOGS}
+
+    def reference_key(self) -> tuple | None:
+        """Everything this filter's closed loop on a model depends on, for
+        :class:`~neuroedge.link.cloud.CloudService` to tell whether a reference computed by
+        another filter is this one's; None when it cannot tell.
+
+        None when the nominal is not exactly an
+        :class:`~neuroedge.control.lqr.LQRController` (its behaviour is not in its
+        parameters), or when the filter has been called already (its QP solver's warm start
+        then carries that history).
+
+        Returns
+        -------
+        tuple or None
+            The class, the nominal's gain, every obstacle, the model, the barrier's
+            parameters and the solver.
+        """
+        if type(self.nominal) is not LQRController or self.n_solves or self.t_log:
+            return None
+        obs = tuple((ob.center, ob.radius, ob.velocity, ob.motion, ob.n)
+                    for ob in self.obstacles)
+        return (f"{type(self).__module__}.{type(self).__qualname__}", self.nominal.K, obs,
+                self.A, self.B, self.dt, self.alpha1, self.alpha2, self.u_max, self.solver,
+                self.margin, self.active_tol)
+
+    def adopt_rollout(self, logs: dict, x0, Ad, Bd, n_steps: int) -> None:
+        """Stand as if :meth:`rollout` ``(x0, Ad, Bd, n_steps)`` had just run, from the
+        :meth:`log_state` of another filter with the same :meth:`reference_key` right after
+        that rollout.
+
+        The logs and counters become those. The QP solver's warm start cannot be carried:
+        the first call or rollout after this one first runs the rollout again (and restores
+        the logs), so every later solve starts where it would have; a run that never calls
+        the filter again (the cloud in ``model`` mode) never pays for it.
+
+        Parameters
+        ----------
+        logs : dict
+            :meth:`log_state` of the filter that ran the rollout.
+        x0, Ad, Bd : array_like
+            The rollout's arguments.
+        n_steps : int
+            The rollout's length.
+
+        Returns
+        -------
+        None
+        """
+        if self.reference_key() is None:
+            raise NeuroedgeError("adopt_rollout needs a filter that has not been called yet")
+        for k, v in logs.items():
+            setattr(self, k, copy.copy(v))
+        self._replay = (x0, Ad, Bd, int(n_steps), dict(logs))
+
+    def _replayed(self) -> None:
+        """Run the rollout that :meth:`adopt_rollout` took over (once), keeping its logs."""
+        replay, self._replay = self._replay, None
+        x0, Ad, Bd, n, logs = replay
+        self.rollout(x0, Ad, Bd, n)
+        for k, v in logs.items():
+            setattr(self, k, copy.copy(v))
 
     @property
     def mean_solve_time_s(self) -> float:
@@ -604,6 +680,8 @@ class CBFSafetyFilter(ActivityLog):
 
     def __call__(self, x, t: float = 0.0) -> np.ndarray:
         """Filtered control ``u`` at state ``x`` and time ``t``; never raises on a failed QP."""
+        if self._replay is not None:
+            self._replayed()
         x = as_vector("x", x, self.n_states)
         t = float(t)
         u_nom = as_vector("nominal(x, t)", self.nominal(x, t), self.n_inputs)
@@ -683,6 +761,8 @@ class CBFSafetyFilter(ActivityLog):
         u : ndarray (n_steps, m)
             The filtered inputs held over each step.
         """
+        if self._replay is not None:
+            self._replayed()
         x0 = as_vector("x0", x0, self.n_states)
         Ad = np.ascontiguousarray(Ad, dtype=float)
         Bd = np.ascontiguousarray(Bd, dtype=float)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+from dataclasses import dataclass
+
 import numpy as np
 
 from neuroedge.errors import NeuroedgeError
@@ -30,6 +33,72 @@ def as_input(value, t: float) -> np.ndarray:
             f"the controller returned {value!r} at t={t:g}, not a vector of numbers") from None
 
 
+def reference_digest(policy, Ad, Bd, x0, dt: float, n_steps: int) -> str | None:
+    """A digest of everything the cloud's closed loop on its model depends on, or None when
+    the policy cannot name it (no ``reference_key()``, or it returns None).
+
+    Parameters
+    ----------
+    policy : callable
+        The cloud's policy; its ``reference_key()`` names its parameters.
+    Ad, Bd : ndarray
+        The cloud's model.
+    x0 : ndarray
+        Initial state.
+    dt : float
+    n_steps : int
+
+    Returns
+    -------
+    str or None
+        SHA-256 (hex) of the policy's key and the loop's arguments, every array by dtype,
+        shape and bytes: equal digests mean the same loop, bit for bit.
+    """
+    key = policy.reference_key() if hasattr(policy, "reference_key") else None
+    if key is None:
+        return None
+    h = hashlib.sha256()
+
+    def feed(v):
+        if isinstance(v, tuple | list):
+            h.update(f"({len(v)}".encode())
+            for e in v:
+                feed(e)
+        elif isinstance(v, np.ndarray):
+            h.update(f"a{v.dtype.str}{v.shape}".encode())
+            h.update(np.ascontiguousarray(v).tobytes())
+        else:
+            h.update(f"{type(v).__name__}:{v!r};".encode())
+
+    feed((key, np.asarray(Ad, dtype=float), np.asarray(Bd, dtype=float),
+          np.asarray(x0, dtype=float), float(dt), int(n_steps)))
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class CloudReference:
+    """The cloud's closed loop on its model as one run computed it, for another run whose
+    cloud is the same (its digest is checked there: :class:`CloudService` ``shared=``).
+
+    Attributes
+    ----------
+    digest : str
+        :func:`reference_digest` of the cloud that computed it.
+    x : ndarray (n_steps + 1, nx)
+        ``x_ref``.
+    u : ndarray (n_steps, m)
+        ``u_ref``.
+    policy_logs : dict
+        The policy's ``log_state()`` right after the loop (its counters and logs, which the
+        run's summary reports).
+    """
+
+    digest: str
+    x: np.ndarray
+    u: np.ndarray
+    policy_logs: dict
+
+
 class CloudService:
     """What the cloud computes: the teacher ``u``.
 
@@ -47,14 +116,39 @@ class CloudService:
         ``model``: the teacher is the cloud's own closed loop on its model (the seed's "cloud"
         states), open loop as far as the plant is concerned. ``measured``: the cloud computes
         ``u = policy(x, t)`` from the plant's measured state sent up the link.
+    shared : CloudReference, optional
+        The reference another run computed. Used (not computed again) when its digest is
+        this cloud's (:func:`reference_digest`: the same policy, model, ``x0``, ``dt`` and
+        ``n_steps``, bit for bit); the policy then takes over its logs (``adopt_rollout``).
+        Any other is refused: the reference is computed here.
+
+    Attributes
+    ----------
+    x_ref, u_ref : ndarray
+        The reference (:meth:`reference`).
+    reused : bool
+        Whether ``x_ref`` and ``u_ref`` came from ``shared``.
+    shared : CloudReference or None
+        This cloud's reference for another run (None when the policy cannot name what its
+        loop depends on).
     """
 
-    def __init__(self, policy, Ad, Bd, x0, dt, n_steps, mode="model"):
+    def __init__(self, policy, Ad, Bd, x0, dt, n_steps, mode="model",
+                 shared: CloudReference | None = None):
         if mode not in CLOUD_MODES:
             raise NeuroedgeError(f"cloud mode must be one of {CLOUD_MODES}, got {mode!r}")
         self.policy, self.Ad, self.Bd = policy, Ad, Bd
         self.dt, self.n_steps, self.mode = float(dt), int(n_steps), mode
-        self.x_ref, self.u_ref = self.reference(np.asarray(x0, dtype=float))
+        x0 = np.asarray(x0, dtype=float)
+        digest = reference_digest(policy, Ad, Bd, x0, self.dt, self.n_steps)
+        self.reused = shared is not None and digest is not None and shared.digest == digest
+        if self.reused:
+            self.x_ref, self.u_ref = shared.x.copy(), shared.u.copy()
+            policy.adopt_rollout(shared.policy_logs, x0, Ad, Bd, self.n_steps)
+        else:
+            self.x_ref, self.u_ref = self.reference(x0)
+        self.shared = None if digest is None else CloudReference(
+            digest, self.x_ref.copy(), self.u_ref.copy(), policy.log_state())
 
     def reference(self, x0):
         """The cloud's closed loop on its own model from ``x0``.

@@ -273,7 +273,8 @@ class System:
         return int(self.plant.n_states)
 
 
-def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None) -> System:
+def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
+             cloud_reference=None) -> System:
     """Wire a scenario into a :class:`System`.
 
     Parameters
@@ -287,6 +288,9 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None) ->
     cloud_model : LTIPlant, optional
         The cloud's model of the plant (default: ``plant`` when it is LTI, else the scenario's
         ``[plant]``).
+    cloud_reference : CloudReference, optional
+        The cloud's reference as another run computed it: used when it is this cloud's
+        (checked; :class:`~neuroedge.link.cloud.CloudService` ``shared=``).
 
     Returns
     -------
@@ -318,7 +322,8 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None) ->
         net_params, tp, net_config = auto_params(scn, cloud_model, policy, x0,
                                                  model_only=cloud_model is not plant)
         cloud_mode = net_config["cloud"]
-    cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, cloud_mode)
+    cloud = CloudService(policy, cloud_model.Ad, cloud_model.Bd, x0, dt, n_steps, cloud_mode,
+                         shared=cloud_reference)
     if not np.all(np.isfinite(cloud.x_ref)):
         bad = int(np.argmax(~np.all(np.isfinite(cloud.x_ref), axis=1)))
         raise NeuroedgeError(

@@ -28,12 +28,16 @@ class RunResult:
     dataset : xarray.Dataset
     summary : dict
     records : Records
+    cloud_reference : CloudReference or None
+        The cloud's reference of this run, for another run with the same cloud
+        (``run(..., cloud_reference=)``); None when the policy cannot name what it depends on.
     """
 
     scenario: Scenario
     dataset: xr.Dataset
     summary: dict
     records: Records
+    cloud_reference: object = None
 
     def write(self, out: str | Path, *, compress: bool = True,
               per_neuron_steps: bool = True) -> Path:

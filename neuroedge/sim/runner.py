@@ -72,6 +72,7 @@ def run(
     progress=None,
     compare_free: bool = True,
     free_summary: dict | None = None,
+    cloud_reference=None,
 ) -> RunResult:
     """Run one scenario: the cloud teaches the edge network, which drives the plant.
 
@@ -99,6 +100,11 @@ def run(
     free_summary : dict, optional
         The summary of that obstacle-free twin (:func:`free_scenario`) when the caller has
         already run it: it is then not run again (the caller vouches it is the same scenario).
+    cloud_reference : CloudReference, optional
+        The cloud's reference (its closed loop on its model) from another run's
+        ``RunResult.cloud_reference``: used instead of computing it when this run's cloud is
+        the same (checked by digest, :class:`~neuroedge.link.cloud.CloudService`), computed
+        otherwise. The summary is the same either way.
 
     Returns
     -------
@@ -109,7 +115,8 @@ def run(
     if overrides:
         scn = scn.with_overrides(overrides)
     dt, n_steps = scn.dt, scn.n_steps
-    system = assemble(scn, plant=plant, controller=controller, cloud_model=cloud_model)
+    system = assemble(scn, plant=plant, controller=controller, cloud_model=cloud_model,
+                      cloud_reference=cloud_reference)
     plant, obstacles, cloud, policy = system.plant, system.obstacles, system.cloud, system.policy
     x0, e_th, m = system.x0, system.e_th, system.n_inputs
     net_params, tp, net_config, cloud_mode = (system.network, system.teaching,
@@ -276,7 +283,7 @@ def run(
     if obst_pos is not None:
         ds["obstacle_position"] = (("time", "obstacle", "axis"), obst_pos[:-1])
         ds["obstacle_radius"] = (("obstacle",), np.array([o.radius for o in obstacles]))
-    return RunResult(scn, ds, summary, rec)
+    return RunResult(scn, ds, summary, rec, cloud.shared)
 
 
 def cloud_on_plant(plant, policy, n_steps: int, dt: float):

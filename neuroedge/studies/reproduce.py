@@ -323,16 +323,20 @@ def _same_run(a, b) -> bool:
     return strip(a.raw) == strip(b.raw)
 
 
-def _rendezvous_job(name: str, label: str, out: Path, free_summary: dict | None):
-    """One run of :data:`RENDEZVOUS_PLANS`: ``(summary, dataset or None)``, written to
-    ``out / name / label`` (eta = 0: not written)."""
+def _rendezvous_job(name: str, label: str, out: Path, free_summary: dict | None,
+                    cloud_reference=None):
+    """One run of :data:`RENDEZVOUS_PLANS`: ``(summary, dataset or None, cloud reference or
+    None)``, written to ``out / name / label`` (eta = 0: not written; it hands on its cloud
+    reference, which the other two plans of its scenario have the same)."""
     ov = {**SEED_CHECK, **RENDEZVOUS_PLANS[label]}
-    r = run(name, overrides=ov, compare_free=label != "seed-eta0", free_summary=free_summary)
+    r = run(name, overrides=ov, compare_free=label != "seed-eta0", free_summary=free_summary,
+            cloud_reference=cloud_reference)
     if label == "seed":
         write_run(r, out / name / label)
     elif label == "always":
         r.write(out / name / label)
-    return r.summary, (r.dataset if label == "seed" else None)
+    return (r.summary, (r.dataset if label == "seed" else None),
+            r.cloud_reference if label == "seed-eta0" else None)
 
 
 class _InProcess:
@@ -367,8 +371,11 @@ class RendezvousRuns:
     Each distinct run is computed once: the obstacle-free twin that an obstacle run compares
     its energy with (``energy_increase_vs_free``) is the ``rendezvous`` run of the same plan
     when the two scenarios are the same run (checked), so its summary is passed in, not run
-    again. The twins are submitted first (:meth:`__init__`), the obstacle runs (the slow ones:
-    a QP per cloud step) by :meth:`submit_obstacle_runs` once the twins are done.
+    again. The cloud's reference of an obstacle scenario (its OSQP closed loop, the slow part)
+    is computed once, by its eta = 0 run, and handed to its other two plans (used when their
+    cloud is the same, which :class:`~neuroedge.link.cloud.CloudService` checks). The twins
+    and the eta = 0 runs are submitted first (:meth:`__init__`), the other obstacle runs by
+    :meth:`submit_obstacle_runs` once those are done.
 
     Parameters
     ----------
@@ -382,12 +389,14 @@ class RendezvousRuns:
         self.out, self.pool = Path(out), pool
         self.free_name, self.obstacle_names = RENDEZVOUS[0], RENDEZVOUS[1:]
         first = [(self.free_name, "seed"), (self.free_name, "always")] + [
-            (n, "seed-eta0") for n in self.obstacle_names] + [(self.free_name, "seed-eta0")]
+            (n, "seed-eta0") for n in reversed(self.obstacle_names)] + [
+            (self.free_name, "seed-eta0")]
         self.futures = {key: pool.submit(_rendezvous_job, *key, self.out, None)
                         for key in first}
 
     def submit_obstacle_runs(self) -> None:
-        """Submit the obstacle runs with their twins' summaries (waits for the twins).
+        """Submit the obstacle runs with their twins' summaries and their eta = 0 run's cloud
+        reference (waits for those).
 
         Returns
         -------
@@ -399,8 +408,9 @@ class RendezvousRuns:
                 twin = _same_run(free_scenario(load_scenario(n).with_overrides(ov)),
                                  load_scenario(self.free_name).with_overrides(ov))
                 free = self.futures[(self.free_name, label)].result()[0] if twin else None
+                ref = self.futures[(n, "seed-eta0")].result()[2]
                 self.futures[(n, label)] = self.pool.submit(_rendezvous_job, n, label,
-                                                            self.out, free)
+                                                            self.out, free, ref)
 
     def results(self) -> dict:
         """Wait for every run.
