@@ -71,13 +71,24 @@ def test_neither_path_enters_the_keepout_on_the_static_obstacle():
     assert d.min() >= s["min_obstacle_distance_plant"] - 1e-12
 
 
-def test_animation_writes_a_gif_with_the_expected_frames(tmp_path):
+def test_animation_writes_a_gif_with_the_expected_frames(tmp_path, monkeypatch):
     out = tmp_path / "run"
     assert main(["run", "rendezvous-moving", "--set", "simulation.duration=3",
                  "--no-figures", "--out", str(out)]) == 0
     assert main(["animate", str(out), "--frames", "8"]) == 0
     im = Image.open(out / "animation.gif")
     assert im.n_frames == 8
+    # each frame is drawn once (matplotlib's FuncAnimation.save drew each twice, plus one)
+    from matplotlib.figure import Figure
+
+    from neuroedge.report.animation import animate
+
+    draws, seen = [], []
+    real = Figure.draw
+    monkeypatch.setattr(Figure, "draw", lambda self, r: draws.append(1) or real(self, r))
+    animate(out, tmp_path / "again.gif", frames=8, progress=lambda k, n: seen.append((k, n)))
+    assert len(draws) == 8 and seen == [(k, 8) for k in range(1, 9)]
+    assert (tmp_path / "again.gif").read_bytes() == (out / "animation.gif").read_bytes()
     with xr.open_dataset(out / "result.nc") as ds:
         assert "obstacle_position" in ds
 

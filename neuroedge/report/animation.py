@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
-from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter  # noqa: E402
+from matplotlib.animation import FFMpegWriter, PillowWriter  # noqa: E402
 
 from neuroedge.errors import NeuroedgeError  # noqa: E402
 from neuroedge.io import atomic_write  # noqa: E402
@@ -129,12 +129,20 @@ def animate(run_dir: str | Path, out: str | Path | None = None, *, frames: int =
             progress(done[0], len(idx))
         return trail, chaser, raster, eline
 
-    anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
     writer = PillowWriter(fps=fps) if fmt == "gif" else FFMpegWriter(fps=fps)
     if ffmpeg:
         matplotlib.rcParams["animation.ffmpeg_path"] = ffmpeg
+
+    def save(p):
+        # each frame drawn once, by the writer's grab (FuncAnimation.save draws every frame
+        # twice on Agg: once for the canvas, once for the writer; the frames are the same)
+        with matplotlib.rc_context({"savefig.bbox": None}), writer.saving(fig, p, dpi=80):
+            for k in range(len(idx)):
+                draw(k)
+                writer.grab_frame()
+
     try:
-        atomic_write(out, lambda p: anim.save(p, writer=writer, dpi=80))
+        atomic_write(out, save)
     finally:
         plt.close(fig)
     return out
