@@ -377,7 +377,11 @@ def test_no_learning_and_no_feedback_when_not_taught():
 @pytest.mark.parametrize("rule", ["one", "greedy", "all"])
 @pytest.mark.parametrize("basis", ["rate", "state"])
 @pytest.mark.parametrize("incr", [1.0, "dt"])
-def test_compiled_kernel_agrees_with_the_dense_numpy_reference(rule, basis, incr):
+@pytest.mark.parametrize("omega0", [False, True])
+def test_compiled_kernel_agrees_with_the_dense_numpy_reference(rule, basis, incr, omega0):
+    """The kernel keeps ``Omega_s = Omega_0 + D^T W`` factored; the reference steps the dense
+    N x Nb matrix. ``omega0``: the weights start from a random matrix outside D^T's span
+    (the kernel's ``Omega_0`` path), else from zero as the seed's do."""
     reference = pytest.importorskip("neuroedge.snn.reference")
     dt, N, m, nx, n = 0.01, 14, 2, 2, 40
     p = NetworkParams(N=N, n_basis=9, lam=5.0, mu=1e-3, nu=1e-3, k=60.0, eta=20.0,
@@ -390,8 +394,11 @@ def test_compiled_kernel_agrees_with_the_dense_numpy_reference(rule, basis, incr
     c = 0.05 * np.stack([np.cos(5 * t), np.sin(4 * t)], axis=1)  # command input F c, eq. (9)
     Ad, Bd = zoh(np.array([[0.0, 1.0], [-2.0, 0.0]]), np.array([[0.0, 0.5], [1.0, 0.0]]), dt)
     out = []
+    start = np.random.default_rng(5).normal(0.0, 0.05, (N, p.nb)) if omega0 else None
     for stepper in ("kernel", "reference"):
         net = EdgeNetwork(p, m, nx, dt)
+        if start is not None:
+            net.Omega_s = start
         rec = _rec(n, nx, m, N, p.nb)
         rec["x"][0] = [1.0, -0.5]
         kw = dict(lti=True, Ad=Ad, Bd=Bd, u_teacher=U, taught=taught, k_step=ks, c_in=c,
@@ -409,3 +416,15 @@ def test_compiled_kernel_agrees_with_the_dense_numpy_reference(rule, basis, incr
     np.testing.assert_allclose(nk.Omega_s, nr.Omega_s, rtol=1e-8, atol=1e-12)
     np.testing.assert_allclose(nk.V, nr.V, rtol=1e-8, atol=1e-10)
     np.testing.assert_array_equal(nk.counters, nr.counters)
+
+
+def test_slow_weights_are_set_whole_and_checked():
+    p = NetworkParams(N=6, n_basis=4, basis_input="state", seed=1)
+    net = EdgeNetwork(p, 2, 3, 0.01)
+    want = np.arange(24.0).reshape(6, 4)
+    net.Omega_s = want
+    np.testing.assert_array_equal(net.Omega_s, want)  # Omega_0 + D^T 0: exact
+    net.Omega_s[0, 0] = 99.0  # a copy: does not write through
+    assert net.Omega_s[0, 0] == 0.0
+    with pytest.raises(NeuroedgeError, match=r"Omega_s must have shape \(6, 4\)"):
+        net.Omega_s = np.zeros((4, 6))

@@ -102,7 +102,7 @@ class ReadinessCheck:
         net = copy.deepcopy(template)
         i = net.Omega_s.size
         N = net.V.size
-        net.Omega_s[:] = p[:i].reshape(net.Omega_s.shape)
+        net.Omega_s = p[:i].reshape(net.params.N, net.params.nb)
         net.V[:] = p[i:i + N]
         net.r[:] = p[i + N:i + 2 * N]
         return self(net, p[i + 2 * N:], n)

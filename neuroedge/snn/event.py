@@ -26,13 +26,15 @@ instant; its fast reset ``-incr Omega_f[:, i]`` and ``r_i += incr`` are applied 
 neuron that the reset leaves above threshold fires at the same instant, the one furthest
 above first (as the ``greedy`` rule), until none is above. The weights (10) are integrated
 exactly: ``Omega_s += eta (int D^T e dt) psi^T`` once per control step, with the integral
-accumulated in closed form over the intervals between spikes (the update is applied in the
-same pass over ``Omega_s`` as the next step's ``Omega_s psi``, and at the end of a block).
-The counter of learning updates counts one rank-1 update per learning control step (the work
-done).
+accumulated in closed form over the intervals between spikes. The update lies in the column
+space of ``D^T``, so it is applied to the factor of ``Omega_s = Omega_0 + D^T W``
+(:class:`~neuroedge.snn.kernel.State`): ``W += eta (int e dt) psi^T``, with
+``int e dt = (u / u_s) s - D r(0) P1(s)`` per interval. The counter of learning updates counts
+one rank-1 update per learning control step (the work done).
 
-Cost per control step: ``O(N Nb)`` for ``Omega_s psi`` and the weight update, ``O(N)`` per
-spike (reset and the next crossing of every neuron), and ``O(N)`` for the step's end.
+Cost per control step: ``O(nx Nb)`` for the basis, ``O(m (N + Nb))`` for ``Omega_s psi`` and
+the weight update, ``O(N)`` per spike (reset and the next crossing of every neuron), and
+``O(N)`` for the step's end.
 """
 
 from __future__ import annotations
@@ -40,7 +42,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from neuroedge.snn.kernel import C_LEARN_SUBSTEPS, C_SPIKES, _end_of_step, _tanh
+from neuroedge.snn.kernel import (
+    C_LEARN_SUBSTEPS,
+    C_SPIKES,
+    _dt_times,
+    _end_of_step,
+    _learn,
+    _omega_row0,
+    _slow_input,
+    _state_basis,
+)
 
 _NSERIES = 14  # terms of the series below lam s = 0.1: truncation < 0.1^14 / 16!
 _ROOT_ITERS = 80
@@ -172,7 +183,7 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
     net : kernel.Net
         Fixed scalars and matrices.
     state : kernel.State
-        ``V``, ``r``, ``Omega_s``, ``counters`` (updated in place).
+        ``V``, ``r``, ``W``, ``Omega_0``, ``counters`` (``Omega_0`` is read only).
     inputs : kernel.Inputs
         Teacher, taught flags, gain, learning rate, optional command input.
     plant : kernel.Plant
@@ -183,7 +194,7 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
     lam, incr, max_greedy, u_scale = net.lam, net.incr, net.max_greedy, net.u_scale
     D, G, Omega_f, T, M, theta, x_scale = (
         net.D, net.G, net.Omega_f, net.T, net.M, net.theta, net.x_scale)
-    V, r, Omega_s, counters = state.V, state.r, state.Omega_s, state.counters
+    V, r, W, O0, counters = state.V, state.r, state.W, state.Omega_0, state.counters
     u_teacher, taught, k_step, eta, c_in = (
         inputs.u_teacher, inputs.taught, inputs.k_step, inputs.eta, inputs.c_in)
     has_c = c_in.shape[0] > 0
@@ -192,7 +203,7 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
         rec.x, rec.u_hat, rec.u_applied, rec.spikes, rec.omega_row)
     N = D.shape[1]
     m = D.shape[0]
-    Nb = Omega_s.shape[1]
+    Nb = W.shape[1]
     nx = rec_x.shape[1]
     dt = net.h * net.substeps
     tol = 1e-13 * dt
@@ -200,14 +211,13 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
     Gr = np.zeros(N)  # D^T D r, kept up to date
     psi = np.zeros(Nb)
     I_s = np.zeros(N)  # Omega_s psi
+    wpsi = np.zeros(m)  # W psi
     a = np.zeros(N)  # D^T u / u_s
+    um = np.zeros(m)  # u / u_s
     Fc = np.zeros(N)
-    acc = np.zeros(N)  # int D^T e dt over the control step
+    accm = np.zeros(m)  # int e dt over the control step
     be = np.zeros(N)
     xs = np.zeros(nx)
-    gpend = np.zeros(N)  # eta int D^T e dt of the previous step, not yet applied
-    psi_prev = np.zeros(Nb)
-    pending = False
     for i in range(N):
         s_ = 0.0
         for l in range(N):
@@ -224,44 +234,14 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
         teach = taught[n] != 0
         k = k_step[n] if teach else 0.0
         learn = teach and eta != 0.0
-        for i in range(N):
-            s_ = 0.0
-            for j in range(m):
-                s_ += D[j, i] * u_teacher[n, j]
-            a[i] = s_ / u_scale
+        for j in range(m):
+            um[j] = u_teacher[n, j] / u_scale
+            accm[j] = 0.0
+        _dt_times(D, u_teacher[n], a, u_scale)
         if has_c:
-            for i in range(N):
-                c_ = 0.0
-                for j in range(m):
-                    c_ += D[j, i] * c_in[n, j]
-                Fc[i] = c_ / u_scale
-        for q in range(nx):
-            xs[q] = rec_x[n, q] / x_scale[q]
-        for b in range(Nb):
-            psi[b] = theta[b]
-        for q in range(nx):
-            for b in range(Nb):
-                psi[b] += M[q, b] * xs[q]
-        psi2 = 0.0
-        for b in range(Nb):
-            psi[b] = _tanh(psi[b])
-            psi2 += psi[b] * psi[b]
-        # one pass over Omega_s: the previous step's rank-1 update (10), deferred to here,
-        # then the slow input Omega_s psi with this step's basis
-        for i in range(N):
-            s_ = 0.0
-            if pending:
-                g = gpend[i]
-                for b in range(Nb):
-                    w = Omega_s[i, b] + g * psi_prev[b]
-                    Omega_s[i, b] = w
-                    s_ += w * psi[b]
-            else:
-                for b in range(Nb):
-                    s_ += Omega_s[i, b] * psi[b]
-            I_s[i] = s_
-            acc[i] = 0.0
-        pending = False
+            _dt_times(D, c_in[n], Fc, u_scale)
+        psi2 = _state_basis(M, theta, x_scale, rec_x[n], xs, psi)
+        _slow_input(D, W, O0, psi, wpsi, I_s)
         ell = eta * psi2 if learn else 0.0
 
         t = 0.0
@@ -286,13 +266,13 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
                 al, ga = V[i], -k * Gr[i]
                 V[i] = (al * EH + be[i] * P1H + ga * H * EH + ell * a[i] * P2H
                         - ell * Gr[i] * QH)
-                q_ = a[i] * H - Gr[i] * P1H  # int D^T e over the interval
-                if learn:
-                    acc[i] += q_
-                    I_s[i] += ell * q_
+                if learn:  # Omega_s psi moves by l int D^T e over the interval
+                    I_s[i] += ell * (a[i] * H - Gr[i] * P1H)
                 Gr[i] *= EH
                 r[i] *= EH
             for j in range(m):
+                if learn:  # int e dt over the interval (uhat = D r at its start)
+                    accm[j] += um[j] * H - uhat[j] * P1H
                 uhat[j] *= EH
             t += H
             if best < 0:
@@ -322,21 +302,10 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
                 if i < 0:
                     break
 
-        if learn:  # applied with the next step's matvec (or below, at the block's end)
+        if learn:
             counters[C_LEARN_SUBSTEPS] += 1
-            for i in range(N):
-                gpend[i] = eta * acc[i]
-            for b in range(Nb):
-                psi_prev[b] = psi[b]
-            pending = True
-            for b in range(Nb):
-                rec_omega_row[n, b] = Omega_s[0, b] + gpend[0] * psi[b]
-        else:
-            for b in range(Nb):
-                rec_omega_row[n, b] = Omega_s[0, b]
+            for j in range(m):
+                accm[j] *= eta
+            _learn(W, accm, psi)
+        _omega_row0(D, W, O0, rec_omega_row[n])
         _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)
-    if pending:
-        for i in range(N):
-            g = gpend[i]
-            for b in range(Nb):
-                Omega_s[i, b] += g * psi_prev[b]

@@ -84,21 +84,31 @@ class Net(NamedTuple):
 class State(NamedTuple):
     """What the kernel updates in place.
 
+    The slow weights are kept factored: ``Omega_s = Omega_0 + D^T W``. Eq. (10) changes
+    ``Omega_s`` by ``eta (D^T e) psi^T``, always in the column space of ``D^T`` (N x m), so
+    everything the network learns is the m x Nb matrix ``W`` (``dW/dt = eta e psi^T``), and
+    ``Omega_s psi = D^T (W psi)`` costs ``m (N + Nb)`` instead of ``N Nb`` (exact in exact
+    arithmetic; the rounding differs). ``Omega_0`` is the part set from outside (an upload),
+    none when the weights start at zero as the seed's do.
+
     Attributes
     ----------
     V : ndarray (N,)
         Membrane potentials.
     r : ndarray (N,)
         Filtered spike trains (rates), eq. (2).
-    Omega_s : ndarray (N, Nb)
-        Slow weights, learned by eq. (10).
+    W : ndarray (m, Nb)
+        Learned slow weights in the decoder's span, ``Omega_s = Omega_0 + D^T W``.
+    Omega_0 : ndarray (N, Nb) or (0, Nb)
+        Slow weights set from outside (zero rows: none).
     counters : ndarray (2,) int64
         ``counters[C_SPIKES]``, ``counters[C_LEARN_SUBSTEPS]``.
     """
 
     V: np.ndarray
     r: np.ndarray
-    Omega_s: np.ndarray
+    W: np.ndarray
+    Omega_0: np.ndarray
     counters: np.ndarray
 
 
@@ -203,6 +213,107 @@ def _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp):
             rec_x[n + 1, q] = s_
 
 
+@njit(cache=True, inline="always")
+def _dt_times(D, v, out, scale):
+    """``out = D^T v / scale``, row by row of ``D`` (the long loop innermost, no chain of
+    dependent additions across the short one)."""
+    m, N = D.shape
+    for i in range(N):
+        out[i] = 0.0
+    for j in range(m):
+        vj = v[j]
+        for i in range(N):
+            out[i] += D[j, i] * vj
+    if scale != 1.0:
+        for i in range(N):
+            out[i] /= scale
+
+
+@njit(cache=True, inline="always")
+def _state_basis(M, theta, x_scale, x, xs, psi):
+    """The state basis ``psi = tanh(W_x^T (x / x_s) + theta)`` into ``psi`` (``xs`` receives
+    ``x / x_s``); returns ``|psi|^2``."""
+    nx, Nb = M.shape
+    for q in range(nx):
+        xs[q] = x[q] / x_scale[q]
+    for b in range(Nb):
+        psi[b] = theta[b]
+    for q in range(nx):
+        for b in range(Nb):
+            psi[b] += M[q, b] * xs[q]
+    psi2 = 0.0
+    for b in range(Nb):
+        psi[b] = _tanh(psi[b])
+        psi2 += psi[b] * psi[b]
+    return psi2
+
+
+@njit(cache=True, inline="always")
+def _slow_input(D, W, O0, psi, wpsi, I_s):
+    """``I_s = Omega_s psi = Omega_0 psi + D^T (W psi)`` (``wpsi`` receives ``W psi``)."""
+    m, N = D.shape
+    Nb = W.shape[1]
+    for j in range(m):
+        s_ = 0.0
+        for b in range(Nb):
+            s_ += W[j, b] * psi[b]
+        wpsi[j] = s_
+    _dt_times(D, wpsi, I_s, 1.0)
+    if O0.shape[0] > 0:
+        for i in range(N):
+            s_ = 0.0
+            for b in range(Nb):
+                s_ += O0[i, b] * psi[b]
+            I_s[i] += s_
+
+
+@njit(cache=True, inline="always")
+def _learn(W, g, psi):
+    """Eq. (10) on the factor: ``W += g psi^T`` (``g`` in units of e, length m)."""
+    m, Nb = W.shape
+    for j in range(m):
+        gj = g[j]
+        for b in range(Nb):
+            W[j, b] += gj * psi[b]
+
+
+@njit(cache=True, inline="always")
+def _omega_row0(D, W, O0, out):
+    """The first row of ``Omega_s = Omega_0 + D^T W`` into ``out``."""
+    m = D.shape[0]
+    Nb = W.shape[1]
+    for b in range(Nb):
+        out[b] = O0[0, b] if O0.shape[0] > 0 else 0.0
+    for j in range(m):
+        d = D[j, 0]
+        for b in range(Nb):
+            out[b] += d * W[j, b]
+
+
+@njit(cache=True, fastmath={"reassoc", "contract", "nsz"}, error_model="numpy")
+def omega_s(D, W, O0):
+    """``Omega_s = Omega_0 + D^T W`` (N x Nb), with the arithmetic of the kernels' records.
+
+    Parameters
+    ----------
+    D : ndarray (m, N)
+        Decoder.
+    W : ndarray (m, Nb)
+        Learned factor.
+    O0 : ndarray (N, Nb) or (0, Nb)
+        Slow weights set from outside (zero rows: none).
+
+    Returns
+    -------
+    ndarray (N, Nb)
+    """
+    N = D.shape[1]
+    out = np.zeros((N, W.shape[1]))
+    for i in range(N):
+        _omega_row0(D[:, i:i + 1], W, O0[i:i + 1], out[i])
+    return out
+
+
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"}, error_model="numpy", nogil=True)
 def run_steps(n0, n1, net, state, inputs, plant, rec):
     """Step the edge network and the plant over control steps ``n0 <= n < n1``.
@@ -230,11 +341,12 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
       (state mode, from the plant's measured state, once per control step).
     * (10) ``dOmega_s/dt = eta (D^T e) psi^T``: explicit Euler per sub-step. Row i changes only
       through neuron i's error projection ``(D^T e)_i`` and the presynaptic basis ``psi``.
-      In rate mode a sub-step's update is applied at the start of the next one, in the same
-      pass over ``Omega_s`` that forms ``Omega_s psi`` (the same arithmetic, one memory pass),
-      and flushed at the end of each control step. In state mode ``psi`` is fixed over the
-      control step, so ``Omega_s psi`` moves by ``eta h |psi|^2 D^T e`` per sub-step and the
-      rank-1 update of ``Omega_s`` is applied once at the end of the step (exactly equal).
+      The update lies in the column space of ``D^T``, so it is stepped on the factor
+      (:class:`State`): ``W += eta h e psi^T`` with ``e = u / u_s - D r`` (m x Nb per update)
+      and ``Omega_s psi = Omega_0 psi + D^T (W psi)``. In rate mode the update is applied at
+      every sub-step. In state mode ``psi`` is fixed over the control step, so ``Omega_s psi``
+      moves by ``eta h |psi|^2 D^T e`` per sub-step and the rank-1 update of ``W`` with the
+      step's ``sum h e`` is applied once at the end of the step (exactly equal).
 
     Spike rule: ``SPIKE_ONE`` lets at most one neuron (the one furthest above threshold) fire
     per sub-step; ``SPIKE_ALL`` fires every neuron above threshold; ``SPIKE_GREEDY`` fires the
@@ -245,7 +357,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     The plant: if ``lti`` is true, ``x[n+1] = Ad x[n] + Bd u_app[n]`` (exact ZOH); otherwise the
     caller steps the plant and writes ``rec_x[n]`` before calling with ``n1 = n0 + 1``.
 
-    State ``V``, ``r``, ``Omega_s`` and ``counters`` are updated in place; per-step records
+    State ``V``, ``r``, ``W`` and ``counters`` are updated in place; per-step records
     are written at index ``n``.
 
     Parameters
@@ -255,7 +367,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     net : Net
         Fixed scalars and matrices.
     state : State
-        ``V``, ``r``, ``Omega_s``, ``counters`` (updated in place).
+        ``V``, ``r``, ``W``, ``Omega_0``, ``counters`` (``Omega_0`` is read only).
     inputs : Inputs
         Teacher, taught flags, gain, learning rate, optional command input.
     plant : Plant
@@ -268,7 +380,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
         net.spike_rule, net.max_greedy, net.basis_mode, net.u_scale)
     D, G, Omega_f, T, M, theta, x_scale = (
         net.D, net.G, net.Omega_f, net.T, net.M, net.theta, net.x_scale)
-    V, r, Omega_s, counters = state.V, state.r, state.Omega_s, state.counters
+    V, r, W, O0, counters = state.V, state.r, state.W, state.Omega_0, state.counters
     u_teacher, taught, k_step, eta, c_in = (
         inputs.u_teacher, inputs.taught, inputs.k_step, inputs.eta, inputs.c_in)
     has_c = c_in.shape[0] > 0
@@ -277,7 +389,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
         rec.x, rec.u_hat, rec.u_applied, rec.spikes, rec.omega_row)
     N = D.shape[1]
     m = D.shape[0]
-    Nb = Omega_s.shape[1]
+    Nb = W.shape[1]
     nx = rec_x.shape[1]
     dec = np.exp(-lam * h)
     # exact integral of exp(-lam s) over one sub-step (-> h as lam -> 0)
@@ -287,14 +399,14 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     y = np.zeros(Nb)  # M^T r (rate mode)
     psi = np.zeros(Nb)
     I_s = np.zeros(N)  # Omega_s psi
+    wpsi = np.zeros(m)  # W psi
     DTu = np.zeros(N)  # D^T u / u_scale
-    DTe = np.zeros(N)
+    um = np.zeros(m)  # u / u_scale
     Fc = np.zeros(N)
-    acc = np.zeros(N)  # sum over sub-steps of h * D^T e (state mode, lazy rank-1 update)
+    accm = np.zeros(m)  # state mode: sum over sub-steps of h e (lazy rank-1 update of W)
+    xs = np.zeros(nx)
+    gm = np.zeros(m)
     z = np.zeros(N)
-    gpend = np.zeros(N)  # rate mode: eta h D^T e of the previous sub-step, not yet applied
-    psi_prev = np.zeros(Nb)
-    pending = False
     # D^T D r and M^T r at the start of the block; kept up to date through leak and spikes
     for i in range(N):
         s_ = 0.0
@@ -320,91 +432,56 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
         teach = taught[n] != 0
         k = k_step[n]
         learn = teach and eta != 0.0
-        for i in range(N):
-            s_ = 0.0
-            for j in range(m):
-                s_ += D[j, i] * u_teacher[n, j]
-            DTu[i] = s_ / u_scale
+        for j in range(m):
+            um[j] = u_teacher[n, j] / u_scale
+        _dt_times(D, u_teacher[n], DTu, u_scale)
         if has_c:
-            for i in range(N):
-                c_ = 0.0
-                for j in range(m):
-                    c_ += D[j, i] * c_in[n, j]
-                Fc[i] = c_ / u_scale
-        if basis_mode == BASIS_STATE:
-            for b in range(Nb):
-                s_ = theta[b]
-                for q in range(nx):
-                    s_ += M[q, b] * rec_x[n, q] / x_scale[q]
-                psi[b] = np.tanh(s_)
-            for i in range(N):
-                s_ = 0.0
-                for b in range(Nb):
-                    s_ += Omega_s[i, b] * psi[b]
-                I_s[i] = s_
-                acc[i] = 0.0
+            _dt_times(D, c_in[n], Fc, u_scale)
         psi2 = 0.0
         if basis_mode == BASIS_STATE:
-            for b in range(Nb):
-                psi2 += psi[b] * psi[b]
+            psi2 = _state_basis(M, theta, x_scale, rec_x[n], xs, psi)
+            _slow_input(D, W, O0, psi, wpsi, I_s)
+            for j in range(m):
+                accm[j] = 0.0
 
         for _ in range(substeps):
             # ---- dendritic basis and slow input Omega_s psi
             if basis_mode == BASIS_RATE:
                 for b in range(Nb):
                     psi[b] = _tanh(y[b] + theta[b])
-                # one pass over Omega_s: the previous sub-step's update (10), deferred to here,
-                # then the slow input with the new basis
-                for i in range(N):
-                    s_ = 0.0
-                    if pending:
-                        g = gpend[i]
-                        for b in range(Nb):
-                            w = Omega_s[i, b] + g * psi_prev[b]
-                            Omega_s[i, b] = w
-                            s_ += w * psi[b]
-                    else:
-                        for b in range(Nb):
-                            s_ += Omega_s[i, b] * psi[b]
-                    I_s[i] = s_
-                pending = False
-            # ---- error projection D^T e = D^T u - D^T D r
-            if teach:
-                for i in range(N):
-                    DTe[i] = DTu[i] - Gr[i]
-            # ---- membrane potentials (9)
-            for i in range(N):
-                drive = Fc[i] + I_s[i]
-                if teach:
-                    drive += k * DTe[i]
-                V[i] = dec * V[i] + phi * drive
-            # ---- plasticity (10)
+                _slow_input(D, W, O0, psi, wpsi, I_s)
+            # ---- plasticity (10): e = u / u_s - D r (uhat holds D r here)
+            drift = 0.0  # state mode: Omega_s psi moves by eta h |psi|^2 D^T e
             if learn:
                 counters[C_LEARN_SUBSTEPS] += 1
                 if basis_mode == BASIS_RATE:
-                    # applied at the start of the next sub-step (or the end of the step)
-                    for i in range(N):
-                        gpend[i] = eta * h * DTe[i]
-                    for b in range(Nb):
-                        psi_prev[b] = psi[b]
-                    pending = True
+                    for j in range(m):
+                        gm[j] = eta * h * (um[j] - uhat[j])
+                    _learn(W, gm, psi)
                 else:
-                    # psi is fixed over the control step: Omega_s psi moves by eta h |psi|^2 D^T e
-                    for i in range(N):
-                        acc[i] += h * DTe[i]
-                        I_s[i] += eta * h * psi2 * DTe[i]
-            # ---- leak of r (2) and of the quantities derived from it
+                    for j in range(m):
+                        accm[j] += h * (um[j] - uhat[j])
+                    drift = eta * h * psi2
+            # ---- one pass over the neurons: error projection D^T e = D^T u - D^T D r,
+            # membrane potentials (9), the slow input's drift, the leak of r (2) and of D^T D r,
+            # and the distance to threshold (5)
             for i in range(N):
+                drive = Fc[i] + I_s[i]
+                if teach:
+                    dte = DTu[i] - Gr[i]
+                    drive += k * dte
+                    I_s[i] += drift * dte
+                v = dec * V[i] + phi * drive
+                V[i] = v
                 r[i] *= dec
                 Gr[i] *= dec
+                z[i] = v - T[i]
             for j in range(m):
                 uhat[j] *= dec
             if basis_mode == BASIS_RATE:
                 for b in range(Nb):
                     y[b] *= dec
-            # ---- spikes (threshold (5)) and fast reset Omega_f
-            for i in range(N):
-                z[i] = V[i] - T[i]
+            # ---- spikes and fast reset Omega_f
             fired = 0
             while True:
                 best = -1
@@ -439,16 +516,8 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
                     break
 
         if learn and basis_mode == BASIS_STATE:
-            for i in range(N):
-                g = eta * acc[i]
-                for b in range(Nb):
-                    Omega_s[i, b] += g * psi[b]
-        if pending:  # rate mode: the last sub-step's update
-            for i in range(N):
-                g = gpend[i]
-                for b in range(Nb):
-                    Omega_s[i, b] += g * psi_prev[b]
-            pending = False
-        for b in range(Nb):
-            rec_omega_row[n, b] = Omega_s[0, b]
+            for j in range(m):
+                gm[j] = eta * accm[j]
+            _learn(W, gm, psi)
+        _omega_row0(D, W, O0, rec_omega_row[n])
         _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)

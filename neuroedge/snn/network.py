@@ -201,7 +201,9 @@ class EdgeNetwork:
                 )
             self.x_scale = np.asarray(xs, dtype=float)
         self.theta = rng.normal(0.0, math.sqrt(p.basis_bias_var), size=Nb)
-        self.Omega_s = np.zeros((N, Nb))  # slow weights, learned by eq. (10)
+        # slow weights Omega_s = Omega_0 + D^T W (eq. 10 learns W; see kernel.State)
+        self.W = np.zeros((n_inputs, Nb))
+        self._Omega_0 = np.zeros((0, Nb))
         self.V = np.zeros(N)
         self.r = np.zeros(N)
         self.h = self.dt / p.effective_substeps
@@ -232,6 +234,21 @@ class EdgeNetwork:
         idx = np.sort(np.random.default_rng([int(seed), 0x5113]).choice(N, k, replace=False))
         self._silence = (int(step), idx) if k else None
         return idx
+
+    @property
+    def Omega_s(self) -> np.ndarray:
+        """The slow weights (N, Nb) of eq. (9)-(10), ``Omega_0 + D^T W``: a new array each time;
+        assign to it to set them (which puts them in ``Omega_0`` and zeroes ``W``)."""
+        return K.omega_s(self.D, self.W, self._Omega_0)
+
+    @Omega_s.setter
+    def Omega_s(self, value) -> None:
+        v = np.array(value, dtype=float)
+        if v.shape != (self.params.N, self.params.nb):
+            raise NeuroedgeError(
+                f"Omega_s must have shape {(self.params.N, self.params.nb)}, got {v.shape}")
+        self.W[:] = 0.0
+        self._Omega_0 = v if np.any(v) else np.zeros((0, self.params.nb))
 
     @property
     def spike_count(self) -> int:
@@ -296,7 +313,7 @@ class EdgeNetwork:
         -------
         kernel.State
         """
-        return K.State(self.V, self.r, self.Omega_s, self.counters)
+        return K.State(self.V, self.r, self.W, self._Omega_0, self.counters)
 
     def run(self, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, rec, c_in=None,
             eta: float | None = None) -> None:

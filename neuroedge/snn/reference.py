@@ -26,7 +26,8 @@ def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, rec,
     Parameters
     ----------
     net : EdgeNetwork
-        The network (its ``V``, ``r``, ``Omega_s``, ``counters`` are updated in place).
+        The network (its ``V``, ``r``, ``counters`` are updated in place; ``Omega_s`` is
+        stepped dense, as an N x Nb matrix, and assigned back at the end).
     n0, n1 : int
         Control steps ``n0 <= n < n1``.
     lti, Ad, Bd, u_teacher, taught, k_step, rec, c_in
@@ -41,7 +42,7 @@ def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, rec,
     mode = BASIS_INPUTS[p.basis_input]
     h, lam, a, us, eta = net.h, p.lam, net.incr, p.output_scale, p.eta
     D, Of, T, M, th = net.D, net.Omega_f, net.T, net.M, net.theta
-    V, r, Os = net.V, net.r, net.Omega_s
+    V, r, Os = net.V, net.r, net.Omega_s  # a copy: stepped dense here
     dec = np.exp(-lam * h)
     phi = h if lam * h < 1e-12 else -np.expm1(-lam * h) / lam
     for n in range(n0, n1):
@@ -87,3 +88,4 @@ def reference_steps(net, n0, n1, *, lti, Ad, Bd, u_teacher, taught, k_step, rec,
         rec["u_hat"][n] = us * (D @ r)  # the reproduction of u at the end of step n
         if lti:
             rec["x"][n + 1] = Ad @ x + Bd @ rec["u_applied"][n]
+    net.Omega_s = Os
