@@ -7,9 +7,11 @@ For each scenario (state basis, where ``network.integrator = "event"`` applies),
 scenario (rehearsal included where it has one) with the sub-stepped kernel at h = 1, 0.1 and
 0.01 ms (``network.substeps`` = 10, 100, 1000 at dt = 10 ms) and with the event integrator, and
 prints one markdown table: spikes (live run and rehearsal), final position error, normalized
-control error, the learned weights' relative distance to the event run's, and the wall and CPU
-time of the live closed loop and of the rehearsal (measured one after the other in this
-process; the machine is shared, so read the ratios, not the absolute times). Writes
+control error, the learned weights' relative distance to the event run's, the wall time of
+the live closed loop (network, plant, link and monitor) and of the rehearsal, and the CPU time
+of the live run's network alone (every :meth:`EdgeNetwork.run` call of the live loop, the
+kernel and its call overhead: issue 13's "live run" measure), measured one after the other in
+this process; the machine is shared, so read the ratios, not the absolute times. Writes
 benchmarks/results/bench_integrators.json.
 """
 
@@ -23,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import neuroedge as ne
+from neuroedge.snn import network as snn_network
 
 OUT = Path(__file__).parent / "results"
 CASES = [("substep, h = 1 ms", {"network.substeps": 10}),
@@ -31,9 +34,26 @@ CASES = [("substep, h = 1 ms", {"network.substeps": 10}),
          ("event", {"network.integrator": "event"})]
 
 
-def one(name: str, ov: dict) -> dict:
+_NET_CPU = {"live": 0.0}
+_RUN = snn_network.EdgeNetwork.run
+
+
+def _timed_run(self, n0, n1, **kw):
+    """``EdgeNetwork.run``, adding the live loop's calls (no rehearsal ``eta``) to the tally."""
     c0 = time.process_time()
-    res = ne.run(name, overrides=ov)
+    _RUN(self, n0, n1, **kw)
+    if kw.get("eta") is None:
+        _NET_CPU["live"] += time.process_time() - c0
+
+
+def one(name: str, ov: dict) -> dict:
+    _NET_CPU["live"] = 0.0
+    snn_network.EdgeNetwork.run = _timed_run
+    c0 = time.process_time()
+    try:
+        res = ne.run(name, overrides=ov)
+    finally:
+        snn_network.EdgeNetwork.run = _RUN
     cpu = time.process_time() - c0
     s = res.summary
     reh = s.get("rehearsal_spikes", 0)
@@ -44,7 +64,8 @@ def one(name: str, ov: dict) -> dict:
         "normalized_control_error_after_cut": s.get("normalized_control_error_after_cut"),
         "state_deviation_final": s["state_deviation_final"],
         "wall_live_s": s["wall_s"], "wall_rehearsal_s": s.get("rehearsal_wall_s", 0.0),
-        "cpu_whole_run_s": cpu, "omega_s": res.dataset["omega_s"].values,
+        "cpu_whole_run_s": cpu, "cpu_live_network_s": _NET_CPU["live"],
+        "omega_s": res.dataset["omega_s"].values,
     }
 
 
@@ -55,7 +76,7 @@ def table(name: str, rows: dict) -> str:
     lines = [f"**{name}** (differences: against the event run)", "",
              "| integrator | spikes live (diff) | spikes rehearsal (diff) | final position error "
              "m (diff) | normalized control error | weights: rel. distance | live loop wall s | "
-             "rehearsal wall s |", "|" + "---|" * 8]
+             "live network CPU s | rehearsal wall s |", "|" + "---|" * 9]
 
     def pct(a, b):
         return f"{100.0 * (a - b) / b:+.2f} %" if b else "n/a"
@@ -69,7 +90,8 @@ def table(name: str, rows: dict) -> str:
             f"| {label} | {r['spikes_live']} ({pct(r['spikes_live'], ev['spikes_live'])}) | "
             f"{r['spikes_rehearsal']} ({pct(r['spikes_rehearsal'], ev['spikes_rehearsal'])}) | "
             f"{fpe_s} | {r['normalized_control_error']:.5f} | {wd:.2e} | "
-            f"{r['wall_live_s']:.3f} | {r['wall_rehearsal_s']:.3f} |")
+            f"{r['wall_live_s']:.3f} | {r['cpu_live_network_s']:.4f} | "
+            f"{r['wall_rehearsal_s']:.3f} |")
     lines.append("")
     dfpe = ("" if fine["final_position_error_m"] is None else
             f", final position error "
@@ -80,7 +102,9 @@ def table(name: str, rows: dict) -> str:
         + dfpe
         + f"; live loop {rows['substep, h = 1 ms']['wall_live_s'] / ev['wall_live_s']:.2f}x "
         f"faster than the default sub-step (1 ms), "
-        f"{fine['wall_live_s'] / ev['wall_live_s']:.1f}x faster than 0.01 ms.")
+        f"{fine['wall_live_s'] / ev['wall_live_s']:.1f}x faster than 0.01 ms; live network "
+        f"CPU {rows['substep, h = 1 ms']['cpu_live_network_s'] / ev['cpu_live_network_s']:.2f}x "
+        f"less than the default sub-step (issue 13's target: 10x).")
     return "\n".join(lines)
 
 

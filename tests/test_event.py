@@ -138,3 +138,17 @@ def test_event_integrator_agrees_with_solve_ivp(lam):
 def test_integrator_is_validated(kwargs):
     with pytest.raises(NeuroedgeError, match=r"network\.integrator"):
         NetworkParams(**kwargs)
+
+
+@pytest.mark.parametrize("lam", [0.0, 5.0])
+def test_relaxation_crossing_closed_form(lam):
+    """The autonomous edge's crossing time (no feedback, no learning) against the general
+    bracketed Newton root of the same V(s) = al E + be P1."""
+    al, be, Ti, H = -0.01, 3.0, 0.02, 0.05
+    sc = event._relax_crossing(al, be, lam, Ti)
+    E, P1, P2, Q = event._scalars(lam, H)
+    general = event._first_crossing(al, be, 0.0, 0.0, 0.0, lam, Ti, H, E, P1, P2, Q, 1e-16)
+    assert 0.0 < sc < H
+    assert sc == pytest.approx(general, rel=1e-12, abs=1e-16)
+    E, P1, _, _ = event._scalars(lam, sc)
+    assert al * E + be * P1 == pytest.approx(Ti, rel=1e-12)

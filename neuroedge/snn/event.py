@@ -20,6 +20,9 @@ has at most three monotone pieces. The first threshold crossing (5) of each neur
 exactly: the step is split at the inflection point; on each piece an up-crossing exists iff
 the piece ends above threshold, or it is concave and its maximum (the root of ``V'``) is above
 threshold; the crossing time is then found by safeguarded Newton iteration to ~1e-15 s.
+Without feedback and learning (``k = 0``, ``l = 0``: an autonomous edge) ``V(s) = V(0) E +
+be P1`` relaxes monotonically to ``be / lam``: it crosses iff it ends the interval above
+threshold, at ``s = -log1p(-(T - V(0)) / (be / lam - V(0))) / lam`` in closed form.
 
 Spike rule (continuous time has no sub-step): the neuron that crosses first fires at that
 instant; its fast reset ``-incr Omega_f[:, i]`` and ``r_i += incr`` are applied then, and any
@@ -117,6 +120,16 @@ def _root(al, be, ga, de, ep, lam, Ti, lo, hi, order, tol):
             break
         s = nxt
     return hi if order == 0 else s
+
+
+@njit(cache=True, inline="always")
+def _relax_crossing(al, be, lam, Ti):
+    """When ``V(s) = al E(s) + be P1(s)`` (no feedback ``k``, no learning: a relaxation to
+    ``be / lam``) reaches ``Ti``, given ``al <= Ti`` and that it does: in closed form,
+    ``E(s) = (Ti - be / lam) / (al - be / lam)`` (``s = (Ti - al) / be`` at ``lam = 0``)."""
+    if lam == 0.0:
+        return (Ti - al) / be
+    return -np.log1p(-(Ti - al) / (be / lam - al)) / lam
 
 
 @njit(cache=True, inline="always")
@@ -243,6 +256,7 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
         psi2 = _state_basis(M, theta, x_scale, rec_x[n], xs, psi)
         _slow_input(D, W, O0, psi, wpsi, I_s)
         ell = eta * psi2 if learn else 0.0
+        relax = k == 0.0 and not learn  # no feedback, no learning: pure relaxation
 
         t = 0.0
         while True:
@@ -254,8 +268,17 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
             for i in range(N):
                 # interval coefficients: V = al E + be P1 + ga s E + de P2 + ep Q
                 be[i] = Fc[i] + I_s[i] + k * a[i]
-                sc = _first_crossing(V[i], be[i], -k * Gr[i], ell * a[i], -ell * Gr[i], lam,
-                                     T[i], H, EH, P1H, P2H, QH, tol)
+                if relax:  # V = al E + be P1 is monotone: it crosses iff it ends above
+                    al = V[i]
+                    if al > T[i]:
+                        sc = 0.0
+                    elif al * EH + be[i] * P1H > T[i]:
+                        sc = min(_relax_crossing(al, be[i], lam, T[i]), H)
+                    else:
+                        sc = -1.0
+                else:
+                    sc = _first_crossing(V[i], be[i], -k * Gr[i], ell * a[i], -ell * Gr[i],
+                                         lam, T[i], H, EH, P1H, P2H, QH, tol)
                 if sc >= 0.0:
                     best = i
                     if sc < H:  # later neurons need only be searched up to here
