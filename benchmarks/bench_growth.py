@@ -7,9 +7,10 @@ run and of a 200-run sweep.
 The network is stepped by :meth:`neuroedge.EdgeNetwork.run` on the rendezvous-autonomy plant
 (6 states, 3 inputs, stepped inside the kernel), N = Nb, teacher (the cloud's LQR input along
 the nominal path) and plasticity on at every step, rendezvous-autonomy's other parameters.
-Expected: ``O(N Nb)`` per control step (``Omega_s psi`` and the weight update; the rate basis
-does it every sub-step), plus ``O(N)`` per sub-step or per spike; drawn as slope-2 and slope-1
-lines through the largest N. A batch of B plants is B kernel calls one after the other (no
+Expected: ``O(m (N + Nb) + nx Nb)`` per control step (the basis, ``Omega_s psi = D^T (W psi)``
+and the update of the factor ``W``, see :class:`neuroedge.snn.kernel.State`; the rate basis does
+them every sub-step), plus ``O(N)`` per sub-step and per spike: slope 1 in N = Nb, drawn through
+the largest N beside the slope 2 of the dense ``N x Nb`` formulation the kernels used before. A batch of B plants is B kernel calls one after the other (no
 batched kernel yet): expected slope 1 in B.
 
 Peak RSS: a fresh process runs ``neuroedge.run("rendezvous")`` (360 s, result in memory), and
@@ -144,8 +145,10 @@ def main() -> None:
             a1.loglog(Ns, ts * 1e6, "o-", label=f"{label} (slope {res['slopes'][label]:.2f})")
         Ns = np.array(sizes, float)
         top = max(rows[-1]["s_per_step"] for rows in res["N"].values()) * 1e6
-        a1.loglog(Ns, top * (Ns / Ns[-1]) ** 2, "k--", lw=1, label="slope 2: O(N Nb)")
-        a1.loglog(Ns, top * (Ns / Ns[-1]) ** 1, "k:", lw=1, label="slope 1: O(N)")
+        a1.loglog(Ns, top * (Ns / Ns[-1]) ** 2, "k--", lw=1,
+                  label="slope 2: O(N Nb), dense Omega_s (before)")
+        a1.loglog(Ns, top * (Ns / Ns[-1]) ** 1, "k:", lw=1,
+                  label="slope 1: O(m (N + Nb)), factored (expected)")
         a1.set_xlabel("N (= Nb)")
         a1.set_ylabel("CPU time per control step (us)")
         a1.legend(fontsize=7)
