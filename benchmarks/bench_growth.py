@@ -10,8 +10,9 @@ the nominal path) and plasticity on at every step, rendezvous-autonomy's other p
 Expected: ``O(m (N + Nb) + nx Nb)`` per control step (the basis, ``Omega_s psi = D^T (W psi)``
 and the update of the factor ``W``, see :class:`neuroedge.snn.kernel.State`; the rate basis does
 them every sub-step), plus ``O(N)`` per sub-step and per spike: slope 1 in N = Nb, drawn through
-the largest N beside the slope 2 of the dense ``N x Nb`` formulation the kernels used before. A batch of B plants is B kernel calls one after the other (no
-batched kernel yet): expected slope 1 in B.
+the largest N beside the slope 2 of the dense ``N x Nb`` formulation the kernels used before.
+A batch of B plants is B kernel calls one after the other (no batched kernel yet): expected
+slope 1 in B.
 
 Peak RSS: a fresh process runs ``neuroedge.run("rendezvous")`` (360 s, result in memory), and
 another a 200-run sweep (``linear``, N = 5:100:5 x 10 seeds, 1 job, stored to a temporary
