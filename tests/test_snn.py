@@ -428,3 +428,29 @@ def test_slow_weights_are_set_whole_and_checked():
     assert net.Omega_s[0, 0] == 0.0
     with pytest.raises(NeuroedgeError, match=r"Omega_s must have shape \(6, 4\)"):
         net.Omega_s = np.zeros((4, 6))
+
+
+def test_branch_free_tanh_against_numpy():
+    """The kernels' vectorizable tanh (Taylor expm1 and doublings) against NumPy's: absolute
+    error below 5e-16, relative below 1e-15 (also for tiny arguments), exact limits, NaN."""
+    from numba import njit
+
+    from neuroedge.snn.kernel import _tanh
+
+    @njit
+    def each(xs, out):
+        for b in range(xs.size):
+            out[b] = _tanh(xs[b])
+
+    x = np.concatenate([np.linspace(-25.0, 25.0, 200_001), np.logspace(-300, 1.3, 20_000),
+                        -np.logspace(-300, 1.3, 20_000), [0.0, np.inf, -np.inf]])
+    got = np.empty_like(x)
+    each(x, got)
+    want = np.tanh(x)
+    err = np.abs(got - want)
+    assert err.max() < 5e-16
+    assert np.max(err / np.maximum(np.abs(want), 1e-300)) < 1e-15
+    assert got[-2] == 1.0 and got[-1] == -1.0
+    nan = np.empty(1)
+    each(np.array([np.nan]), nan)
+    assert np.isnan(nan[0])

@@ -10,6 +10,7 @@ positional arguments.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -179,16 +180,31 @@ class Rec(NamedTuple):
     omega_row: np.ndarray
 
 
-@njit(cache=True, inline="always")
+#: 1 / k! for k = 13 down to 1: the Taylor polynomial of expm1 below
+_EXPM1_TAYLOR = tuple(1.0 / math.factorial(k) for k in range(13, 0, -1))
+
+
+@njit(cache=True, inline="always", fastmath={"reassoc", "contract", "nsz"},
+      error_model="numpy")
 def _tanh(x):
-    """tanh through one exp (about twice as fast as libm's tanh here); absolute error
-    below 3e-16, which is all that matters for a basis function entering linearly."""
-    if x > 20.0:
-        return 1.0
-    if x < -20.0:
-        return -1.0
-    e = np.exp(2.0 * x)
-    return (e - 1.0) / (e + 1.0)
+    """tanh in arithmetic only (no libm call, no branch), so a loop of it vectorizes: about
+    2.5x faster than one exp per element here. ``tanh(x) = E / (E + 2)`` with
+    ``E = expm1(2 |x|)``, ``2 |x|`` clamped at 40 (tanh = 1 in double precision); ``E`` is the
+    Taylor polynomial of ``expm1`` to degree 13 at ``2 |x| / 128 <= 0.3125`` (truncation below
+    1e-16 relative), doubled seven times by ``expm1(2 u) = expm1(u) (expm1(u) + 2)``, which
+    keeps the relative error small near 0. Against NumPy's tanh: absolute error below 5e-16,
+    relative below 1e-15 (``tests/test_snn.py``); NaN stays NaN."""
+    a = x if x >= 0.0 else -x
+    a = a if a < 20.0 else 20.0
+    t = a * (2.0 / 128.0)
+    p = 0.0
+    for c in _EXPM1_TAYLOR:
+        p = p * t + c
+    E = p * t
+    for _ in range(7):
+        E = E * (E + 2.0)
+    th = E / (E + 2.0)
+    return th if x >= 0.0 else (-th if x < 0.0 else x)
 
 
 @njit(cache=True, inline="always")
@@ -465,6 +481,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
             # ---- one pass over the neurons: error projection D^T e = D^T u - D^T D r,
             # membrane potentials (9), the slow input's drift, the leak of r (2) and of D^T D r,
             # and the distance to threshold (5)
+            above = 0  # neurons above threshold (most sub-steps: none, no search below)
             for i in range(N):
                 drive = Fc[i] + I_s[i]
                 if teach:
@@ -475,7 +492,9 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
                 V[i] = v
                 r[i] *= dec
                 Gr[i] *= dec
-                z[i] = v - T[i]
+                zi = v - T[i]
+                z[i] = zi
+                above += zi > 0.0
             for j in range(m):
                 uhat[j] *= dec
             if basis_mode == BASIS_RATE:
@@ -483,7 +502,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
                     y[b] *= dec
             # ---- spikes and fast reset Omega_f
             fired = 0
-            while True:
+            while above > 0:
                 best = -1
                 zbest = 0.0
                 for i in range(N):
