@@ -254,3 +254,36 @@ def test_header_layout_is_the_documented_one():
     assert (magic, ver, kind, edge, sess, seq_, ack, step, t, n) == (
         b"NE", 2, 18, 0, SESSION, seq, 9, -7, -0.07, 1)
     assert struct.unpack_from("<d", data, 32)[0] == 2.5 and len(data) == 32 + 8 + 16
+
+
+@pytest.mark.parametrize("kind", [Kind.CONTROL, Kind.STATE, Kind.REHEARSAL])
+def test_small_payload_bounds_check_agrees_with_numpy(kind):
+    """The list-based check of small payloads (no numpy overhead) against the plain numpy
+    statement of the same bounds, on valid, out-of-range, NaN and infinite payloads."""
+    d = Dims(nx=3, m=2, u_max=2.0, x_max=50.0, episodes=4, samples=7)
+
+    def numpy_rule(p):
+        if not np.all(np.isfinite(p)):
+            return False
+        if kind == Kind.CONTROL:
+            return bool(np.all(np.abs(p) <= d.u_max))
+        if kind == Kind.STATE:
+            return bool(np.all(np.abs(p) <= d.x_max))
+        e, i = p[0], p[1]
+        return bool(e == int(e) and 0 <= e < d.episodes and i == int(i) and 0 <= i < d.samples
+                    and np.all(np.abs(p[2:5]) <= d.x_max) and np.all(np.abs(p[5:]) <= d.u_max))
+
+    rng = np.random.default_rng(3)
+    n = {Kind.CONTROL: 2, Kind.STATE: 3, Kind.REHEARSAL: 7}[kind]
+    seen = set()
+    for _ in range(400):
+        p = rng.normal(0.0, 1.5 if kind == Kind.CONTROL else 40.0, n)
+        if kind == Kind.REHEARSAL:
+            p[0], p[1] = rng.integers(-1, 6), rng.choice([rng.integers(-1, 9), 2.5])
+            p[5:] *= 1.5 / 40.0  # u on its own scale
+        j = rng.integers(n)
+        p[j] = rng.choice([p[j], np.nan, np.inf, -np.inf, 1e300])
+        ok = d.in_bounds(kind, p)
+        assert ok == numpy_rule(p), p
+        seen.add(ok)
+    assert seen == {True, False}

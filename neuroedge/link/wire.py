@@ -157,12 +157,17 @@ class Dims:
         -------
         bool
         """
-        if kind == Kind.CONTROL and p.size <= 8:  # the common case, without numpy overhead
-            um = self.u_max
-            for v in p.tolist():
-                if not -um <= v <= um or v in _INFS:  # NaN fails the comparison
-                    return False
-            return True
+        if p.size <= 32:  # the common, small payloads, without numpy overhead
+            v = p.tolist()
+            if kind == Kind.CONTROL:
+                return _within(v, self.u_max)
+            if kind in (Kind.STATE, Kind.REQUEST):
+                return _within(v, self.x_max)
+            if kind == Kind.REHEARSAL:
+                e, i, nx = v[0], v[1], self.nx
+                return (_within(v[:2], math.inf) and e == int(e) and 0 <= e < self.episodes
+                        and i == int(i) and 0 <= i < self.samples
+                        and _within(v[2:2 + nx], self.x_max) and _within(v[2 + nx:], self.u_max))
         if not np.all(np.isfinite(p)):
             return False
         if kind == Kind.CONTROL:
@@ -182,6 +187,24 @@ class Dims:
                         and np.all(first >= 0) and np.all(count >= 1)
                         and np.all(first + count <= total))
         return True
+
+
+def _within(values: list, bound: float) -> bool:
+    """Whether every value is finite and within ``[-bound, bound]`` (NaN fails the comparison).
+
+    Parameters
+    ----------
+    values : list of float
+    bound : float
+
+    Returns
+    -------
+    bool
+    """
+    for v in values:
+        if not -bound <= v <= bound or v in _INFS:
+            return False
+    return True
 
 
 class Message(NamedTuple):
