@@ -49,6 +49,17 @@ def closed_loop(filt, steps, x0=X0):
 
 
 # ---------------------------------------------------------------- obstacles
+@pytest.mark.parametrize("motion", ["linear", "cw"])
+def test_positions_are_position_at_each_time_bit_for_bit(motion):
+    ob = SphereObstacle([14.99, -5.90, 1.19], 3.5, velocity=[-0.0745, 0.1855, 0.0055],
+                        motion=motion)
+    ts = np.arange(36001) * DT if motion == "linear" else np.arange(500) * 0.73
+    np.testing.assert_array_equal(ob.positions(ts), np.array([ob.position(t) for t in ts]))
+    assert ob.positions([]).shape == (0, 3)
+    with pytest.raises(NeuroedgeError, match="finite"):
+        ob.positions([0.0, np.nan])
+
+
 def test_linear_obstacle_motion():
     ob = SphereObstacle([1, 2, 3], 2.0, velocity=[0.1, 0.0, -0.2])
     np.testing.assert_allclose(ob.position(10.0), [2, 2, 1])
@@ -329,6 +340,54 @@ def test_closed_form_rollout_is_the_loop_of_calls():
         assert fc.active_log == fo.active_log and fc.t_log == fo.t_log
         assert fc.qp_failures == fo.qp_failures and fc.n_solves == fo.n_solves == 7000
         assert any(fc.active_log)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "clarabel"])
+def test_qp_rollout_is_the_loop_of_calls_bit_for_bit(solver):
+    """A QP solver's rollout skips what a call re-derives (argument checks, the nominal's
+    dispatch, each centre on its own): the same u, states, logs and solver state as calls."""
+    obs = [SphereObstacle(**MOVING), SphereObstacle([30.0, 14.0, -3.0], 2.0)]  # two spheres
+    for u_max in (None, 0.004):  # the box binds: fallbacks and box rows
+        fast, calls = (CBFSafetyFilter(LQR, obs, A, B, DT, ALPHA1, ALPHA2, u_max=u_max,
+                                       margin=0.5, solver=solver) for _ in range(2))
+        xs, us = fast.rollout(X0, AD, BD, 4000)
+        xc = np.empty_like(xs)
+        xc[0] = X0
+        uc = np.empty_like(us)
+        for k in range(4000):
+            uc[k] = calls(xc[k], k * DT)
+            xc[k + 1] = AD @ xc[k] + BD @ uc[k]
+        np.testing.assert_array_equal(us, uc)
+        np.testing.assert_array_equal(xs, xc)
+        assert fast.active_log == calls.active_log and fast.t_log == calls.t_log
+        assert (fast.qp_failures, fast.n_solves) == (calls.qp_failures, calls.n_solves)
+        assert any(fast.active_log)
+        np.testing.assert_array_equal(fast(xs[-1], 40.0), calls(xs[-1], 40.0))  # solver state
+    assert fast.qp_failures > 0  # the tight box made the fallback act
+
+
+def test_osqp_called_directly_is_osqp_through_its_interface():
+    obs = [SphereObstacle(**MOVING)]
+    for u_max in (None, 0.004):
+        direct, interface = (CBFSafetyFilter(LQR, obs, A, B, DT, ALPHA1, ALPHA2, u_max=u_max,
+                                             margin=0.5) for _ in range(2))
+        assert direct._osqp_ext is not None  # osqp 1.x: its compiled solver
+        interface._osqp_ext = None  # OSQP.update and OSQP.solve
+        xd, ud = direct.rollout(X0, AD, BD, 4000)
+        xi, ui = interface.rollout(X0, AD, BD, 4000)
+        np.testing.assert_array_equal(ud, ui)
+        np.testing.assert_array_equal(xd, xi)
+        assert direct.active_log == interface.active_log and any(direct.active_log)
+        assert direct.qp_failures == interface.qp_failures
+        assert direct.last_status == interface.last_status
+
+
+def test_qp_rollout_stops_on_a_non_finite_state():
+    f = CBFSafetyFilter(LQR, [SphereObstacle(**MOVING)], A, B, DT, ALPHA1, ALPHA2)
+    bad = AD.copy()
+    bad[0, 0] = np.inf
+    with pytest.raises(NeuroedgeError, match="x contains NaN or inf"):
+        f.rollout(X0, bad, BD, 10)
 
 
 def test_closed_form_takes_one_sphere_only():

@@ -527,9 +527,12 @@ class CBFSafetyFilter(ActivityLog):
         return float(np.mean(self.solve_times)) if self.solve_times else float("nan")
 
     # ------------------------------------------------------------------ barrier
-    def _rows(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _rows(self, x: np.ndarray, t: float,
+              centres=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Constraint data at (x, t): ``G`` (k, m) and ``f`` (k,) with ``G u >= -f`` meaning
-        psi2 >= 0 (unnormalised), plus ``(h, psi1)`` per obstacle in ``hp`` (k, 2)."""
+        psi2 >= 0 (unnormalised), plus ``(h, psi1)`` per obstacle in ``hp`` (k, 2).
+        ``centres`` (k, 3): the obstacles' positions at ``t`` when the caller has them (every
+        obstacle moving linearly: :meth:`SphereObstacle.positions`, the same numbers)."""
         k = len(self.obstacles)
         p, pdot, pdd0 = x[0:3], self._Ap @ x, self._ApA @ x
         G = np.empty((k, self.n_inputs))
@@ -537,9 +540,13 @@ class CBFSafetyFilter(ActivityLog):
         hp = np.empty((k, 2))
         a1, a2 = self.alpha1, self.alpha2
         for j, ob in enumerate(self.obstacles):
-            s = ob.state(t)
-            d = p - s[:3]
-            w = pdot - s[3:]
+            if centres is None:
+                s = ob.state(t)
+                c, cdot = s[:3], s[3:]
+            else:
+                c, cdot = centres[j], ob.velocity
+            d = p - c
+            w = pdot - cdot
             h = d @ d - (ob.radius + self.margin) ** 2
             hdot = 2.0 * d @ w
             G[j] = 2.0 * (self._ApB.T @ d)
@@ -601,6 +608,12 @@ class CBFSafetyFilter(ActivityLog):
             self._qp.setup(sp.csc_matrix(np.eye(m)), np.zeros(m), self._Amat, l, u,
                            verbose=False, eps_abs=1e-9, eps_rel=1e-9, polishing=False,
                            max_iter=10000, warm_starting=True)
+            # the compiled solver behind OSQP's Python interface (osqp 1.x), called directly
+            # each step: the interface's update and solve cost more than the solve itself
+            ext = getattr(self._qp, "_solver", None)
+            self._osqp_ext = ext if all(hasattr(ext, a) for a in (
+                "update_data_vec", "update_data_mat", "solve", "info", "solution")) else None
+            self._osqp_owner, self._osqp_inf = self._qp, self._qp.constant("OSQP_INFTY")
         else:
             import clarabel
 
@@ -649,12 +662,21 @@ class CBFSafetyFilter(ActivityLog):
         self._Ax[self._obs_idx] = Gn if self.solver == "osqp" else -Gn
         if self.solver == "osqp":
             self._l[:k] = lo
-            self._qp.update(q=-u_nom, l=self._l, Ax=self._Ax)
-            res = self._qp.solve(raise_error=False)
-            self.last_status = str(res.info.status)
-            if res.info.status_val != self._osqp_solved:
+            ext = self._osqp_ext
+            if ext is None or self._qp is not self._osqp_owner:  # (a replaced _qp: tests)
+                self._qp.update(q=-u_nom, l=self._l, Ax=self._Ax)
+                res = self._qp.solve(raise_error=False)
+                status, status_val, x = res.info.status, res.info.status_val, res.x
+            else:  # the same calls into the solver as OSQP.update and OSQP.solve make
+                ext.update_data_vec(q=-u_nom, l=np.maximum(self._l, -self._osqp_inf), u=None)
+                ext.update_data_mat(P_x=None, P_i=None, A_x=self._Ax, A_i=None)
+                ext.solve()
+                info = ext.info
+                status, status_val, x = info.status, info.status_val, ext.solution.x
+            self.last_status = str(status)
+            if status_val != self._osqp_solved:
                 return None
-            return np.asarray(res.x, dtype=float)
+            return np.asarray(x, dtype=float)
         b = self._b.copy()
         b[:k] = np.where(np.isfinite(lo), -lo, 1.0)
         self._qp.update(q=-u_nom, A=self._Ax, b=b)
@@ -684,7 +706,11 @@ class CBFSafetyFilter(ActivityLog):
             self._replayed()
         x = as_vector("x", x, self.n_states)
         t = float(t)
-        u_nom = as_vector("nominal(x, t)", self.nominal(x, t), self.n_inputs)
+        return self._filter(x, t, as_vector("nominal(x, t)", self.nominal(x, t), self.n_inputs))
+
+    def _filter(self, x: np.ndarray, t: float, u_nom: np.ndarray, centres=None) -> np.ndarray:
+        """:meth:`__call__` from the checked ``x`` (finite, length n) and ``u_nom``
+        (finite, length m); ``centres`` as in :meth:`_rows`."""
         self.last_u_nom = u_nom
         self.t_log.append(t)
         if not self.obstacles:
@@ -704,7 +730,7 @@ class CBFSafetyFilter(ActivityLog):
             self.last_status = "infeasible: fallback" if fell else "solved"
             self.active_log.append(bool(np.max(np.abs(u - u_nom)) > self.active_tol))
             return u
-        G, f, _ = self._rows(x, t)
+        G, f, _ = self._rows(x, t, centres)
         norms = np.linalg.norm(G, axis=1)
         ok = norms > 1e-12
         Gn = np.zeros_like(G)
@@ -773,10 +799,29 @@ class CBFSafetyFilter(ActivityLog):
         compiled = (isinstance(self.nominal, LQRController)
                     and (not obs or (self.solver == "closed-form" and len(obs) == 1
                                      and obs[0].motion == "linear")))
-        if not compiled:
+        if not compiled and not (type(self.nominal) is LQRController and obs
+                                 and all(ob.motion == "linear" for ob in obs)):
             xs[0] = x0
             for k in range(n):
                 us[k] = self(xs[k], k * self.dt)
+                xs[k + 1] = Ad @ xs[k] + Bd @ us[k]
+            return xs, us
+        if not compiled:
+            # the loop of calls without what a call re-derives each time (the checks of its
+            # arguments as such, the nominal's dispatch, each centre from its own product):
+            # the same operations on the same numbers, so the same u, logs and solver state
+            neg_k = -self.nominal.K  # LQRController: u_nom = -K @ x, negated first
+            ts = np.arange(n) * self.dt
+            centres = np.stack([ob.positions(ts) for ob in obs], axis=1)
+            xs[0] = x0
+            for k in range(n):
+                x = xs[k]
+                if not np.isfinite(x).all():
+                    raise NeuroedgeError("x contains NaN or inf")
+                u_nom = neg_k @ x
+                if not np.isfinite(u_nom).all():
+                    raise NeuroedgeError("nominal(x, t) contains NaN or inf")
+                us[k] = self._filter(x, k * self.dt, u_nom, centres[k])
                 xs[k + 1] = Ad @ xs[k] + Bd @ us[k]
             return xs, us
         if obs:

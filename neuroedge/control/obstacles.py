@@ -105,6 +105,27 @@ class SphereObstacle:
         """
         return self.state(t)[:3]
 
+    def positions(self, ts) -> np.ndarray:
+        """Centre positions at many times: row ``i`` is :meth:`position` ``(ts[i])``, bit for
+        bit (linear motion in one vectorised product and sum, element by element the same
+        operations).
+
+        Parameters
+        ----------
+        ts : array_like, shape (n,)
+            Times (s), finite.
+
+        Returns
+        -------
+        ndarray, shape (n, 3)
+        """
+        ts = np.asarray(ts, dtype=float).reshape(-1)
+        if self.motion != "linear":
+            return np.array([self.position(t) for t in ts]).reshape(ts.size, 3)
+        if not np.all(np.isfinite(ts)):
+            raise NeuroedgeError("t must be finite, got a non-finite time")
+        return self.center + self.velocity * ts[:, None]
+
     def acceleration_at(self, t: float) -> np.ndarray:
         """Centre acceleration ``c_ddot(t)`` (m/s^2), shape (3,): zero for linear motion.
 

@@ -262,7 +262,7 @@ def obstacle_metrics(obstacles, dt: float, x: np.ndarray, x_ref: np.ndarray):
         over time ``(n + 1, k, 3)``.
     """
     t = np.arange(x.shape[0]) * dt
-    pos = np.stack([np.array([ob.position(ti) for ti in t]) for ob in obstacles], axis=1)
+    pos = np.stack([ob.positions(t) for ob in obstacles], axis=1)
     d_plant = np.linalg.norm(x[:, None, :3] - pos, axis=2)
     d_cloud = np.linalg.norm(x_ref[:, None, :3] - pos, axis=2)
     radius = np.array([ob.radius for ob in obstacles])
