@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import control as ct
 import numpy as np
 
 from neuroedge._checks import as_matrix
@@ -37,6 +36,8 @@ def lqr(A, B, Q, R) -> np.ndarray:
     m = B.shape[1]
     Q = as_matrix("Q", Q, (n, n))
     R = as_matrix("R", R, (m, m))
+    import control as ct  # here, not at import: python-control and scipy.signal take ~1.6 s
+
     try:
         K, _, _ = ct.lqr(A, B, Q, R, method="scipy")
     except Exception as exc:  # python-control raises several types for unsolvable problems

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import control
 import numpy as np
 
 from neuroedge._checks import as_matrix, as_positive, as_vector
@@ -27,6 +26,8 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     Ad, Bd : ndarray
         The discrete-time matrices.
     """
+    import control  # here, not at import: python-control and scipy.signal take ~1.6 s
+
     n, m = B.shape
     sysd = control.sample_system(control.ss(A, B, np.zeros((1, n)), np.zeros((1, m))), dt,
                                  method="zoh")
