@@ -99,7 +99,7 @@ def main() -> None:
     for label, case in CASES.items():
         rows = []
         for N in sizes:
-            n = int(min(6000, max(100, 2e7 / (N * N * 10))))
+            n = int(min(6000, max(200, 2e6 / N)))  # about as many operations per size
             t, spk = per_step(scn, plant, U, N, case, n)
             rows.append({"N": N, "steps": n, "s_per_step": t, "spikes": spk})
         res["N"][label] = rows

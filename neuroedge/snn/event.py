@@ -50,6 +50,7 @@ from neuroedge.snn.kernel import (
     C_SPIKES,
     _dt_times,
     _end_of_step,
+    _gram_times,
     _learn,
     _omega_row0,
     _slow_input,
@@ -205,8 +206,8 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
         Per-step records (written in place).
     """
     lam, incr, max_greedy, u_scale = net.lam, net.incr, net.max_greedy, net.u_scale
-    D, G, Omega_f, T, M, theta, x_scale = (
-        net.D, net.G, net.Omega_f, net.T, net.M, net.theta, net.x_scale)
+    D, G_cols, Omega_f_cols, T, M, theta, x_scale = (
+        net.D, net.G_cols, net.Omega_f_cols, net.T, net.M, net.theta, net.x_scale)
     V, r, W, O0, counters = state.V, state.r, state.W, state.Omega_0, state.counters
     u_teacher, taught, k_step, eta, c_in = (
         inputs.u_teacher, inputs.taught, inputs.k_step, inputs.eta, inputs.c_in)
@@ -231,11 +232,7 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
     accm = np.zeros(m)  # int e dt over the control step
     be = np.zeros(N)
     xs = np.zeros(nx)
-    for i in range(N):
-        s_ = 0.0
-        for l in range(N):
-            s_ += G[i, l] * r[l]
-        Gr[i] = s_
+    _gram_times(G_cols, r, Gr)
 
     for n in range(n0, n1):
         for j in range(m):
@@ -306,8 +303,8 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
             while True:
                 r[i] += incr
                 for l in range(N):
-                    V[l] -= incr * Omega_f[l, i]
-                    Gr[l] += incr * G[l, i]
+                    V[l] -= incr * Omega_f_cols[i, l]
+                    Gr[l] += incr * G_cols[i, l]
                 for j in range(m):
                     uhat[j] += incr * D[j, i]
                 counters[C_SPIKES] += 1

@@ -51,10 +51,12 @@ class Net(NamedTuple):
         ``u_s``: the network encodes ``u / u_s``.
     D : ndarray (m, N)
         Decoder, eq. (1).
-    G : ndarray (N, N)
-        ``D^T D``.
-    Omega_f : ndarray (N, N)
-        Fast weights ``D^T D + mu I``, eq. (6).
+    G_cols : ndarray (N, N)
+        ``(D^T D)^T``: row i is column i of ``D^T D``, so a spike's update reads contiguous
+        memory (the matrix is symmetric only up to rounding, so it is transposed, not assumed).
+    Omega_f_cols : ndarray (N, N)
+        ``Omega_f^T``, of the fast weights ``Omega_f = D^T D + mu I``, eq. (6); row i is the
+        reset of neuron i's spike.
     T : ndarray (N,)
         Thresholds, eq. (5).
     M : ndarray (N or nx, Nb)
@@ -74,8 +76,8 @@ class Net(NamedTuple):
     basis_mode: int
     u_scale: float
     D: np.ndarray
-    G: np.ndarray
-    Omega_f: np.ndarray
+    G_cols: np.ndarray
+    Omega_f_cols: np.ndarray
     T: np.ndarray
     M: np.ndarray
     theta: np.ndarray
@@ -227,6 +229,20 @@ def _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp):
             for j in range(m):
                 s_ += Bd[q, j] * rec_uapp[n, j]
             rec_x[n + 1, q] = s_
+
+
+@njit(cache=True, inline="always")
+def _gram_times(G_cols, r, out):
+    """``out = D^T D r``, column by column of ``D^T D`` (rows of ``G_cols``, contiguous);
+    columns of silent neurons (``r_l = 0``) are skipped."""
+    N = r.shape[0]
+    for i in range(N):
+        out[i] = 0.0
+    for l in range(N):
+        rl = r[l]
+        if rl != 0.0:
+            for i in range(N):
+                out[i] += G_cols[l, i] * rl
 
 
 @njit(cache=True, inline="always")
@@ -394,8 +410,8 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     substeps, h, lam, incr = net.substeps, net.h, net.lam, net.incr
     spike_rule, max_greedy, basis_mode, u_scale = (
         net.spike_rule, net.max_greedy, net.basis_mode, net.u_scale)
-    D, G, Omega_f, T, M, theta, x_scale = (
-        net.D, net.G, net.Omega_f, net.T, net.M, net.theta, net.x_scale)
+    D, G_cols, Omega_f_cols, T, M, theta, x_scale = (
+        net.D, net.G_cols, net.Omega_f_cols, net.T, net.M, net.theta, net.x_scale)
     V, r, W, O0, counters = state.V, state.r, state.W, state.Omega_0, state.counters
     u_teacher, taught, k_step, eta, c_in = (
         inputs.u_teacher, inputs.taught, inputs.k_step, inputs.eta, inputs.c_in)
@@ -424,11 +440,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     gm = np.zeros(m)
     z = np.zeros(N)
     # D^T D r and M^T r at the start of the block; kept up to date through leak and spikes
-    for i in range(N):
-        s_ = 0.0
-        for l in range(N):
-            s_ += G[i, l] * r[l]
-        Gr[i] = s_
+    _gram_times(G_cols, r, Gr)
     if basis_mode == BASIS_RATE:
         for b in range(Nb):
             y[b] = 0.0
@@ -514,8 +526,8 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
                 i = best
                 r[i] += incr
                 for l in range(N):
-                    V[l] -= incr * Omega_f[l, i]
-                    Gr[l] += incr * G[l, i]
+                    V[l] -= incr * Omega_f_cols[i, l]
+                    Gr[l] += incr * G_cols[i, l]
                 for j in range(m):
                     uhat[j] += incr * D[j, i]
                 if basis_mode == BASIS_RATE:

@@ -186,6 +186,9 @@ class EdgeNetwork:
         self.D = D  # decoder, eq. (1)
         self.G = D.T @ D
         self.Omega_f = self.G + p.mu * np.eye(N)  # fast weights, eq. (6)
+        # the kernels read columns (a spike's reset) as rows: contiguous
+        self._G_cols = np.ascontiguousarray(self.G.T)
+        self._Omega_f_cols = np.ascontiguousarray(self.Omega_f.T)
         a = p.increment(dt)
         self.incr = a
         self.T = 0.5 * (a * np.sum(D * D, axis=0) + p.nu + a * p.mu)  # thresholds, eq. (5)
@@ -302,8 +305,8 @@ class EdgeNetwork:
         return K.Net(
             int(p.effective_substeps), float(self.h), float(p.lam), float(self.incr),
             SPIKE_RULES[p.effective_spike_rule], MAX_GREEDY_SPIKES, BASIS_INPUTS[p.basis_input],
-            float(p.output_scale), self.D, self.G, self.Omega_f, self.T, self.M, self.theta,
-            self.x_scale,
+            float(p.output_scale), self.D, self._G_cols, self._Omega_f_cols, self.T, self.M,
+            self.theta, self.x_scale,
         )
 
     def kernel_state(self) -> K.State:
