@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import signal
 import warnings
 from collections.abc import Callable
 
@@ -28,6 +29,13 @@ def check_backend(backend: str) -> str:
     return backend
 
 
+def _worker_ignores_sigint() -> None:
+    """Initializer of each loky worker: a Ctrl-C in a terminal reaches the whole process group,
+    and the parent alone acts on it (it cancels the sweep, kills the workers and says what was
+    kept), so a worker must not print a KeyboardInterrupt traceback of its own."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @contextlib.contextmanager
 def _backend(backend: str, jobs: int):
     """Enter joblib's configuration for ``backend``; yield ``(n_jobs, streams)``.
@@ -38,7 +46,7 @@ def _backend(backend: str, jobs: int):
     from joblib import parallel_config
 
     if backend == "loky":
-        with parallel_config(backend="loky", n_jobs=jobs):
+        with parallel_config(backend="loky", n_jobs=jobs, initializer=_worker_ignores_sigint):
             yield jobs, True
     elif backend == "dask":
         try:
