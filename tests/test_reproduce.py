@@ -175,20 +175,61 @@ def test_an_obstacle_scenario_computes_its_cloud_reference_once():
 
     class Recorder:  # a pool that runs nothing: it records what each job is given
         def __init__(self):
-            self.args = {}
+            self.args, self.futures = {}, {}
 
         def submit(self, fn, name, label, out, free, ref=None):
             self.args[(name, label)] = ref
-            fut = Future()
-            fut.set_result(({"energy_pJ": 1.0, "spikes": 1}, None, f"ref of {name}"))
+            self.futures[(name, label)] = fut = Future()
             return fut
+
+        def finish(self, name, label):
+            self.futures[(name, label)].set_result(
+                ({"energy_pJ": 1.0, "spikes": 1}, None, f"ref of {name}"))
 
     pool = Recorder()
     rv = RendezvousRuns(Path("unused"), pool)
+    first = set(pool.args)
+    rv.submit_obstacle_runs(wait=False)  # nothing is done yet: nothing more is submitted
+    assert set(pool.args) == first
+    moving, static = "rendezvous-moving", "rendezvous-static"
+    for key in [(moving, "seed-eta0"), ("rendezvous", "seed"), ("rendezvous", "always")]:
+        pool.finish(*key)
+    rv.submit_obstacle_runs(wait=False)  # the moving obstacle's runs are ready
+    assert set(pool.args) - first == {(moving, "seed"), (moving, "always")}
+    pool.finish(static, "seed-eta0")
     rv.submit_obstacle_runs()
     for n in rv.obstacle_names:
         assert pool.args[(n, "seed-eta0")] is None
         assert pool.args[(n, "seed")] == pool.args[(n, "always")] == f"ref of {n}"
+
+
+def test_workers_are_forked_unless_a_thread_runs():
+    """Forked workers (nothing to import again) when this process is single-threaded;
+    fresh interpreters otherwise (forking a threaded process can deadlock). Both compute."""
+    import threading
+
+    from neuroedge.studies.reproduce import _executor
+
+    def start_method(pool):
+        return pool._mp_context.get_start_method()
+
+    pool = _executor(2)
+    try:
+        assert start_method(pool) == "fork"
+        assert pool.submit(sum, [1, 2]).result() == 3
+    finally:
+        pool.shutdown()
+    stop = threading.Event()
+    th = threading.Thread(target=stop.wait)
+    th.start()
+    try:
+        pool = _executor(2)
+        assert start_method(pool) == "spawn"
+        assert pool.submit(sum, [1, 2]).result() == 3
+        pool.shutdown()
+    finally:
+        stop.set()
+        th.join()
 
 
 def test_jobs_must_be_a_count(tmp_path):

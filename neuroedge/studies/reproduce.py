@@ -356,13 +356,23 @@ class _InProcess:
 
 
 def _executor(jobs: int):
-    """``jobs`` worker processes (loky: the function and its arguments pickled, no fork of
-    this process), or :class:`_InProcess` for ``jobs = 1``."""
+    """``jobs`` worker processes, or :class:`_InProcess` for ``jobs = 1``.
+
+    The workers are forked from this process where the platform can fork and this process
+    runs no other thread: they start with everything imported and every compiled kernel
+    loaded (a fresh interpreter spends about 2.5 s of CPU on that per worker), and compute
+    exactly as this process would. Otherwise fresh interpreters (``spawn``: the function and
+    its arguments pickled).
+    """
     if jobs == 1:
         return _InProcess()
-    from joblib.externals.loky import ProcessPoolExecutor
+    import multiprocessing
+    import threading
+    from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(max_workers=jobs)
+    fork = "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+    return ProcessPoolExecutor(max_workers=jobs,
+                               mp_context=multiprocessing.get_context("fork" if fork else "spawn"))
 
 
 class RendezvousRuns:
@@ -388,15 +398,22 @@ class RendezvousRuns:
     def __init__(self, out: Path, pool):
         self.out, self.pool = Path(out), pool
         self.free_name, self.obstacle_names = RENDEZVOUS[0], RENDEZVOUS[1:]
-        first = [(self.free_name, "seed"), (self.free_name, "always")] + [
-            (n, "seed-eta0") for n in reversed(self.obstacle_names)] + [
-            (self.free_name, "seed-eta0")]
+        # what the moving obstacle's runs need first (its video is the last job)
+        moving, static = self.obstacle_names[::-1]
+        first = [(moving, "seed-eta0"), (self.free_name, "seed"), (self.free_name, "always"),
+                 (static, "seed-eta0"), (self.free_name, "seed-eta0")]
         self.futures = {key: pool.submit(_rendezvous_job, *key, self.out, None)
                         for key in first}
 
-    def submit_obstacle_runs(self) -> None:
+    def submit_obstacle_runs(self, wait: bool = True) -> None:
         """Submit the obstacle runs with their twins' summaries and their eta = 0 run's cloud
-        reference (waits for those).
+        reference.
+
+        Parameters
+        ----------
+        wait : bool
+            Wait for those runs; False: submit only the runs whose twin and eta = 0 run are
+            done (call again later for the others), so the caller can go on meanwhile.
 
         Returns
         -------
@@ -404,9 +421,15 @@ class RendezvousRuns:
         """
         for n in reversed(self.obstacle_names):  # the moving obstacle first: it is animated
             for label in ("seed", "always"):
+                if (n, label) in self.futures:
+                    continue
                 ov = {**SEED_CHECK, **RENDEZVOUS_PLANS[label]}
                 twin = _same_run(free_scenario(load_scenario(n).with_overrides(ov)),
                                  load_scenario(self.free_name).with_overrides(ov))
+                needs = [self.futures[(n, "seed-eta0")]] + (
+                    [self.futures[(self.free_name, label)]] if twin else [])
+                if not wait and not all(f.done() for f in needs):
+                    continue
                 free = self.futures[(self.free_name, label)].result()[0] if twin else None
                 ref = self.futures[(n, "seed-eta0")].result()[2]
                 self.futures[(n, label)] = self.pool.submit(_rendezvous_job, n, label,
@@ -521,7 +544,7 @@ def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
     figures["Fig. 5a (workbench raster and energy, N = 30, seed schedule)"] = (
         wb / "N30-seed" / "fig5a_raster_energy.png")
     timings["workbench"] = time.perf_counter() - t0
-    rendezvous.submit_obstacle_runs()
+    rendezvous.submit_obstacle_runs(wait=False)  # those ready; the others after each sweep
 
     # -- N-sweep --------------------------------------------------------------------------------
     grid = [5, 10, 15, 20, 30, 40, 50] if quick else list(range(5, 101, 5))
@@ -537,6 +560,7 @@ def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
         d = out / f"sweep-{label}"
         sweeps[label] = sweep("linear", grid, n_seeds, overrides={**SEED_CHECK, **ov},
                               jobs=sweep_jobs, out=d)
+        rendezvous.submit_obstacle_runs(wait=False)
         if label == "seed-eta0":
             continue  # its numbers go into the claims rows
         figures[f"Fig. 5b (normalized error and MSE against N, {label} schedule)"] = (
@@ -546,6 +570,7 @@ def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
     timings["sweep"] = time.perf_counter() - t0
 
     # -- the video, in a worker once its run is written -------------------------------------------
+    rendezvous.submit_obstacle_runs()
     rendezvous.futures[("rendezvous-moving", "seed")].result()
     step(f"animation of the moving-obstacle run, {where}")
     t_gif = time.perf_counter()
