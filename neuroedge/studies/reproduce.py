@@ -371,7 +371,9 @@ def _executor(jobs: int):
     from concurrent.futures import ProcessPoolExecutor
 
     fork = "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
-    return ProcessPoolExecutor(max_workers=jobs,
+    from neuroedge.studies.sweep.backends import _worker_ignores_sigint
+
+    return ProcessPoolExecutor(max_workers=jobs, initializer=_worker_ignores_sigint,
                                mp_context=multiprocessing.get_context("fork" if fork else "spawn"))
 
 
@@ -491,10 +493,19 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     try:
         res = _reproduce(Path(out), quick, jobs, progress, pool)
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
+        _stop(pool)
         raise
     pool.shutdown()
     return res
+
+
+def _stop(pool) -> None:
+    """An interrupt or an error: cancel what has not started and end the workers now (they
+    ignore SIGINT, so that this process alone answers a terminal's Ctrl-C)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # ProcessPoolExecutor's
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
 
 
 def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
