@@ -118,14 +118,20 @@ class LQRController:
         us : ndarray (E, n_steps, m)
             Non-finite where a loop diverged (the caller checks).
         """
-        x = np.array(np.atleast_2d(x0s), dtype=float)[:, :, None]
+        x0s = np.array(np.atleast_2d(x0s), dtype=float)
+        E, nx = x0s.shape
         K_neg = -self.K
-        xs = np.empty((x.shape[0], n_steps + 1, x.shape[1]))
-        us = np.empty((x.shape[0], n_steps, K_neg.shape[0]))
-        xs[:, 0] = x[:, :, 0]
+        # step-major buffers, written in place by the same products (``out=`` changes where a
+        # product goes, not how it is formed)
+        xs = np.empty((n_steps + 1, E, nx, 1))
+        us = np.empty((n_steps, E, K_neg.shape[0], 1))
+        xs[0, :, :, 0] = x0s
+        ax, bu = np.empty((E, nx, 1)), np.empty((E, nx, 1))
         with np.errstate(all="ignore"):  # a diverging loop shows as non-finite values
             for i in range(n_steps):
-                u = K_neg @ x
-                x = Ad @ x + Bd @ u
-                us[:, i], xs[:, i + 1] = u[:, :, 0], x[:, :, 0]
-        return xs, us
+                np.matmul(K_neg, xs[i], out=us[i])
+                np.matmul(Ad, xs[i], out=ax)
+                np.matmul(Bd, us[i], out=bu)
+                np.add(ax, bu, out=xs[i + 1])
+        return (np.ascontiguousarray(xs[..., 0].transpose(1, 0, 2)),
+                np.ascontiguousarray(us[..., 0].transpose(1, 0, 2)))

@@ -121,7 +121,7 @@ def teach_episodes(net, tp: TeachingParams, dt: float, n: int, nz: int, m: int,
     """
     grid = np.arange(n) * dt
     rec = allocate(n, nz, m, net.params.N, net.params.nb, dt, np.zeros(nz))
-    kv = rec.kernel_view()
+    kv = {**rec.kernel_view(), "omega_row": np.zeros((0, net.params.nb))}  # not kept
     k_step = np.full(n, float(tp.rehearsal_k))
     taught = np.ones(n, np.uint8)
     taught[grid < tp.pause_after_jump] = 0

@@ -327,5 +327,6 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
             for j in range(m):
                 accm[j] *= eta
             _learn(W, accm, psi)
-        _omega_row0(D, W, O0, rec_omega_row[n])
-        _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)
+        if rec_omega_row.shape[0] > 0:
+            _omega_row0(D, W, O0, rec_omega_row[n])
+        _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)

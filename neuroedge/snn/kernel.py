@@ -171,8 +171,8 @@ class Rec(NamedTuple):
         Output at the start of step ``n``, held on the plant.
     spikes : ndarray (n_steps, N) int16
         Spikes per neuron and step.
-    omega_row : ndarray (n_steps, Nb)
-        First row of ``Omega_s`` at the end of each step.
+    omega_row : ndarray (n_steps, Nb) or (0, Nb)
+        First row of ``Omega_s`` at the end of each step (zero rows: not recorded).
     """
 
     x: np.ndarray
@@ -210,17 +210,15 @@ def _tanh(x):
 
 
 @njit(cache=True, inline="always")
-def _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp):
+def _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp):
     """The end of control step ``n``, shared by both integrators: eq. (1) ``u_hat = u_s D r``
-    into ``rec_uhat[n]``, then (LTI plants) the exact zero-order-hold step
-    ``x[n+1] = Ad x[n] + Bd u_app[n]`` on the output read at the start of the step."""
-    m, N = D.shape
+    into ``rec_uhat[n]`` (``uhat``: ``D r``, kept up to date through the step's leak and
+    spikes), then (LTI plants) the exact zero-order-hold step ``x[n+1] = Ad x[n] + Bd u_app[n]``
+    on the output read at the start of the step."""
+    m = uhat.shape[0]
     nx = rec_x.shape[1]
     for j in range(m):
-        s_ = 0.0
-        for i in range(N):
-            s_ += D[j, i] * r[i]
-        rec_uhat[n, j] = u_scale * s_
+        rec_uhat[n, j] = u_scale * uhat[j]
     if lti:
         for q in range(nx):
             s_ = 0.0
@@ -550,5 +548,6 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
             for j in range(m):
                 gm[j] = eta * accm[j]
             _learn(W, gm, psi)
-        _omega_row0(D, W, O0, rec_omega_row[n])
-        _end_of_step(n, D, r, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)
+        if rec_omega_row.shape[0] > 0:
+            _omega_row0(D, W, O0, rec_omega_row[n])
+        _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)
