@@ -246,7 +246,7 @@ def _gram_times(G_cols, r, out):
 @njit(cache=True, inline="always")
 def _dt_times(D, v, out, scale):
     """``out = D^T v / scale``, row by row of ``D`` (the long loop innermost, no chain of
-    dependent additions across the short one)."""
+    dependent additions across the short one); also ``M^T r`` of the rate basis."""
     m, N = D.shape
     for i in range(N):
         out[i] = 0.0
@@ -440,12 +440,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     # D^T D r and M^T r at the start of the block; kept up to date through leak and spikes
     _gram_times(G_cols, r, Gr)
     if basis_mode == BASIS_RATE:
-        for b in range(Nb):
-            y[b] = 0.0
-        for i in range(N):
-            ri = r[i]
-            for b in range(Nb):
-                y[b] += M[i, b] * ri
+        _dt_times(M, r, y, 1.0)  # M^T r
 
     for n in range(n0, n1):
         # ---- read-out (1) and the state the sub-steps start from
