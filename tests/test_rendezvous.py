@@ -93,6 +93,16 @@ def test_animation_writes_a_gif_with_the_expected_frames(tmp_path, monkeypatch):
         assert "obstacle_position" in ds
 
 
+def test_figures_of_an_obstacle_run_the_filter_never_acted_in(tmp_path):
+    # 1 s: the filter never acts, the summary's window is None (stored as "null"); the
+    # control-window figure used to fail on float("null") after half the figures were written
+    out = tmp_path / "run"
+    assert main(["run", "rendezvous-static", "--set", "simulation.duration=1",
+                 "--out", str(out)]) == 0
+    assert json.loads((out / "summary.json").read_text())["interaction_start_s"] is None
+    assert (out / "fig_control_window.png").stat().st_size > 1000
+
+
 def test_animate_refuses_an_incomplete_run(tmp_path, capsys):
     (tmp_path / "result.nc").write_bytes(b"")
     assert main(["animate", str(tmp_path)]) == 2

@@ -241,11 +241,22 @@ def _interaction_index(ds: xr.Dataset) -> int:
     return int(np.argmin(d[:, 0]))
 
 
+def _finite_attr(ds: xr.Dataset, key: str) -> float | None:
+    """A number from the dataset's attributes, or None when absent or not a finite number
+    (a summary's None, such as the window of a run the filter never acted in, is stored as
+    the JSON string ``"null"``)."""
+    try:
+        v = float(ds.attrs.get(key))
+    except (TypeError, ValueError):
+        return None
+    return v if np.isfinite(v) else None
+
+
 def _shade_interaction(ax, ds: xr.Dataset) -> None:
-    a = ds.attrs.get("summary.interaction_start_s")
-    b = ds.attrs.get("summary.interaction_end_s")
-    if a is not None and b is not None and np.isfinite(float(a)):
-        ax.axvspan(float(a), float(b), color="tab:orange", alpha=0.15, lw=0)
+    a = _finite_attr(ds, "summary.interaction_start_s")
+    b = _finite_attr(ds, "summary.interaction_end_s")
+    if a is not None and b is not None:
+        ax.axvspan(a, b, color="tab:orange", alpha=0.15, lw=0)
 
 
 def fig_control_window(ds: xr.Dataset, path: Path) -> Path:
