@@ -115,6 +115,7 @@ class LQRController:
         Returns
         -------
         xs : ndarray (E, n_steps + 1, nx)
+            A view of a step-major buffer (not C-contiguous).
         us : ndarray (E, n_steps, m)
             Non-finite where a loop diverged (the caller checks).
         """
@@ -133,5 +134,4 @@ class LQRController:
                 np.matmul(Ad, xs[i], out=ax)
                 np.matmul(Bd, us[i], out=bu)
                 np.add(ax, bu, out=xs[i + 1])
-        return (np.ascontiguousarray(xs[..., 0].transpose(1, 0, 2)),
-                np.ascontiguousarray(us[..., 0].transpose(1, 0, 2)))
+        return xs[..., 0].transpose(1, 0, 2), us[..., 0].transpose(1, 0, 2)  # views
