@@ -44,15 +44,17 @@ def test_first_crossing_finds_a_crossing_that_returns_below_threshold():
                                  1e-16) == -1.0
 
 
-def _scipy_reference(net, n_steps, U, taught, ks, c, Ad, Bd, x0):
+def _scipy_reference(net, n_steps, U, taught, ks, c, Ad, Bd, x0, W0=None):
     """The network's ODEs integrated by solve_ivp (rtol 1e-11) with terminal events at
     ``V_i = T_i``: the first neuron to cross fires, the reset is applied, and any neuron left
-    above threshold fires at the same instant (furthest above first)."""
+    above threshold fires at the same instant (furthest above first). The slow weights are the
+    dense N x Nb matrix, from ``W0`` (default zero)."""
     p = net.params
     N, Nb, m = p.N, p.nb, net.m
     lam, us, a_inc, eta = p.lam, p.output_scale, net.incr, p.eta
     D, G, Of, T = net.D, net.G, net.Omega_f, net.T
-    V, r, W = np.zeros(N), np.zeros(N), np.zeros((N, Nb))
+    V, r = np.zeros(N), np.zeros(N)
+    W = np.zeros((N, Nb)) if W0 is None else np.array(W0, float)
     x = np.array(x0, float)
     spikes = np.zeros((n_steps, N), int)
     u_hat = np.zeros((n_steps, m))
@@ -99,8 +101,10 @@ def _scipy_reference(net, n_steps, U, taught, ks, c, Ad, Bd, x0):
     return spikes, u_hat, V, r, W
 
 
-@pytest.mark.parametrize("lam", [0.0, 5.0])
-def test_event_integrator_agrees_with_solve_ivp(lam):
+@pytest.mark.parametrize("lam, omega0", [(0.0, False), (5.0, False), (5.0, True)])
+def test_event_integrator_agrees_with_solve_ivp(lam, omega0):
+    """``omega0``: the slow weights start from a random matrix outside D^T's span (the
+    kernel's ``Omega_0``, beside the learned factor ``W``), else from zero."""
     dt, N, m, nx, n = 0.01, 6, 2, 2, 30
     p = NetworkParams(N=N, n_basis=4, lam=lam, mu=1e-3, nu=1e-3, k=100.0, eta=20.0,
                       decoder="gaussian", decoder_var=0.01, spike_increment=1.0,
@@ -113,13 +117,16 @@ def test_event_integrator_agrees_with_solve_ivp(lam):
     Ad, Bd = zoh(np.array([[0.0, 1.0], [-2.0, 0.0]]), np.array([[0.0, 0.5], [1.0, 0.0]]), dt)
     x0 = [1.0, -0.5]
     net = EdgeNetwork(p, m, nx, dt)
+    W0 = np.random.default_rng(11).normal(0.0, 0.02, (N, p.nb)) if omega0 else None
+    if W0 is not None:
+        net.Omega_s = W0
     rec = {"x": np.zeros((n + 1, nx)), "u_hat": np.zeros((n, m)),
            "u_applied": np.zeros((n, m)), "spikes": np.zeros((n, N), np.int16),
            "omega_row": np.zeros((n, p.nb))}
     rec["x"][0] = x0
     net.run(0, n, lti=True, Ad=Ad, Bd=Bd, u_teacher=U, taught=taught, k_step=ks, c_in=c,
             rec=rec)
-    spikes, u_hat, V, r, W = _scipy_reference(net, n, U, taught, ks, c, Ad, Bd, x0)
+    spikes, u_hat, V, r, W = _scipy_reference(net, n, U, taught, ks, c, Ad, Bd, x0, W0)
     assert spikes.sum() > 10
     np.testing.assert_array_equal(rec["spikes"], spikes)
     np.testing.assert_allclose(rec["u_hat"], u_hat, rtol=1e-7, atol=1e-9)
