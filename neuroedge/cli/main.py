@@ -288,20 +288,20 @@ def autonomy_cmd(
 @app.command("reproduce")
 def reproduce_cmd(
     out: Path = typer.Option(Path("results/reproduce"), "--out", help="output folder"),
-    quick: bool = typer.Option(False, "--quick", help="fewer sizes and seeds (about a minute)"),
+    quick: bool = typer.Option(False, "--quick", help="fewer sizes and seeds (under a minute)"),
     jobs: int = typer.Option(2, "--jobs", help="worker processes for the rendezvous runs and the "
                             "video (1: everything in this process; -1: one per CPU)"),
 ) -> None:
     """Every experiment of the seed; report.html, report.md and claims.json beside it.
 
     The full run (two N-sweeps of 20 sizes x 10 seeds, 9 rendezvous runs, a 150-frame
-    video) takes about 2 minutes on 2 cores; --quick about one.
+    video) takes about 2 minutes on 2 cores; --quick under one.
     """
     from neuroedge.studies.reproduce import reproduce
 
     check_output_dir(out)
     console.print(f"neuroedge reproduce{' --quick' if quick else ''}: expected duration "
-                  f"{'about 1' if quick else 'about 2'} minute{'' if quick else 's'} on 2 cores")
+                  f"{'under a minute' if quick else 'about 2 minutes'} on 2 cores")
     res = reproduce(out, quick=quick, jobs=jobs, progress=console.print)
     table = Table(title="the seed's claims beside ours")
     for col in ("claim", "seed", "ours", "verdict"):
