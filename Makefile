@@ -3,6 +3,9 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# every matrix here is small: OpenBLAS's threads only contend for the cores (a run on a busy
+# 2-core machine took 3x longer with them); a value you set yourself is kept
+export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: run test lint bench brian2-env clean venv lock docs lowest
 
