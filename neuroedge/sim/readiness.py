@@ -61,7 +61,7 @@ class ReadinessCheck:
         -------
         int
         """
-        return int(net.Omega_s.size + net.V.size + net.r.size + net.n_states)
+        return int(net.params.N * net.params.nb + net.V.size + net.r.size + net.n_states)
 
     def upload(self, net, x_now) -> np.ndarray:
         """The READOUT payload: ``Omega_s`` (row-major), ``V``, ``r``, then the state.
@@ -100,7 +100,7 @@ class ReadinessCheck:
         if p.size != self.upload_floats(template):
             return False
         net = copy.deepcopy(template)
-        i = net.Omega_s.size
+        i = net.params.N * net.params.nb
         N = net.V.size
         net.Omega_s = p[:i].reshape(net.params.N, net.params.nb)
         net.V[:] = p[i:i + N]
