@@ -134,26 +134,37 @@ def _relax_crossing(al, be, lam, Ti):
 
 
 @njit(cache=True, inline="always")
-def _first_crossing(al, be, ga, de, ep, lam, Ti, H, EH, P1H, P2H, QH, tol):
-    """Time of the first up-crossing of ``T`` by ``V`` on ``(0, H]`` (``V(0) <= T``), or -1;
-    0 if ``V(0) > T`` already."""
-    if al > Ti:
-        return 0.0
-    # at 0: E = 1, P1 = P2 = Q = 0
+def _ends(al, be, ga, de, ep, lam, H, EH, P1H, P2H, QH):
+    """``V'(0)``, ``V(H)``, ``V'(H)`` and ``V'' e^{lam s}`` at ``s = 0`` and ``s = H`` of one
+    neuron from its interval coefficients (at 0: E = 1, P1 = P2 = Q = 0)."""
     v1_0 = be + ga - lam * al
     v2_0 = de + ep - lam * ga - lam * v1_0
     vH = al * EH + be * P1H + ga * H * EH + de * P2H + ep * QH
     v1_H = be + ga * EH + de * H + ep * P1H - lam * vH
     v2_H = de + (ep - lam * ga) * EH - lam * v1_H
+    return v1_0, vH, v1_H, v2_0, v2_H / EH
+
+
+@njit(cache=True, inline="always")
+def _stays_below(al, Ti, H, v1_0, vH, h0, hH):
+    """The cheap screen: ``V`` stays at or below ``Ti`` on ``[0, H]``. ``V'' e^{lam s}`` is
+    linear in ``s``, so ``|V''| <= max(|h0|, |hH|)`` on ``[0, H]`` and ``V(s) <= V(0) +
+    max(V'(0), 0) s + max|V''| s^2 / 2``. The bound grows with ``H``: what stays below over an
+    interval stays below over any shorter one from the same start."""
+    bound = max(abs(h0), abs(hH))
+    return (al <= Ti) & (vH <= Ti) & (al + max(v1_0, 0.0) * H + 0.5 * H * H * bound <= Ti)
+
+
+@njit(cache=True, inline="always")
+def _first_crossing(al, be, ga, de, ep, lam, Ti, H, EH, P1H, P2H, QH, tol):
+    """Time of the first up-crossing of ``T`` by ``V`` on ``(0, H]`` (``V(0) <= T``), or -1;
+    0 if ``V(0) > T`` already."""
+    if al > Ti:
+        return 0.0
+    v1_0, vH, v1_H, h0, hH = _ends(al, be, ga, de, ep, lam, H, EH, P1H, P2H, QH)
+    if _stays_below(al, Ti, H, v1_0, vH, h0, hH):
+        return -1.0
     # V'' e^{lam s} is linear in s: split at its zero if it changes sign
-    h0 = v2_0
-    hH = v2_H / EH
-    if vH <= Ti:
-        # cheap screen: |V''| <= max(|h0|, |hH|) on [0, H] (E <= 1 times a linear function),
-        # so V(s) <= V(0) + max(V'(0), 0) s + max|V''| s^2 / 2
-        bound = max(abs(h0), abs(hH))
-        if al + max(v1_0, 0.0) * H + 0.5 * H * H * bound <= Ti:
-            return -1.0
     if h0 * hH < 0.0:
         sm = H * h0 / (h0 - hH)
         vm, v1_m, v2_m = _eval(al, be, ga, de, ep, lam, sm)
@@ -231,6 +242,7 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
     Fc = np.zeros(N)
     accm = np.zeros(m)  # int e dt over the control step
     be = np.zeros(N)
+    quiet = np.zeros(N, dtype=np.bool_)  # V stays below threshold over the whole interval
     xs = np.zeros(nx)
     _gram_times(G_cols, r, Gr)
 
@@ -262,9 +274,16 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
                 break
             EH, P1H, P2H, QH = _scalars(lam, H)
             best = -1
+            # interval coefficients: V = al E + be P1 + ga s E + de P2 + ep Q
             for i in range(N):
-                # interval coefficients: V = al E + be P1 + ga s E + de P2 + ep Q
                 be[i] = Fc[i] + I_s[i] + k * a[i]
+            if not relax:  # one pass without branches (it vectorizes): who stays below
+                for i in range(N):
+                    ga, de, ep = -k * Gr[i], ell * a[i], -ell * Gr[i]
+                    v1_0, vH, v1_H, h0, hH = _ends(V[i], be[i], ga, de, ep, lam, H, EH, P1H,
+                                                   P2H, QH)
+                    quiet[i] = _stays_below(V[i], T[i], H, v1_0, vH, h0, hH)
+            for i in range(N):
                 if relax:  # V = al E + be P1 is monotone: it crosses iff it ends above
                     al = V[i]
                     if al > T[i]:
@@ -273,6 +292,8 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
                         sc = min(_relax_crossing(al, be[i], lam, T[i]), H)
                     else:
                         sc = -1.0
+                elif quiet[i]:  # screened out over the whole interval (pass above)
+                    sc = -1.0
                 else:
                     sc = _first_crossing(V[i], be[i], -k * Gr[i], ell * a[i], -ell * Gr[i],
                                          lam, T[i], H, EH, P1H, P2H, QH, tol)
