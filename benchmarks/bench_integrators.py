@@ -10,8 +10,9 @@ prints one markdown table: spikes (live run and rehearsal), final position error
 control error, the learned weights' relative distance to the event run's, the wall time of
 the live closed loop (network, plant, link and monitor) and of the rehearsal, and the CPU time
 of the live run's network alone (every :meth:`EdgeNetwork.run` call of the live loop, the
-kernel and its call overhead: issue 13's "live run" measure), measured one after the other in
-this process; the machine is shared, so read the ratios, not the absolute times. Writes
+kernel and its call overhead: issue 13's "live run" measure; best of 3 runs for the 1 ms kernel
+and the event integrator, whose ratio is the issue's), measured one after the other in this
+process; the machine is shared, so read the ratios, not the absolute times. Writes
 benchmarks/results/bench_integrators.json.
 """
 
@@ -117,7 +118,11 @@ def main() -> None:
         ne.run("linear-autonomy", overrides={**ov, "simulation.duration": 0.2})
     out = {}
     for name in names:
-        rows = {label: one(name, ov) for label, ov in CASES}
+        rows = {}
+        for label, ov in CASES:  # the two compared for speed: best of 3 (the same run each time)
+            reps = 3 if label in (CASES[0][0], CASES[-1][0]) else 1
+            rows[label] = min((one(name, ov) for _ in range(reps)),
+                              key=lambda r: r["cpu_live_network_s"])
         print(table(name, rows) + "\n", flush=True)
         out[name] = {k: {kk: vv for kk, vv in v.items() if kk != "omega_s"}
                      for k, v in rows.items()}
