@@ -27,52 +27,13 @@ import json
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-import neuroedge as ne
-from neuroedge.sim import assemble
-from neuroedge.snn import NetworkParams
+from neuroedge.studies.speed import CASES, cpu_per_step, growth, teacher_path
 
 OUT = Path(__file__).parent / "results"
-CASES = {"state basis, substep (10)": {"basis_input": "state", "integrator": "substep"},
-         "state basis, event": {"basis_input": "state", "integrator": "event"},
-         "rate basis, substep (10)": {"basis_input": "rate", "integrator": "substep"}}
-
-
-def _setup(seconds: float):
-    scn = ne.load_scenario("rendezvous-autonomy", {"simulation.duration": seconds})
-    system = assemble(scn)
-    plant, policy = system.plant, system.policy
-    n = scn.n_steps
-    x, U = plant.state.copy(), np.zeros((n, 3))
-    for i in range(n):
-        U[i] = policy(x, i * scn.dt)
-        x = plant.Ad @ x + plant.Bd @ U[i]
-    return scn, plant, U
-
-
-def per_step(scn, plant, U, N: int, case: dict, n: int, repeats: int = 3) -> tuple[float, int]:
-    """Median CPU time per control step of ``n`` steps (process time: less disturbed than
-    wall time by the other processes of a shared machine) and the spikes of one run."""
-    d = {**scn.network.to_dict(), **case, "N": N, "n_basis": N, "k_anneal": None}
-    p = NetworkParams(**d)
-    walls, spikes = [], 0
-    for _ in range(repeats):
-        net = ne.EdgeNetwork(p, 3, 6, scn.dt)
-        rec = {"x": np.zeros((n + 1, 6)), "u_hat": np.zeros((n, 3)),
-               "u_applied": np.zeros((n, 3)), "spikes": np.zeros((n, N), np.int16),
-               "omega_row": np.zeros((n, N))}
-        rec["x"][0] = plant.state
-        kw = dict(lti=True, Ad=plant.Ad, Bd=plant.Bd, u_teacher=U[:n],
-                  taught=np.ones(n, np.uint8), k_step=np.full(n, p.k), rec=rec)
-        t0 = time.process_time()
-        net.run(0, n, **kw)
-        walls.append(time.process_time() - t0)
-        spikes = net.spike_count
-    return float(np.median(walls)) / n, spikes
 
 
 def peak_rss(code: str) -> float:
@@ -90,19 +51,12 @@ def main() -> None:
     args = ap.parse_args()
     sizes = [10, 50, 200, 1000] if args.quick else [10, 20, 50, 100, 200, 500, 1000]
     batches = [1, 2, 4, 8, 16]
-    scn, plant, U = _setup(60.0)
-    for case in CASES.values():  # compile or load the cache
-        per_step(scn, plant, U, 10, case, 10, 1)
-    res = {"N": {}, "batch": {}, "sizes": sizes, "batches": batches}
+    g = growth(sizes, ops=2e6, seconds=60.0, repeats=3)
+    scn, plant, U = teacher_path(60.0)
+    res = {"N": g["N"], "slopes": g["slopes"], "batch": {}, "sizes": sizes, "batches": batches}
     print(f"{'case':28s} " + " ".join(f"{'N=' + str(N):>10s}" for N in sizes)
           + "   (CPU us per control step)")
-    for label, case in CASES.items():
-        rows = []
-        for N in sizes:
-            n = int(min(6000, max(200, 2e6 / N)))  # about as many operations per size
-            t, spk = per_step(scn, plant, U, N, case, n)
-            rows.append({"N": N, "steps": n, "s_per_step": t, "spikes": spk})
-        res["N"][label] = rows
+    for label, rows in res["N"].items():
         print(f"{label:28s} " + " ".join(f"{r['s_per_step'] * 1e6:10.2f}" for r in rows),
               flush=True)
     N0, n0 = 50, 1000
@@ -110,17 +64,11 @@ def main() -> None:
     for label, case in CASES.items():
         rows = []
         for B in batches:
-            tot = sum(per_step(scn, plant, U, N0, case, n0, 1)[0] for _ in range(B))
+            tot = sum(cpu_per_step(scn, plant, U, N0, case, n0, 1)[0] for _ in range(B))
             rows.append({"B": B, "s_per_step_batch": tot})
         res["batch"][label] = rows
         print(f"{label:28s} " + " ".join(f"B={r['B']}: {r['s_per_step_batch'] * 1e6:7.1f}"
                                          for r in rows) + "  us per control step of the batch")
-    # slopes fitted on the three largest sizes
-    res["slopes"] = {}
-    for label, rows in res["N"].items():
-        x = np.log([r["N"] for r in rows[-3:]])
-        y = np.log([r["s_per_step"] for r in rows[-3:]])
-        res["slopes"][label] = float(np.polyfit(x, y, 1)[0])
     print("\nfitted log-log slope over the 3 largest N: " + ", ".join(
         f"{k} {v:.2f}" for k, v in res["slopes"].items()))
     code_run = "import neuroedge as ne; ne.run('rendezvous')"

@@ -102,4 +102,5 @@ BUILTIN_SECTION_MODULES: list[str] = ["neuroedge.studies.keepout",
                                       "neuroedge.studies.zoo",
                                       "neuroedge.studies.integrators",
                                       "neuroedge.studies.badinput",
-                                      "neuroedge.studies.faults"]
+                                      "neuroedge.studies.faults",
+                                      "neuroedge.studies.speed"]
