@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import neuroedge as ne
-from neuroedge.snn import network as snn_network
+from neuroedge.studies.speed import live_network_cpu
 
 OUT = Path(__file__).parent / "results"
 CASES = [("substep, h = 1 ms", {"network.substeps": 10}),
@@ -35,26 +35,10 @@ CASES = [("substep, h = 1 ms", {"network.substeps": 10}),
          ("event", {"network.integrator": "event"})]
 
 
-_NET_CPU = {"live": 0.0}
-_RUN = snn_network.EdgeNetwork.run
-
-
-def _timed_run(self, n0, n1, **kw):
-    """``EdgeNetwork.run``, adding the live loop's calls (no rehearsal ``eta``) to the tally."""
-    c0 = time.process_time()
-    _RUN(self, n0, n1, **kw)
-    if kw.get("eta") is None:
-        _NET_CPU["live"] += time.process_time() - c0
-
-
 def one(name: str, ov: dict) -> dict:
-    _NET_CPU["live"] = 0.0
-    snn_network.EdgeNetwork.run = _timed_run
     c0 = time.process_time()
-    try:
+    with live_network_cpu() as net_cpu:
         res = ne.run(name, overrides=ov)
-    finally:
-        snn_network.EdgeNetwork.run = _RUN
     cpu = time.process_time() - c0
     s = res.summary
     reh = s.get("rehearsal_spikes", 0)
@@ -65,7 +49,7 @@ def one(name: str, ov: dict) -> dict:
         "normalized_control_error_after_cut": s.get("normalized_control_error_after_cut"),
         "state_deviation_final": s["state_deviation_final"],
         "wall_live_s": s["wall_s"], "wall_rehearsal_s": s.get("rehearsal_wall_s", 0.0),
-        "cpu_whole_run_s": cpu, "cpu_live_network_s": _NET_CPU["live"],
+        "cpu_whole_run_s": cpu, "cpu_live_network_s": net_cpu["network"],
         "omega_s": res.dataset["omega_s"].values,
     }
 

@@ -11,6 +11,7 @@ into its network and the rest (link, plant, monitor). ``benchmarks/bench_growth.
 
 from __future__ import annotations
 
+import contextlib
 import statistics
 import time
 from pathlib import Path
@@ -140,26 +141,42 @@ def growth(sizes, ops: float = 2e6, seconds: float = 60.0, repeats: int = 3) -> 
     return res
 
 
-def _live_split(name: str = "rendezvous-autonomy") -> dict:
-    """One run of ``name``: the CPU of its live loop's network calls against the loop's wall."""
-    from neuroedge.sim.runner import run
+@contextlib.contextmanager
+def live_network_cpu():
+    """Within the block, every live-loop call of :meth:`EdgeNetwork.run` (not the rehearsal's,
+    which passes ``eta``) adds its CPU time to ``tally["network"]`` and one to
+    ``tally["calls"]``: the network's cost, kernel and call overhead, in the closed loop.
+
+    Yields
+    ------
+    dict
+        The tally.
+    """
     from neuroedge.snn import network as snn_network
 
-    spent = {"network": 0.0, "calls": 0}
+    tally = {"network": 0.0, "calls": 0}
     orig = snn_network.EdgeNetwork.run
 
     def timed(self, n0, n1, **kw):
         c0 = time.process_time()
         orig(self, n0, n1, **kw)
         if kw.get("eta") is None:
-            spent["network"] += time.process_time() - c0
-            spent["calls"] += 1
+            tally["network"] += time.process_time() - c0
+            tally["calls"] += 1
 
     snn_network.EdgeNetwork.run = timed
     try:
-        res = run(name)
+        yield tally
     finally:
         snn_network.EdgeNetwork.run = orig
+
+
+def _live_split(name: str = "rendezvous-autonomy") -> dict:
+    """One run of ``name``: the CPU of its live loop's network calls against the loop's wall."""
+    from neuroedge.sim.runner import run
+
+    with live_network_cpu() as spent:
+        res = run(name)
     return {"scenario": name, "steps": int(res.summary["steps"]),
             "loop_wall_s": float(res.summary["wall_s"]), "network_cpu_s": spent["network"],
             "network_calls": spent["calls"]}
