@@ -129,6 +129,7 @@ class EdgeEndpoint(_Endpoint):
         # rehearsal
         self.rh_active = False
         self.rh_got: np.ndarray | None = None
+        self.rh_missing = 0  # samples of the table not yet received
         self.rh_data: np.ndarray | None = None
         self.rh_last_rx: int | None = None
         self.rh_requests = 0
@@ -263,13 +264,14 @@ class EdgeEndpoint(_Endpoint):
         E, S, d = self.dims.episodes, self.dims.samples, self.dims.nx + self.dims.m
         self.rh_active = True
         self.rh_got = np.zeros((E, S), dtype=bool)
+        self.rh_missing = E * S
         self.rh_data = np.zeros((E, S, d))
         if self.linked:
             self._rehearsal_request(step)
 
     @property
     def rehearsal_complete(self) -> bool:
-        return self.rh_got is not None and bool(self.rh_got.all())
+        return self.rh_got is not None and self.rh_missing == 0
 
     def rehearsal_stop(self) -> None:
         """Stop asking for rehearsal samples (t = 0, or the table is complete)."""
@@ -435,6 +437,8 @@ class EdgeEndpoint(_Endpoint):
             self.ready[msg.step] = float(msg.payload[0])
         elif msg.kind == Kind.REHEARSAL and self.rh_active:
             e, i = int(msg.payload[0]), int(msg.payload[1])
+            if not self.rh_got[e, i]:  # a duplicate (a re-sent range) counts once
+                self.rh_missing -= 1
             self.rh_got[e, i] = True
             self.rh_data[e, i] = msg.payload[2:]
             self.rh_last_rx = step

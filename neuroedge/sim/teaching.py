@@ -121,7 +121,9 @@ def teach_episodes(net, tp: TeachingParams, dt: float, n: int, nz: int, m: int,
     """
     grid = np.arange(n) * dt
     rec = allocate(n, nz, m, net.params.N, net.params.nb, dt, np.zeros(nz))
-    kv = {**rec.kernel_view(), "omega_row": np.zeros((0, net.params.nb))}  # not kept
+    # the rehearsal keeps what the network learned, not its per-step records
+    kv = {**rec.kernel_view(), "omega_row": np.zeros((0, net.params.nb)),
+          "spikes": np.zeros((0, net.params.N), np.int16)}
     k_step = np.full(n, float(tp.rehearsal_k))
     taught = np.ones(n, np.uint8)
     taught[grid < tp.pause_after_jump] = 0
@@ -130,7 +132,6 @@ def teach_episodes(net, tp: TeachingParams, dt: float, n: int, nz: int, m: int,
         rec.x[:n] = z
         rec.x[n] = rec.x[n - 1]
         rec.u_teacher[:] = u
-        rec.spikes[:] = 0
         net.run(0, n, lti=False, Ad=dummy_A, Bd=dummy_B, u_teacher=rec.u_teacher,
                 taught=taught, k_step=k_step, rec=kv, eta=tp.rehearsal_eta)
 

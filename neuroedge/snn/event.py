@@ -329,7 +329,8 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
                 for j in range(m):
                     uhat[j] += incr * D[j, i]
                 counters[C_SPIKES] += 1
-                rec_spikes[n, i] += 1
+                if rec_spikes.shape[0] > 0:
+                    rec_spikes[n, i] += 1
                 fired += 1
                 if fired >= max_greedy:
                     break

@@ -169,8 +169,8 @@ class Rec(NamedTuple):
         Output at the end of step ``n``.
     u_applied : ndarray (n_steps, m)
         Output at the start of step ``n``, held on the plant.
-    spikes : ndarray (n_steps, N) int16
-        Spikes per neuron and step.
+    spikes : ndarray (n_steps, N) int16 or (0, N)
+        Spikes per neuron and step (zero rows: not recorded; ``counters`` still count).
     omega_row : ndarray (n_steps, Nb) or (0, Nb)
         First row of ``Omega_s`` at the end of each step (zero rows: not recorded).
     """
@@ -527,7 +527,8 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
                     for b in range(Nb):
                         y[b] += incr * M[i, b]
                 counters[C_SPIKES] += 1
-                rec_spikes[n, i] += 1
+                if rec_spikes.shape[0] > 0:
+                    rec_spikes[n, i] += 1
                 fired += 1
                 if spike_rule == SPIKE_ONE:
                     break
