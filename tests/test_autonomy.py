@@ -141,3 +141,16 @@ def test_table_worst_clearance_is_the_minimum_and_entered_seeds_are_counted():
     assert row["min_obstacle_clearance_plant_median"] == 0.5
     assert row["final_position_error_m_worst"] == 0.9
     assert row["keepout_entered_seeds"] == 1 and row["seeds"] == 3
+
+
+def test_rehearsal_under_loss_is_complete_only_when_every_sample_arrived():
+    """Lost samples are asked for again and may arrive twice: the table is complete when
+    every (episode, sample) has arrived, counted once each."""
+    ov = {**SHORT, "teaching.design": "rehearsal", "teaching.episodes": 4,
+          "teaching.episode_duration": 5.0, "teaching.sample_hz": 2.0,
+          "link.schedule": "teach:2.0", "network.k_anneal": [1.0, 2.0], "link.loss": 0.4,
+          "link.latency_steps": 5}  # answers in flight when a range is asked for again
+    s = ne.run("linear-autonomy", overrides=ov).summary
+    assert s["rehearsal_complete"]
+    assert s["rehearsal_samples_delivered"] == 4 * 11
+    assert s["rehearsal_messages"] > 4 * 11  # some were lost and sent again
