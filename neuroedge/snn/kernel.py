@@ -453,9 +453,10 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
         teach = taught[n] != 0
         k = k_step[n]
         learn = teach and eta != 0.0
-        for j in range(m):
-            um[j] = u_teacher[n, j] / u_scale
-        _dt_times(D, u_teacher[n], DTu, u_scale)
+        if teach:  # D^T u enters only through the feedback and the learning of a taught step
+            for j in range(m):
+                um[j] = u_teacher[n, j] / u_scale
+            _dt_times(D, u_teacher[n], DTu, u_scale)
         if has_c:
             _dt_times(D, c_in[n], Fc, u_scale)
         psi2 = 0.0

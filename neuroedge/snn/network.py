@@ -184,11 +184,11 @@ class EdgeNetwork:
             D = rng.normal(size=(n_inputs, N))
             D *= p.decoder_norm / np.linalg.norm(D, axis=0, keepdims=True)
         self.D = D  # decoder, eq. (1)
-        self.G = D.T @ D
-        self.Omega_f = self.G + p.mu * np.eye(N)  # fast weights, eq. (6)
-        # the kernels read columns (a spike's reset) as rows: contiguous
-        self._G_cols = np.ascontiguousarray(self.G.T)
-        self._Omega_f_cols = np.ascontiguousarray(self.Omega_f.T)
+        G = D.T @ D
+        # stored transposed: the kernels read a spike's reset (a column) as a contiguous row;
+        # G and Omega_f are views of these (one copy of each matrix)
+        self._G_cols = np.ascontiguousarray(G.T)
+        self._Omega_f_cols = np.ascontiguousarray((G + p.mu * np.eye(N)).T)  # eq. (6)
         a = p.increment(dt)
         self.incr = a
         self.T = 0.5 * (a * np.sum(D * D, axis=0) + p.nu + a * p.mu)  # thresholds, eq. (5)
@@ -237,6 +237,17 @@ class EdgeNetwork:
         idx = np.sort(np.random.default_rng([int(seed), 0x5113]).choice(N, k, replace=False))
         self._silence = (int(step), idx) if k else None
         return idx
+
+    @property
+    def G(self) -> np.ndarray:
+        """``D^T D`` (N, N): a view of the array the kernels read."""
+        return self._G_cols.T
+
+    @property
+    def Omega_f(self) -> np.ndarray:
+        """The fast weights ``D^T D + mu I`` (N, N), eq. (6): a view of the array the kernels
+        read."""
+        return self._Omega_f_cols.T
 
     @property
     def Omega_s(self) -> np.ndarray:
