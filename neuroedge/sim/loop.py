@@ -18,6 +18,10 @@ from neuroedge.snn.network import EdgeNetwork
 
 __all__ = ["Records", "allocate", "closed_loop"]
 
+SPECULATE_STEPS = 4096
+"""Longest autonomous span the compiled kernel runs ahead of the monitor's reviews (it
+doubles from one review's worth while no event comes)."""
+
 
 def closed_loop(
     net: EdgeNetwork, plant, link: Link, schedule: Schedule, *, n_steps: int, dt: float,
@@ -150,11 +154,10 @@ def closed_loop(
             run_block(n0, n1, False)
             return n1
         every = monitor.params.monitor_every
-        c0 = n0
+        c0, span = n0, every
         while c0 < n1:
-            c1 = min(c0 + every, n1)
-            run_block(c0, c1, False)
-            if monitor.review(rec.x[c0 + 1:c1 + 1], c0 + 1, dt) is not None:
+            c1, event = run_reviewed(c0, min(c0 + span, n1), every)
+            if event:
                 if cut is None or c1 < cut:
                     monitor.acted("cloud")
                     return c1
@@ -162,7 +165,46 @@ def closed_loop(
                 run_safe(c1)
                 return n_steps
             c0 = c1
+            span = max(every, min(2 * span, SPECULATE_STEPS))
         return n1
+
+    def run_reviewed(c0: int, b1: int, every: int) -> tuple[int, bool]:
+        """Autonomous steps from c0 with the monitor's review every ``every`` steps, at most
+        to b1: (the step reached, whether the monitor raised an event there). Identical to one
+        block and one review per ``every`` steps; with the compiled plant the kernel runs the
+        whole span ahead in one call and the reviews are done in one pass, and on an event
+        (or a failed state) the network is put back and re-run to the review that saw it."""
+        sil = net.silence_step
+        if not fast or b1 - c0 <= every or (sil is not None and c0 < sil < b1):
+            c1 = min(c0 + every, b1)
+            run_block(c0, c1, False)
+            return c1, monitor.review(rec.x[c0 + 1:c1 + 1], c0 + 1, dt) is not None
+        snap = net.snapshot()
+        ahead = {k: kv[k][c0 + 1:b1 + 1].copy() if k == "x" else kv[k][c0:b1].copy()
+                 for k in kv}  # what the records held before the run ahead
+        net.run(c0, b1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher, taught=rec.taught,
+                k_step=rec.k, rec=kv)
+        xb = rec.x[c0 + 1:b1 + 1]
+        j = stop(xb, c0 + 1) if stop is not None else first_nonfinite(xb)
+        # the reviews of the chunks before the one with the failed state (check_stop comes
+        # first in each chunk)
+        seen = len(xb) if j is None else (j // every) * every
+        event = monitor.review_chunks(xb[:seen], c0 + 1, every, dt)
+        if event is None and j is None:
+            end = b1
+        else:
+            end = event[0] if event is not None else min(c0 + seen + every, b1)
+            net.restore(snap)  # back to c0, and run to the chunk that decided
+            for k, v in ahead.items():
+                (kv[k][c0 + 1:b1 + 1] if k == "x" else kv[k][c0:b1])[...] = v
+            net.run(c0, end, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
+                    taught=rec.taught, k_step=rec.k, rec=kv)
+        if cloud_mode == "model" and (cut is None or c0 < cut):
+            link.discard(c0, min(end, cut if cut is not None else end), dt)
+        rec.u_plant[c0:end] = rec.u_applied[c0:end]
+        plant.state = rec.x[end].copy()
+        check_stop(c0, end)
+        return end, event is not None
 
     def run_safe(n0: int) -> None:
         """The edge's safe mode from step n0 to the end: u = 0 or the last u held."""

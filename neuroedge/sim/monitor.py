@@ -113,24 +113,63 @@ class Monitor:
         tuple (int, str) or None
             The step and the reason of the first event, or None.
         """
+        return self.review_chunks(x, n0, max(len(x), 1), dt)
+
+    def review_chunks(self, x: np.ndarray, n0: int, every: int, dt: float
+                      ) -> tuple[int, str] | None:
+        """:meth:`review` of the consecutive chunks of ``every`` rows of ``x`` (the last one may
+        be shorter), one after the other, in one vectorized pass: the first event, and the
+        monitor's state as after the reviews up to that chunk (none after it).
+
+        Parameters
+        ----------
+        x : ndarray, shape (k, nx)
+            The states of steps ``n0 .. n0 + k - 1``.
+        n0 : int
+        every : int
+            Rows per review.
+        dt : float
+
+        Returns
+        -------
+        tuple (int, str) or None
+        """
         p = self.params
         if not p.monitor or len(x) == 0:
             return None
         env = self.envelope()
         z = np.asarray(x, dtype=float) / self.x_scale
-        zn = np.linalg.norm(z, axis=1)
-        n = n0 + len(x) - 1
-        last = z[-1]
-        if not np.all(np.isfinite(last)):
-            return self._event(n, dt, "non-finite", math.inf)
-        ratio = float(np.max(np.abs(last) / env))
-        if ratio > p.envelope_factor:
-            return self._event(n, dt, "left-envelope", ratio)
-        self._zmin = min(self._zmin, float(np.min(zn[np.isfinite(zn)], initial=math.inf)))
+        with np.errstate(invalid="ignore", over="ignore"):
+            zn = np.linalg.norm(z, axis=1)
+        k = len(z)
+        ends = np.minimum(np.arange(every, k + every, every), k) - 1  # each chunk's last row
+        last = z[ends]
+        finite = np.all(np.isfinite(last), axis=1)
+        with np.errstate(invalid="ignore"):
+            ratio = np.max(np.abs(last) / env, axis=1)
+        # the running minimum of |z| after each chunk (non-finite norms left out)
+        zf = np.where(np.isfinite(zn), zn, math.inf)
+        starts = ends - np.diff(np.concatenate(([-1], ends))) + 1
+        zmin = np.minimum.accumulate(np.minimum(np.minimum.reduceat(zf, starts), self._zmin))
+        zlast = zn[ends]
         floor = p.growth_floor * float(np.linalg.norm(env))
-        if zn[-1] > floor and zn[-1] > p.growth_factor * self._zmin:
-            return self._event(n, dt, "growing", float(zn[-1] / max(self._zmin, 1e-300)))
-        return None
+        with np.errstate(invalid="ignore"):
+            growing = (zlast > floor) & (zlast > p.growth_factor * zmin)
+        left = finite & (ratio > p.envelope_factor)
+        event = ~finite | left | growing
+        if not event.any():
+            self._zmin = float(zmin[-1])
+            return None
+        c = int(np.argmax(event))
+        n = n0 + int(ends[c])
+        if c > 0:
+            self._zmin = float(zmin[c - 1])
+        if not finite[c]:
+            return self._event(n, dt, "non-finite", math.inf)
+        if left[c]:
+            return self._event(n, dt, "left-envelope", float(ratio[c]))
+        self._zmin = float(zmin[c])
+        return self._event(n, dt, "growing", float(zlast[c] / max(float(zmin[c]), 1e-300)))
 
     def _event(self, n: int, dt: float, reason: str, value: float):
         self.events.append({"step": int(n), "t": n * dt, "reason": reason,

@@ -239,6 +239,33 @@ class EdgeNetwork:
         return idx
 
     @property
+    def silence_step(self) -> int | None:
+        """The control step of a silencing still to come (:meth:`silence_at_step`), or None."""
+        return None if self._silence is None else self._silence[0]
+
+    def snapshot(self) -> tuple[np.ndarray, ...]:
+        """Copies of what :meth:`run` changes (``V``, ``r``, ``W``, the counters), for
+        :meth:`restore`: the closed loop runs an autonomous block ahead of its monitor and goes
+        back when the monitor acted inside it. A pending silencing is not part of it (it
+        changes the thresholds once); do not step across one between the two calls.
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        return self.V.copy(), self.r.copy(), self.W.copy(), self.counters.copy()
+
+    def restore(self, snap: tuple[np.ndarray, ...]) -> None:
+        """Put back a :meth:`snapshot` (in place: the kernel's views stay valid).
+
+        Parameters
+        ----------
+        snap : tuple of ndarray
+        """
+        for dst, src in zip((self.V, self.r, self.W, self.counters), snap, strict=True):
+            dst[...] = src
+
+    @property
     def G(self) -> np.ndarray:
         """``D^T D`` (N, N): a view of the array the kernels read."""
         return self._G_cols.T
