@@ -122,3 +122,21 @@ def test_auto_ignores_and_names_the_hand_set_keys():
 def test_bad_network_config_value():
     with pytest.raises(NeuroedgeError, match="network.config"):
         ne.load_scenario("auto", {"network.config": "magic"})
+
+
+@pytest.mark.parametrize("integrator", ["substep", "event"])
+def test_auto_keeps_the_edges_own_integrator_and_faults(monkeypatch, integrator):
+    # the cloud chooses the network; how the edge integrates it, and its own faults, stay
+    # the scenario's (the rate basis of the unconfigured table never applies)
+    from neuroedge.snn import event
+
+    calls = []
+    real = event.run_events
+    monkeypatch.setattr(event, "run_events", lambda *a: calls.append(1) or real(*a))
+    res = ne.run("auto", overrides={"network.integrator": integrator, "network.silence": 0.2,
+                                    "simulation.duration": 4.0})
+    s = res.summary
+    assert bool(calls) == (integrator == "event")
+    assert s["neurons_silenced"] == round(0.2 * s["network_config"]["network"]["N"])
+    assert s["network_config"]["ignored_network_keys"] == []
+    assert s["verdict"] in ("ok", "degraded", "not-ready")

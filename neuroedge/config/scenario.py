@@ -310,7 +310,12 @@ def from_dict(raw: dict) -> Scenario:
     n_steps = int(round(sim.duration / sim.dt))
     net_t, cfg_t = _split("network", raw["network"])
     network_config = NetworkConfig(**cfg_t).config
-    network = NetworkParams(**net_t)
+    if network_config == "auto":
+        # the cloud chooses the network (always the state basis, the sub-stepped scheme); what
+        # this table still sets is the edge's own (EDGE_KEYS), checked against that basis
+        network = NetworkParams(**{**net_t, "basis_input": "state", "scheme": "substep"})
+    else:
+        network = NetworkParams(**net_t)
     sched_t, fault_t, proto_t = _split("link", raw["link"])
     link = LinkSpec(**sched_t)
     schedule = Schedule.parse(link.schedule, link.first_steps, link.check_every, link.check,

@@ -8,6 +8,7 @@ is one function registered with :func:`register_plant` / :func:`register_control
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -362,6 +363,30 @@ def params_from_config(cfg: dict):
     return params, TeachingParams(**teach)
 
 
+EDGE_KEYS = ("seed", "integrator", "silence", "silence_at")
+"""The ``[network]`` keys a scenario with ``network.config = "auto"`` still sets: the edge's own
+(its seed, how it integrates its network, its faults), not chosen by the cloud."""
+
+
+def with_edge_keys(params, scn: Scenario):
+    """``params`` (the cloud's choice) with the scenario's edge-own settings (:data:`EDGE_KEYS`
+    beyond the seed, which the choice already carries): the integrator; the faults are read
+    from ``scn.network`` where they strike.
+
+    Parameters
+    ----------
+    params : NetworkParams
+    scn : Scenario
+
+    Returns
+    -------
+    NetworkParams
+    """
+    if params.integrator == scn.network.integrator:
+        return params
+    return dataclasses.replace(params, integrator=scn.network.integrator)
+
+
 def auto_params(scn: Scenario, cloud_model, policy, x0, model_only: bool = False):
     """``network.config = "auto"``: the network and teaching parameters chosen by the cloud.
 
@@ -386,7 +411,8 @@ def auto_params(scn: Scenario, cloud_model, policy, x0, model_only: bool = False
     cfg = autoconfigure(cloud_model.A, cloud_model.B, scn.dt, policy, x0,
                         duration=scn.duration, deadline=deadline, seed=scn.network.seed)
     params, tp = params_from_config(cfg)
-    given = set(scn.raw.get("network", {})) - {"config", "seed"}
+    params = with_edge_keys(params, scn)
+    given = set(scn.raw.get("network", {})) - {"config", *EDGE_KEYS}
     # the edge learns a feedback law u(x): an open-loop teacher (the cloud's own trajectory)
     # cannot hold an unstable plant, and on a plant that is not the cloud's model it pairs u
     # with states the plant is not in. Then the cloud computes u from the measured state sent

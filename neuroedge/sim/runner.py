@@ -12,7 +12,7 @@ import numpy as np
 from neuroedge.config.scenario import Scenario, from_dict, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link import InProcessLink
-from neuroedge.sim.assembly import assemble, params_from_config
+from neuroedge.sim.assembly import assemble, params_from_config, with_edge_keys
 from neuroedge.sim.avoidance import augmented_params, rehearse_with_obstacles
 from neuroedge.sim.link_setup import (
     check_link_settings,
@@ -147,6 +147,7 @@ def run(
                                  "at the start)")
         decoded = decode_config(got, plant.n_states)
         net_params, tp_edge = params_from_config(decoded)
+        net_params = with_edge_keys(net_params, scn)
         if sensing is not None and sensing.n_features:
             net_params = augmented_params(net_params, plant.n_states)
         if tp_edge != tp or net_params != system.network:
