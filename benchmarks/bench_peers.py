@@ -291,6 +291,10 @@ def main() -> None:
     results["numpy_reference"] = numpy_case(36.0)
     print("numpy reference: done", flush=True)
     if not args.no_brian2:
+        # untimed: Brian2 compiles its cython code objects into its on-disk cache on first use
+        # (about 20 s on a fresh machine); the timed run below then loads them
+        warm = brian2_case("closed", 0.1)
+        results["warmup_s"]["brian2_cython"] = warm.get("process_s")
         peers["brian2_cython_closed"] = brian2_case("closed", args.brian2_seconds)
         print("brian2 closed loop: done", flush=True)
     open_rows = {"neuroedge_open_substep": open_ours("substep", args.repeats),

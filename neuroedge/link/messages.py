@@ -63,8 +63,7 @@ class MessageLog:
 
     def __init__(self):
         self._chunks: list[np.ndarray] = []
-        self._cur = np.empty(self._BLOCK, dtype=self.DTYPE)
-        self._n = 0
+        self._cur: list[tuple] = []  # the newest messages, packed into a chunk every _BLOCK
 
     def append(self, kind, seq, step, t, nbytes, lost) -> None:
         """Record one message.
@@ -74,12 +73,11 @@ class MessageLog:
         kind, seq, step, t, nbytes, lost
             The message's kind, sequence number, send step, send time, size and fate.
         """
-        if self._n == self._BLOCK:
-            self._chunks.append(self._cur)
-            self._cur = np.empty(self._BLOCK, dtype=self.DTYPE)
-            self._n = 0
-        self._cur[self._n] = (kind, seq, step, t, nbytes, lost)
-        self._n += 1
+        cur = self._cur
+        cur.append((kind, seq, step, t, nbytes, lost))
+        if len(cur) == self._BLOCK:
+            self._chunks.append(np.array(cur, dtype=self.DTYPE))
+            self._cur = []
 
     def table(self) -> np.ndarray:
         """All messages, in the order sent.
@@ -89,4 +87,4 @@ class MessageLog:
         ndarray
             A structured array with the fields of :attr:`DTYPE`.
         """
-        return np.concatenate(self._chunks + [self._cur[: self._n]])
+        return np.concatenate(self._chunks + [np.array(self._cur, dtype=self.DTYPE)])

@@ -20,6 +20,10 @@ import numpy as np
 from neuroedge.link.params import LinkParams
 from neuroedge.link.wire import MAX_RANGES, Codec, Dims, Kind
 
+# the kinds the edge tells apart per datagram, looked up once (not through the enum each time)
+_WELCOME, _CONTROL, _CONFIG, _READY, _REHEARSAL = (
+    Kind.WELCOME, Kind.CONTROL, Kind.CONFIG, Kind.READY, Kind.REHEARSAL)
+
 
 def _steps(seconds: float, dt: float) -> int:
     return max(int(math.ceil(seconds / dt - 1e-9)), 1)
@@ -378,7 +382,8 @@ class EdgeEndpoint(_Endpoint):
         msg = self.codec.check(data, now, self.session)
         if msg is None:
             return
-        if msg.kind == Kind.WELCOME:
+        k = msg.kind
+        if k == _WELCOME:
             if msg.ack not in self.hello_seqs:
                 self.codec.reject("replay")  # a WELCOME to no HELLO of this attempt
                 return
@@ -410,14 +415,14 @@ class EdgeEndpoint(_Endpoint):
         self.last_rx = step
         # per-request acks: a REHEARSAL names the REHEARSAL_REQUEST it was queued by, every
         # other kind the SUBSCRIBE or UNSUBSCRIBE in force at the cloud (docs/protocol.md)
-        if msg.kind == Kind.REHEARSAL:
+        if k == _REHEARSAL:
             if self.rehearsal_slot is not None and self.rehearsal_slot.acked_by(msg.ack):
                 self._acked(self.rehearsal_slot, step)
                 self.rehearsal_slot = None
         elif self.stream_slot is not None and self.stream_slot.acked_by(msg.ack):
             self._acked(self.stream_slot, step)
             self.stream_slot = None
-        if msg.kind == Kind.CONTROL:
+        if k == _CONTROL:
             self.latencies.append(now - msg.t)
             if self.wall_latency is not None:
                 w = self.wall_latency(msg.step)
@@ -429,13 +434,13 @@ class EdgeEndpoint(_Endpoint):
                 self.replies[msg.step] = u
             if self.want_stream:
                 self.controls[step] = u
-        elif msg.kind == Kind.CONFIG:
+        elif k == _CONFIG:
             if self.config is None:
                 self.config = msg.payload.copy()
             self._send(Kind.HEARTBEAT_UP, step, ack=msg.seq)  # the CONFIG's ack
-        elif msg.kind == Kind.READY and msg.payload.size == 1:
+        elif k == _READY and msg.payload.size == 1:
             self.ready[msg.step] = float(msg.payload[0])
-        elif msg.kind == Kind.REHEARSAL and self.rh_active:
+        elif k == _REHEARSAL and self.rh_active:
             e, i = int(msg.payload[0]), int(msg.payload[1])
             if not self.rh_got[e, i]:  # a duplicate (a re-sent range) counts once
                 self.rh_missing -= 1

@@ -68,8 +68,9 @@ class FaultChannel:
         """
         t = step * self.dt
         lost = self._loss > 0 and self.rng.random() < self._loss
-        lost = lost or self._in_outage(t) or (
-            self.delay > 0 and self._in_outage((step + self.delay) * self.dt))
+        if self._outages and not lost:
+            lost = self._in_outage(t) or (
+                self.delay > 0 and self._in_outage((step + self.delay) * self.dt))
         nb = len(data)
         self.log.append(int(kind), seq, step, t, nb, lost)
         s = self.stats

@@ -25,6 +25,7 @@ import struct
 import sys
 from dataclasses import dataclass
 from enum import IntEnum
+from functools import cached_property
 from pathlib import Path
 from typing import NamedTuple
 
@@ -73,6 +74,9 @@ _KIND_OF = {int(k): k for k in Kind}
 _MAX_BYTES = OVERHEAD_BYTES + 8 * MAX_PAYLOAD
 _LITTLE = sys.byteorder == "little"
 _INFS = (math.inf, -math.inf)
+_ANY, _RANGES = object(), object()  # payload lengths: any (a blob), (first, count) ranges
+_HELLO, _WELCOME = int(Kind.HELLO), int(Kind.WELCOME)
+_F8 = np.dtype(np.float64)  # native float64: its arrays are already the wire's bytes
 
 
 def message_bytes(payload_len: int) -> int:
@@ -128,21 +132,23 @@ class Dims:
         -------
         bool
         """
-        if kind == Kind.REQUEST:
-            return n == (self.nx if self.measured else 0)
-        if kind == Kind.STATE:
-            return n == self.nx
-        if kind == Kind.CONTROL:
-            return n == self.m
-        if kind == Kind.REHEARSAL:
-            return n == 2 + self.nx + self.m and self.episodes > 0
-        if kind == Kind.REHEARSAL_REQUEST:
-            return n % 2 == 0 and 2 <= n <= 2 * MAX_RANGES and self.episodes > 0
-        if kind == Kind.READY:
-            return n == 1
-        if kind in BLOB_KINDS:
+        want = self._lengths.get(kind, 0)  # every other kind carries nothing
+        if want is _ANY:
             return True
-        return n == 0
+        if want is _RANGES:
+            return n % 2 == 0 and 2 <= n <= 2 * MAX_RANGES and self.episodes > 0
+        return n == want
+
+    @cached_property
+    def _lengths(self) -> dict:
+        """Kind -> its exact payload length (-1: never valid), ``_ANY`` or ``_RANGES``."""
+        out = {Kind.REQUEST: self.nx if self.measured else 0, Kind.STATE: self.nx,
+               Kind.CONTROL: self.m,
+               Kind.REHEARSAL: 2 + self.nx + self.m if self.episodes > 0 else -1,
+               Kind.REHEARSAL_REQUEST: _RANGES}
+        out.update(dict.fromkeys(BLOB_KINDS, _ANY))
+        out[Kind.READY] = 1  # the one blob kind of a fixed length
+        return out
 
     def in_bounds(self, kind: Kind, p: np.ndarray) -> bool:
         """Whether the payload ``p`` of a ``kind`` message is finite and within bounds.
@@ -360,7 +366,10 @@ class Codec:
         if side not in ("edge", "cloud"):
             raise NeuroedgeError(f"side must be 'edge' or 'cloud', got {side!r}")
         self.key = bytes(key)
-        self._mac = hmac.new(self.key, digestmod=hashlib.sha256)  # keyed once, copied per use
+        mac = hmac.new(self.key, digestmod=hashlib.sha256)  # keyed once, copied per use
+        # OpenSSL's HMAC object itself when it backs the module (the same copy, update and
+        # digest, without hmac.HMAC's Python wrapper around each call)
+        self._mac = getattr(mac, "_hmac", None) or mac
         self.side, self.dims, self.edge_id = side, dims, int(edge_id)
         self.max_age, self.skew = float(max_age), float(skew)
         self.accepts = DOWN_KINDS if side == "edge" else UP_KINDS
@@ -397,7 +406,7 @@ class Codec:
             Its sequence number.
         """
         self.seq = seq = self.seq + 1
-        if (_LITTLE and type(payload) is np.ndarray and payload.dtype == np.float64
+        if (_LITTLE and type(payload) is np.ndarray and payload.dtype is _F8
                 and payload.ndim == 1):
             pb, n = payload.tobytes(), payload.size  # the common case: already the wire's
         elif isinstance(payload, tuple) and not payload:
@@ -462,19 +471,19 @@ class Codec:
         magic, ver, kind, edge, sess, seq, ack, step, t, n = _HEADER.unpack_from(data)
         if magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n:
             return self.reject("malformed")
-        body = bytes(data[:-TAG_BYTES])
+        if type(data) is not bytes:
+            data = bytes(data)  # an immutable copy: the payload view must not change later
         mac = self._mac.copy()
-        mac.update(body)
-        if not hmac.compare_digest(mac.digest()[:TAG_BYTES], bytes(data[-TAG_BYTES:])):
+        mac.update(data[:-TAG_BYTES])
+        if not hmac.compare_digest(mac.digest()[:TAG_BYTES], data[-TAG_BYTES:]):
             return self.reject("bad_mac")
         if kind not in self._accepts or edge != self.edge_id or not self.dims.payload_len(
-                _KIND_OF[kind], n):
+                kind, n):
             return self.reject("malformed")
-        kind = _KIND_OF[kind]
-        if kind == Kind.HELLO:  # opens a session: any session field, seq still fresh
+        if kind == _HELLO:  # opens a session: any session field, seq still fresh
             if not self.window.fresh(seq):
                 return self.reject("replay")
-        elif kind == Kind.WELCOME and sess != session:
+        elif kind == _WELCOME and sess != session:
             pass  # a new session: fresh by its ack of our HELLO, checked by the edge
         elif session is not None and sess != session:
             # authentic, but of a session the receiver is not in: one whose WELCOME has not
@@ -486,7 +495,8 @@ class Codec:
             return self.reject("replay")
         if not math.isfinite(t) or now - t > self.max_age or t - now > self.skew:
             return self.reject("stale")
-        p = np.frombuffer(body, dtype="<f8", count=n, offset=HEADER_BYTES)
+        kind = _KIND_OF[kind]
+        p = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER_BYTES)
         if not self.dims.in_bounds(kind, p):
             return self.reject("out_of_bounds")
         return Message(kind, edge, sess, seq, ack, step, t, p)
