@@ -66,7 +66,7 @@ class _Endpoint:
         self.codec = Codec(key, side, dims, params.edge_id, max_age=params.max_age_s,
                            skew=0.5 * dt + 1e-6, window=params.replay_window)
         self._send_cb = send
-        self.clock = clock or (lambda step: step * self.dt)
+        self.clock = clock or self._step_time
         self.H = _steps(params.heartbeat_s, dt)
         self.T_out = _steps(params.timeout_s, dt)
         self.retry0 = _steps(params.retry_s, dt)
@@ -74,6 +74,9 @@ class _Endpoint:
         self.last_tx: int | None = None
         self.last_rx: int | None = None
         self.session = 0
+
+    def _step_time(self, step: int) -> float:
+        return step * self.dt
 
     @property
     def rejected(self) -> dict:

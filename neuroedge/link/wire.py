@@ -465,14 +465,16 @@ class Codec:
         -------
         Message or None
         """
-        n_data = len(data) if isinstance(data, bytes | bytearray | memoryview) else -1
+        if type(data) is not bytes:
+            if not isinstance(data, bytes | bytearray | memoryview):
+                return self.reject("malformed")
+            data = bytes(data)  # an immutable copy: the payload view must not change later
+        n_data = len(data)
         if n_data < OVERHEAD_BYTES or n_data > _MAX_BYTES:
             return self.reject("malformed")
         magic, ver, kind, edge, sess, seq, ack, step, t, n = _HEADER.unpack_from(data)
         if magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n:
             return self.reject("malformed")
-        if type(data) is not bytes:
-            data = bytes(data)  # an immutable copy: the payload view must not change later
         mac = self._mac.copy()
         mac.update(data[:-TAG_BYTES])
         if not hmac.compare_digest(mac.digest()[:TAG_BYTES], data[-TAG_BYTES:]):
