@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 import neuroedge as ne
 from neuroedge import NeuroedgeError
@@ -10,16 +9,27 @@ from neuroedge.plants.lti import zoh
 from neuroedge.sim.assembly import PLANTS, build_plant, free_kinds, register_plant
 
 
-def test_zoh_matches_the_block_matrix_exponential():
-    """python-control's sample_system against expm([[A, B], [0, 0]] dt) (independent)."""
+def test_zoh_matches_python_control_and_the_closed_forms():
+    """Against python-control's sample_system (independent), the double integrator's and the
+    scalar plant's closed forms, and the semigroup property Ad(2 dt) = Ad(dt)^2."""
+    import control as ct
+
     rng = np.random.default_rng(3)
     A, B, dt = rng.normal(size=(4, 4)), rng.normal(size=(4, 2)), 0.05
-    blk = np.zeros((6, 6))
-    blk[:4, :4], blk[:4, 4:] = A, B
-    E = expm(blk * dt)
     Ad, Bd = zoh(A, B, dt)
-    np.testing.assert_allclose(Ad, E[:4, :4], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(Bd, E[:4, 4:], rtol=1e-12, atol=1e-14)
+    sysd = ct.sample_system(ct.ss(A, B, np.zeros((1, 4)), np.zeros((1, 2))), dt, method="zoh")
+    np.testing.assert_allclose(Ad, sysd.A, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Bd, sysd.B, rtol=1e-12, atol=1e-14)
+    Ad2, Bd2 = zoh(A, B, 2 * dt)
+    np.testing.assert_allclose(Ad2, Ad @ Ad, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(Bd2, Ad @ Bd + Bd, rtol=1e-11, atol=1e-13)  # two held steps
+    Ad, Bd = zoh([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], 0.1)  # double integrator
+    np.testing.assert_allclose(Ad, [[1.0, 0.1], [0.0, 1.0]], atol=1e-15)
+    np.testing.assert_allclose(Bd, [[0.005], [0.1]], atol=1e-15)
+    a, b, h = -3.0, 2.0, 0.2  # scalar: e^(a h), b (e^(a h) - 1) / a
+    Ad, Bd = zoh([[a]], [[b]], h)
+    np.testing.assert_allclose([Ad[0, 0], Bd[0, 0]], [np.exp(a * h), b * np.expm1(a * h) / a],
+                               rtol=1e-13)
 
 
 def test_assemble_wires_the_scenario():

@@ -49,6 +49,25 @@ def test_random_controllable_system_matches_scipy_care(seed, n, m):
     assert np.max(np.linalg.eigvals(A - B @ K).real) < 0
 
 
+@pytest.mark.parametrize("seed, n, m", [(0, 2, 1), (2, 4, 2), (3, 6, 3)])
+def test_gain_matches_python_control_and_solves_the_riccati_equation(seed, n, m):
+    import control as ct
+
+    A, B, Q, R = _random_problem(seed, n, m)
+    K = lqr(A, B, Q, R)
+    K_ct, P, _ = ct.lqr(A, B, Q, R, method="scipy")
+    np.testing.assert_allclose(K, K_ct, rtol=1e-12, atol=1e-14)
+    # the Riccati residual A'P + PA - P B R^-1 B' P + Q of the P behind K = R^-1 B' P
+    P = np.asarray(P)
+    res = A.T @ P + P @ A - P @ B @ np.linalg.solve(R, B.T @ P) + Q
+    assert np.max(np.abs(res)) < 1e-8 * max(1.0, np.max(np.abs(P)))
+
+
+def test_asymmetric_weight_is_a_named_error():
+    with pytest.raises(NeuroedgeError, match="Q must be symmetric"):
+        lqr(A_WB, B_WB, [[1.0, 0.5], [0.0, 1.0]], np.eye(1))
+
+
 def test_controller_is_minus_K_x_as_a_policy():
     A, B, Q, R = _random_problem(5, 4, 2)
     c = LQRController(A, B, Q, R)

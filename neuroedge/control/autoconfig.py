@@ -20,9 +20,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from neuroedge.errors import NeuroedgeError
+from neuroedge.plants.lti import zoh
 
 # the rules' constants (docs/autoconfig.md says where each comes from)
 LAM_OVER_BANDWIDTH = 8.0  # lam = 8 max(w_max, rho_KB), >= LAM_MIN
@@ -139,7 +139,7 @@ def autoconfigure(A, B, dt: float, policy, x0, *, duration: float, deadline: flo
         raise NeuroedgeError(f"x0 has {x0.size} entries, the cloud's model has {n} states")
     if not (math.isfinite(deadline) and deadline > 0):
         deadline = duration
-    Ad, Bd = _zoh(A, B, dt)
+    Ad, Bd = zoh(A, B, dt)
     n_steps = max(int(round(duration / dt)), 1)
     xs_nom, us_nom = nominal_run(Ad, Bd, policy, x0, dt, n_steps)
     if not (np.all(np.isfinite(xs_nom)) and np.all(np.isfinite(us_nom))):
@@ -242,9 +242,3 @@ def config_floats(cfg: dict) -> int:
     return count
 
 
-def _zoh(A, B, dt):
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A, B
-    E = expm(M * dt)
-    return E[:n, :n], E[:n, n:]

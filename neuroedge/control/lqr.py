@@ -1,4 +1,4 @@
-"""LQR cloud controller through python-control (seed eq. 12, 18-20)."""
+"""LQR cloud controller (seed eq. 12, 18-20), python-control's computation on SciPy."""
 
 from __future__ import annotations
 
@@ -16,31 +16,41 @@ Policy = Callable[[np.ndarray, float], np.ndarray]
 def lqr(A, B, Q, R) -> np.ndarray:
     """Continuous-time LQR gain ``K`` minimising ``int x'Qx + u'Ru`` (seed eq. 19-20).
 
-    Solved by python-control with ``method='scipy'``; ``u = -K x``.
+    ``K = R^-1 B^T X`` with ``X`` the stabilising solution of the algebraic Riccati equation
+    ``A^T X + X A - X B R^-1 B^T X + Q = 0`` (:func:`scipy.linalg.solve_continuous_are`):
+    the computation python-control's ``lqr(..., method='scipy')`` makes, without its import
+    (about 1.4 s with scipy.signal) in every process that runs. Tested against python-control
+    and against the Riccati residual; ``u = -K x``.
 
     Parameters
     ----------
     A : array_like, shape (n, n)
     B : array_like, shape (n, m)
     Q : array_like, shape (n, n)
+        Symmetric.
     R : array_like, shape (m, m)
+        Symmetric.
 
     Returns
     -------
     ndarray, shape (m, n)
         ``K``, with ``u = -K x``.
     """
+    from scipy.linalg import solve_continuous_are
+
     A = as_matrix("A", A, (None, None))
     n = A.shape[0]
     B = as_matrix("B", B, (n, None))
     m = B.shape[1]
     Q = as_matrix("Q", Q, (n, n))
     R = as_matrix("R", R, (m, m))
-    import control as ct  # here, not at import: python-control and scipy.signal take ~1.6 s
-
+    for name, M in (("Q", Q), ("R", R)):
+        if not np.allclose(M, M.T):
+            raise NeuroedgeError(f"LQR design failed: {name} must be symmetric")
     try:
-        K, _, _ = ct.lqr(A, B, Q, R, method="scipy")
-    except Exception as exc:  # python-control raises several types for unsolvable problems
+        X = solve_continuous_are(A, B, Q, R)
+        K = np.linalg.solve(R, B.T @ X)
+    except (np.linalg.LinAlgError, ValueError) as exc:
         why = unstabilizable_modes(A, B)
         if why:
             modes = ", ".join(f"{lam:.4g}" for lam in why)

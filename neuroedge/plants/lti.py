@@ -9,10 +9,12 @@ from neuroedge.errors import NeuroedgeError
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation, by python-control's ``sample_system``.
+    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``.
 
-    ``x[k+1] = Ad x[k] + Bd u[k]`` is exact for ``u`` held constant over the period
-    (``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``; tested against ``scipy.linalg.expm``).
+    ``x[k+1] = Ad x[k] + Bd u[k]`` is exact for ``u`` held constant over the period. The
+    computation of python-control's ``sample_system(..., method="zoh")`` (SciPy's
+    ``cont2discrete``), without importing either in every process that runs; tested against
+    python-control and against closed forms.
 
     Parameters
     ----------
@@ -26,12 +28,14 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     Ad, Bd : ndarray
         The discrete-time matrices.
     """
-    import control  # here, not at import: python-control and scipy.signal take ~1.6 s
+    from scipy.linalg import expm
 
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     n, m = B.shape
-    sysd = control.sample_system(control.ss(A, B, np.zeros((1, n)), np.zeros((1, m))), dt,
-                                 method="zoh")
-    return np.array(sysd.A, dtype=float), np.array(sysd.B, dtype=float)
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = expm(dt * M)
+    return E[:n, :n].copy(), E[:n, n:].copy()
 
 
 class LTIPlant:
