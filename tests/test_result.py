@@ -67,3 +67,29 @@ def test_per_neuron_per_step_arrays_are_optional(long_run, tmp_path):
         assert "spikes" in ds.attrs["omitted_variables"]
     assert (tmp_path / "light" / "summary.json").exists()
     assert "spikes" in long_run.dataset  # the result in memory is untouched
+
+
+def test_dataset_is_built_on_first_access_from_the_run_as_it_ended():
+    res = ne.run("linear", overrides={"simulation.duration": 1.0})
+    assert res._dataset is None  # nothing built yet
+    verdict = res.summary["verdict"]
+    res.summary["verdict"] = "changed after the run"
+    ds = res.dataset
+    assert ds is res.dataset  # built once
+    assert ds.attrs["summary.verdict"] == verdict
+    assert ds["spikes"].values.sum() == res.summary["spikes"]
+    assert ds["u_hat"].dims == ("time", "input")
+
+
+def test_importing_the_package_leaves_the_heavy_libraries_out():
+    # python-control, scipy.signal and .sparse, xarray (and dask) are imported where they are
+    # used; a run's summary needs none of them
+    import subprocess
+    import sys
+
+    code = ("import sys, neuroedge as ne; r = ne.run('linear', overrides="
+            "{'simulation.duration': 0.2}); print(sorted(m for m in ('control', 'scipy.signal', "
+            "'scipy.sparse', 'xarray', 'dask') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()[-1]
+    assert out == "[]"

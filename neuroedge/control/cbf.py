@@ -103,7 +103,6 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.sparse as sp
 from numba import njit
 
 from neuroedge._checks import as_matrix, as_positive, as_vector
@@ -576,6 +575,8 @@ class CBFSafetyFilter(ActivityLog):
 
     # ------------------------------------------------------------------ QP
     def _setup(self) -> None:
+        import scipy.sparse as sp  # here, not at import: only a QP filter needs it (~0.3 s)
+
         m, k = self.n_inputs, len(self.obstacles)
         nbox = 0 if self.u_max is None else m
         self._n_rows = k + nbox

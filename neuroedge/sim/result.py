@@ -5,27 +5,31 @@ No figures here: :func:`neuroedge.report.write_run` writes a run with its figure
 
 from __future__ import annotations
 
+import copy
 import json
-from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import xarray as xr
 
 from neuroedge.config.scenario import Scenario
 from neuroedge.io import atomic_write, write_json
 from neuroedge.link.messages import UP_KINDS
 from neuroedge.sim.records import Records
 
+if TYPE_CHECKING:
+    import xarray as xr
 
-@dataclass
+
 class RunResult:
     """What one run produced: the labelled dataset and its summary.
 
-    Attributes
+    Parameters
     ----------
     scenario : Scenario
-    dataset : xarray.Dataset
+    dataset : xarray.Dataset or callable
+        The dataset, or a function of no arguments that builds it: it is then built on first
+        access (a run whose caller reads only the summary, as a sweep's, never pays for it).
     summary : dict
     records : Records
     cloud_reference : CloudReference or None
@@ -33,11 +37,19 @@ class RunResult:
         (``run(..., cloud_reference=)``); None when the policy cannot name what it depends on.
     """
 
-    scenario: Scenario
-    dataset: xr.Dataset
-    summary: dict
-    records: Records
-    cloud_reference: object = None
+    def __init__(self, scenario: Scenario, dataset, summary: dict, records: Records,
+                 cloud_reference: object = None):
+        self.scenario, self.summary, self.records = scenario, summary, records
+        self.cloud_reference = cloud_reference
+        self._dataset, self._build = (None, dataset) if callable(dataset) else (dataset, None)
+
+    @property
+    def dataset(self) -> xr.Dataset:
+        """The run as a labelled dataset (:func:`to_dataset`), every parameter in its
+        attributes."""
+        if self._dataset is None:
+            self._dataset, self._build = self._build(), None
+        return self._dataset
 
     def write(self, out: str | Path, *, compress: bool = True,
               per_neuron_steps: bool = True) -> Path:
@@ -70,7 +82,46 @@ def _attr(v):
     return json.dumps(v, default=float)
 
 
-def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
+def dataset_builder(scn, rec, u_eval, x_ref, net, link, summary, extra=None):
+    """A function of no arguments that builds :func:`to_dataset` of the run as it is now: what
+    may change after the run (the network's weights, the link's log, the summary) is copied
+    at once, the rest is built on the call.
+
+    Parameters
+    ----------
+    scn, rec, u_eval, x_ref, summary
+        As for :func:`to_dataset`.
+    net : EdgeNetwork
+    link : Link
+    extra : dict, optional
+        More variables ``name -> (dims, values)``.
+
+    Returns
+    -------
+    callable
+    """
+    view = NetworkView(net.params, net.Omega_s.copy(), net.D.copy(), net.T.copy())
+    log, summary, extra = link.log.table(), copy.deepcopy(summary), dict(extra or {})
+
+    def build():
+        ds = to_dataset(scn, rec, u_eval, x_ref, view, log, summary)
+        for name, var in extra.items():
+            ds[name] = var
+        return ds
+
+    return build
+
+
+class NetworkView(NamedTuple):
+    """What a dataset shows of the network (an :class:`EdgeNetwork` has the same attributes)."""
+
+    params: object
+    Omega_s: np.ndarray
+    D: np.ndarray
+    T: np.ndarray
+
+
+def to_dataset(scn, rec, u_eval, x_ref, net, log, summary) -> xr.Dataset:
     """The run as a labelled dataset, every parameter in its attributes.
 
     Parameters
@@ -82,18 +133,20 @@ def to_dataset(scn, rec, u_eval, x_ref, net, link, summary) -> xr.Dataset:
         The cloud's ``u`` at every step (the error reference).
     x_ref : ndarray, shape (n + 1, nx)
         The cloud's states.
-    net : EdgeNetwork
-    link : Link
+    net : EdgeNetwork or NetworkView
+    log : ndarray
+        The link's message log (:meth:`MessageLog.table`).
     summary : dict
 
     Returns
     -------
     xarray.Dataset
     """
+    import xarray as xr  # here, not at import: xarray (and dask, when installed) take ~0.7 s
+
     n = rec.t.size
     p = net.params
     e_step = rec.spikes.sum(axis=1) * scn.energy.pJ_per_spike
-    log = link.log.table()
     log = log[(log["step"] >= 0) & (log["step"] < n)]  # the manoeuvre's steps
     up = np.isin(log["kind"], [int(k) for k in UP_KINDS])
     msg_up = np.bincount(log["step"][up], minlength=n)[:n]

@@ -26,7 +26,7 @@ from neuroedge.sim.loop import closed_loop
 from neuroedge.sim.metrics import normalized_error, summarize
 from neuroedge.sim.monitor import Monitor, verdict
 from neuroedge.sim.records import Records, check_memory
-from neuroedge.sim.result import RunResult, to_dataset
+from neuroedge.sim.result import RunResult, dataset_builder
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
 from neuroedge.snn import EdgeNetwork
 
@@ -280,11 +280,11 @@ def run(
         summary["verdict"] = "degraded"
     summary["verdict_reasons"] = reasons
     _drop_nonfinite(summary)
-    ds = to_dataset(scn, rec, u_eval, x_ref, net, lk, summary)
-    if obst_pos is not None:
-        ds["obstacle_position"] = (("time", "obstacle", "axis"), obst_pos[:-1])
-        ds["obstacle_radius"] = (("obstacle",), np.array([o.radius for o in obstacles]))
-    return RunResult(scn, ds, summary, rec, cloud.shared)
+    extra = None if obst_pos is None else {
+        "obstacle_position": (("time", "obstacle", "axis"), obst_pos[:-1]),
+        "obstacle_radius": (("obstacle",), np.array([o.radius for o in obstacles]))}
+    build = dataset_builder(scn, rec, u_eval, x_ref, net, lk, summary, extra)
+    return RunResult(scn, build, summary, rec, cloud.shared)
 
 
 def cloud_on_plant(plant, policy, n_steps: int, dt: float):

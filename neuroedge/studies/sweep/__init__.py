@@ -29,10 +29,9 @@ from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from numbers import Integral
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
 
 from neuroedge.config.scenario import Scenario, load_scenario
 from neuroedge.errors import NeuroedgeError
@@ -48,6 +47,9 @@ from neuroedge.studies.sweep.store import (
     _Task,
     run_file_name,
 )
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["BACKENDS", "RUN_FORMAT", "SweepWarning", "parse_grid", "parse_seeds",
            "run_file_name", "sweep", "sweep_overrides", "without_timing"]
@@ -255,6 +257,8 @@ def _gather(records: dict, grid_N: list[int], grid_seed: list[int]) -> xr.Datase
                 if k not in kinds:
                     names.append(k)
                     kinds[k] = "bool" if isinstance(v, bool | np.bool_) else "number"
+    import xarray as xr  # here, not at import: xarray (and dask, when installed) take ~0.7 s
+
     iN = {n: i for i, n in enumerate(grid_N)}
     iS = {s: j for j, s in enumerate(grid_seed)}
     data = {k: np.full((len(grid_N), len(grid_seed)), np.nan) for k in names}
