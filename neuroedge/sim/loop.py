@@ -21,6 +21,9 @@ __all__ = ["Records", "allocate", "closed_loop"]
 SPECULATE_STEPS = 4096
 """Longest autonomous span the compiled kernel runs ahead of the monitor's reviews (it
 doubles from one review's worth while no event comes)."""
+SPECULATE_BYTES = 1 << 22
+"""...and at most this many bytes of records per span (they are copied before it, to be put
+back if the monitor acts inside it)."""
 
 
 def closed_loop(
@@ -154,6 +157,8 @@ def closed_loop(
             run_block(n0, n1, False)
             return n1
         every = monitor.params.monitor_every
+        row_bytes = sum(v[0].nbytes for v in kv.values() if len(v))
+        longest = max(every, min(SPECULATE_STEPS, SPECULATE_BYTES // max(row_bytes, 1)))
         c0, span = n0, every
         while c0 < n1:
             c1, event = run_reviewed(c0, min(c0 + span, n1), every)
@@ -165,7 +170,7 @@ def closed_loop(
                 run_safe(c1)
                 return n_steps
             c0 = c1
-            span = max(every, min(2 * span, SPECULATE_STEPS))
+            span = min(2 * span, longest)
         return n1
 
     def run_reviewed(c0: int, b1: int, every: int) -> tuple[int, bool]:
