@@ -50,6 +50,11 @@ def one(name: str, ov: dict) -> dict:
         "state_deviation_final": s["state_deviation_final"],
         "wall_live_s": s["wall_s"], "wall_rehearsal_s": s.get("rehearsal_wall_s", 0.0),
         "cpu_whole_run_s": cpu, "cpu_live_network_s": net_cpu["network"],
+        "live_network_calls": net_cpu["calls"],
+        "us_per_step_taught": 1e6 * net_cpu["taught_s"] / max(net_cpu["taught_steps"], 1),
+        "us_per_step_autonomous": (1e6 * net_cpu["autonomous_s"]
+                                   / max(net_cpu["autonomous_steps"], 1)),
+        "steps_taught": net_cpu["taught_steps"], "steps_autonomous": net_cpu["autonomous_steps"],
         "omega_s": res.dataset["omega_s"].values,
     }
 
@@ -77,6 +82,13 @@ def table(name: str, rows: dict) -> str:
             f"{fpe_s} | {r['normalized_control_error']:.5f} | {wd:.2e} | "
             f"{r['wall_live_s']:.3f} | {r['cpu_live_network_s']:.4f} | "
             f"{r['wall_rehearsal_s']:.3f} |")
+    lines.append("")
+    lines.append("Live network CPU by phase (us per control step; calls of the network):")
+    for label, r in rows.items():
+        lines.append(f"  {label:22s} taught {r['us_per_step_taught']:6.2f} "
+                     f"({r['steps_taught']} steps)   autonomous "
+                     f"{r['us_per_step_autonomous']:6.2f} ({r['steps_autonomous']} steps)   "
+                     f"{r['live_network_calls']} calls")
     lines.append("")
     dfpe = ("" if fine["final_position_error_m"] is None else
             f", final position error "

@@ -145,7 +145,9 @@ def growth(sizes, ops: float = 2e6, seconds: float = 60.0, repeats: int = 3) -> 
 def live_network_cpu():
     """Within the block, every live-loop call of :meth:`EdgeNetwork.run` (not the rehearsal's,
     which passes ``eta``) adds its CPU time to ``tally["network"]`` and one to
-    ``tally["calls"]``: the network's cost, kernel and call overhead, in the closed loop.
+    ``tally["calls"]``: the network's cost, kernel and call overhead, in the closed loop. By
+    phase too: a call with a taught step adds its CPU and steps to ``taught_s`` and
+    ``taught_steps``, the others to ``autonomous_s`` and ``autonomous_steps``.
 
     Yields
     ------
@@ -154,15 +156,20 @@ def live_network_cpu():
     """
     from neuroedge.snn import network as snn_network
 
-    tally = {"network": 0.0, "calls": 0}
+    tally = {"network": 0.0, "calls": 0, "taught_s": 0.0, "taught_steps": 0,
+             "autonomous_s": 0.0, "autonomous_steps": 0}
     orig = snn_network.EdgeNetwork.run
 
     def timed(self, n0, n1, **kw):
         c0 = time.process_time()
         orig(self, n0, n1, **kw)
         if kw.get("eta") is None:
-            tally["network"] += time.process_time() - c0
+            spent = time.process_time() - c0
+            tally["network"] += spent
             tally["calls"] += 1
+            phase = "taught" if np.any(kw["taught"][n0:n1]) else "autonomous"
+            tally[f"{phase}_s"] += spent
+            tally[f"{phase}_steps"] += n1 - n0
 
     snn_network.EdgeNetwork.run = timed
     try:
