@@ -83,6 +83,8 @@ def run(
     plant : Plant, optional
         Your own plant (default: the scenario's ``[plant]``). Plants exposing exact ``Ad``,
         ``Bd`` are stepped inside the compiled kernel; others from Python through ``step``.
+        The run starts from the plant's current ``state`` and leaves it at the last state:
+        call ``plant.reset()`` before running the same plant object again.
     controller : callable, optional
         Your own cloud controller ``u = policy(x, t)`` (default: the scenario's).
     cloud_model : LTIPlant, optional
