@@ -143,3 +143,40 @@ def test_scenario_controller_rejects_unknown_keys_and_kinds():
         build_controller({"kind": "mpc"}, plant)
     with pytest.raises(NeuroedgeError, match="controller.Q"):
         build_controller({"kind": "lqr", "Q": [1.0, 2.0, 3.0]}, plant)
+
+
+def test_an_lqr_cloud_reference_is_shared_only_with_the_same_loop():
+    """Two runs with the same LQR cloud share its reference (checked by digest), and the
+    summary is what it is without it; a subclass, a changed weight or x0 does not share."""
+    import neuroedge as ne
+    from neuroedge.link.cloud import reference_digest
+
+    timing = {"wall_s", "wall_s_total"}
+    first = ne.run("linear", overrides={"simulation.duration": 2.0})
+    ref = first.cloud_reference
+    assert ref is not None
+    for ov in ({"network.N": 12, "network.seed": 3}, {"network.N": 40}):
+        o = {"simulation.duration": 2.0, **ov}
+        alone = ne.run("linear", overrides=o)
+        shared = ne.run("linear", overrides=o, cloud_reference=ref)
+        assert {k: v for k, v in shared.summary.items() if k not in timing} == {
+            k: v for k, v in alone.summary.items() if k not in timing}
+    # a reference with the right digest is used as it is: a planted one shows through
+    fake = type(ref)(ref.digest, ref.x * 0.0, ref.u * 0.0, {})
+    planted = ne.run("linear", overrides={"simulation.duration": 2.0}, cloud_reference=fake)
+    assert np.all(planted.dataset["u"].values == 0.0)
+    # another loop has another digest (x0, Q), and a subclass names none
+    c = LQRController(A_WB, B_WB, np.eye(2), np.eye(1))
+    Ad, Bd = np.eye(2), np.ones((2, 1))
+    d = reference_digest(c, Ad, Bd, np.array([5.0, 2.0]), 0.01, 100)
+    assert d == reference_digest(LQRController(A_WB, B_WB, np.eye(2), np.eye(1)), Ad, Bd,
+                                 np.array([5.0, 2.0]), 0.01, 100)
+    assert d != reference_digest(c, Ad, Bd, np.array([5.0, 2.5]), 0.01, 100)
+    assert d != reference_digest(LQRController(A_WB, B_WB, 2 * np.eye(2), np.eye(1)), Ad, Bd,
+                                 np.array([5.0, 2.0]), 0.01, 100)
+
+    class Saturated(LQRController):
+        def __call__(self, x, t=0.0):
+            return np.clip(super().__call__(x, t), -1.0, 1.0)
+
+    assert Saturated(A_WB, B_WB, np.eye(2), np.eye(1)).reference_key() is None

@@ -66,6 +66,9 @@ def _canon(v: Any) -> str:
     return json.dumps(_plain(v), sort_keys=True, default=str)
 
 
+_LAST_REFERENCE: dict = {}  # this process's last cloud reference (see _run_one)
+
+
 def _run_one(raw: dict, N: int, seed: int, overrides: dict, compare_free: bool) -> dict:
     """Worker: one call of :func:`neuroedge.sim.run`; the summary, not the data.
 
@@ -74,7 +77,12 @@ def _run_one(raw: dict, N: int, seed: int, overrides: dict, compare_free: bool) 
     """
     t0 = time.perf_counter()
     try:
-        res = run(from_dict(raw), overrides=overrides, compare_free=compare_free)
+        # the runs of a sweep usually share their cloud (N and seed are the edge's): the
+        # reference of this process's last run is reused when its digest says it is this one
+        res = run(from_dict(raw), overrides=overrides, compare_free=compare_free,
+                  cloud_reference=_LAST_REFERENCE.get("ref"))
+        if res.cloud_reference is not None:
+            _LAST_REFERENCE["ref"] = res.cloud_reference
         summary, error = _plain(res.summary), None
     except NeuroedgeError as exc:
         summary, error = {}, str(exc)
