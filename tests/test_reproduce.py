@@ -206,6 +206,8 @@ def test_an_obstacle_scenario_computes_its_cloud_reference_once():
 def test_workers_are_forked_unless_a_thread_runs():
     """Forked workers (nothing to import again) when this process is single-threaded;
     fresh interpreters otherwise (forking a threaded process can deadlock). Both compute."""
+    import subprocess
+    import sys
     import threading
 
     from neuroedge.studies.reproduce import _executor
@@ -213,12 +215,14 @@ def test_workers_are_forked_unless_a_thread_runs():
     def start_method(pool):
         return pool._mp_context.get_start_method()
 
-    pool = _executor(2)
-    try:
-        assert start_method(pool) == "fork"
-        assert pool.submit(sum, [1, 2]).result() == 3
-    finally:
-        pool.shutdown()
+    # a fresh, single-threaded process (this one may hold threads of earlier tests' pools)
+    code = ("from neuroedge.studies.reproduce import _executor\n"
+            "pool = _executor(2)\n"
+            "print(pool._mp_context.get_start_method(), pool.submit(sum, [1, 2]).result())\n"
+            "pool.shutdown()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["fork", "3"]
     stop = threading.Event()
     th = threading.Thread(target=stop.wait)
     th.start()
