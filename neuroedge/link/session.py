@@ -50,16 +50,16 @@ class EdgeLink(Link):
         """Step ``s``: the edge's timers, then deliveries both ways until nothing is left.
         The cloud answers what it receives within the same pump, so another pump is needed
         only when the edge, receiving, sent something due at ``s``."""
-        self.edge.tick(s)
-        tr = self.transport
+        edge, tr = self.edge, self.transport
+        edge.tick(s)
         up = getattr(tr, "up", None)
         for _ in range(1000):
             got, n_up = tr.pump(s)
             for d in got:
-                self.edge.receive(d, s)
+                edge.receive(d, s)
             if self.tap is not None and got:
                 for d in self.tap(s, got):  # injected: never a reason to pump again
-                    self.edge.receive(d, s)
+                    edge.receive(d, s)
             if not got and not n_up:
                 break
             if up is not None and not up.has_due(s):

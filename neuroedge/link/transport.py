@@ -97,8 +97,10 @@ class FaultChannel:
         -------
         list of bytes
         """
-        out = []
         q = self.q
+        if not q or q[0][0] > step:
+            return []
+        out = []
         while q and q[0][0] <= step:
             out.append(q.popleft()[1])
         return out
@@ -223,9 +225,10 @@ class InProcessTransport(Transport):
 
     def pump(self, step):
         n_up = 0
-        for d in self.up.due(step):
-            self.cloud.receive(d, step)
-            n_up += 1
+        if self.up.has_due(step):
+            for d in self.up.due(step):
+                self.cloud.receive(d, step)
+                n_up += 1
         self.cloud.tick(step)
         return self.down.due(step), n_up
 

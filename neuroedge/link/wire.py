@@ -76,6 +76,7 @@ _LITTLE = sys.byteorder == "little"
 _INFS = (math.inf, -math.inf)
 _ANY, _RANGES = object(), object()  # payload lengths: any (a blob), (first, count) ranges
 _HELLO, _WELCOME = int(Kind.HELLO), int(Kind.WELCOME)
+_CONTROL, _STATE, _REQUEST, _REHEARSAL = Kind.CONTROL, Kind.STATE, Kind.REQUEST, Kind.REHEARSAL
 _F8 = np.dtype(np.float64)  # native float64: its arrays are already the wire's bytes
 
 
@@ -165,11 +166,11 @@ class Dims:
         """
         if p.size <= 32:  # the common, small payloads, without numpy overhead
             v = p.tolist()
-            if kind == Kind.CONTROL:
+            if kind == _CONTROL:
                 return _within(v, self.u_max)
-            if kind in (Kind.STATE, Kind.REQUEST):
+            if kind == _STATE or kind == _REQUEST:
                 return _within(v, self.x_max)
-            if kind == Kind.REHEARSAL:
+            if kind == _REHEARSAL:
                 e, i, nx = v[0], v[1], self.nx
                 return (_within(v[:2], math.inf) and e == int(e) and 0 <= e < self.episodes
                         and i == int(i) and 0 <= i < self.samples
