@@ -35,15 +35,20 @@ OUT = Path(__file__).parent / "results"
 TARGET_S = 1.5
 
 
-def startup_s(repeats: int = 3) -> float:
-    """Median wall time of a fresh interpreter importing neuroedge (what any CLI call pays
-    before its first run)."""
+def startup_s(repeats: int = 3, code: str = "import neuroedge") -> float:
+    """Median wall time of a fresh interpreter running ``code`` (default: importing neuroedge,
+    what any CLI call pays before its first run)."""
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import neuroedge"], check=True)
+        subprocess.run([sys.executable, "-c", code], check=True)
         walls.append(time.perf_counter() - t0)
     return sorted(walls)[len(walls) // 2]
+
+
+#: a fresh interpreter's import and first (short) run: imports a run needs, kernels loaded
+FIRST_RUN = ("import neuroedge; neuroedge.run('linear', overrides="
+             "{'simulation.duration': 0.1})")
 
 
 def timed(grid, seeds, jobs, scratch: Path, label: str) -> tuple[float, xr.Dataset]:
@@ -79,6 +84,9 @@ def main() -> None:
     xr.testing.assert_identical(without_timing(ds1), without_timing(ds2))
     xr.testing.assert_identical(without_timing(ds1), without_timing(ds2w))
     start = startup_s()
+    first = startup_s(code=FIRST_RUN)
+    print(f"  a fresh interpreter: import neuroedge {start:.2f} s; import and a first 0.1 s "
+          f"run {first:.2f} s (medians of 3)")
     per_run = ds1.attrs["run_time_total_s"] / n_runs
     print(f"  speed-up jobs=2 vs jobs=1: {wall1 / wall2:.2f}x (cold pool), "
           f"{wall1 / wall2w:.2f}x (warm pool)")
@@ -111,6 +119,7 @@ def main() -> None:
         "runs": n_runs,
         "warmup_s": warm,
         "startup_s": start,
+        "startup_and_first_run_s": first,
         "per_run_s": per_run,
         "wall_s": {"jobs1": wall1, "jobs2_cold": wall2, "jobs2_warm": wall2w},
         "sum_run_time_s": {"jobs1": ds1.attrs["run_time_total_s"],
