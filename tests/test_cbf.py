@@ -469,8 +469,8 @@ def test_cloud_uses_a_shared_reference_only_when_it_is_its_own():
                             (_moving_osqp, X0, n - 1), (lambda: LQR, X0, n)]:
         c = CloudService(make(), AD, BD, x0, DT, steps, shared=first.shared)
         assert not c.reused
-        if make() is LQR:
-            assert c.shared is None  # an LQR cloud does not name its loop: never shared
+        if make() is LQR:  # an LQR cloud names its loop: its own, not the filter's
+            assert c.shared is not None and c.shared.digest != first.shared.digest
         alone = CloudService(make(), AD, BD, x0, DT, steps)
         np.testing.assert_array_equal(c.x_ref, alone.x_ref)
         np.testing.assert_array_equal(c.u_ref, alone.u_ref)
