@@ -162,7 +162,7 @@ def test_an_lqr_cloud_reference_is_shared_only_with_the_same_loop():
         assert {k: v for k, v in shared.summary.items() if k not in timing} == {
             k: v for k, v in alone.summary.items() if k not in timing}
     # a reference with the right digest is used as it is: a planted one shows through
-    fake = type(ref)(ref.digest, ref.x * 0.0, ref.u * 0.0, {})
+    fake = type(ref)(ref.digest, ref.x, ref.u * 0.0, {})
     planted = ne.run("linear", overrides={"simulation.duration": 2.0}, cloud_reference=fake)
     assert np.all(planted.dataset["u"].values == 0.0)
     # another loop has another digest (x0, Q), and a subclass names none
