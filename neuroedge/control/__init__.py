@@ -1,4 +1,4 @@
-"""Cloud controllers: LQR (python-control) and any callable ``u = policy(x, t)``."""
+"""Cloud controllers: LQR (SciPy's Riccati solver) and any callable ``u = policy(x, t)``."""
 
 from neuroedge.control.lqr import LQRController, Policy, lqr
 

@@ -652,7 +652,7 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool, wb_ds: dict | No
         k = np.ravel(K_c)
         C.append(claim(
             "workbench K_c (Table 1)", list(K_C_SEED), [float(v) for v in k], ("abs", 5e-5),
-            "The cloud's continuous LQR of eq. (11) with Q = I2, R = 1 (python-control), to the "
+            "The cloud's continuous LQR of eq. (11) with Q = I2, R = 1 (SciPy's CARE), to the "
             "seed's printed 4 decimals. Table 1's Q = 1e-6 I6, R = I3 cannot belong to a "
             "2-state, 1-input plant (copied from Table 2); Q = I2, R = 1 gives the printed K_c.",
             **ctx))
