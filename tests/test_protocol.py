@@ -287,3 +287,34 @@ def test_small_payload_bounds_check_agrees_with_numpy(kind):
         assert ok == numpy_rule(p), p
         seen.add(ok)
     assert seen == {True, False}
+
+
+def test_payload_lengths_are_the_protocols_rule_and_survive_pickling():
+    """Dims.payload_len (a table) against docs/protocol.md's rule written out, for every kind,
+    length 0..40, with and without rehearsal and measured mode, before and after a pickle."""
+    import pickle
+
+    from neuroedge.link.wire import BLOB_KINDS, MAX_RANGES, Dims
+
+    def rule(d, kind, n):
+        if kind == Kind.REQUEST:
+            return n == (d.nx if d.measured else 0)
+        if kind == Kind.STATE:
+            return n == d.nx
+        if kind == Kind.CONTROL:
+            return n == d.m
+        if kind == Kind.REHEARSAL:
+            return n == 2 + d.nx + d.m and d.episodes > 0
+        if kind == Kind.REHEARSAL_REQUEST:
+            return n % 2 == 0 and 2 <= n <= 2 * MAX_RANGES and d.episodes > 0
+        if kind == Kind.READY:
+            return n == 1
+        return True if kind in BLOB_KINDS else n == 0
+
+    for d in (Dims(nx=6, m=3), Dims(nx=2, m=1, measured=True, episodes=4, samples=9)):
+        d.payload_len(Kind.CONTROL, 0)  # the table built before the pickle
+        for dd in (d, pickle.loads(pickle.dumps(d))):
+            for kind in Kind:
+                for n in range(41):
+                    assert dd.payload_len(kind, n) == rule(d, kind, n), (kind, n)
+                    assert dd.payload_len(int(kind), n) == rule(d, kind, n), (kind, n)

@@ -74,7 +74,7 @@ _KIND_OF = {int(k): k for k in Kind}
 _MAX_BYTES = OVERHEAD_BYTES + 8 * MAX_PAYLOAD
 _LITTLE = sys.byteorder == "little"
 _INFS = (math.inf, -math.inf)
-_ANY, _RANGES = object(), object()  # payload lengths: any (a blob), (first, count) ranges
+_ANY, _RANGES = -2, -3  # payload lengths: any (a blob), (first, count) ranges (ints: picklable)
 _HELLO, _WELCOME = int(Kind.HELLO), int(Kind.WELCOME)
 _CONTROL, _STATE, _REQUEST, _REHEARSAL = Kind.CONTROL, Kind.STATE, Kind.REQUEST, Kind.REHEARSAL
 _F8 = np.dtype(np.float64)  # native float64: its arrays are already the wire's bytes
@@ -134,11 +134,13 @@ class Dims:
         bool
         """
         want = self._lengths.get(kind, 0)  # every other kind carries nothing
-        if want is _ANY:
+        if want >= 0:
+            return n == want
+        if want == _ANY:
             return True
-        if want is _RANGES:
+        if want == _RANGES:
             return n % 2 == 0 and 2 <= n <= 2 * MAX_RANGES and self.episodes > 0
-        return n == want
+        return False  # -1: never valid
 
     @cached_property
     def _lengths(self) -> dict:
