@@ -35,6 +35,12 @@ CASES = [("substep, h = 1 ms", {"network.substeps": 10}),
          ("event", {"network.integrator": "event"})]
 
 
+def _spikes_per_untaught_step(rec) -> float:
+    n = rec.n_run
+    untaught = rec.taught[:n] == 0
+    return float(rec.spikes[:n][untaught].sum() / max(int(untaught.sum()), 1))
+
+
 def one(name: str, ov: dict) -> dict:
     c0 = time.process_time()
     with live_network_cpu() as net_cpu:
@@ -55,6 +61,7 @@ def one(name: str, ov: dict) -> dict:
         "us_per_step_autonomous": (1e6 * net_cpu["autonomous_s"]
                                    / max(net_cpu["autonomous_steps"], 1)),
         "steps_taught": net_cpu["taught_steps"], "steps_autonomous": net_cpu["autonomous_steps"],
+        "spikes_per_untaught_step": _spikes_per_untaught_step(res.records),
         "omega_s": res.dataset["omega_s"].values,
     }
 
@@ -87,7 +94,8 @@ def table(name: str, rows: dict) -> str:
     for label, r in rows.items():
         lines.append(f"  {label:22s} taught {r['us_per_step_taught']:6.2f} "
                      f"({r['steps_taught']} steps)   autonomous "
-                     f"{r['us_per_step_autonomous']:6.2f} ({r['steps_autonomous']} steps)   "
+                     f"{r['us_per_step_autonomous']:6.2f} ({r['steps_autonomous']} steps, "
+                     f"{r['spikes_per_untaught_step']:.3f} spikes per untaught step)   "
                      f"{r['live_network_calls']} calls")
     lines.append("")
     dfpe = ("" if fine["final_position_error_m"] is None else

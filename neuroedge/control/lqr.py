@@ -119,25 +119,6 @@ class LQRController:
             return None
         return (f"{type(self).__module__}.{type(self).__qualname__}", self.K)
 
-    def log_state(self) -> dict:
-        """Nothing: ``u = -K x`` keeps no logs (the interface a shared reference needs).
-
-        Returns
-        -------
-        dict
-        """
-        return {}
-
-    def adopt_rollout(self, logs: dict, x0, Ad, Bd, n_steps: int) -> None:
-        """Nothing to adopt: ``u = -K x`` has no state a rollout changes.
-
-        Parameters
-        ----------
-        logs : dict
-        x0, Ad, Bd : array_like
-        n_steps : int
-        """
-
     def rollout_many(self, x0s: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
                      n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Closed loops ``u = -K x``, ``x+ = Ad x + Bd u`` from every row of ``x0s`` at once:

@@ -90,7 +90,7 @@ class CloudReference:
         ``u_ref``.
     policy_logs : dict
         The policy's ``log_state()`` right after the loop (its counters and logs, which the
-        run's summary reports).
+        run's summary reports); empty for a policy that keeps none (no ``log_state``).
     """
 
     digest: str
@@ -119,7 +119,7 @@ class CloudService:
     shared : CloudReference, optional
         The reference another run computed. Used (not computed again) when its digest is
         this cloud's (:func:`reference_digest`: the same policy, model, ``x0``, ``dt`` and
-        ``n_steps``, bit for bit); the policy then takes over its logs (``adopt_rollout``).
+        ``n_steps``, bit for bit); a policy with logs then takes them over (``adopt_rollout``).
         Any other is refused: the reference is computed here.
 
     Attributes
@@ -144,11 +144,14 @@ class CloudService:
         self.reused = shared is not None and digest is not None and shared.digest == digest
         if self.reused:
             self.x_ref, self.u_ref = shared.x.copy(), shared.u.copy()
-            policy.adopt_rollout(shared.policy_logs, x0, Ad, Bd, self.n_steps)
+            adopt = getattr(policy, "adopt_rollout", None)  # a policy with logs takes them
+            if adopt is not None:
+                adopt(shared.policy_logs, x0, Ad, Bd, self.n_steps)
         else:
             self.x_ref, self.u_ref = self.reference(x0)
         self.shared = None if digest is None else CloudReference(
-            digest, self.x_ref.copy(), self.u_ref.copy(), policy.log_state())
+            digest, self.x_ref.copy(), self.u_ref.copy(),
+            policy.log_state() if hasattr(policy, "log_state") else {})
 
     def reference(self, x0):
         """The cloud's closed loop on its own model from ``x0``.

@@ -98,20 +98,11 @@ def closed_loop(
     def run_block(n0: int, n1: int, teach: bool, link_on: bool = True) -> None:
         """Step [n0, n1) with the teacher on or off. ``link_on=False``: the u of these steps
         has already been received (or nothing is to be sent), so the link is not asked."""
-        if link_on and cloud_mode == "model":
-            if teach:
-                u, ok = link.stream(n0, n1, n0 * dt, dt)
-                rec.u_teacher[n0:n1] = u
-                rec.taught[n0:n1] = ok > 0
-                rec.received[n0:n1] |= ok == 1  # 2: the last u held over a gap
-            elif cut is None or n0 < cut:
-                link.discard(n0, min(n1, cut if cut is not None else n1), dt)
+        if link_on:
+            ask_link(n0, n1, teach)
         if fast:
-            net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
-                    taught=rec.taught, k_step=rec.k, rec=kv)
-            rec.u_plant[n0:n1] = rec.u_applied[n0:n1]
-            plant.state = rec.x[n1].copy()
-            after_block(n0, n1, teach)
+            run_compiled(n0, n1)
+            after_compiled(n0, n1, teach)
             return
         for n in range(n0, n1):
             rec.x[n] = plant.state
@@ -133,6 +124,29 @@ def closed_loop(
                 u_in = sensing.filter(n * dt, rec.x[n], u_in)
             rec.u_plant[n] = u_in
             rec.x[n + 1] = plant.step(u_in)
+        after_block(n0, n1, teach)
+
+    def ask_link(n0: int, n1: int, teach: bool) -> None:
+        """The link's part of a block (model mode): the streamed u of a taught block, else the
+        steps the cloud's stream is not used (counted as the clock runs through them)."""
+        if cloud_mode != "model":
+            return
+        if teach:
+            u, ok = link.stream(n0, n1, n0 * dt, dt)
+            rec.u_teacher[n0:n1] = u
+            rec.taught[n0:n1] = ok > 0
+            rec.received[n0:n1] |= ok == 1  # 2: the last u held over a gap
+        elif cut is None or n0 < cut:
+            link.discard(n0, min(n1, cut if cut is not None else n1), dt)
+
+    def run_compiled(n0: int, n1: int) -> None:
+        """Network and plant over [n0, n1) in the kernel (``fast``)."""
+        net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher, taught=rec.taught,
+                k_step=rec.k, rec=kv)
+
+    def after_compiled(n0: int, n1: int, teach: bool) -> None:
+        rec.u_plant[n0:n1] = rec.u_applied[n0:n1]
+        plant.state = rec.x[n1].copy()
         after_block(n0, n1, teach)
 
     def after_block(n0: int, n1: int, teach: bool) -> None:
@@ -187,8 +201,7 @@ def closed_loop(
         snap = net.snapshot()
         ahead = {k: kv[k][c0 + 1:b1 + 1].copy() if k == "x" else kv[k][c0:b1].copy()
                  for k in kv}  # what the records held before the run ahead
-        net.run(c0, b1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher, taught=rec.taught,
-                k_step=rec.k, rec=kv)
+        run_compiled(c0, b1)
         xb = rec.x[c0 + 1:b1 + 1]
         j = stop(xb, c0 + 1) if stop is not None else first_nonfinite(xb)
         # the reviews of the chunks before the one with the failed state (check_stop comes
@@ -202,13 +215,9 @@ def closed_loop(
             net.restore(snap)  # back to c0, and run to the chunk that decided
             for k, v in ahead.items():
                 (kv[k][c0 + 1:b1 + 1] if k == "x" else kv[k][c0:b1])[...] = v
-            net.run(c0, end, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
-                    taught=rec.taught, k_step=rec.k, rec=kv)
-        if cloud_mode == "model" and (cut is None or c0 < cut):
-            link.discard(c0, min(end, cut if cut is not None else end), dt)
-        rec.u_plant[c0:end] = rec.u_applied[c0:end]
-        plant.state = rec.x[end].copy()
-        check_stop(c0, end)
+            run_compiled(c0, end)
+        ask_link(c0, end, False)  # only counts: the order against the kernel does not matter
+        after_compiled(c0, end, False)
         return end, event is not None
 
     def run_safe(n0: int) -> None:

@@ -142,14 +142,14 @@ class Monitor:
         with np.errstate(invalid="ignore", over="ignore"):
             zn = np.linalg.norm(z, axis=1)
         k = len(z)
-        ends = np.minimum(np.arange(every, k + every, every), k) - 1  # each chunk's last row
+        starts = np.arange(0, k, every)  # each chunk's first row
+        ends = np.minimum(starts + every, k) - 1  # ... and its last
         last = z[ends]
         finite = np.all(np.isfinite(last), axis=1)
         with np.errstate(invalid="ignore"):
             ratio = np.max(np.abs(last) / env, axis=1)
         # the running minimum of |z| after each chunk (non-finite norms left out)
         zf = np.where(np.isfinite(zn), zn, math.inf)
-        starts = ends - np.diff(np.concatenate(([-1], ends))) + 1
         zmin = np.minimum.accumulate(np.minimum(np.minimum.reduceat(zf, starts), self._zmin))
         zlast = zn[ends]
         floor = p.growth_floor * float(np.linalg.norm(env))
