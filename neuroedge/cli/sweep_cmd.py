@@ -84,7 +84,10 @@ def sweep_cmd(
                        out=out, progress=lambda d, n: bar.update(task, completed=d, total=n),
                        log=lambda msg: bar.console.print(msg))
         except KeyboardInterrupt:
-            kept = len(list((out / "runs").glob("*.json"))) if (out / "runs").is_dir() else 0
+            # finished runs only: a Ctrl-C inside a run's atomic write can leave its hidden
+            # temporary (".N5_seed3.xxxx.json"), which pathlib's "*" also matches
+            kept = sum(1 for f in (out / "runs").glob("*.json") if not f.name.startswith(".")
+                       ) if (out / "runs").is_dir() else 0
             print(f"neuroedge: interrupted: {kept} finished run(s) kept in {out}/runs (no "
                   "sweep.nc); run the same command again to resume", file=sys.stderr)
             raise typer.Exit(130) from None
