@@ -6,7 +6,11 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from neuroedge.link.base import inherit_docs
 from neuroedge.link.cloud import CloudService
+from neuroedge.link.express import MIN_STEPS, express_block
 from neuroedge.link.faults import LinkFaults
 from neuroedge.link.params import LinkParams
 from neuroedge.link.protocol import CloudEndpoint, EdgeEndpoint
@@ -46,6 +50,7 @@ def default_dims(cloud: CloudService) -> Dims:
     return Dims(nx=cloud.Ad.shape[0], m=cloud.Bd.shape[1], measured=cloud.mode == "measured")
 
 
+@inherit_docs
 class InProcessLink(EdgeLink):
     """An :class:`EdgeLink` whose cloud (a :class:`CloudEndpoint` serving ``cloud``) is in the
     same process.
@@ -80,3 +85,23 @@ class InProcessLink(EdgeLink):
         transport = InProcessTransport(make_cloud, self.faults, seed, dt)
         edge = EdgeEndpoint(key, dims, p, dt, transport.send_up)
         super().__init__(transport, edge, self.faults.latency_steps)
+
+    #: compute the steady stream a block at a time (:mod:`neuroedge.link.express`); False:
+    #: datagram by datagram, every one sealed and checked (the reference it is tested against)
+    express = True
+
+    def stream(self, n0, n1, t0, dt):
+        if not self.express or n1 - n0 < MIN_STEPS:
+            return super().stream(n0, n1, t0, dt)
+        u = np.zeros((n1 - n0, self.n_inputs))
+        ok = np.zeros(n1 - n0, dtype=np.uint8)
+        s = n0
+        while s < n1:
+            self._advance(s)
+            b = express_block(self, s, n1, u, ok, s - n0)
+            if b == s:  # not the steady exchange: this step datagram by datagram
+                self._stream_step(s, u, ok, s - n0)
+                b = s + 1
+            s = b
+        self.edge.controls.clear()
+        return u, ok

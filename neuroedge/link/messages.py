@@ -79,6 +79,19 @@ class MessageLog:
             self._chunks.append(np.array(cur, dtype=self.DTYPE))
             self._cur = []
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Record many messages at once, after those already recorded.
+
+        Parameters
+        ----------
+        rows : ndarray
+            A structured array with the fields of :attr:`DTYPE`, in the order sent.
+        """
+        if self._cur:
+            self._chunks.append(np.array(self._cur, dtype=self.DTYPE))
+            self._cur = []
+        self._chunks.append(np.asarray(rows, dtype=self.DTYPE))
+
     def table(self) -> np.ndarray:
         """All messages, in the order sent.
 

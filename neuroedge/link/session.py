@@ -111,19 +111,23 @@ class EdgeLink(Link):
     def stream(self, n0, n1, t0, dt):
         u = np.zeros((n1 - n0, self.n_inputs))
         ok = np.zeros(n1 - n0, dtype=np.uint8)
-        controls = self.edge.controls
-        hold = self.hold_steps
-        for i, s in enumerate(range(n0, n1)):
-            self._at(s)
-            c = controls.pop(s, None)
-            if c is not None:
-                u[i], ok[i] = c, 1
-                self._last_u, self._last_u_step = c, s
-            elif hold and self._last_u is not None and s - self._last_u_step <= hold:
-                u[i], ok[i] = self._last_u, 2
-                self.held += 1
-        controls.clear()
+        for s in range(n0, n1):
+            self._stream_step(s, u, ok, s - n0)
+        self.edge.controls.clear()
         return u, ok
+
+    def _stream_step(self, s: int, u: np.ndarray, ok: np.ndarray, i: int) -> None:
+        """Step ``s`` of :meth:`stream`, datagram by datagram: its u into ``u[i]``, ``ok[i]``
+        (1 received at ``s``, 2 the last u held over a gap, 0 none)."""
+        self._at(s)
+        c = self.edge.controls.pop(s, None)
+        if c is not None:
+            u[i], ok[i] = c, 1
+            self._last_u, self._last_u_step = c, s
+        elif (self.hold_steps and self._last_u is not None
+              and s - self._last_u_step <= self.hold_steps):
+            u[i], ok[i] = self._last_u, 2
+            self.held += 1
 
     def exchange(self, step, t, state):
         self._advance(step)

@@ -341,6 +341,24 @@ class ReplayWindow:
         else:
             self.mask |= 1 << (self.highest - seq)
 
+    def accept_ascending(self, seqs) -> None:
+        """:meth:`accept` of each of ``seqs`` in turn, for numbers rising strictly from above
+        the highest seen (an in-order stream), in one pass.
+
+        Parameters
+        ----------
+        seqs : sequence of int
+            Strictly increasing, the first above :attr:`highest`.
+        """
+        if len(seqs) == 0:
+            return
+        last = int(seqs[-1])
+        mask = self.mask << (last - self.highest)  # the bits past the window fall off below
+        for q in seqs[max(len(seqs) - self.size, 0):]:
+            mask |= 1 << (last - int(q))
+        self.mask = mask & ((1 << self.size) - 1)
+        self.highest = last
+
 
 class Codec:
     """Seals outgoing and verifies incoming datagrams of one side of one edge's link.
