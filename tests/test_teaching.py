@@ -52,3 +52,28 @@ def test_lqr_episodes_are_the_cloud_episodes_bit_for_bit():
             assert a.shape == b.shape and np.array_equal(a, b)
         with pytest.raises(NeuroedgeError, match="non-finite"):
             s.cloud.episodes(np.full_like(x0s, np.inf), 1.0, 0.5)
+
+
+def test_a_subclass_that_changes_the_policy_gets_its_own_rehearsal_table():
+    """A subclass of LQRController with its own __call__ (and no rollout_many of its own) is
+    rehearsed by calling it, not by the base class's batched loop of -K x."""
+    from neuroedge.config.scenario import load_scenario
+    from neuroedge.control.lqr import LQRController
+    from neuroedge.link.cloud import own_loop
+    from neuroedge.sim.assembly import assemble
+
+    class Half(LQRController):
+        def __call__(self, x, t=0.0):
+            return 0.5 * super().__call__(x, t)
+
+    s = assemble(load_scenario("linear-autonomy"))
+    x0s = rehearsal_initial_states(s.teaching, s.x0, np.random.default_rng(3))[:3]
+    base = s.cloud.policy
+    half = Half.__new__(Half)
+    half.K = base.K
+    assert own_loop(base, "rollout_many") is not None and own_loop(half, "rollout_many") is None
+    s.cloud.policy = half
+    _, _, us = s.cloud.episodes(x0s, 2.0, 0.5)
+    s.cloud.policy = lambda x, t: 0.5 * (-base.K @ x)
+    _, _, want = s.cloud.episodes(x0s, 2.0, 0.5)
+    np.testing.assert_array_equal(us, want)

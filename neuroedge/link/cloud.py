@@ -12,6 +12,29 @@ from neuroedge.errors import NeuroedgeError
 CLOUD_MODES = ("model", "measured")
 
 
+def own_loop(policy, name: str):
+    """``policy``'s method ``name`` (a closed loop it runs itself, e.g. ``rollout_many``) if it
+    is the loop of the policy's own ``__call__``, else None: a subclass that changes
+    ``__call__`` without redefining ``name`` would run its base class's loop.
+
+    Parameters
+    ----------
+    policy : callable
+    name : str
+
+    Returns
+    -------
+    callable or None
+    """
+    def owner(attr):
+        return next((c for c in type(policy).__mro__ if attr in vars(c)), None)
+
+    loop, call = owner(name), owner("__call__")
+    if loop is None or (call is not None and not issubclass(loop, call)):
+        return None
+    return getattr(policy, name)
+
+
 def as_input(value, t: float) -> np.ndarray:
     """A controller's output as a float vector, or a one-line error.
 
@@ -170,8 +193,9 @@ class CloudService:
         u = np.empty((n, m))
         x[0] = x0
         Ad, Bd, dt, policy = self.Ad, self.Bd, self.dt, self.policy
-        if hasattr(policy, "rollout"):  # a policy that runs its own closed loop (compiled)
-            x, u = policy.rollout(x0, Ad, Bd, n)
+        rollout = own_loop(policy, "rollout")
+        if rollout is not None:  # a policy that runs its own closed loop (compiled)
+            x, u = rollout(x0, Ad, Bd, n)
         else:
             for i in range(n):
                 ui = as_input(policy(x[i], i * dt), i * dt)
@@ -209,8 +233,9 @@ class CloudService:
         n = int(round(duration / self.dt))
         every = max(int(round(sample_dt / self.dt)), 1)
         idx = np.arange(0, n + 1, every)
-        if hasattr(self.policy, "rollout_many"):  # every episode at once (the same numbers)
-            x, u = self.policy.rollout_many(x0s, self.Ad, self.Bd, n + 1)
+        rollout_many = own_loop(self.policy, "rollout_many")
+        if rollout_many is not None:  # every episode at once (the same numbers)
+            x, u = rollout_many(x0s, self.Ad, self.Bd, n + 1)
             bad = ~np.isfinite(u).all(axis=(0, 2))
             if bad.any():
                 raise NeuroedgeError(f"the controller returned a non-finite u at "
