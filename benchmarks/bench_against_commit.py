@@ -32,15 +32,15 @@ KEYS = ("verdict", "spikes_live", "final_position_error_m", "normalized_control_
 CHILD = r"""
 import json, sys, time
 import neuroedge as ne
-name, overrides = sys.argv[1], json.loads(sys.argv[2])
+name, overrides, keys = sys.argv[1], json.loads(sys.argv[2]), json.loads(sys.argv[3])
 ne.run(name, overrides={**overrides, "simulation.duration": 1.0})  # kernels loaded
 t0 = time.perf_counter()
 r = ne.run(name, overrides=overrides)
 call = time.perf_counter() - t0
 s = r.summary
 print(json.dumps({"call_s": call, "wall_s": s["wall_s"],
-                  **{k: s.get(k) for k in %r}}))
-""" % (KEYS,)
+                  **{k: s.get(k) for k in keys}}))
+"""
 
 
 def parse_set(items: list[str]) -> dict:
@@ -60,7 +60,8 @@ def one(path: Path | None, name: str, overrides: dict) -> dict:
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     if path is not None:
         env["PYTHONPATH"] = str(path)
-    res = subprocess.run([sys.executable, "-c", CHILD, name, json.dumps(overrides)],
+    res = subprocess.run([sys.executable, "-c", CHILD, name, json.dumps(overrides),
+                          json.dumps(KEYS)],
                          capture_output=True, text=True, env=env, cwd=tempfile.gettempdir())
     if res.returncode != 0:
         sys.exit(f"run failed ({'commit' if path else 'this tree'}):\n{res.stderr[-2000:]}")
