@@ -148,11 +148,14 @@ def _ends(al, be, ga, de, ep, lam, H, EH, P1H, P2H, QH):
 @njit(cache=True, inline="always")
 def _stays_below(al, Ti, H, v1_0, vH, h0, hH):
     """The cheap screen: ``V`` stays at or below ``Ti`` on ``[0, H]``. ``V'' e^{lam s}`` is
-    linear in ``s``, so ``|V''| <= max(|h0|, |hH|)`` on ``[0, H]`` and ``V(s) <= V(0) +
-    max(V'(0), 0) s + max|V''| s^2 / 2``. The bound grows with ``H``: what stays below over an
-    interval stays below over any shorter one from the same start."""
+    linear in ``s``, so ``|V''| <= M = max(|h0|, |hH|)`` on ``[0, H]``, and either of two bounds
+    suffices: Taylor's from the start, ``V(s) <= V(0) + max(V'(0), 0) s + M s^2 / 2``, or the
+    interpolation error of the chord, ``V(s) <= max(V(0), V(H)) + M H^2 / 8``. What stays below
+    over an interval stays below over any shorter one from the same start."""
     bound = max(abs(h0), abs(hH))
-    return (al <= Ti) & (vH <= Ti) & (al + max(v1_0, 0.0) * H + 0.5 * H * H * bound <= Ti)
+    return (al <= Ti) & (vH <= Ti) & (
+        (al + max(v1_0, 0.0) * H + 0.5 * H * H * bound <= Ti)
+        | (max(al, vH) + 0.125 * H * H * bound <= Ti))
 
 
 @njit(cache=True, inline="always")
