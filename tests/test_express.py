@@ -16,7 +16,7 @@ import neuroedge as ne
 from neuroedge.link import CloudService, InProcessLink, LinkFaults, LinkParams
 from neuroedge.link.inprocess import LinkSetup
 from neuroedge.link.messages import MessageLog
-from neuroedge.link.wire import Dims, ReplayWindow
+from neuroedge.link.wire import Dims, Kind, ReplayWindow
 
 DT = 0.01
 _SKIP = {"_send_cb", "clock", "service", "key", "_mac", "dims", "params", "faults", "rng",
@@ -201,6 +201,55 @@ def test_express_takes_the_steady_stream():
     np.testing.assert_array_equal(ok, ok_ref)
     assert len(calls) <= 5  # the steps until the SUBSCRIBE's ACK arrives
     assert snapshot(ref) == snapshot(fast)
+
+
+def _streaming_pair(faults=None, params=None):
+    ref, fast = _pair(0, faults or LinkFaults(latency_steps=3), params or LinkParams(), np.inf,
+                      3000)
+    for link in (ref, fast):
+        link.open(-5)
+        link.subscribe(0, 0.0)
+        link.stream(0, 100, 0.0, DT)
+    return ref, fast
+
+
+@pytest.mark.parametrize("attack", ["forged", "replayed"])
+def test_a_datagram_put_in_flight_is_checked_not_taken(attack):
+    """A datagram put in flight to the edge (a forged tag, or a replay of a real one) reaches
+    the edge's checks and counters, as datagram by datagram."""
+    ref, fast = _streaming_pair()
+    real = ref.transport.down.q[0][1]
+    arrival, last = ref.transport.down.q[-1]
+    seq = int.from_bytes(last[10:14], "little")
+    forged = last[:10] + (seq + 1).to_bytes(4, "little") + last[14:]  # the next seq, old tag
+    for link in (ref, fast):
+        if attack == "forged":
+            link.transport.down.q.append((arrival, forged))
+        else:
+            link.transport.down.q.append((102, real))
+    for link in (ref, fast):
+        link.stream(100, 1000, 1.0, DT)
+    assert ref.edge.rejected["bad_mac" if attack == "forged" else "replay"] == 1
+    assert snapshot(ref) == snapshot(fast)
+
+
+def test_a_hook_on_a_channel_is_called():
+    """A channel whose offer is replaced (here: every heartbeat up lost) is not bypassed."""
+    ref, fast = _streaming_pair(LinkFaults(), LinkParams(heartbeat_s=0.1, timeout_s=0.2))
+    for link in (ref, fast):
+        up, offer = link.transport.up, link.transport.up.offer
+
+        def no_heartbeats(data, step, k, seq, deliver=True, up=up, offer=offer):
+            return offer(data, step, k, seq, deliver and k != int(Kind.HEARTBEAT_UP))
+
+        up.offer = no_heartbeats
+    for link in (ref, fast):
+        link.stream(100, 3000, 1.0, DT)
+    assert not ref.transport.cloud.streaming  # the cloud gave up on a silent edge
+    a, b = snapshot(ref), snapshot(fast)
+    for k in a:
+        if k not in ("up",):  # the channel's instance hook itself differs (two closures)
+            assert a[k] == b[k], k
 
 
 def test_replay_window_accept_ascending_is_accept_in_turn():

@@ -10,11 +10,15 @@ timers, latencies and u, as the datagram-by-datagram path (:meth:`EdgeLink._stre
 <neuroedge.link.session.EdgeLink._stream_step>`); ``tests/test_express.py`` compares the two
 on every state both ends keep.
 
-What it skips is the bytes: a CONTROL or heartbeat that is taken within the block is not
+What it skips is the bytes: a CONTROL or heartbeat sent and taken within the block is not
 sealed and checked, since in one process nothing can alter it between the two ends (an
-attacker is a ``tap``, and a tap turns the express path off). The datagrams still in flight
-when a block ends are sealed then, with their own sequence numbers and times, and the edge
-checks them byte by byte when they arrive. The block ends, and the step goes datagram by
+attacker is a ``tap``, and a tap turns the express path off, as does any method of the
+transport, its channels, endpoints or codecs replaced on the instance). The datagrams in flight
+when a block starts are real bytes: each is verified (:meth:`Codec.authentic
+<neuroedge.link.wire.Codec.authentic>`: format, edge id, tag) and must be a CONTROL of the
+session with the next sequence numbers, else the step goes datagram by datagram. Those still in
+flight when a block ends are sealed then, with their own sequence numbers and times, and the
+edge checks them byte by byte when they arrive. The block ends, and the step goes datagram by
 datagram, before anything that is not the steady exchange: a datagram the edge would reject
 (stale, out of bounds), the edge's link-lost timeout, the cloud's silent-edge stop, the end
 of the cloud's reference, or any other kind in flight.
@@ -25,12 +29,16 @@ from __future__ import annotations
 import numpy as np
 
 from neuroedge.link.messages import MessageLog
-from neuroedge.link.transport import InProcessTransport
-from neuroedge.link.wire import _HEADER, HEADER_BYTES, Kind, message_bytes
+from neuroedge.link.protocol import CloudEndpoint, EdgeEndpoint
+from neuroedge.link.transport import FaultChannel, InProcessTransport
+from neuroedge.link.wire import _HEADER, HEADER_BYTES, Codec, Kind, message_bytes
 
 _CONTROL, _HB_UP = int(Kind.CONTROL), int(Kind.HEARTBEAT_UP)
 #: shortest stream call worth a block (a threshold check streams one step)
 MIN_STEPS = 4
+_CHANNEL = ("offer", "due", "has_due", "next_arrival")
+_ENDPOINT = ("tick", "receive", "_send", "next_event")
+_CODEC = ("seal", "check", "open")
 
 
 def _first(mask: np.ndarray, steps: np.ndarray, default: int) -> int:
@@ -65,13 +73,24 @@ def _losses(ch, n: int, t: np.ndarray, t_arrival: np.ndarray | None) -> np.ndarr
     return lost
 
 
+def _plain(obj, cls, methods) -> bool:
+    """``obj`` is a ``cls`` itself, none of whose ``methods`` is replaced on the instance (a
+    test's or a user's hook that the block would not call)."""
+    return type(obj) is cls and not any(name in vars(obj) for name in methods)
+
+
 def _steady(link, s: int) -> bool:
     """Whether step ``s`` (not yet pumped) starts the steady exchange."""
     e, tr = link.edge, link.transport
-    if (link.tap is not None or type(tr) is not InProcessTransport or link._pumped == s
-            or tr.up.q):
+    if (link.tap is not None or not _plain(tr, InProcessTransport, ("send_up", "pump"))
+            or link._pumped == s or tr.up.q):
         return False
     c = tr.cloud
+    if not (_plain(tr.up, FaultChannel, _CHANNEL) and _plain(tr.down, FaultChannel, _CHANNEL)
+            and _plain(e, EdgeEndpoint, _ENDPOINT) and _plain(c, CloudEndpoint, _ENDPOINT)
+            and _plain(e.codec, Codec, _CODEC) and _plain(c.codec, Codec, _CODEC)
+            and e._send_cb == tr.send_up and c._send_cb == tr.down.offer):
+        return False
     if not (e.opened and e.linked and e.want_stream and e.hello is None
             and e.stream_slot is None and not e.rh_active and not e.outstanding
             and e.wall_latency is None and e.last_rx is not None and e.last_tx is not None
@@ -117,6 +136,8 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
     t0 = np.empty(k0)
     u0 = np.empty((k0, m))
     for j, (s_arr, data) in enumerate(q):
+        if not e.codec.authentic(data):
+            return a
         _, _, kind, _, sess, seq, _, _, t, n = _HEADER.unpack_from(data)
         if kind != _CONTROL or sess != e.session or n != m:
             return a
@@ -140,7 +161,7 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
     now = arr * e.dt
     cod = e.codec
     good = (np.isfinite(t_msg) & (now - t_msg <= cod.max_age) & (t_msg - now <= cod.skew)
-            & np.all(np.isfinite(u_msg) & (np.abs(u_msg) <= e.dims.u_max), axis=1))
+            & np.all(np.isfinite(u_msg) & (np.abs(u_msg) <= cod.dims.u_max), axis=1))
     b = min(b, _first(~good, arr, b))  # a datagram it would reject: datagram by datagram
     # the edge's link-lost timeout at its tick of step s (before what arrives at s)
     last_rx_e = _latest(arr[good], S, "left", e.last_rx)

@@ -474,6 +474,29 @@ class Codec:
             self.window.accept(msg.seq)
         return msg
 
+    def authentic(self, data: bytes) -> bool:
+        """Whether ``data`` is a well-formed datagram of this edge with a valid tag (the
+        first checks of :meth:`check`, counting nothing).
+
+        Parameters
+        ----------
+        data : bytes
+
+        Returns
+        -------
+        bool
+        """
+        n_data = len(data)
+        if type(data) is not bytes or not OVERHEAD_BYTES <= n_data <= _MAX_BYTES:
+            return False
+        magic, ver, _, edge, _, _, _, _, _, n = _HEADER.unpack_from(data)
+        if (magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n
+                or edge != self.edge_id):
+            return False
+        mac = self._mac.copy()
+        mac.update(data[:-TAG_BYTES])
+        return hmac.compare_digest(mac.digest()[:TAG_BYTES], data[-TAG_BYTES:])
+
     def check(self, data: bytes, now: float, session: int | None) -> Message | None:
         """As :meth:`open` without recording the sequence number.
 
