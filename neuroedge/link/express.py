@@ -54,6 +54,12 @@ def _latest(at: np.ndarray, S: np.ndarray, side: str, before: int) -> np.ndarray
     return np.where(j >= 0, at[np.maximum(j, 0)] if at.size else before, before)
 
 
+def _restore(ch, state) -> None:
+    """Put a channel's random stream back (``state`` None: it draws nothing)."""
+    if state is not None:
+        ch.rng.bit_generator.state = state
+
+
 def _in_outage(t: np.ndarray, outages) -> np.ndarray:
     out = np.zeros(t.shape, dtype=bool)
     for t0, t1 in outages:
@@ -76,7 +82,7 @@ def _losses(ch, n: int, t: np.ndarray, t_arrival: np.ndarray | None) -> np.ndarr
 def _plain(obj, cls, methods) -> bool:
     """``obj`` is a ``cls`` itself, none of whose ``methods`` is replaced on the instance (a
     test's or a user's hook that the block would not call)."""
-    return type(obj) is cls and not any(name in vars(obj) for name in methods)
+    return type(obj) is cls and vars(obj).keys().isdisjoint(methods)
 
 
 def _steady(link, s: int) -> bool:
@@ -147,7 +153,8 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
         return a
 
     # the block as if nothing ended it, then cut at the first step that is not steady
-    st_up, st_down = up.rng.bit_generator.state, down.rng.bit_generator.state
+    st_up = up.rng.bit_generator.state if up._loss > 0 else None
+    st_down = down.rng.bit_generator.state if down._loss > 0 else None
     S = np.arange(a, b)
     lost_c = _losses(down, b - a, S * down.dt, (S + d) * down.dt if d > 0 else None)
     Hs = np.arange(max(a, e.last_tx + e.H + 1), b, e.H + 1)
@@ -155,9 +162,16 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
 
     # the edge's view: every datagram that reaches it (in flight first, then the block's)
     keep = ~lost_c
-    arr = np.concatenate((arr0, S[keep] + d))
-    t_msg = np.concatenate((t0, S[keep] * c.dt))
-    u_msg = np.concatenate((u0, np.asarray(svc.u_ref[a:b], dtype=float)[keep]))
+    u_new = np.asarray(svc.u_ref[a:b], dtype=float)
+    if not lost_c.any():
+        arr, t_msg = S + d, S * c.dt
+    else:
+        arr, t_msg, u_new = S[keep] + d, S[keep] * c.dt, u_new[keep]
+    if k0:
+        arr, t_msg = np.concatenate((arr0, arr)), np.concatenate((t0, t_msg))
+        u_msg = np.concatenate((u0, u_new))
+    else:
+        u_msg = u_new
     now = arr * e.dt
     cod = e.codec
     good = (np.isfinite(t_msg) & (now - t_msg <= cod.max_age) & (t_msg - now <= cod.skew)
@@ -170,16 +184,17 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
     last_rx_c = _latest(Hs[~lost_h], S, "right", c.last_rx)
     b = min(b, _first(S - last_rx_c > 10 * c.T_out, S, b))
     if b <= a:
-        up.rng.bit_generator.state, down.rng.bit_generator.state = st_up, st_down
+        _restore(up, st_up)
+        _restore(down, st_down)
         return a
 
     # the block [a, b): the random streams advanced by exactly its draws
     nc, nh = b - a, int(np.searchsorted(Hs, b))
     if nc < S.size:
-        down.rng.bit_generator.state = st_down
+        _restore(down, st_down)
         lost_c = _losses(down, nc, S[:nc] * down.dt, (S[:nc] + d) * down.dt if d > 0 else None)
     if nh < Hs.size:
-        up.rng.bit_generator.state = st_up
+        _restore(up, st_up)
         lost_h = _losses(up, nh, Hs[:nh] * up.dt, None)
     S, Hs = S[:nc], Hs[:nh]
     seq_c = c.codec.seq + 1 + np.arange(nc)
@@ -187,13 +202,17 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
 
     # the log (an edge's heartbeat is sent before the cloud's CONTROL of the same step)
     rows = np.empty(nc + nh, dtype=MessageLog.DTYPE)
-    order = np.argsort(np.concatenate((2 * Hs, 2 * S + 1)), kind="stable")
-    for name, hv, cv in (("kind", np.full(nh, _HB_UP), np.full(nc, _CONTROL)),
-                         ("seq", seq_h, seq_c), ("step", Hs, S),
-                         ("t", Hs * up.dt, S * down.dt),
-                         ("nbytes", np.full(nh, message_bytes(0)), np.full(nc, message_bytes(m))),
-                         ("lost", lost_h, lost_c)):
-        rows[name] = np.concatenate((hv, cv))[order]
+    pos_h = Hs - a + np.arange(nh)  # the CONTROLs of earlier steps and the heartbeats before
+    pos_c = S - a + np.searchsorted(Hs, S, side="right")
+    for pos, kind, seq, steps, t, nbytes, lost in (
+            (pos_c, _CONTROL, seq_c, S, S * down.dt, message_bytes(m), lost_c),
+            (pos_h, _HB_UP, seq_h, Hs, Hs * up.dt, message_bytes(0), lost_h)):
+        block = rows[pos] if nh else rows  # no heartbeat: the CONTROLs are the rows in order
+        block["kind"], block["seq"], block["step"] = kind, seq, steps
+        block["t"], block["nbytes"], block["lost"] = t, nbytes, lost
+        if not nh:
+            break
+        rows[pos] = block
     tr.log.extend(rows)
     st = tr.stats
     st.messages_up += nh
@@ -227,18 +246,18 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
         e.last_rx = int(arr[inb][-1])
         e.latencies.extend((now[inb] - t_msg[inb]).tolist())
     _fill(link, a, b, arr[inb], u_msg[inb], u, ok, i0)
-    left = [q[j] for j in range(k0) if arr0[j] >= b]
-    ack, sent = c.ack, S[keep]
-    for j in range(k0, n_in):
-        if arr[j] >= b:
+    late = np.flatnonzero(~inb)
+    if late.size or k0:
+        left = [q[j] for j in late[late < k0]]
+        ack, sent, cod_c, top = c.ack, S[keep], c.codec, c.codec.seq
+        for j in late[late >= k0]:
             s = int(sent[j - k0])
-            cod_c, top = c.codec, c.codec.seq
             cod_c.seq = int(seq_msg[j]) - 1  # seal with the seq it was given above
             data, _ = cod_c.seal(Kind.CONTROL, c.session, s, c.clock(s), svc.u_ref[s], ack)
-            cod_c.seq = top
             left.append((s + d, data))
-    down.q.clear()
-    down.q.extend(left)
+        cod_c.seq = top
+        down.q.clear()
+        down.q.extend(left)
     link.now = link._pumped = b - 1
     return b
 
@@ -248,11 +267,19 @@ def _fill(link, a: int, b: int, arr: np.ndarray, u_in: np.ndarray, u: np.ndarray
     """``u`` and ``ok`` of steps [a, b) from the u arriving at ``arr`` (the last of a step
     wins), the last u held over a gap as :meth:`EdgeLink._stream_step` does."""
     n = b - a
+    seg_u, seg_ok = u[i0:i0 + n], ok[i0:i0 + n]
+    if arr.size == n and bool(np.all(arr == np.arange(a, b))):
+        seg_u[:], seg_ok[:] = u_in, 1  # one arrival at every step
+        if n:
+            link._last_u, link._last_u_step = u_in[-1].copy(), b - 1
+        return
     idx = np.full(n, -1)
-    np.maximum.at(idx, arr - a, np.arange(arr.size))  # the last arrival of a step wins
+    if arr.size < 2 or bool(np.all(arr[1:] > arr[:-1])):
+        idx[arr - a] = np.arange(arr.size)
+    else:
+        np.maximum.at(idx, arr - a, np.arange(arr.size))  # the last arrival of a step wins
     has = idx >= 0
     pos = np.maximum.accumulate(np.where(has, np.arange(n), -1))
-    seg_u, seg_ok = u[i0:i0 + n], ok[i0:i0 + n]
     seg_u[has], seg_ok[has] = u_in[idx[has]], 1
     hold = link.hold_steps
     if hold:

@@ -352,10 +352,13 @@ class ReplayWindow:
         """
         if len(seqs) == 0:
             return
-        last = int(seqs[-1])
+        last, k = int(seqs[-1]), len(seqs)
         mask = self.mask << (last - self.highest)  # the bits past the window fall off below
-        for q in seqs[max(len(seqs) - self.size, 0):]:
-            mask |= 1 << (last - int(q))
+        if last - int(seqs[0]) == k - 1:  # consecutive numbers: the k lowest bits
+            mask |= (1 << k) - 1
+        else:
+            for q in seqs[max(k - self.size, 0):]:
+                mask |= 1 << (last - int(q))
         self.mask = mask & ((1 << self.size) - 1)
         self.highest = last
 
