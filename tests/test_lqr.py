@@ -180,3 +180,32 @@ def test_an_lqr_cloud_reference_is_shared_only_with_the_same_loop():
             return np.clip(super().__call__(x, t), -1.0, 1.0)
 
     assert Saturated(A_WB, B_WB, np.eye(2), np.eye(1)).reference_key() is None
+
+
+def test_the_cloud_reference_of_an_lqr_is_its_loop_of_calls_bit_for_bit():
+    """CloudService.reference runs LQRController.rollout (rollout_many of one state); it is
+    the loop of policy calls to the last bit, on the built-in models, and a diverging loop
+    raises the same one-line error."""
+    import pytest
+
+    from neuroedge import NeuroedgeError
+    from neuroedge.config.scenario import load_scenario
+    from neuroedge.sim.assembly import assemble
+
+    for name in ("linear", "linear-autonomy", "rendezvous-autonomy"):
+        s = assemble(load_scenario(name, {"simulation.duration": 20.0}))
+        cloud, lqr_policy = s.cloud, s.cloud.policy
+        cloud.policy = lambda x, t, p=lqr_policy: p(x, t)  # a plain callable: one call a step
+        want = cloud.reference(s.x0)
+        cloud.policy = lqr_policy
+        got = cloud.reference(s.x0)
+        for a, b in zip(want, got, strict=True):
+            assert a.shape == b.shape and np.array_equal(a, b)
+    cloud.Ad = cloud.Ad * 1e200  # diverges to inf, then NaN
+    msgs = []
+    for policy in (lambda x, t: lqr_policy(x, t), lqr_policy):
+        cloud.policy = policy
+        with np.errstate(all="ignore"), pytest.raises(NeuroedgeError, match="non-finite") as e:
+            cloud.reference(s.x0)
+        msgs.append(str(e.value))
+    assert msgs[0] == msgs[1]

@@ -119,6 +119,28 @@ class LQRController:
             return None
         return (f"{type(self).__module__}.{type(self).__qualname__}", self.K)
 
+    def rollout(self, x0: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
+                n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The closed loop ``u = -K x``, ``x+ = Ad x + Bd u`` from ``x0``: :meth:`rollout_many`
+        of one state, bit for bit the cloud's loop of calls (tested), without a Python call and
+        an array conversion per step.
+
+        Parameters
+        ----------
+        x0 : ndarray (nx,)
+        Ad : ndarray (nx, nx)
+        Bd : ndarray (nx, m)
+        n_steps : int
+
+        Returns
+        -------
+        x : ndarray (n_steps + 1, nx)
+        u : ndarray (n_steps, m)
+            Non-finite where the loop diverged (the caller checks).
+        """
+        xs, us = self.rollout_many(np.asarray(x0, dtype=float).reshape(1, -1), Ad, Bd, n_steps)
+        return np.ascontiguousarray(xs[0]), np.ascontiguousarray(us[0])
+
     def rollout_many(self, x0s: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
                      n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Closed loops ``u = -K x``, ``x+ = Ad x + Bd u`` from every row of ``x0s`` at once:
