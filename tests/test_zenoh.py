@@ -165,7 +165,8 @@ def test_auto_over_zenoh_is_configured_and_checked_through_the_datagrams(key_env
 def test_realtime_pacing_latency_and_overruns(key_env):
     """``--realtime``: one step per dt of wall clock (the run cannot be faster than its
     teaching window), the wall-clock latency of u recorded, and a step held up on purpose
-    (50 ms at step 20) counted as an overrun; bounded in time."""
+    (50 ms at the first step from 20 at which a datagram arrives: in real time one may not arrive
+    at step 20 itself) counted as an overrun; bounded in time."""
     import time
 
     ov = {"simulation.duration": 1.0, "link.schedule": "teach:0.5",
@@ -175,8 +176,8 @@ def test_realtime_pacing_latency_and_overruns(key_env):
     th = _cloud_thread(scn, ep)
     held = {}
 
-    def tap(step, got):
-        if step == 20 and "slept" not in held:
+    def tap(step, got):  # called at a step where datagrams arrived: the first from step 20
+        if step >= 20 and "slept" not in held:
             held["slept"] = True
             time.sleep(0.05)  # the edge's step overruns its 10 ms budget
         return []
