@@ -3,9 +3,12 @@ crash never leaves a half-written file that looks complete."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
 import tempfile
+import threading
 from collections.abc import Callable
 from pathlib import Path
 
@@ -27,16 +30,35 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    try:  # from here on an interruption (Ctrl-C) removes the temporary
+    fd = tmp = None
+    try:  # an interruption (Ctrl-C) from here on removes the temporary
+        with _sigint_held():  # not inside mkstemp: the file would exist, its name unknown
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.",
+                                       suffix=path.suffix)
         os.close(fd)
+        fd = None
         write(tmp)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
-        if os.path.exists(tmp):
+        if fd is not None:
+            os.close(fd)
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
     return path
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Hold SIGINT back (delivered on leaving) where this thread can: POSIX, the main thread."""
+    held = (hasattr(signal, "pthread_sigmask")
+            and threading.current_thread() is threading.main_thread())
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if held else None
+    try:
+        yield
+    finally:
+        if held:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def write_text(path: str | Path, text: str) -> Path:

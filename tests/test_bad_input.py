@@ -326,3 +326,32 @@ def test_front_page_bad_input_section():
     assert len(sec.rows) == len(CASES)
     for r in sec.rows:
         assert r["message"] != "NOT REJECTED" and "\n" not in r["message"], r
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
+def test_a_ctrl_c_while_the_temporary_is_made_comes_after_its_name_is_known(tmp_path):
+    """atomic_write holds SIGINT back while mkstemp creates the temporary (an interruption
+    inside it would leave a file whose name nobody knows): the Ctrl-C is raised once the name
+    is held, and the temporary is removed. In a fresh process: SIGINT reaches the main thread,
+    which an xdist worker's test is not."""
+    code = f"""
+import os, signal, tempfile
+from pathlib import Path
+from neuroedge import io
+real, reached = tempfile.mkstemp, []
+def mkstemp(**kw):
+    out = real(**kw)
+    os.kill(os.getpid(), signal.SIGINT)  # the Ctrl-C arrives inside mkstemp
+    reached.append(out[1])  # held back: mkstemp returns its name first
+    return out
+tempfile.mkstemp = mkstemp
+try:
+    io.atomic_write(Path({str(tmp_path)!r}) / "x.json", lambda p: None)
+    print("no interrupt")
+except KeyboardInterrupt:
+    print("interrupted", len(reached), reached and os.path.exists(reached[0]))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["interrupted", "1", "False"]
+    assert sorted(tmp_path.iterdir()) == []
