@@ -230,6 +230,47 @@ def test_stored_runs_of_another_sweep_are_redone(monkeypatch, tmp_path):
 # -------------------------------------------------------------------------------- backends
 
 
+def test_workers_are_forked_in_a_single_threaded_process_and_compute_the_same():
+    """A single-threaded process forks its sweep workers (not loky's fresh interpreters), each
+    with one BLAS thread per core it has, already loaded and later loaded libraries alike (a
+    fork keeps the parent's count); the sweep is the in-process one. Run in a fresh process:
+    this one (an xdist worker) holds threads, and would use loky."""
+    import subprocess
+    import sys
+
+    code = f"""
+import json, threading
+import neuroedge.studies.sweep.backends as B
+from neuroedge.studies.sweep import sweep, without_timing
+seen = []
+orig = B._forked_worker_init
+def init(n):
+    orig(n)
+    import scipy.linalg  # loaded after the fork: its own OpenBLAS
+    from threadpoolctl import threadpool_info
+    seen.append(0)
+    print("blas", n, sorted(i["num_threads"] for i in threadpool_info()), flush=True)
+B._forked_worker_init = init
+forked = []
+run_forked = B._execute_forked
+B._execute_forked = lambda *a: (forked.append(1), run_forked(*a))[1]
+ov = {SHORT!r}
+par = without_timing(sweep("linear", "5,9", 2, overrides=ov, jobs=2))  # first: nothing run
+serial = without_timing(sweep("linear", "5,9", 2, overrides=ov, jobs=1))
+print("forked", len(forked), serial.identical(par), threading.active_count())
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={**os.environ, "OPENBLAS_NUM_THREADS": "2"}).stdout
+    lines = out.strip().splitlines()
+    assert lines[-1] == "forked 1 True 1", out
+    per_worker = max(1, (os.cpu_count() or 1) // 2)
+    blas = [ln for ln in lines if ln.startswith("blas")]
+    assert len(blas) == 2, out
+    for ln in blas:
+        _, n, counts = ln.split(" ", 2)
+        assert int(n) == per_worker and set(json.loads(counts)) == {per_worker}, out
+
+
 def test_loky_processes_and_dask_cluster_match_in_process(monkeypatch):
     distributed = pytest.importorskip("distributed")
     grid, seeds = "5,9", 2

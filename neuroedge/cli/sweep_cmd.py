@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from pathlib import Path
 
 import typer
@@ -75,14 +76,24 @@ def sweep_cmd(
     check_backend(backend)
     scn = load_scenario(scenario)
     out = check_output_dir(out or Path("results") / f"sweep-{scn.name}")
+    # redrawn as runs finish, not by a refresh thread: a process with no other thread can fork
+    # its sweep workers (studies.sweep.backends.can_fork), which then need not import again
     with Progress("[progress.description]{task.description}", BarColumn(),
                   MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                  transient=True) as bar:
+                  transient=True, auto_refresh=False) as bar:
         task = bar.add_task(f"sweep {scn.name}", total=len(grid) * seeds)
+
+        shown = [0.0]
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+            if time.monotonic() - shown[0] > 0.1 or done == total:  # at most 10 redraws a second
+                bar.refresh()
+                shown[0] = time.monotonic()
+
         try:
             ds = sweep(scn, grid, seeds, overrides=overrides, jobs=jobs, backend=backend,
-                       out=out, progress=lambda d, n: bar.update(task, completed=d, total=n),
-                       log=lambda msg: bar.console.print(msg))
+                       out=out, progress=progress, log=lambda msg: bar.console.print(msg))
         except KeyboardInterrupt:
             # finished runs only: a Ctrl-C inside a run's atomic write can leave its hidden
             # temporary (".N5_seed3.xxxx.json"), which pathlib's "*" also matches

@@ -1,7 +1,8 @@
 """Parameter sweep over the network size N and the seed (seed section 4.1, Fig. 5b-c).
 
 :func:`sweep` calls :func:`neuroedge.sim.run` once for every pair (N, seed) of a
-grid, in parallel through joblib (``loky`` processes, a dask cluster or ray), and gathers the
+grid, in parallel (local processes, forked from this one where it can fork and runs no other
+thread, else joblib's ``loky``; a dask cluster or ray), and gathers the
 runs' summaries into one :class:`xarray.Dataset` with dimensions ``(N, seed)``.
 
 With an output folder, every finished run is stored at once as ``out/runs/N{N}_seed{seed}.json``
@@ -120,8 +121,11 @@ def sweep(
         here or the scenario fixes it to a value other than its N (module docstring).
     jobs : int
         Parallel workers (``-1``: one per CPU). ``loky`` with ``jobs = 1`` runs in this
-        process. With ``dask`` and an existing :class:`distributed.Client`, the client's
-        workers are used and ``jobs`` only sizes the LocalCluster started when there is none.
+        process; with more, the workers are forked from this process when it can fork and
+        runs no other thread (they start with neuroedge imported and its kernels loaded: about
+        1 s less for a sweep started from the command line), else joblib's loky processes.
+        With ``dask`` and an existing :class:`distributed.Client`, the client's workers are
+        used and ``jobs`` only sizes the LocalCluster started when there is none.
     backend : {"loky", "dask", "ray"}
         joblib backend. ``dask`` uses the current distributed client or starts a LocalCluster
         of ``jobs`` single-threaded worker processes (closed at the end); ``ray`` uses ray's

@@ -1,4 +1,5 @@
-"""Where a sweep's runs execute: joblib's loky processes, a dask cluster, or ray."""
+"""Where a sweep's runs execute: local worker processes (forked from this one where it can
+fork, else joblib's loky), a dask cluster, or ray."""
 
 from __future__ import annotations
 
@@ -11,6 +12,9 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.studies.sweep.store import _run_one, _Task
 
 BACKENDS = ("loky", "dask", "ray")
+#: the thread-count variables loky sets for its workers
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
 def check_backend(backend: str) -> str:
@@ -93,6 +97,67 @@ def _backend(backend: str, jobs: int):
         check_backend(backend)
 
 
+def can_fork() -> bool:
+    """Whether worker processes can be forked from this one: the platform forks and this
+    process runs no other thread (forking a threaded process can deadlock).
+
+    Returns
+    -------
+    bool
+    """
+    import multiprocessing
+    import threading
+
+    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+
+
+def _forked_worker_init(blas_threads: int) -> None:
+    """Initializer of a forked worker: ignore Ctrl-C (:func:`_worker_ignores_sigint`) and use
+    at most ``blas_threads`` BLAS threads, as loky's workers do. A fork keeps the parent's BLAS
+    thread count, and ``jobs`` workers each with one thread per core oversubscribe the cores
+    (the workbench sweep's runs on 2 cores took 6.6-7.7 s so, against 3.9 s)."""
+    import os
+
+    from threadpoolctl import threadpool_limits
+
+    _worker_ignores_sigint()
+    for var in _THREAD_VARS:  # what loads later (scipy's own OpenBLAS, OpenMP) starts limited
+        os.environ[var] = str(blas_threads)
+    threadpool_limits(blas_threads)  # what is loaded already
+
+
+def _run_task(args: tuple) -> dict:
+    return _run_one(*args)
+
+
+def _execute_forked(raw: dict, order: list[_Task], compare_free: bool, jobs: int,
+                    on_result: Callable[[dict], None]) -> None:
+    """``order``'s runs in ``jobs`` processes forked from this one (they start with what this
+    process has imported and loaded, where loky's start fresh interpreters that import
+    neuroedge again), results handed back as they finish; on an exception or Ctrl-C the
+    workers are terminated (the finished runs are stored already)."""
+    import multiprocessing
+    import os
+
+    from joblib import effective_n_jobs
+
+    n = effective_n_jobs(jobs)
+    pool = multiprocessing.get_context("fork").Pool(
+        n, initializer=_forked_worker_init, initargs=(max(1, (os.cpu_count() or 1) // n),))
+    done = False
+    try:
+        args = [(raw, t.N, t.seed, t.overrides, compare_free) for t in order]
+        for res in pool.imap_unordered(_run_task, args):
+            on_result(res)
+        done = True
+    finally:
+        if done:
+            pool.close()
+        else:
+            pool.terminate()
+        pool.join()
+
+
 def _execute(raw: dict, tasks: list[_Task], compare_free: bool, jobs: int, backend: str,
              on_result: Callable[[_Task, dict], None]) -> None:
     """Run ``tasks``; call ``on_result`` in this process as each one finishes."""
@@ -104,10 +169,14 @@ def _execute(raw: dict, tasks: list[_Task], compare_free: bool, jobs: int, backe
         for t in tasks:
             on_result(t, _run_one(raw, t.N, t.seed, t.overrides, compare_free))
         return
-    from joblib import Parallel, delayed
-
     # the largest networks first: the long runs start early and the short ones fill the tail
     order = sorted(tasks, key=lambda t: -t.N)
+    if backend == "loky" and can_fork():
+        _execute_forked(raw, order, compare_free, jobs,
+                        lambda res: on_result(by_key[(res["N"], res["seed"])], res))
+        return
+    from joblib import Parallel, delayed
+
     calls = [delayed(_run_one)(raw, t.N, t.seed, t.overrides, compare_free) for t in order]
     with _backend(backend, jobs) as (n_jobs, streams):
         if streams:
