@@ -1,14 +1,17 @@
 """Sweep speed: the workbench sweep ``linear`` over N = 5:100:5 x 10 seeds (200 full 10 s runs),
-with 1 and 2 jobs (loky), side by side in one process, through
+with 1 and 2 jobs (forked workers and loky's), side by side in one process, through
 :func:`neuroedge.studies.sweep.sweep` with every run stored as in the CLI.
 
     .venv/bin/python benchmarks/bench_sweep.py [--grid 5:100:5] [--seeds 10]
 
-Three timings: ``jobs=1`` (in this process), ``jobs=2`` with a cold loky pool (worker processes
-started, neuroedge imported and the numba kernel loaded from its on-disk cache inside the timed
-call) and ``jobs=2`` again with the pool warm (loky keeps its workers between calls). The three
-datasets must agree. Also prints the seed Fig. 5b numbers of the sweep: the region boundary and
-the N = 5 -> N = 30 changes of the normalized control error and of the MSE. Writes
+Four timings: ``jobs=1`` (in this process); ``jobs=2`` with workers forked from this process
+(what the sweep does in a process that can fork and runs no other thread: the workers start
+with neuroedge imported and the kernels loaded); ``jobs=2`` on joblib's loky with a cold pool
+(worker processes started, neuroedge imported and the numba kernel loaded from its on-disk
+cache inside the timed call: what a threaded process gets); and loky again with the pool warm
+(loky keeps its workers between calls). The datasets must agree. Also prints the seed
+Fig. 5b numbers of the sweep: the region boundary and the N = 5 -> N = 30 changes of the
+normalized control error and of the MSE. Writes
 benchmarks/results/bench_sweep.json.
 """
 
@@ -28,7 +31,7 @@ import xarray as xr
 
 from neuroedge.report.sweep_figures import nearest_N, plateau, reduction, region_boundary
 from neuroedge.sim.runner import run
-from neuroedge.studies.sweep import parse_grid, sweep, without_timing
+from neuroedge.studies.sweep import backends, parse_grid, sweep, without_timing
 
 OUT = Path(__file__).parent / "results"
 #: issue 13: the workbench sweep 20 sizes x 10 seeds on 2 cores, process start-up included
@@ -57,7 +60,7 @@ def timed(grid, seeds, jobs, scratch: Path, label: str) -> tuple[float, xr.Datas
     t0 = time.perf_counter()
     ds = sweep("linear", grid, seeds, jobs=jobs, backend="loky", out=out)
     wall = time.perf_counter() - t0
-    print(f"  {label:22s} {wall:7.2f} s   (sum of per-run times "
+    print(f"  {label:26s} {wall:7.2f} s   (sum of per-run times "
           f"{ds.attrs['run_time_total_s']:.2f} s)")
     return wall, ds
 
@@ -79,21 +82,28 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
         scratch = Path(tmp)
         wall1, ds1 = timed(grid, args.seeds, 1, scratch, "jobs=1")
-        wall2, ds2 = timed(grid, args.seeds, 2, scratch, "jobs=2 (cold pool)")
-        wall2w, ds2w = timed(grid, args.seeds, 2, scratch, "jobs=2 (warm pool)")
-    xr.testing.assert_identical(without_timing(ds1), without_timing(ds2))
-    xr.testing.assert_identical(without_timing(ds1), without_timing(ds2w))
+        if not backends.can_fork():
+            sys.exit("bench_sweep: this process cannot fork its workers (a thread runs)")
+        wall2f, ds2f = timed(grid, args.seeds, 2, scratch, "jobs=2 (forked)")
+        fork, backends.can_fork = backends.can_fork, lambda: False  # loky, as a threaded process
+        try:
+            wall2, ds2 = timed(grid, args.seeds, 2, scratch, "jobs=2 (loky, cold pool)")
+            wall2w, ds2w = timed(grid, args.seeds, 2, scratch, "jobs=2 (loky, warm pool)")
+        finally:
+            backends.can_fork = fork
+    for ds in (ds2f, ds2, ds2w):
+        xr.testing.assert_identical(without_timing(ds1), without_timing(ds))
     start = startup_s()
     first = startup_s(code=FIRST_RUN)
     print(f"  a fresh interpreter: import neuroedge {start:.2f} s; import and a first 0.1 s "
           f"run {first:.2f} s (medians of 3)")
     per_run = ds1.attrs["run_time_total_s"] / n_runs
-    print(f"  speed-up jobs=2 vs jobs=1: {wall1 / wall2:.2f}x (cold pool), "
-          f"{wall1 / wall2w:.2f}x (warm pool)")
+    print(f"  speed-up jobs=2 vs jobs=1: {wall1 / wall2f:.2f}x (forked), {wall1 / wall2:.2f}x "
+          f"(loky, cold pool), {wall1 / wall2w:.2f}x (loky, warm pool)")
     print(f"  start-up (a fresh interpreter importing neuroedge): {start:.2f} s; one run "
-          f"{1e3 * per_run:.1f} ms in this process; start-up + cold jobs=2 = "
-          f"{start + wall2:.2f} s against the target {TARGET_S} s: "
-          f"{'met' if start + wall2 < TARGET_S else 'MISSED'}")
+          f"{1e3 * per_run:.1f} ms in this process; start-up + forked jobs=2 = "
+          f"{start + wall2f:.2f} s against the target {TARGET_S} s: "
+          f"{'met' if start + wall2f < TARGET_S else 'MISSED'}")
 
     n0, n30 = min(grid), nearest_N(ds1, 30)
     fig5 = {
@@ -121,13 +131,16 @@ def main() -> None:
         "startup_s": start,
         "startup_and_first_run_s": first,
         "per_run_s": per_run,
-        "wall_s": {"jobs1": wall1, "jobs2_cold": wall2, "jobs2_warm": wall2w},
+        "wall_s": {"jobs1": wall1, "jobs2_forked": wall2f, "jobs2_loky_cold": wall2,
+                   "jobs2_loky_warm": wall2w},
         "sum_run_time_s": {"jobs1": ds1.attrs["run_time_total_s"],
-                           "jobs2_cold": ds2.attrs["run_time_total_s"],
-                           "jobs2_warm": ds2w.attrs["run_time_total_s"]},
-        "speedup": {"cold": wall1 / wall2, "warm": wall1 / wall2w},
+                           "jobs2_forked": ds2f.attrs["run_time_total_s"],
+                           "jobs2_loky_cold": ds2.attrs["run_time_total_s"],
+                           "jobs2_loky_warm": ds2w.attrs["run_time_total_s"]},
+        "speedup": {"forked": wall1 / wall2f, "loky_cold": wall1 / wall2,
+                    "loky_warm": wall1 / wall2w},
         "target_s": TARGET_S,
-        "target_met": start + wall2 < TARGET_S,
+        "target_met": start + wall2f < TARGET_S,
         "fig5b": fig5,
     }
     OUT.mkdir(exist_ok=True)
