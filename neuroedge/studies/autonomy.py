@@ -150,9 +150,12 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
                  for c, d, name, ov in jobs if c == "state-network"]
     total = len(jobs) * len(seed_list) + (len(seed_list) if nengo else 0)
     done = 0
+    shared = None  # the cloud's reference of the last run: reused where its digest matches
     for controller, design, name, ov in jobs:
         for seed in seed_list:
-            res = run(name, overrides={**ov, "network.seed": seed}, compare_free=False)
+            res = run(name, overrides={**ov, "network.seed": seed}, compare_free=False,
+                      cloud_reference=shared)
+            shared = res.cloud_reference or shared
             records.append(_record(controller, design, seed, res.summary))
             if seed == seed_list[0]:
                 ds = res.dataset
