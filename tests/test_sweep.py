@@ -271,6 +271,33 @@ print("forked", len(forked), serial.identical(par), threading.active_count())
         assert int(n) == per_worker and set(json.loads(counts)) == {per_worker}, out
 
 
+def test_a_forked_worker_that_dies_stops_the_sweep_with_an_error():
+    """A worker killed mid-run (here: it exits) is an error in the sweep, not a hang."""
+    import subprocess
+    import sys
+
+    code = f"""
+import os
+import neuroedge.studies.sweep.backends as B
+from neuroedge.studies.sweep import store
+real = store._run_one
+def dying(raw, N, seed, *a):
+    if N == 9 and seed == 1:
+        os._exit(3)
+    return real(raw, N, seed, *a)
+B._run_one = dying
+try:
+    from neuroedge.studies.sweep import sweep
+    sweep("linear", "5,9", 2, overrides={SHORT!r}, jobs=2)
+    print("no error")
+except Exception as exc:
+    print("error", type(exc).__name__)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120).stdout.split()
+    assert out == ["error", "BrokenProcessPool"]
+
+
 def test_loky_processes_and_dask_cluster_match_in_process(monkeypatch):
     distributed = pytest.importorskip("distributed")
     grid, seeds = "5,9", 2

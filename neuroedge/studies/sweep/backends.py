@@ -126,36 +126,38 @@ def _forked_worker_init(blas_threads: int) -> None:
     threadpool_limits(blas_threads)  # what is loaded already
 
 
-def _run_task(args: tuple) -> dict:
-    return _run_one(*args)
-
-
 def _execute_forked(raw: dict, order: list[_Task], compare_free: bool, jobs: int,
                     on_result: Callable[[dict], None]) -> None:
     """``order``'s runs in ``jobs`` processes forked from this one (they start with what this
     process has imported and loaded, where loky's start fresh interpreters that import
-    neuroedge again), results handed back as they finish; on an exception or Ctrl-C the
-    workers are terminated (the finished runs are stored already)."""
+    neuroedge again), results handed back as they finish. A worker that dies stops the sweep
+    with an error (``BrokenProcessPool``), not a hang; on an exception or Ctrl-C the workers
+    are terminated (the finished runs are stored already)."""
     import multiprocessing
     import os
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from joblib import effective_n_jobs
 
     n = effective_n_jobs(jobs)
-    pool = multiprocessing.get_context("fork").Pool(
-        n, initializer=_forked_worker_init, initargs=(max(1, (os.cpu_count() or 1) // n),))
-    done = False
+    pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_forked_worker_init,
+                               initargs=(max(1, (os.cpu_count() or 1) // n),))
+    futures, done = [], False
     try:
-        args = [(raw, t.N, t.seed, t.overrides, compare_free) for t in order]
-        for res in pool.imap_unordered(_run_task, args):
-            on_result(res)
+        futures = [pool.submit(_run_one, raw, t.N, t.seed, t.overrides, compare_free)
+                   for t in order]
+        for fut in as_completed(futures):
+            on_result(fut.result())
         done = True
     finally:
-        if done:
-            pool.close()
-        else:
-            pool.terminate()
-        pool.join()
+        if not done:
+            for fut in futures:
+                fut.cancel()
+            # the running ones too (no public way before Python 3.14's terminate_workers)
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _execute(raw: dict, tasks: list[_Task], compare_free: bool, jobs: int, backend: str,
