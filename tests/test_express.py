@@ -203,6 +203,89 @@ def test_express_takes_the_steady_stream():
     assert snapshot(ref) == snapshot(fast)
 
 
+def _rehearsal_pair(seed, faults, params, u_max, episodes=4, samples=30, n_steps=600):
+    """Two links to a cloud that serves a random rehearsal table (express off, on)."""
+    rng = np.random.default_rng(seed)
+    table = rng.normal(0.0, 1.0, (episodes, samples, 4))
+    B = np.array([[0.0, 0.0], [1.0, 0.5]])
+    links = []
+    for express in (False, True):
+        cloud = CloudService(lambda x, t: np.zeros(2), np.eye(2), B * DT, [1.0, 0.0], DT,
+                             n_steps)
+        cloud.rehearsal_table = table.copy()
+        dims = Dims(nx=2, m=2, u_max=u_max, episodes=episodes, samples=samples)
+        link = InProcessLink(cloud, faults, seed=seed,
+                             setup=LinkSetup(params, dims, bytes(range(32))))
+        link.express = express
+        links.append(link)
+    return links
+
+
+@pytest.mark.parametrize("fi", range(len(FAULTS)))
+@pytest.mark.parametrize("pi", range(len(PARAMS)))
+def test_express_download_is_the_datagram_path(fi, pi):
+    """The rehearsal download, then a stream: every state after every call (the table's
+    samples with a u out of bounds are rejected and asked for again, in both)."""
+    for seed in range(3):
+        ref, fast = _rehearsal_pair(seed, FAULTS[fi], PARAMS[pi], [np.inf, 2.5, 1.5][seed])
+        start = -int(np.random.default_rng([fi, pi, seed]).integers(150, 700))
+        for op in [("open", start), ("rehearsal", start), ("subscribe", 0),
+                   ("stream", 0, 300), ("close",)]:
+            if op[0] == "rehearsal":
+                a = ref.rehearsal(start, 0)
+                b = fast.rehearsal(start, 0)
+                for x, y in zip(a, b, strict=True):
+                    np.testing.assert_array_equal(x, y)
+                assert ref.rehearsal_end_step == fast.rehearsal_end_step
+            else:
+                a, b = _call(ref, op), _call(fast, op)
+                if isinstance(a, tuple):
+                    for x, y in zip(a, b, strict=True):
+                        np.testing.assert_array_equal(x, y, err_msg=str(op))
+            sa, sb = snapshot(ref), snapshot(fast)
+            for k in sa:
+                assert sa[k] == sb[k], (op, k)
+
+
+def test_express_takes_the_steady_download():
+    """The download is taken in blocks (the test above would pass if it never were)."""
+    ref, fast = _rehearsal_pair(0, LinkFaults(loss=0.1, latency_steps=2), LinkParams(), np.inf,
+                                episodes=10, samples=200)
+    calls = []
+    fast._at = lambda s, _f=fast._at: (calls.append(s), _f(s))[1]
+    for link in (ref, fast):
+        link.open(-5000)
+        link.rehearsal(-5000, 0)
+    assert ref.edge.rehearsal_complete and fast.edge.rehearsal_complete
+    assert snapshot(ref) == snapshot(fast)
+    assert len(calls) < 0.1 * (ref.rehearsal_end_step + 5000)  # of about 2,300 steps
+
+
+def test_express_download_stops_where_the_table_completes(monkeypatch):
+    """A cloud whose queue holds duplicates after the last missing sample (here: every
+    request's samples queued five times): the download ends the step the table completes,
+    with samples still queued, as datagram by datagram."""
+    from neuroedge.link.protocol import CloudEndpoint
+
+    receive = CloudEndpoint.receive
+
+    def doubling(self, data, step):  # both links' clouds: the class, not an instance
+        asked = self.rehearsal_ack
+        receive(self, data, step)
+        if self.rehearsal_ack != asked:
+            self.queue.extend(list(self.queue) * 4)
+
+    monkeypatch.setattr(CloudEndpoint, "receive", doubling)
+    for faults in (LinkFaults(), LinkFaults(loss=0.2, latency_steps=2)):
+        ref, fast = _rehearsal_pair(1, faults, LinkParams(), np.inf)
+        for link in (ref, fast):
+            link.open(-2000)
+            link.rehearsal(-2000, 0)
+        assert ref.edge.rehearsal_complete and ref.transport.cloud.queue  # duplicates left
+        assert snapshot(ref) == snapshot(fast)
+        assert ref.rehearsal_end_step == fast.rehearsal_end_step
+
+
 def _streaming_pair(faults=None, params=None):
     ref, fast = _pair(0, faults or LinkFaults(latency_steps=3), params or LinkParams(), np.inf,
                       3000)

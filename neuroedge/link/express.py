@@ -1,30 +1,48 @@
-"""The in-process link's steady stream, computed a block at a time (the express path).
+"""The in-process link's steady exchanges, computed a block at a time (the express path).
 
-While the edge is taught and nothing else is going on, every step of an
-:class:`~neuroedge.link.InProcessLink` is the same exchange: the cloud's tick sends CONTROL
-of the step, the down channel loses or delays it, the edge checks and takes it, and every
-``H + 1`` steps the edge sends a HEARTBEAT_UP, which the cloud takes. :func:`express_block`
-computes a run of such steps at once, with NumPy: the same sequence numbers, loss draws (each
-channel's random stream, in the same order), outages, counters, message log, replay windows,
-timers, latencies and u, as the datagram-by-datagram path (:meth:`EdgeLink._stream_step
-<neuroedge.link.session.EdgeLink._stream_step>`); ``tests/test_express.py`` compares the two
-on every state both ends keep.
+Two exchanges of an :class:`~neuroedge.link.InProcessLink` repeat the same steps for long
+stretches. While the edge is taught, the cloud's tick sends the CONTROL of every step
+(:func:`express_block`, for ``InProcessLink.stream``). During the rehearsal download, it sends
+one REHEARSAL sample of its queue every step (:func:`express_download`, for
+``InProcessLink.rehearsal``). Either way the down channel loses or delays each datagram, the
+edge checks and takes it, and every ``H + 1`` steps the edge sends a HEARTBEAT_UP, which the
+cloud takes. A run of such steps is computed at once, with NumPy. These come out the same as
+datagram by datagram (:meth:`EdgeLink._stream_step
+<neuroedge.link.session.EdgeLink._stream_step>`, ``EdgeLink._download``):
 
-What it skips is the bytes: a CONTROL or heartbeat sent and taken within the block is not
-sealed and checked, since in one process nothing can alter it between the two ends (an
-attacker is a ``tap``, and a tap turns the express path off, as does any method of the
-transport, its channels, endpoints or codecs replaced on the instance). The datagrams in flight
-when a block starts are real bytes: each is verified (:meth:`Codec.authentic
-<neuroedge.link.wire.Codec.authentic>`: format, edge id, tag) and must be a CONTROL of the
-session with the next sequence numbers, else the step goes datagram by datagram. Those still in
-flight when a block ends are sealed then, with their own sequence numbers and times, and the
-edge checks them byte by byte when they arrive. The block ends, and the step goes datagram by
-datagram, before anything that is not the steady exchange: a datagram the edge would reject
-(stale, out of bounds), the edge's link-lost timeout, the cloud's silent-edge stop, the end
-of the cloud's reference, or any other kind in flight.
+* the sequence numbers and replay windows;
+* the loss draws (each channel's random stream, in the same order) and the outages;
+* the counters and the message log;
+* the timers, the latencies, the u and the downloaded table.
+
+``tests/test_express.py`` compares the two on every state both ends keep.
+
+What the path skips is the bytes. A datagram sent and taken within the block is not sealed and
+checked, since in one process nothing can alter it between the two ends. An attacker is a
+``tap``; a tap turns the path off, and so does any method of the transport, its channels,
+endpoints or codecs replaced on the instance.
+
+The datagrams in flight when a block starts are real bytes. Each is verified
+(:meth:`Codec.authentic <neuroedge.link.wire.Codec.authentic>`: format, edge id, tag) and must
+be of the block's kind and session, with the next sequence numbers; otherwise the step goes
+datagram by datagram. Those still in flight when a block ends are sealed then, with their own
+sequence numbers and times, and the edge checks them byte by byte when they arrive.
+
+A block ends, and the step goes datagram by datagram, before anything that is not the steady
+exchange:
+
+* a datagram the edge would reject (stale, out of bounds);
+* the edge's link-lost timeout, or the cloud's silent-edge stop;
+* the end of the cloud's reference, or of its queue;
+* the edge's re-request after a gap in the download;
+* another kind in flight.
+
+A download block also ends after the step that completes the table.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 
@@ -85,8 +103,8 @@ def _plain(obj, cls, methods) -> bool:
     return type(obj) is cls and vars(obj).keys().isdisjoint(methods)
 
 
-def _steady(link, s: int) -> bool:
-    """Whether step ``s`` (not yet pumped) starts the steady exchange."""
+def _steady(link, s: int, flow) -> bool:
+    """Whether step ``s`` (not yet pumped) starts the steady exchange of ``flow``."""
     e, tr = link.edge, link.transport
     if (link.tap is not None or not _plain(tr, InProcessTransport, ("send_up", "pump"))
             or link._pumped == s or tr.up.q):
@@ -97,15 +115,123 @@ def _steady(link, s: int) -> bool:
             and _plain(e.codec, Codec, _CODEC) and _plain(c.codec, Codec, _CODEC)
             and e._send_cb == tr.send_up and c._send_cb == tr.down.offer):
         return False
-    if not (e.opened and e.linked and e.want_stream and e.hello is None
-            and e.stream_slot is None and not e.rh_active and not e.outstanding
-            and e.wall_latency is None and e.last_rx is not None and e.last_tx is not None
-            and e.clock == e._step_time):
-        return False
-    svc = c.service
-    return (c.peer and c.streaming and svc.mode == "model" and c.config_slot is None
-            and not c.queue and c.last_control_step < s and c.last_rx is not None
-            and c.session == e.session and c.clock == c._step_time and 0 <= s < svc.n_steps)
+    return (e.opened and e.linked and e.hello is None and e.stream_slot is None
+            and not e.outstanding and e.wall_latency is None and e.last_rx is not None
+            and e.last_tx is not None and e.clock == e._step_time
+            and c.peer and c.config_slot is None and c.last_rx is not None
+            and c.session == e.session and c.clock == c._step_time and flow.steady(e, c, s))
+
+
+class _Stream:
+    """The taught edge's stream: the cloud's CONTROL of every step (``InProcessLink.stream``),
+    written into the stream call's ``u`` and ``ok`` from index ``i0``."""
+
+    kind = _CONTROL
+
+    def __init__(self, link, u: np.ndarray, ok: np.ndarray, i0: int):
+        self.link, self.u, self.ok, self.i0 = link, u, ok, i0
+
+    @staticmethod
+    def steady(e, c, s: int) -> bool:
+        svc = c.service
+        return (e.want_stream and not e.rh_active and c.streaming and svc.mode == "model"
+                and not c.queue and c.last_control_step < s and 0 <= s < svc.n_steps)
+
+    @staticmethod
+    def end(c, a: int, b: int) -> int:
+        return min(b, c.service.n_steps)
+
+    @staticmethod
+    def payloads(c, a: int, b: int) -> np.ndarray:
+        return np.asarray(c.service.u_ref[a:b], dtype=float)
+
+    @staticmethod
+    def in_bounds(dims, p: np.ndarray) -> np.ndarray:
+        return np.all(np.isfinite(p) & (np.abs(p) <= dims.u_max), axis=1)
+
+    @staticmethod
+    def ack(c) -> int:
+        return c.ack
+
+    @staticmethod
+    def stop(e, S, arr, p, b: int) -> int:
+        return b
+
+    @staticmethod
+    def sent(c, a: int, b: int) -> None:
+        c.last_control_step = b - 1
+        c.served += b - a
+
+    def taken(self, e, a: int, b: int, arr, now, t, p) -> None:
+        if arr.size:
+            e.latencies.extend((now - t).tolist())
+        _fill(self.link, a, b, arr, p, self.u, self.ok, self.i0)
+
+
+class _Download:
+    """The rehearsal download: one sample of the cloud's queue every step
+    (``InProcessLink.rehearsal``), until the queue is sent or the table complete."""
+
+    kind = int(Kind.REHEARSAL)
+
+    @staticmethod
+    def steady(e, c, s: int) -> bool:
+        return (not e.want_stream and e.rh_active and not e.rehearsal_complete
+                and e.rehearsal_slot is None and not c.streaming and bool(c.queue)
+                and c._rh_step != s and c.rehearsal is not None)
+
+    @staticmethod
+    def end(c, a: int, b: int) -> int:
+        return min(b, a + len(c.queue))
+
+    @staticmethod
+    def payloads(c, a: int, b: int) -> np.ndarray:
+        idx = np.fromiter(itertools.islice(c.queue, b - a), dtype=np.int64, count=b - a)
+        ep, i = np.divmod(idx, c.rehearsal.shape[1])
+        return np.column_stack((ep, i, c.rehearsal[ep, i])).astype(float)
+
+    @staticmethod
+    def in_bounds(dims, p: np.ndarray) -> np.ndarray:
+        ep, i, nx = p[:, 0], p[:, 1], dims.nx
+        return ((ep == np.floor(ep)) & (ep >= 0) & (ep < dims.episodes)
+                & (i == np.floor(i)) & (i >= 0) & (i < dims.samples)
+                & np.all(np.isfinite(p[:, 2:]), axis=1)
+                & np.all(np.abs(p[:, 2:2 + nx]) <= dims.x_max, axis=1)
+                & np.all(np.abs(p[:, 2 + nx:]) <= dims.u_max, axis=1))
+
+    @staticmethod
+    def ack(c) -> int:
+        return c.rehearsal_ack
+
+    @staticmethod
+    def stop(e, S, arr, p, b: int) -> int:
+        """The edge's re-request after a gap of ``2 rto`` (at its tick of step s), and the
+        step whose sample completes the table (the download loop stops after it)."""
+        last = _latest(arr, S, "left", e.rh_last_rx)
+        b = min(b, _first(S - last > 2 * e.rto, S, b))
+        flat = (p[:, 0] * e.rh_got.shape[1] + p[:, 1]).astype(np.int64)
+        new = np.zeros(flat.size, dtype=bool)
+        _, first = np.unique(flat, return_index=True)  # a duplicate counts once
+        new[first] = ~e.rh_got.reshape(-1)[flat[first]]
+        done = np.flatnonzero(np.cumsum(new) >= e.rh_missing)
+        return min(b, int(arr[done[0]]) + 1) if done.size else b
+
+    @staticmethod
+    def sent(c, a: int, b: int) -> None:
+        for _ in range(b - a):
+            c.queue.popleft()
+        c._rh_step = b - 1
+
+    @staticmethod
+    def taken(e, a: int, b: int, arr, now, t, p) -> None:
+        if not arr.size:
+            return
+        flat = (p[:, 0] * e.rh_got.shape[1] + p[:, 1]).astype(np.int64)
+        got = e.rh_got.reshape(-1)
+        e.rh_missing -= int(np.unique(flat[~got[flat]]).size)
+        got[flat] = True
+        e.rh_data.reshape(-1, e.rh_data.shape[2])[flat] = p[:, 2:]
+        e.rh_last_rx = int(arr[-1])
 
 
 def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int) -> int:
@@ -127,28 +253,53 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
     -------
     int
     """
-    if not _steady(link, a):
+    return _block(link, a, n1, _Stream(link, u, ok, i0))
+
+
+def express_download(link, a: int, end: int) -> int:
+    """Steps ``[a, b)`` of ``link.rehearsal``'s download in one pass; returns ``b`` (``a``:
+    step ``a`` is not the steady download).
+
+    Parameters
+    ----------
+    link : InProcessLink
+        Its clock already at ``a``, step ``a`` not yet pumped.
+    a, end : int
+        The first step, and the end of the download window.
+
+    Returns
+    -------
+    int
+    """
+    return _block(link, a, end, _Download)
+
+
+def _block(link, a: int, n1: int, flow) -> int:
+    """The steady exchange of ``flow`` from step ``a`` to at most ``n1``: see the module
+    docstring. Returns the end of the block (``a``: none)."""
+    if not _steady(link, a, flow):
         return a
     e, tr = link.edge, link.transport
     c, up, down = tr.cloud, tr.up, tr.down
-    svc, m, d = c.service, e.dims.m, down.delay
-    b = min(n1, svc.n_steps)
+    d = down.delay
+    b = flow.end(c, a, n1)
 
-    # what is in flight to the edge: CONTROLs of this session only (sealed by the cloud)
+    # what is in flight to the edge: datagrams of this flow and session only (real bytes)
     q = list(down.q)
     k0 = len(q)
+    width = {_CONTROL: e.dims.m}.get(flow.kind, 2 + e.dims.nx + e.dims.m)
     arr0 = np.empty(k0, dtype=np.int64)
     seq0 = np.empty(k0, dtype=np.int64)
     t0 = np.empty(k0)
-    u0 = np.empty((k0, m))
+    p0 = np.empty((k0, width))
     for j, (s_arr, data) in enumerate(q):
         if not e.codec.authentic(data):
             return a
         _, _, kind, _, sess, seq, _, _, t, n = _HEADER.unpack_from(data)
-        if kind != _CONTROL or sess != e.session or n != m:
+        if kind != flow.kind or sess != e.session or n != width:
             return a
         arr0[j], seq0[j], t0[j] = s_arr, seq, t
-        u0[j] = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER_BYTES)
+        p0[j] = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER_BYTES)
     if k0 and (seq0[0] <= e.codec.window.highest or np.any(np.diff(seq0) <= 0)):
         return a
 
@@ -162,24 +313,25 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
 
     # the edge's view: every datagram that reaches it (in flight first, then the block's)
     keep = ~lost_c
-    u_new = np.asarray(svc.u_ref[a:b], dtype=float)
+    p_all = flow.payloads(c, a, b)  # the cloud's payload of every step of the block
     if not lost_c.any():
-        arr, t_msg = S + d, S * c.dt
+        arr, t_msg, p_new = S + d, S * c.dt, p_all
     else:
-        arr, t_msg, u_new = S[keep] + d, S[keep] * c.dt, u_new[keep]
+        arr, t_msg, p_new = S[keep] + d, S[keep] * c.dt, p_all[keep]
     if k0:
         arr, t_msg = np.concatenate((arr0, arr)), np.concatenate((t0, t_msg))
-        u_msg = np.concatenate((u0, u_new))
+        p_msg = np.concatenate((p0, p_new))
     else:
-        u_msg = u_new
+        p_msg = p_new
     now = arr * e.dt
     cod = e.codec
     good = (np.isfinite(t_msg) & (now - t_msg <= cod.max_age) & (t_msg - now <= cod.skew)
-            & np.all(np.isfinite(u_msg) & (np.abs(u_msg) <= cod.dims.u_max), axis=1))
+            & flow.in_bounds(cod.dims, p_msg))
     b = min(b, _first(~good, arr, b))  # a datagram it would reject: datagram by datagram
     # the edge's link-lost timeout at its tick of step s (before what arrives at s)
     last_rx_e = _latest(arr[good], S, "left", e.last_rx)
     b = min(b, _first(S - last_rx_e > e.T_out, S, b))
+    b = flow.stop(e, S, arr[good], p_msg[good], b)  # what else ends this flow's block
     # the cloud's silent-edge stop at its tick of step s (after the heartbeats of s)
     last_rx_c = _latest(Hs[~lost_h], S, "right", c.last_rx)
     b = min(b, _first(S - last_rx_c > 10 * c.T_out, S, b))
@@ -200,14 +352,14 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
     seq_c = c.codec.seq + 1 + np.arange(nc)
     seq_h = e.codec.seq + 1 + np.arange(nh)
 
-    # the log (an edge's heartbeat is sent before the cloud's CONTROL of the same step)
+    # the log (an edge's heartbeat is sent before the cloud's datagram of the same step)
     rows = np.empty(nc + nh, dtype=MessageLog.DTYPE)
-    pos_h = Hs - a + np.arange(nh)  # the CONTROLs of earlier steps and the heartbeats before
+    pos_h = Hs - a + np.arange(nh)  # the cloud's datagrams of earlier steps, heartbeats before
     pos_c = S - a + np.searchsorted(Hs, S, side="right")
     for pos, kind, seq, steps, t, nbytes, lost in (
-            (pos_c, _CONTROL, seq_c, S, S * down.dt, message_bytes(m), lost_c),
+            (pos_c, flow.kind, seq_c, S, S * down.dt, message_bytes(width), lost_c),
             (pos_h, _HB_UP, seq_h, Hs, Hs * up.dt, message_bytes(0), lost_h)):
-        block = rows[pos] if nh else rows  # no heartbeat: the CONTROLs are the rows in order
+        block = rows[pos] if nh else rows  # no heartbeat: the cloud's are the rows in order
         block["kind"], block["seq"], block["step"] = kind, seq, steps
         block["t"], block["nbytes"], block["lost"] = t, nbytes, lost
         if not nh:
@@ -219,17 +371,17 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
     st.bytes_up += nh * message_bytes(0)
     st.lost_up += int(lost_h.sum())
     st.messages_down += nc
-    st.bytes_down += nc * message_bytes(m)
+    st.bytes_down += nc * message_bytes(width)
     st.lost_down += int(lost_c.sum())
 
-    # the cloud: its CONTROLs sent, the heartbeats that reached it taken
+    # the cloud: its datagrams sent, the heartbeats that reached it taken
     got_h = Hs[~lost_h]
     c.codec.seq += nc
     c.codec.window.accept_ascending(seq_h[~lost_h])
     if got_h.size:
         c.last_rx = int(got_h[-1])
-    c.last_tx = c.last_control_step = b - 1
-    c.served += nc
+    c.last_tx = b - 1
+    flow.sent(c, a, b)
 
     # the edge: its heartbeats sent, what arrived before b taken, the rest left in flight
     e.codec.seq += nh
@@ -237,23 +389,22 @@ def express_block(link, a: int, n1: int, u: np.ndarray, ok: np.ndarray, i0: int)
         e.last_tx = int(Hs[-1])
     keep = ~lost_c
     n_in = k0 + int(keep.sum())
-    arr, t_msg, u_msg = arr[:n_in], t_msg[:n_in], u_msg[:n_in]
+    arr, t_msg, p_msg = arr[:n_in], t_msg[:n_in], p_msg[:n_in]
     seq_msg = np.concatenate((seq0, seq_c[keep]))
     now = now[:n_in]
     inb = arr < b
     cod.window.accept_ascending(seq_msg[inb])
     if inb.any():
         e.last_rx = int(arr[inb][-1])
-        e.latencies.extend((now[inb] - t_msg[inb]).tolist())
-    _fill(link, a, b, arr[inb], u_msg[inb], u, ok, i0)
+    flow.taken(e, a, b, arr[inb], now[inb], t_msg[inb], p_msg[inb])
     late = np.flatnonzero(~inb)
     if late.size or k0:
         left = [q[j] for j in late[late < k0]]
-        ack, sent, cod_c, top = c.ack, S[keep], c.codec, c.codec.seq
+        ack, sent, cod_c, top = flow.ack(c), S[keep], c.codec, c.codec.seq
         for j in late[late >= k0]:
             s = int(sent[j - k0])
             cod_c.seq = int(seq_msg[j]) - 1  # seal with the seq it was given above
-            data, _ = cod_c.seal(Kind.CONTROL, c.session, s, c.clock(s), svc.u_ref[s], ack)
+            data, _ = cod_c.seal(flow.kind, c.session, s, c.clock(s), p_all[s - a], ack)
             left.append((s + d, data))
         cod_c.seq = top
         down.q.clear()

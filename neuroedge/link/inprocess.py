@@ -10,7 +10,7 @@ import numpy as np
 
 from neuroedge.link.base import inherit_docs
 from neuroedge.link.cloud import CloudService
-from neuroedge.link.express import MIN_STEPS, express_block
+from neuroedge.link.express import MIN_STEPS, express_block, express_download
 from neuroedge.link.faults import LinkFaults
 from neuroedge.link.params import LinkParams
 from neuroedge.link.protocol import CloudEndpoint, EdgeEndpoint
@@ -105,3 +105,11 @@ class InProcessLink(EdgeLink):
             s = b
         self.edge.controls.clear()
         return u, ok
+
+    def _download(self, s: int, end_step: int) -> int:
+        if self.express:
+            self._advance(s)
+            b = express_download(self, s, end_step)
+            if b > s:
+                return b
+        return super()._download(s, end_step)

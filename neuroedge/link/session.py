@@ -220,11 +220,15 @@ class EdgeLink(Link):
         self.edge.rehearsal_start(start_step)
         s = start_step
         while s < end_step and not self.edge.rehearsal_complete:
-            self._at(s)
-            s += 1
+            s = self._download(s, end_step)
         self.edge.rehearsal_stop()
         self.rehearsal_end_step = s
         return self.edge.rh_data, self.edge.rh_got.copy()
+
+    def _download(self, s: int, end_step: int) -> int:
+        """Step ``s`` of :meth:`rehearsal`'s download, datagram by datagram; the next step."""
+        self._at(s)
+        return s + 1
 
     def summary(self) -> dict:
         out = self.edge.summary(self.dt)
