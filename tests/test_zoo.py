@@ -101,10 +101,14 @@ def test_zoo_cli_prints_one_table_and_writes_json(tmp_path, capsys):
 
 
 def test_front_page_section_of_the_zoo(tmp_path):
-    from neuroedge.studies.frontpage import build_sections
+    """The zoo's section alone (the whole report, every section, is the reproduce test's)."""
+    from neuroedge.studies.frontpage import SECTIONS, _load_builtin_sections
+    from neuroedge.studies.zoo import zoo_section
 
-    secs = {s.title: s for s in build_sections(tmp_path, quick=True, progress=lambda s: None)}
-    sec = next(s for t, s in secs.items() if "nobody tuned" in t)
+    _load_builtin_sections()
+    assert SECTIONS["zoo"][1] is zoo_section  # the one the report builds
+    sec = zoo_section(tmp_path, quick=True)
+    assert "nobody tuned" in sec.title
     assert not sec.failed, sec.text
     assert {r["plant"] for r in sec.rows} == {"cartpole", "pendulum", "motor", "two-mass"}
     assert all(p.exists() for p in sec.figures.values())
