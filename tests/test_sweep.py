@@ -243,14 +243,14 @@ import json, threading
 import neuroedge.studies.sweep.backends as B
 from neuroedge.studies.sweep import sweep, without_timing
 seen = []
-orig = B._forked_worker_init
+orig = B._worker_init
 def init(n):
     orig(n)
     import scipy.linalg  # loaded after the fork: its own OpenBLAS
     from threadpoolctl import threadpool_info
     seen.append(0)
     print("blas", n, sorted(i["num_threads"] for i in threadpool_info()), flush=True)
-B._forked_worker_init = init
+B._worker_init = init
 forked = []
 run_forked = B._execute_forked
 B._execute_forked = lambda *a: (forked.append(1), run_forked(*a))[1]

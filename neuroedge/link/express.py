@@ -132,6 +132,10 @@ class _Stream:
         self.link, self.u, self.ok, self.i0 = link, u, ok, i0
 
     @staticmethod
+    def width(dims) -> int:
+        return dims.m
+
+    @staticmethod
     def steady(e, c, s: int) -> bool:
         svc = c.service
         return (e.want_stream and not e.rh_active and c.streaming and svc.mode == "model"
@@ -173,6 +177,10 @@ class _Download:
     (``InProcessLink.rehearsal``), until the queue is sent or the table complete."""
 
     kind = int(Kind.REHEARSAL)
+
+    @staticmethod
+    def width(dims) -> int:
+        return 2 + dims.nx + dims.m  # episode, index, state, u
 
     @staticmethod
     def steady(e, c, s: int) -> bool:
@@ -287,7 +295,7 @@ def _block(link, a: int, n1: int, flow) -> int:
     # what is in flight to the edge: datagrams of this flow and session only (real bytes)
     q = list(down.q)
     k0 = len(q)
-    width = {_CONTROL: e.dims.m}.get(flow.kind, 2 + e.dims.nx + e.dims.m)
+    width = flow.width(e.dims)
     arr0 = np.empty(k0, dtype=np.int64)
     seq0 = np.empty(k0, dtype=np.int64)
     t0 = np.empty(k0)

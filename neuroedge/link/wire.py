@@ -496,6 +496,10 @@ class Codec:
         if (magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n
                 or edge != self.edge_id):
             return False
+        return self._tag_ok(data)
+
+    def _tag_ok(self, data: bytes) -> bool:
+        """Whether the datagram's last 16 bytes are the tag of the rest."""
         mac = self._mac.copy()
         mac.update(data[:-TAG_BYTES])
         return hmac.compare_digest(mac.digest()[:TAG_BYTES], data[-TAG_BYTES:])
@@ -522,9 +526,7 @@ class Codec:
         magic, ver, kind, edge, sess, seq, ack, step, t, n = _HEADER.unpack_from(data)
         if magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n:
             return self.reject("malformed")
-        mac = self._mac.copy()
-        mac.update(data[:-TAG_BYTES])
-        if not hmac.compare_digest(mac.digest()[:TAG_BYTES], data[-TAG_BYTES:]):
+        if not self._tag_ok(data):
             return self.reject("bad_mac")
         if kind not in self._accepts or edge != self.edge_id or not self.dims.payload_len(
                 kind, n):

@@ -356,25 +356,17 @@ class _InProcess:
 
 
 def _executor(jobs: int):
-    """``jobs`` worker processes, or :class:`_InProcess` for ``jobs = 1``.
-
-    The workers are forked from this process where the platform can fork and this process
-    runs no other thread: they start with everything imported and every compiled kernel
-    loaded (a fresh interpreter spends about 2.5 s of CPU on that per worker), and compute
-    exactly as this process would. Otherwise fresh interpreters (``spawn``: the function and
-    its arguments pickled).
+    """``jobs`` worker processes (:func:`~neuroedge.studies.sweep.backends.process_pool`:
+    forked where this process can fork and runs no other thread, so they start with
+    everything imported and every compiled kernel loaded, a fresh interpreter spending about
+    2.5 s of CPU on that per worker, and compute exactly as this process would; else fresh
+    interpreters), or :class:`_InProcess` for ``jobs = 1``.
     """
     if jobs == 1:
         return _InProcess()
-    import multiprocessing
-    import threading
-    from concurrent.futures import ProcessPoolExecutor
+    from neuroedge.studies.sweep.backends import process_pool
 
-    fork = "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
-    from neuroedge.studies.sweep.backends import _worker_ignores_sigint
-
-    return ProcessPoolExecutor(max_workers=jobs, initializer=_worker_ignores_sigint,
-                               mp_context=multiprocessing.get_context("fork" if fork else "spawn"))
+    return process_pool(jobs)
 
 
 class RendezvousRuns:

@@ -111,11 +111,12 @@ def can_fork() -> bool:
     return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
 
 
-def _forked_worker_init(blas_threads: int) -> None:
-    """Initializer of a forked worker: ignore Ctrl-C (:func:`_worker_ignores_sigint`) and use
-    at most ``blas_threads`` BLAS threads, as loky's workers do. A fork keeps the parent's BLAS
-    thread count, and ``jobs`` workers each with one thread per core oversubscribe the cores
-    (the workbench sweep's runs on 2 cores took 6.6-7.7 s so, against 3.9 s)."""
+def _worker_init(blas_threads: int) -> None:
+    """Initializer of a worker of :func:`process_pool`: ignore Ctrl-C
+    (:func:`_worker_ignores_sigint`) and use at most ``blas_threads`` BLAS threads, as loky's
+    workers do. A fork keeps the parent's BLAS thread count, and ``jobs`` workers each with one
+    thread per core oversubscribe the cores (the workbench sweep's runs on 2 cores took
+    6.6-7.7 s so, against 3.9 s)."""
     import os
 
     from threadpoolctl import threadpool_limits
@@ -126,23 +127,41 @@ def _forked_worker_init(blas_threads: int) -> None:
     threadpool_limits(blas_threads)  # what is loaded already
 
 
-def _execute_forked(raw: dict, order: list[_Task], compare_free: bool, jobs: int,
-                    on_result: Callable[[dict], None]) -> None:
-    """``order``'s runs in ``jobs`` processes forked from this one (they start with what this
-    process has imported and loaded, where loky's start fresh interpreters that import
-    neuroedge again), results handed back as they finish. A worker that dies stops the sweep
-    with an error (``BrokenProcessPool``), not a hang; on an exception or Ctrl-C the workers
-    are terminated (the finished runs are stored already)."""
+def process_pool(jobs: int):
+    """``jobs`` worker processes (a ``ProcessPoolExecutor``), forked from this one where it can
+    fork (:func:`can_fork`: they start with what this process has imported and loaded), else
+    fresh interpreters (``spawn``); each with ``cores // jobs`` BLAS threads and Ctrl-C left
+    to this process. A worker that dies is an error (``BrokenProcessPool``), not a hang.
+
+    Parameters
+    ----------
+    jobs : int
+        ``-1``: one per CPU (joblib's convention).
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor
+    """
     import multiprocessing
     import os
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import ProcessPoolExecutor
 
     from joblib import effective_n_jobs
 
     n = effective_n_jobs(jobs)
-    pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"),
-                               initializer=_forked_worker_init,
+    ctx = multiprocessing.get_context("fork" if can_fork() else "spawn")
+    return ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init,
                                initargs=(max(1, (os.cpu_count() or 1) // n),))
+
+
+def _execute_forked(raw: dict, order: list[_Task], compare_free: bool, jobs: int,
+                    on_result: Callable[[dict], None]) -> None:
+    """``order``'s runs in the forked workers of :func:`process_pool`, results handed back as
+    they finish; on an exception or Ctrl-C the workers are terminated (the finished runs are
+    stored already)."""
+    from concurrent.futures import as_completed
+
+    pool = process_pool(jobs)
     futures, done = [], False
     try:
         futures = [pool.submit(_run_one, raw, t.N, t.seed, t.overrides, compare_free)
