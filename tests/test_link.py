@@ -682,3 +682,52 @@ def test_acks_name_the_request_and_a_late_older_stream_request_changes_nothing()
     assert acks(Kind.HEARTBEAT_DOWN) == [unsub]  # the request in force
     deliver_down(2)
     assert edge.stream_slot is None  # the UNSUBSCRIBE's own ACK acknowledged it
+
+
+def _drop_down(link, kind, n):
+    """Lose the first ``n`` down-link datagrams of ``kind`` (the cloud sends through its
+    ``_send_cb``, the down channel's ``offer``: counted and logged, not delivered)."""
+    cloud, dropped = link.transport.cloud, []
+    send = cloud._send_cb
+
+    def filtered(data, step, k, seq, deliver=True):
+        if k == kind and len(dropped) < n:
+            dropped.append(seq)
+            deliver = False
+        return send(data, step, k, seq, deliver)
+
+    cloud._send_cb = filtered
+    return dropped
+
+
+def test_a_config_sent_before_the_edge_has_its_session_is_sent_again_with_the_welcome():
+    """The first HELLO and the first two WELCOMEs are lost, so the edge's HELLO retries and
+    the cloud's CONFIG retries fall out of step. Every CONFIG that arrives before the edge
+    has its session names a session it does not know, and it cannot take it. When a resent
+    HELLO arrives, the cloud answers with the WELCOME and the CONFIG at once, and does not
+    wait out the CONFIG's backoff: the edge is configured at the step its WELCOME arrives
+    (before t = 0 here; at step 0 without the resend, one step too late)."""
+    from neuroedge.link import CloudService, LinkParams, LinkSetup
+
+    B = np.array([[0.0], [1.0]])
+    cloud = CloudService(lambda x, t: np.array([1.0]), np.eye(2), B * DT, [1.0, 0.0], DT, 300)
+    cloud.link_config = np.arange(5.0)
+    setup = LinkSetup(LinkParams(), Dims(nx=2, m=1), bytes(range(32)))
+    link = InProcessLink(cloud, LinkFaults(), setup=setup)
+    lost_hello = _drop_first(link, Kind.HELLO)
+    lost_welcome = _drop_down(link, Kind.WELCOME, 2)
+    link.open(-40)
+    got_at = None
+    for s in range(-40, 1):
+        if link.configuration(s) is not None:
+            got_at = s
+            break
+    got = link.configuration(s)
+    link.close()
+    log = link.log.table()
+    assert lost_hello and len(lost_welcome) == 2
+    welcome = log[log["kind"] == Kind.WELCOME]
+    welcomes = welcome["step"][~np.isin(welcome["seq"], lost_welcome)]
+    assert got_at is not None and got_at < 0
+    assert got_at == welcomes[0]  # with the WELCOME that gave the edge its session
+    np.testing.assert_array_equal(got, np.arange(5.0))

@@ -83,6 +83,19 @@ def test_auto_on_zoo_plants_nobody_tuned_for(name):
     assert dev[n_ho:].max() <= 0.05 * x0
 
 
+@pytest.mark.parametrize("seed", [0, 6])
+def test_a_configured_edge_gets_its_config_through_loss_before_the_manoeuvre(seed):
+    """The pendulum's configured edge at link.loss = 0.3 each way: with the session opened
+    0.5 s before t = 0, seeds 0 and 6 (and 4 more of 20) stopped with "no configuration
+    (CONFIG) before t = 0". A configured edge's session now opens 3 s before t = 0, and a
+    HELLO is answered with the CONFIG too, so the edge is configured and runs."""
+    from neuroedge.studies.zoo import run_plant
+
+    r = run_plant("pendulum", seed, {"link.loss": 0.3, "simulation.duration": 0.3,
+                                     "link.schedule": "handover:0.2"})
+    assert r["verdict"] is not None
+
+
 def test_zoo_cli_prints_one_table_and_writes_json(tmp_path, capsys):
     import json
 

@@ -35,6 +35,10 @@ class LinkParams:
     rehearsal_window_s: Number | None = param(
         None, "How long before t = 0 the rehearsal download starts (None: three times the time "
         "the samples take at one per control step, plus one second).", gt=0)
+    open_s: Number | None = param(
+        None, "How long before t = 0 the session opens when there is no rehearsal download "
+        "(None: 0.5 s; 3 s for an edge the cloud configures, network.config = \"auto\", whose "
+        "handshake and CONFIG must both arrive before t = 0 through the same faults).", gt=0)
     hold_s: Number = param(
         0.03, "While taught, a streamed u that does not arrive is replaced by the last one "
         "received if that is at most this old (0: no hold; the step is then untaught).", ge=0)

@@ -569,7 +569,12 @@ class CloudEndpoint(_Endpoint):
             self.queue.clear()
             self.stream_ack = self.rehearsal_ack = 0
             self._send(Kind.WELCOME, step, ack=msg.seq)
-            if self.config is not None and not self.config_acked and self.config_slot is None:
+            if self.config is not None and not self.config_acked:
+                # a HELLO says the edge has no session yet: a CONFIG sent before it could not
+                # be taken (it names a session the edge did not know), so send it with the
+                # WELCOME again and restart its backoff rather than wait out the backoff
+                if self.config_slot is not None:
+                    self.retries += 1
                 self._send_config(step, self.retry0)
             return
         if not self.peer:

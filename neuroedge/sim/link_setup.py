@@ -23,6 +23,12 @@ __all__ = ["LinkWarning", "check_link_settings", "cloud_endpoint", "cloud_side",
 # (integers exactly, a choice by its index in the list given), in this order. ``"nx"``: one
 # float per plant state. The teaching table's rehearsal keys follow only when its design is
 # "rehearsal".
+#: how long before t = 0 the session opens without a rehearsal download (``link.open_s``
+#: unset): a hand-configured edge needs only the handshake there; a configured one also its
+#: CONFIG, and at loss 0.3 each way a HELLO -> WELCOME -> CONFIG exchange gets through about
+#: one time in three, while the retries' backoff caps at ``link.retry_max_s`` (0.25 s)
+OPEN_S, OPEN_S_CONFIGURED = 0.5, 3.0
+
 _NETWORK_LAYOUT = (
     ("N", int), ("n_basis", int), ("lam", float), ("mu", float), ("nu", float), ("k", float),
     ("k_anneal", 2), ("eta", float), ("decoder", DECODERS), ("decoder_norm", float),
@@ -182,7 +188,10 @@ def open_step(scn: Scenario, ts_rehearsal=None) -> int | None:
                                     scn.teaching.episodes * len(ts_rehearsal), dt)
     if scn.schedule.cut_step(dt) == 0:
         return None
-    return -max(int(math.ceil(0.5 / dt - 1e-9)), 2 * scn.faults.latency_steps + 2)
+    open_s = scn.link.open_s
+    if open_s is None:  # a configured edge needs the handshake and the CONFIG before t = 0
+        open_s = OPEN_S_CONFIGURED if scn.network_config == "auto" else OPEN_S
+    return -max(int(math.ceil(open_s / dt - 1e-9)), 2 * scn.faults.latency_steps + 2)
 
 
 def check_link_settings(scn: Scenario, start_step: int | None) -> list[str]:
