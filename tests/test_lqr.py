@@ -63,6 +63,36 @@ def test_gain_matches_python_control_and_solves_the_riccati_equation(seed, n, m)
     assert np.max(np.abs(res)) < 1e-8 * max(1.0, np.max(np.abs(P)))
 
 
+def test_a_gain_designed_again_is_the_design_bit_for_bit_and_a_fresh_copy():
+    """lqr keeps the gains it designed in this process: asking again for the same matrices
+    gives scipy's design bit for bit, as a new array (changing it changes no later answer);
+    a matrix that differs in one ulp is designed anew."""
+    import importlib
+
+    lqr_mod = importlib.import_module("neuroedge.control.lqr")
+
+    A, B, Q, R = _random_problem(7, 3, 2)
+    lqr_mod._GAINS.clear()
+    K1 = lqr(A, B, Q, R)
+    P = solve_continuous_are(A, B, Q, R)
+    np.testing.assert_array_equal(K1, np.linalg.solve(R, B.T @ P))  # the design, unmemoised
+    K1[0, 0] = 1e9  # the caller's copy
+    K2 = lqr(A.tolist(), B, Q, R)  # the same numbers, another container
+    assert K2[0, 0] != 1e9 and K2 is not K1
+    np.testing.assert_array_equal(K2, np.linalg.solve(R, B.T @ P))
+    A2 = A.copy()
+    A2[0, 0] = np.nextafter(A2[0, 0], np.inf)
+    K3 = lqr(A2, B, Q, R)
+    P2 = solve_continuous_are(A2, B, Q, R)
+    np.testing.assert_array_equal(K3, np.linalg.solve(R, B.T @ P2))
+    assert len(lqr_mod._GAINS) == 2
+    for i in range(lqr_mod._GAINS_KEPT + 5):  # bounded: the oldest go
+        lqr(A, B, Q * (1.0 + i), R)
+    assert len(lqr_mod._GAINS) == lqr_mod._GAINS_KEPT
+    with pytest.raises(NeuroedgeError, match="stabilizable"):  # a failed design stays one
+        lqr(np.eye(2), np.zeros((2, 1)), np.eye(2), np.eye(1))
+
+
 def test_asymmetric_weight_is_a_named_error():
     with pytest.raises(NeuroedgeError, match="Q must be symmetric"):
         lqr(A_WB, B_WB, [[1.0, 0.5], [0.0, 1.0]], np.eye(1))

@@ -36,14 +36,33 @@ def lqr(A, B, Q, R) -> np.ndarray:
     ndarray, shape (m, n)
         ``K``, with ``u = -K x``.
     """
-    from scipy.linalg import solve_continuous_are
-
     A = as_matrix("A", A, (None, None))
     n = A.shape[0]
     B = as_matrix("B", B, (n, None))
     m = B.shape[1]
     Q = as_matrix("Q", Q, (n, n))
     R = as_matrix("R", R, (m, m))
+    # the runs of a sweep, a fault study or a comparison design the same gain again and
+    # again (2 ms of a 20 ms workbench run): a gain already designed from these exact
+    # matrices in this process is returned again (a copy), bit for bit what the design gives
+    key = tuple((M.shape, M.tobytes()) for M in (A, B, Q, R))
+    K = _GAINS.get(key)
+    if K is None:
+        K = _design(A, B, Q, R)
+        if len(_GAINS) >= _GAINS_KEPT:
+            _GAINS.pop(next(iter(_GAINS)))  # the oldest
+        _GAINS[key] = K
+    return K.copy()
+
+
+_GAINS: dict = {}  # (shape, bytes) of A, B, Q, R -> K (lqr's gains designed in this process)
+_GAINS_KEPT = 64
+
+
+def _design(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """:func:`lqr` on checked float matrices, without the memo."""
+    from scipy.linalg import solve_continuous_are
+
     for name, M in (("Q", Q), ("R", R)):
         if not np.allclose(M, M.T):
             raise NeuroedgeError(f"LQR design failed: {name} must be symmetric")
