@@ -140,3 +140,64 @@ def test_auto_keeps_the_edges_own_integrator_and_faults(monkeypatch, integrator)
     assert s["neurons_silenced"] == round(0.2 * s["network_config"]["network"]["N"])
     assert s["network_config"]["ignored_network_keys"] == []
     assert s["verdict"] in ("ok", "degraded", "not-ready")
+
+
+@pytest.mark.parametrize("with_omega0", [False, True])
+def test_readout_carries_the_factored_weights_and_the_cloud_rebuilds_the_edge_exactly(
+        with_omega0):
+    """The READOUT carries W (m x Nb), Omega_0 only when one was set from outside, V, r and
+    x. The cloud's copy of the network (same configuration, same seed: the same D) rebuilt
+    from it is the edge's bit for bit, and its simulated handovers give the deviations the
+    edge's own network gives; a payload of another length fails the check."""
+    import copy
+
+    from neuroedge.sim.readiness import ReadinessCheck
+    from neuroedge.snn.network import EdgeNetwork, NetworkParams
+
+    dt, N, nb = 0.01, 20, 12
+    A, B = A_WB, B_WB
+    K = lqr_scipy(A, B, np.eye(2), np.eye(1))
+    Md = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, 3))]]) * dt)
+    Ad, Bd = Md[:2, :2], Md[:2, 2:]
+    p = NetworkParams(N=N, n_basis=nb, basis_input="state", state_scale=(5.0, 5.0),
+                      decoder="fixed-norm", decoder_norm=0.1, spike_rule="one", seed=4)
+    rng = np.random.default_rng(0)
+    edge = EdgeNetwork(p, 1, 2, dt)
+    if with_omega0:
+        edge.Omega_s = rng.normal(scale=0.01, size=(N, nb))
+    edge.W[:] = rng.normal(scale=0.1, size=edge.W.shape)
+    edge.V[:] = rng.normal(scale=0.01, size=N)
+    edge.r[:] = rng.uniform(0, 1, size=N)
+    x = np.array([4.0, -1.0])
+
+    seen = []
+
+    class Check(ReadinessCheck):
+        def __call__(self, net, x_now, n):
+            seen.append((copy.deepcopy(net), np.array(x_now)))
+            return super().__call__(net, x_now, n)
+
+    def check(cls=Check):
+        return cls(Ad, Bd, lambda z, t: -K @ z, dt, 300, target=0.27, x0_norm=5.4,
+                     n_starts=2, seed=1)
+
+    cloud = check()
+    payload = cloud.upload(edge, x)
+    assert payload.size == cloud.upload_floats(edge) == (
+        nb + 2 * N + 2 + (N * nb if with_omega0 else 0))
+    template = EdgeNetwork(p, 1, 2, dt)  # the cloud's copy: the configuration and the seed
+    passed = cloud.from_upload(template, payload, 100)
+    (net, x_up), = seen
+    np.testing.assert_array_equal(net.D, edge.D)
+    np.testing.assert_array_equal(net.W, edge.W)
+    np.testing.assert_array_equal(net.Omega_0, edge.Omega_0)
+    np.testing.assert_array_equal(net.Omega_s, edge.Omega_s)
+    np.testing.assert_array_equal(net.V, edge.V)
+    np.testing.assert_array_equal(net.r, edge.r)
+    np.testing.assert_array_equal(x_up, x)
+    own = check(ReadinessCheck)  # the same check on the edge's own network: the same deviations
+    assert own(copy.deepcopy(edge), x, 100) == passed
+    assert own.history[-1]["max_deviation"] == cloud.history[-1]["max_deviation"]
+    assert not cloud.from_upload(template, payload[:-1], 100)
+    assert not cloud.from_upload(template, np.concatenate([payload, [0.0]]), 100)
+    assert len(seen) == 1  # neither wrong length was simulated

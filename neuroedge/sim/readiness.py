@@ -1,9 +1,10 @@
 """The readiness check before the handover (schedule ``handover:T``; beyond the seed).
 
 Design: *the cloud rehearses the handover on its model.* At a check the edge uploads what it
-has learned and where it is (one READOUT message: ``Omega_s`` (N x Nb), ``V``, ``r`` (N each)
-and its measured state ``x``; the decoder, basis and thresholds follow from the seed the
-cloud chose at set-up). The cloud rebuilds the network from these numbers and lets it drive
+has learned and where it is (one READOUT message: the learned slow weights ``W`` (m x Nb, the
+factored ``Omega_s = Omega_0 + D^T W`` the edge steps, with ``Omega_0`` only if one was set from
+outside), ``V``, ``r`` (N each) and its measured state ``x``; the decoder, basis and
+thresholds follow from the seed the cloud chose at set-up). The cloud rebuilds the network from these numbers and lets it drive
 its model of the plant on its own (no teacher, ``k = 0``, no learning) from ``x`` and from
 ``n_starts - 1`` other states of the same size (random directions in the network's units
 ``x / x_s``), up to the end of the run, beside its own closed loop from the same states. The
@@ -51,7 +52,7 @@ class ReadinessCheck:
         self.history: list[dict] = []
 
     def upload_floats(self, net) -> int:
-        """Floats in the READOUT message: ``Omega_s``, ``V``, ``r`` and the state.
+        """Floats in the READOUT message (:meth:`upload`).
 
         Parameters
         ----------
@@ -61,10 +62,13 @@ class ReadinessCheck:
         -------
         int
         """
-        return int(net.params.N * net.params.nb + net.V.size + net.r.size + net.n_states)
+        return int(net.W.size + net.Omega_0.size + net.V.size + net.r.size + net.n_states)
 
     def upload(self, net, x_now) -> np.ndarray:
-        """The READOUT payload: ``Omega_s`` (row-major), ``V``, ``r``, then the state.
+        """The READOUT payload: the slow weights in the factored form the edge steps,
+        ``Omega_s = Omega_0 + D^T W`` (the cloud holds ``D``), so ``W`` (m x Nb, row-major),
+        then ``Omega_0`` (N x Nb, row-major) only if the edge has one (set from outside; an
+        edge taught from zero has none), then ``V``, ``r`` and the state.
 
         Parameters
         ----------
@@ -75,15 +79,18 @@ class ReadinessCheck:
         Returns
         -------
         ndarray
-            :meth:`upload_floats` floats.
+            :meth:`upload_floats` floats: ``m Nb + 2 N + nx`` without ``Omega_0``
+            (152 for N = Nb = 50, m = 1 and 2 states, against the dense ``Omega_s``'s 2,602).
         """
-        return np.concatenate((net.Omega_s.reshape(-1), net.V, net.r,
+        return np.concatenate((net.W.reshape(-1), net.Omega_0.reshape(-1), net.V, net.r,
                                np.asarray(x_now, dtype=float).reshape(-1)))
 
     def from_upload(self, template, payload, n: int) -> bool:
         """The cloud's check at step ``n`` on what the edge uploaded: ``template`` (the
         cloud's copy of the edge's network, built from the configuration it chose: the same
-        fixed matrices) with the uploaded ``Omega_s``, ``V``, ``r``, at the uploaded state.
+        fixed matrices, ``D`` among them) with the uploaded ``W`` (and ``Omega_0`` if sent),
+        ``V``, ``r``, at the uploaded state. The two layouts differ in length by ``N Nb``;
+        any other length fails the check.
 
         Parameters
         ----------
@@ -97,15 +104,18 @@ class ReadinessCheck:
         bool
         """
         p = np.asarray(payload, dtype=float)
-        if p.size != self.upload_floats(template):
+        N, nb, m = template.params.N, template.params.nb, template.W.shape[0]
+        base = m * nb + 2 * N + template.n_states
+        if p.size not in (base, base + N * nb):
             return False
         net = copy.deepcopy(template)
-        i = net.params.N * net.params.nb
-        N = net.V.size
-        net.Omega_s = p[:i].reshape(net.params.N, net.params.nb)
-        net.V[:] = p[i:i + N]
-        net.r[:] = p[i + N:i + 2 * N]
-        return self(net, p[i + 2 * N:], n)
+        i = m * nb
+        j = i + (p.size - base)  # end of Omega_0 (none: j = i)
+        net.set_slow_weights(p[:i].reshape(m, nb),
+                             p[i:j].reshape(N, nb) if j > i else None)
+        net.V[:] = p[j:j + N]
+        net.r[:] = p[j + N:j + 2 * N]
+        return self(net, p[j + 2 * N:], n)
 
     def __call__(self, net, x_now: np.ndarray, n: int) -> bool:
         """Check at step ``n`` with the edge's network ``net`` (as uploaded) at ``x_now``."""

@@ -292,6 +292,36 @@ class EdgeNetwork:
         self._Omega_0 = v if np.any(v) else np.zeros((0, self.params.nb))
 
     @property
+    def Omega_0(self) -> np.ndarray:
+        """The part of ``Omega_s`` set from outside (:attr:`Omega_s`'s setter), shape
+        (N, Nb), or (0, Nb) when none was (the seed's zero start): a view, read only."""
+        v = self._Omega_0.view()
+        v.flags.writeable = False
+        return v
+
+    def set_slow_weights(self, W, Omega_0=None) -> None:
+        """Set the slow weights in their factored form, ``Omega_s = Omega_0 + D^T W`` (what
+        the kernel steps; :attr:`Omega_s`'s setter puts a dense matrix in ``Omega_0``).
+
+        Parameters
+        ----------
+        W : array_like (m, Nb)
+            The learned part, in the decoder's span.
+        Omega_0 : array_like (N, Nb), optional
+            The part set from outside; None or zero rows: none.
+        """
+        nb, N = self.params.nb, self.params.N
+        w = np.array(W, dtype=float)
+        if w.shape != self.W.shape:
+            raise NeuroedgeError(f"W must have shape {self.W.shape}, got {w.shape}")
+        o = np.zeros((0, nb)) if Omega_0 is None else np.array(Omega_0, dtype=float)
+        if o.shape not in ((0, nb), (N, nb)):
+            raise NeuroedgeError(f"Omega_0 must have shape {(N, nb)} or (0, {nb}), got "
+                                 f"{o.shape}")
+        self.W[:] = w
+        self._Omega_0 = o
+
+    @property
     def spike_count(self) -> int:
         """Spikes emitted so far (all neurons)."""
         return int(self.counters[K.C_SPIKES])
