@@ -2,16 +2,16 @@
 
 Design: *the cloud rehearses the handover on its model.* At a check the edge uploads what it
 has learned and where it is (one READOUT message: the learned slow weights ``W`` (m x Nb, the
-factored ``Omega_s = Omega_0 + D^T W`` the edge steps, with ``Omega_0`` only if one was set from
-outside), ``V``, ``r`` (N each) and its measured state ``x``; the decoder, basis and
-thresholds follow from the seed the cloud chose at set-up). The cloud rebuilds the network from these numbers and lets it drive
-its model of the plant on its own (no teacher, ``k = 0``, no learning) from ``x`` and from
-``n_starts - 1`` other states of the same size (random directions in the network's units
-``x / x_s``), up to the end of the run, beside its own closed loop from the same states. The
-edge is ready when every one of these simulated handovers stays finite and within
-``max_deviation_rel * |x0|`` of the cloud's own path (the verdict's target). The answer is
-one READY message. Compute is the cloud's, not the edge's: none of the simulated spikes count
-in the edge's energy.
+factored ``Omega_s = Omega_0 + D^T W`` the edge steps, with ``Omega_0`` only if one was set
+from outside), ``V``, ``r`` (N each) and its measured state ``x``; the decoder, basis and
+thresholds follow from the seed the cloud chose at set-up). The cloud rebuilds the network from
+these numbers and lets it drive its model of the plant on its own (no teacher, ``k = 0``, no
+learning) from ``x`` and from ``n_starts - 1`` other states of the same size (random directions
+in the network's units ``x / x_s``), up to the end of the run, beside its own closed loop from
+the same states. The edge is ready when every one of these simulated handovers stays finite and
+within ``max_deviation_rel * |x0|`` of the cloud's own path (the verdict's target). The answer
+is one READY message. Compute is the cloud's, not the edge's: none of the simulated spikes
+count in the edge's energy.
 """
 
 from __future__ import annotations
