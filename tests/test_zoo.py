@@ -125,3 +125,24 @@ def test_front_page_section_of_the_zoo(tmp_path):
     assert not sec.failed, sec.text
     assert {r["plant"] for r in sec.rows} == {"cartpole", "pendulum", "motor", "two-mass"}
     assert all(p.exists() for p in sec.figures.values())
+
+
+def test_zoo_cli_takes_scenario_keys_for_every_plant(tmp_path, capsys):
+    """``neuroedge zoo --set KEY=VALUE`` runs every plant with the key (recorded in
+    zoo.json); an unknown key is a one-line error before anything runs."""
+    import json
+
+    from neuroedge.cli.main import main
+
+    out = tmp_path / "zoo"
+    rc = main(["zoo", "--plant", "motor", "--seeds", "1", "--set", "link.loss=0.2",
+               "--set", "simulation.duration=1.0", "--out", str(out)])
+    assert rc in (0, None)
+    doc = json.loads((out / "zoo.json").read_text())
+    assert doc["overrides"] == {"link.loss": 0.2, "simulation.duration": 1.0}
+    (rec,) = doc["records"]
+    assert rec["plant"] == "motor" and rec["duration"] == 1.0
+    assert "link.loss=0.2" in capsys.readouterr().out
+    rc = main(["zoo", "--plant", "motor", "--seeds", "1", "--set", "link.bogus=1",
+               "--out", str(tmp_path / "bad")])
+    assert rc == 2 and not (tmp_path / "bad").exists()

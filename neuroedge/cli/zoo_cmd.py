@@ -65,23 +65,29 @@ def register(app: typer.Typer) -> None:
         seeds: int = typer.Option(3, "--seeds", help="network seeds 0..K-1 per plant"),
         plant: list[str] = typer.Option([], "--plant", help="only these zoo plants"),
         out: Path = typer.Option(Path("results/zoo"), "--out", help="output folder"),
+        set_: list[str] = typer.Option(
+            [], "--set", help="override a key of the auto scenario on every plant: KEY=VALUE "
+            "(e.g. link.loss=0.3)"),
     ) -> None:
         """The auto scenario (network.config = auto, handover:T) on every zoo plant: verdict,
         readiness, error and deviation after the cut, spikes, messages, duty cycle."""
         from rich.progress import Progress
 
+        from neuroedge.config.scenario import parse_set
         from neuroedge.studies.zoo import zoo_study, zoo_table
 
+        overrides = parse_set(set_)
         with Progress(console=console, transient=True) as bar:
             task = bar.add_task("zoo", total=None)
             records = zoo_study(seeds, plant or None, progress=lambda d, n, what: bar.update(
-                task, completed=d, total=n, description=what))
+                task, completed=d, total=n, description=what), overrides=overrides)
         rows = zoo_table(records)
-        print_zoo_table(rows, f"the auto scenario on the plant zoo, {seeds} seeds "
+        with_set = f", {' '.join(set_)}" if set_ else ""
+        print_zoo_table(rows, f"the auto scenario on the plant zoo{with_set}, {seeds} seeds "
                               "(verdict counts; medians; worst deviation over seeds)")
         for r in rows:
             if not r["all_ok"]:
                 console.print(f"[yellow]warning: {r['plant']} is not ok in every seed: "
                               f"{r['verdicts']}[/yellow]")
-        write_json(out / "zoo.json", {"records": records, "table": rows})
+        write_json(out / "zoo.json", {"overrides": overrides, "records": records, "table": rows})
         console.print(f"wrote {out}/zoo.json")

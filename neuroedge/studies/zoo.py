@@ -41,7 +41,10 @@ def run_plant(name: str, seed: int, overrides: dict | None = None) -> dict:
               overrides={"network.seed": seed, "simulation.duration": z.duration,
                          "link.schedule": f"handover:{z.handover}", **(overrides or {})})
     s = res.summary
-    out = {"plant": name, "seed": seed, "duration": z.duration, "deadline": z.handover}
+    scn = res.scenario  # the zoo's duration and deadline, or the overrides'
+    cut = scn.schedule.cut_step(scn.dt)
+    out = {"plant": name, "seed": seed, "duration": scn.duration,
+           "deadline": None if cut is None else cut * scn.dt}
     for c in COLUMNS:
         out[c] = s.get(c)
     out["teaching_design"] = s["teaching_design"]
@@ -52,7 +55,8 @@ def run_plant(name: str, seed: int, overrides: dict | None = None) -> dict:
     return out
 
 
-def zoo_study(seeds: int = 10, names=None, progress=None) -> list[dict]:
+def zoo_study(seeds: int = 10, names=None, progress=None,
+              overrides: dict | None = None) -> list[dict]:
     """Every zoo plant (or ``names``) with seeds ``0 .. seeds - 1``.
 
     Parameters
@@ -61,6 +65,9 @@ def zoo_study(seeds: int = 10, names=None, progress=None) -> list[dict]:
     names : list of str, optional
     progress : callable, optional
         ``progress(done, total, label)``.
+    overrides : dict, optional
+        More keys of the ``auto`` scenario for every run (:func:`run_plant`), e.g.
+        ``{"link.loss": 0.3}``.
 
     Returns
     -------
@@ -73,7 +80,7 @@ def zoo_study(seeds: int = 10, names=None, progress=None) -> list[dict]:
         for s in range(seeds):
             if progress is not None:
                 progress(i * seeds + s, total, f"{name} seed {s}")
-            out.append(run_plant(name, s))
+            out.append(run_plant(name, s, overrides))
     if progress is not None:
         progress(total, total, "done")
     return out
