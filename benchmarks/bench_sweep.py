@@ -4,12 +4,13 @@ with 1 and 2 jobs (forked workers and loky's), side by side in one process, thro
 
     .venv/bin/python benchmarks/bench_sweep.py [--grid 5:100:5] [--seeds 10]
 
-Four timings: ``jobs=1`` (in this process); ``jobs=2`` with workers forked from this process
+Four timings in this process: ``jobs=1``; ``jobs=2`` with workers forked from this process
 (what the sweep does in a process that can fork and runs no other thread: the workers start
 with neuroedge imported and the kernels loaded); ``jobs=2`` on joblib's loky with a cold pool
 (worker processes started, neuroedge imported and the numba kernel loaded from its on-disk
 cache inside the timed call: what a threaded process gets); and loky again with the pool warm
-(loky keeps its workers between calls). The datasets must agree. Also prints the seed
+(loky keeps its workers between calls). The datasets must agree. Then the CLI end to end
+in a fresh process, figures included: what a user waits for. Also prints the seed
 Fig. 5b numbers of the sweep: the region boundary and the N = 5 -> N = 30 changes of the
 normalized control error and of the MSE. Writes
 benchmarks/results/bench_sweep.json.
@@ -54,6 +55,18 @@ FIRST_RUN = ("import neuroedge; neuroedge.run('linear', overrides="
              "{'simulation.duration': 0.1})")
 
 
+def cli_wall(grid: str, seeds: int) -> float:
+    """Wall time of ``neuroedge sweep linear`` with 2 jobs in a fresh process, as a user types
+    it: start-up, the runs, the stores, sweep.nc and the two figures."""
+    exe = Path(sys.executable).with_name("neuroedge")
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_cli_") as tmp:
+        t0 = time.perf_counter()
+        subprocess.run([str(exe), "sweep", "linear", "--N", grid, "--seeds", str(seeds),
+                        "--jobs", "2", "--out", str(Path(tmp) / "out")], check=True,
+                       stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+
 def timed(grid, seeds, jobs, scratch: Path, label: str) -> tuple[float, xr.Dataset]:
     """Wall time of one sweep into a fresh folder (nothing to resume)."""
     out = scratch / label
@@ -95,6 +108,9 @@ def main() -> None:
         xr.testing.assert_identical(without_timing(ds1), without_timing(ds))
     start = startup_s()
     first = startup_s(code=FIRST_RUN)
+    cli = cli_wall(args.grid, args.seeds)
+    print(f"  the CLI end to end, a fresh process (`neuroedge sweep linear --N {args.grid} "
+          f"--seeds {args.seeds} --jobs 2`, figures 5b and 5c included): {cli:.2f} s")
     print(f"  a fresh interpreter: import neuroedge {start:.2f} s; import and a first 0.1 s "
           f"run {first:.2f} s (medians of 3)")
     per_run = ds1.attrs["run_time_total_s"] / n_runs
@@ -130,6 +146,7 @@ def main() -> None:
         "warmup_s": warm,
         "startup_s": start,
         "startup_and_first_run_s": first,
+        "cli_end_to_end_s": cli,
         "per_run_s": per_run,
         "wall_s": {"jobs1": wall1, "jobs2_forked": wall2f, "jobs2_loky_cold": wall2,
                    "jobs2_loky_warm": wall2w},
