@@ -12,7 +12,7 @@ import neuroedge as ne
 from neuroedge.cli.main import main
 from neuroedge.config.specs import SafetyParams
 from neuroedge.errors import NeuroedgeError
-from neuroedge.sim.monitor import EXIT_DIVERGED, Monitor, verdict
+from neuroedge.sim.monitor import EXIT_DIVERGED, Monitor, assess, verdict
 
 WORKBENCH_A, WORKBENCH_B = [[0.0, 1.0], [-2.0, 0.0]], [[0.0], [1.0]]
 X0 = [5.0, 2.0]
@@ -168,9 +168,16 @@ def test_ok_run_exits_0_and_says_ok(tmp_path, capsys):
     (True, 0.2, 0.2, False, False, None, "ok"),
 ])
 def test_verdict_rules(finite, dev, target, safe, cut, ready, expected):
-    assert verdict(finite=finite, max_dev=dev, max_dev_target=target, x0_norm=5.0,
-                   params=SafetyParams(), safe_mode_entered=safe, cut=cut,
-                   ready=ready) == expected
+    kw = dict(finite=finite, max_dev=dev, max_dev_target=target, x0_norm=5.0,
+              params=SafetyParams(), safe_mode_entered=safe, cut=cut, ready=ready)
+    assert verdict(**kw) == expected
+    v, reasons = assess(**kw)
+    assert v == expected and bool(reasons) == (expected != "ok")  # every other names a reason
+    if expected == "degraded" and target > 0.05 * 5.0:
+        assert any(r.startswith("off the cloud's path") and f"{target:.4g}" in r
+                   for r in reasons)
+    if safe:
+        assert any(r.startswith("safe mode") for r in reasons)
 
 
 def test_monitor_envelope_and_growth():

@@ -22,3 +22,36 @@ def test_free_scenario_drops_obstacles_and_edge_safety():
     assert free.obstacles == [] and free.controller["kind"] == "lqr"
     assert "shield" not in free.raw and "sensor" not in free.raw
     assert free.name == "rendezvous-static-free"
+
+
+#: a plant the input hardly moves (fast, stable, small B): its path is the cloud's whatever the
+#: edge does, so the path alone cannot tell an edge that controls it from one that does not
+_DEAF = {"plant.A": [[-2.0, 0.0], [0.0, -3.0]], "plant.B": [[0.01], [0.01]],
+         "plant.x0": [1.0, 1.0], "simulation.duration": 2.0}
+
+
+def test_an_edge_no_better_than_none_is_not_ok_even_on_the_cloud_s_path():
+    """Never taught (cut at t = 0, monitor off): the edge outputs zero, the plant stays within
+    1e-5 |x0| of the cloud's path. The verdict is degraded, and the reason says why; the same
+    plant taught at every step is ok with no reason."""
+    s = ne.run("linear", overrides={**_DEAF, "link.schedule": "cut:0",
+                                    "safety.monitor": False}).summary
+    assert s["state_deviation_max_rel_x0"] < 1e-4 and s["taught_fraction"] == 0
+    assert s["normalized_control_error_untaught"] == 1.0  # u_hat = 0: exactly 1
+    assert s["verdict"] == "degraded"
+    assert any(r.startswith("no better than no edge") for r in s["verdict_reasons"])
+    t = ne.run("linear", overrides={**_DEAF, "link.schedule": "always"}).summary
+    assert t["verdict"] == "ok" and t["verdict_reasons"] == []
+
+
+def test_every_verdict_but_ok_names_its_reasons():
+    """The workbench off the cloud's path (seed schedule): degraded, with the deviation and
+    the bound in the reason; a plant that diverges: diverged, with the band."""
+    s = ne.run("linear").summary
+    assert s["verdict"] == "degraded"
+    (why,) = s["verdict_reasons"]
+    dev, bound = s["state_deviation_max"], 0.05 * np.linalg.norm([5.0, 2.0])
+    assert why == f"off the cloud's path: max deviation {dev:.4g} > 0.05 |x0| = {bound:.4g}"
+    d = ne.run("linear", overrides={"plant.A": [[0.5, 1.0], [0.0, 0.5]], "link.schedule": "cut:0",
+                                    "safety.monitor": False}).summary
+    assert d["verdict"] == "diverged" and d["verdict_reasons"][0].startswith("diverged:")

@@ -26,6 +26,10 @@ The verdict of a run (``summary["verdict"]``):
   deviation after the cut, or over the run when there is no cut, exceeds
   ``max_deviation_rel * |x0|``);
 * ``ok``: otherwise.
+
+:func:`assess` gives the reasons with the verdict (``summary["verdict_reasons"]``); the runner
+adds its own (:func:`neuroedge.sim.link_setup.link_problems`: untaught, the link lost at the
+end, an edge no better than none ...), each of which turns ``ok`` into ``degraded``.
 """
 
 from __future__ import annotations
@@ -205,24 +209,7 @@ def first_nonfinite(x: np.ndarray) -> int | None:
 def verdict(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: float,
             params: SafetyParams, safe_mode_entered: bool, cut: bool,
             ready: bool | None) -> str:
-    """The run's verdict (see the module docstring).
-
-    Parameters
-    ----------
-    finite : bool
-        The plant state stayed finite to the end of the run.
-    max_dev : float
-        Maximum deviation from the cloud's path over the run.
-    max_dev_target : float
-        Maximum deviation judged against the target (after the cut if there is one).
-    x0_norm : float
-        ``|x0|``.
-    params : SafetyParams
-    safe_mode_entered : bool
-    cut : bool
-        The run had a link cut.
-    ready : bool or None
-        The readiness check passed before the cut (None: the schedule has no check).
+    """The run's verdict (see the module docstring): :func:`assess` without the reasons.
 
     Parameters
     ----------
@@ -244,13 +231,42 @@ def verdict(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: flo
     Returns
     -------
     str
-        ``ok``, ``degraded``, ``not-ready``, ``safe-mode`` or ``diverged``.
+        ``ok``, ``degraded``, ``not-ready`` or ``diverged``.
+    """
+    return assess(finite=finite, max_dev=max_dev, max_dev_target=max_dev_target,
+                  x0_norm=x0_norm, params=params, safe_mode_entered=safe_mode_entered,
+                  cut=cut, ready=ready)[0]
+
+
+def assess(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: float,
+           params: SafetyParams, safe_mode_entered: bool, cut: bool,
+           ready: bool | None) -> tuple[str, list[str]]:
+    """The run's verdict and the reasons for it (empty for ``ok``): the parameters of
+    :func:`verdict`.
+
+    Returns
+    -------
+    verdict : str
+    reasons : list of str
+        One line each, with the numbers that decided it.
     """
     scale = x0_norm if x0_norm > 0 else 1.0
-    if not finite or not math.isfinite(max_dev) or max_dev > params.divergence_factor * scale:
-        return "diverged"
+    limit = params.divergence_factor * scale
+    if not finite or not math.isfinite(max_dev) or max_dev > limit:
+        why = ("the plant's state left the allowed band" if finite else
+               "the run was stopped: the plant's state became non-finite or left the allowed "
+               "band")
+        return "diverged", [f"diverged: {why} (deviation from the cloud's path > "
+                            f"{params.divergence_factor:g} |x0| = {limit:.4g})"]
+    reasons = []
     if cut and ready is False:
-        return "not-ready"
-    if safe_mode_entered or max_dev_target > params.max_deviation_rel * scale:
-        return "degraded"
-    return "ok"
+        reasons.append("not-ready: no readiness check passed before the cut")
+    if safe_mode_entered:
+        reasons.append("safe mode: the monitor put the edge in its safe mode")
+    target = params.max_deviation_rel * scale
+    if max_dev_target > target:
+        reasons.append(f"off the cloud's path: max deviation {max_dev_target:.4g} > "
+                       f"{params.max_deviation_rel:g} |x0| = {target:.4g}")
+    if cut and ready is False:
+        return "not-ready", reasons
+    return ("degraded", reasons) if reasons else ("ok", [])

@@ -24,7 +24,7 @@ from neuroedge.sim.link_setup import (
 )
 from neuroedge.sim.loop import closed_loop
 from neuroedge.sim.metrics import normalized_error, summarize
-from neuroedge.sim.monitor import Monitor, verdict
+from neuroedge.sim.monitor import Monitor, assess
 from neuroedge.sim.records import Records, check_memory
 from neuroedge.sim.result import RunResult, dataset_builder
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
@@ -270,17 +270,22 @@ def run(
     # (only "diverged" says more)
     if summary.get("keepout_entered_plant") and summary["verdict"] != "diverged":
         summary["verdict"] = "keepout-entered"
+        clear = summary.get("min_obstacle_clearance_plant")
+        summary["verdict_reasons"].insert(0, "keepout-entered: the plant entered a keep-out "
+                                          "sphere" + (f" (min clearance {clear:.3g} m)"
+                                                      if clear is not None else ""))
     summary.update(lk.summary())
     if silenced_step is not None:  # what the network did, not what was asked
         summary["neurons_silenced"] = int(net.silenced.size)
         summary["silenced_at_s"] = silenced_step * dt
     if link_warnings:
         summary["warnings"] = link_warnings
-    # untaught, rehearsal incomplete, link lost at the end, off target: not "ok"
+    # untaught, rehearsal incomplete, link lost at the end, off target, an edge no better
+    # than none: not "ok"
     reasons = link_problems(scn, summary)
     if reasons and summary["verdict"] == "ok":
         summary["verdict"] = "degraded"
-    summary["verdict_reasons"] = reasons
+    summary["verdict_reasons"] += reasons
     _drop_nonfinite(summary)
     extra = None if obst_pos is None else {
         "obstacle_position": (("time", "obstacle", "axis"), obst_pos[:-1]),
@@ -355,19 +360,21 @@ def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_ea
     Returns
     -------
     dict
-        ``verdict``, ``monitor_events``, ``safe_mode``, ``safe_mode_entered_at_s``,
-        ``ended_at_s``.
+        ``verdict``, ``verdict_reasons`` (what decided it; empty for ``ok``),
+        ``monitor_events``, ``safe_mode``, ``safe_mode_entered_at_s``, ``ended_at_s``.
     """
     max_dev = summary["state_deviation_max"]
     target = summary.get("state_deviation_max_vs_cloud_on_plant", summary.get(
         "state_deviation_max_after_handover",
         summary.get("state_deviation_max_after_cut", max_dev)))
     cut = scn.schedule.cut_step(scn.dt)
-    v = verdict(finite=not ended_early, max_dev=max_dev, max_dev_target=target,
-                x0_norm=x0_norm, params=scn.safety, safe_mode_entered=rec.safe_from is not None,
-                cut=cut is not None and cut < scn.n_steps, ready=ready)
+    v, why = assess(finite=not ended_early, max_dev=max_dev, max_dev_target=target,
+                    x0_norm=x0_norm, params=scn.safety,
+                    safe_mode_entered=rec.safe_from is not None,
+                    cut=cut is not None and cut < scn.n_steps, ready=ready)
     return {
         "verdict": v,
+        "verdict_reasons": why,
         "verdict_reference": ("the cloud's policy on the plant"
                               if "state_deviation_max_vs_cloud_on_plant" in summary
                               else "the cloud's closed loop on its model"),
