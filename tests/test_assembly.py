@@ -76,3 +76,26 @@ def test_plant_registry_by_kind():
         free_kinds("spring-test")
     with pytest.raises(NeuroedgeError, match="plant.kind must be one of"):
         build_plant({"kind": "spring-test", "x0": [1.0]}, 0.01)
+
+
+_INTEGRATOR = {"plant.A": [[0.0]], "plant.B": [[1.0]], "plant.x0": [1.0], "controller.R": [[1.0]],
+               "link.e_th": [0.1], "simulation.duration": 0.5}
+
+
+def test_an_lqr_too_fast_for_the_control_step_is_a_named_error():
+    """x' = u with Q = q, R = 1: K = sqrt(q) (closed form), and the sampled loop at dt is
+    x+ = (1 - dt K) x. q = 201^2 at dt = 0.01 gives 1 - 2.01 = -1.01: unstable, a one-line
+    error naming that radius; q = 199^2 gives -0.99: it runs."""
+    with pytest.raises(NeuroedgeError, match=r"spectral radius 1\.01 >= 1.*simulation\.dt"):
+        ne.run("linear", overrides={**_INTEGRATOR, "controller.Q": [[201.0**2]]})
+    s = ne.run("linear", overrides={**_INTEGRATOR, "controller.Q": [[199.0**2]]}).summary
+    assert s["verdict"] in ("ok", "degraded", "diverged")  # it ran
+
+
+def test_a_cloud_model_at_another_step_is_a_named_error():
+    from neuroedge.plants import LTIPlant
+
+    A, B, x0 = [[0.0, 1.0], [-2.0, 0.0]], [[0.0], [1.0]], [5.0, 2.0]
+    with pytest.raises(NeuroedgeError, match=r"cloud_model\.dt \(0\.05\) differs from "
+                                             r"simulation\.dt \(0\.01\)"):
+        ne.run("linear", plant=LTIPlant(A, B, 0.01, x0), cloud_model=LTIPlant(A, B, 0.05, x0))

@@ -32,8 +32,10 @@ _DEAF = {"plant.A": [[-2.0, 0.0], [0.0, -3.0]], "plant.B": [[0.01], [0.01]],
 
 def test_an_edge_no_better_than_none_is_not_ok_even_on_the_cloud_s_path():
     """Never taught (cut at t = 0, monitor off): the edge outputs zero, the plant stays within
-    1e-5 |x0| of the cloud's path. The verdict is degraded, and the reason says why; the same
-    plant taught at every step is ok with no reason."""
+    1e-5 |x0| of the cloud's path, and so would a plant with no input at all. The verdict is
+    degraded, and the reason says why. The same plant taught at every step (no cut: the edge
+    is never on its own) is ok with no reason; the workbench taught for 3 s and then on its
+    own (linear-autonomy) keeps the plant far closer than no input would, and is ok."""
     s = ne.run("linear", overrides={**_DEAF, "link.schedule": "cut:0",
                                     "safety.monitor": False}).summary
     assert s["state_deviation_max_rel_x0"] < 1e-4 and s["taught_fraction"] == 0
@@ -42,6 +44,26 @@ def test_an_edge_no_better_than_none_is_not_ok_even_on_the_cloud_s_path():
     assert any(r.startswith("no better than no edge") for r in s["verdict_reasons"])
     t = ne.run("linear", overrides={**_DEAF, "link.schedule": "always"}).summary
     assert t["verdict"] == "ok" and t["verdict_reasons"] == []
+    a = ne.run("linear-autonomy").summary
+    assert a["verdict"] == "ok" and a["verdict_reasons"] == []
+
+
+def test_no_better_than_none_against_a_closed_form():
+    """x' = -x (Ad = e^-dt). The cloud's path e^-t is what no input gives: an edge on it is no
+    better than none. Against a cloud's path at 0, an edge path e^-2t (rms deviation over
+    [0, 2] s 0.36, no input 0.50, closed form) is better; e^-t is not."""
+    from neuroedge.sim.runner import no_better_than_none
+
+    dt, n = 0.01, 200
+    t = np.arange(n + 1) * dt
+    Ad = np.array([[np.exp(-dt)]])
+    x_none = np.exp(-t)[:, None]
+    assert no_better_than_none(x_none, x_none, Ad, 0, dt, 0.05) is not None
+    ref = np.zeros((n + 1, 1))
+    x_edge = np.exp(-2.0 * t)[:, None]
+    assert no_better_than_none(x_edge, ref, Ad, 0, dt, 0.05) is None
+    assert no_better_than_none(x_none, ref, Ad, 0, dt, 0.05) is not None  # = no input
+    assert no_better_than_none(x_none, ref, Ad, n, dt, 0.05) is None  # nothing left to judge
 
 
 def test_every_verdict_but_ok_names_its_reasons():

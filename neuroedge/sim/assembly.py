@@ -274,6 +274,42 @@ class System:
         return int(self.plant.n_states)
 
 
+def check_sampled_lqr(policy, Ad: np.ndarray, Bd: np.ndarray, dt: float) -> None:
+    """An LQR cloud (:class:`LQRController` itself) must stabilise its model at the control
+    step: its gain is designed in continuous time and applied once per ``dt`` (zero-order
+    hold), and a gain too fast for ``dt`` makes the sampled loop ``Ad - Bd K`` unstable. Then
+    the cloud's own path grows, and every run against it would be judged against a diverging
+    teacher: a one-line error naming the spectral radius and the remedies. Other policies are
+    not checked (their loop is not a matrix).
+
+    Parameters
+    ----------
+    policy : callable
+    Ad, Bd : ndarray
+        The cloud's model at ``dt``.
+    dt : float
+
+    Raises
+    ------
+    NeuroedgeError
+        The sampled LQR loop has spectral radius >= 1.
+    """
+    key = getattr(policy, "reference_key", None)
+    if not isinstance(policy, LQRController) or key is None or key() is None:
+        return
+    K = policy.K
+    if K.shape != (Bd.shape[1], Ad.shape[0]):
+        return  # a gain for another model: the reference's own checks name the mismatch
+    rho = float(np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))))
+    if not rho < 1.0:
+        raise NeuroedgeError(
+            f"the cloud's LQR does not stabilise its model at simulation.dt = {dt:g}: the "
+            f"sampled loop Ad - Bd K has spectral radius {rho:.4g} >= 1 (the gain is designed "
+            f"in continuous time, and the plant or the gain, largest |K| "
+            f"{np.max(np.abs(K)):.4g}, is too fast for this step); use a smaller "
+            "simulation.dt or weigh u more (a larger controller.R)")
+
+
 def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
              cloud_reference=None) -> System:
     """Wire a scenario into a :class:`System`.
@@ -310,9 +346,14 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
                 "your plant is not LTI (no Ad, Bd): pass cloud_model=, the cloud's model of it "
                 "(an LTIPlant, e.g. its linearisation); the cloud cannot compute u without one")
         cloud_model = plant
+    elif hasattr(cloud_model, "dt") and abs(float(cloud_model.dt) - dt) > 1e-12:
+        raise NeuroedgeError(
+            f"cloud_model.dt ({cloud_model.dt}) differs from simulation.dt ({dt}): the cloud's "
+            "model must be discretised at the control step")
     obstacles = build_obstacles(scn.obstacles, cloud_model)
     policy = controller if controller is not None else build_controller(
         scn.controller, cloud_model, obstacles)
+    check_sampled_lqr(policy, cloud_model.Ad, cloud_model.Bd, dt)
     x0 = as_vector("x0", plant.state, plant.n_states).copy()
     m = plant.n_inputs
     e_th = np.asarray(scn.e_th if len(scn.e_th) == m else scn.e_th * m, dtype=float)

@@ -230,9 +230,8 @@ def check_link_settings(scn: Scenario, start_step: int | None) -> list[str]:
 
 
 def link_problems(scn: Scenario, s: dict) -> list[str]:
-    """What makes a run fail its purpose beyond the plant's path (untaught, rehearsal
-    incomplete, link lost at the end, off target, an edge whose own output is no better than
-    none); each one turns an ``ok`` verdict into ``degraded``.
+    """What makes a run fail its purpose on the link's side (untaught, rehearsal incomplete,
+    link lost at the end, off target); each one turns an ``ok`` verdict into ``degraded``.
 
     Parameters
     ----------
@@ -256,13 +255,6 @@ def link_problems(scn: Scenario, s: dict) -> list[str]:
     fe, fc = s.get("final_position_error_m"), s.get("final_position_error_cloud_m")
     if fe is not None and fe > max(1.0, 2.0 * fc):
         why.append(f"off target: {fe:.3g} m from the target (cloud {fc:.3g} m)")
-    e_own = s.get("normalized_control_error_untaught")  # absent: no untaught step, or u = 0
-    if e_own is not None and e_own >= 1.0:
-        # an edge that outputs zero scores exactly 1: the plant's path alone cannot tell a
-        # slow plant drifting near the cloud's path from one the edge controls
-        why.append(f"no better than no edge: its own output's normalized control error is "
-                   f"{e_own:.3g} on the steps it ran untaught (an edge that outputs zero "
-                   f"scores 1)")
     return why
 
 

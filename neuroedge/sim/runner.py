@@ -283,6 +283,15 @@ def run(
     # untaught, rehearsal incomplete, link lost at the end, off target, an edge no better
     # than none: not "ok"
     reasons = link_problems(scn, summary)
+    cut = scn.schedule.cut_step(dt)
+    if summary["verdict"] == "ok" and not reasons and (
+            rec.handover_at is not None or (cut is not None and cut < n_steps)):
+        # the edge on its own after a cut or handover: did it control the plant at all?
+        h0 = rec.handover_at if rec.handover_at is not None else cut
+        why = no_better_than_none(rec.x, x_ref, system.cloud_model.Ad, min(h0, n_run), dt,
+                                  scn.safety.max_deviation_rel * (x0n if x0n > 0 else 1.0))
+        if why is not None:
+            reasons.append(why)
     if reasons and summary["verdict"] == "ok":
         summary["verdict"] = "degraded"
     summary["verdict_reasons"] += reasons
@@ -292,6 +301,60 @@ def run(
         "obstacle_radius": (("obstacle",), np.array([o.radius for o in obstacles]))}
     build = dataset_builder(scn, rec, u_eval, x_ref, net, lk, summary, extra)
     return RunResult(scn, build, summary, rec, cloud.shared)
+
+
+#: how much closer to the cloud's path than no edge at all an edge must keep the plant, as a
+#: fraction of the deviation target, to show that it controls it
+NO_EDGE_MARGIN = 1e-3
+
+
+def no_better_than_none(x: np.ndarray, x_ref: np.ndarray, Ad: np.ndarray, h0: int,
+                        dt: float, target: float) -> str | None:
+    """Whether the plant's path shows the edge controlling it: the plant from ``x[h0]`` with no
+    input at all (``u = 0`` on the cloud's model, ``x+ = Ad x``) against the edge's path, both
+    measured from the cloud's path over ``[h0, n]`` (rms over the steps: both start at the same
+    state, so their largest deviations are often that one). If no edge would have kept it as
+    close (to within ``NO_EDGE_MARGIN * target``), the deviation target says nothing about the
+    edge: a
+    slow plant, an input the plant hardly feels, or an edge that outputs nothing (it was
+    ``ok`` at control error 1.0 before this check).
+
+    Parameters
+    ----------
+    x, x_ref : ndarray (n + 1, nx)
+        The plant's states and the cloud's, over the steps run.
+    Ad : ndarray (nx, nx)
+        The cloud's model.
+    h0 : int
+        First step the edge was on its own (the cut or the handover).
+    dt : float
+    target : float
+        The verdict's deviation target (absolute).
+
+    Returns
+    -------
+    str or None
+        The reason (None: the edge did better than none).
+    """
+    n = min(len(x), len(x_ref))
+    if h0 >= n - 1:
+        return None
+    z = np.empty((n - h0, x.shape[1]))
+    z[0] = x[h0]
+    with np.errstate(all="ignore"):
+        for i in range(1, n - h0):
+            z[i] = Ad @ z[i - 1]
+        d_none = _rms(np.linalg.norm(z - x_ref[h0:n], axis=1))
+    d_edge = _rms(np.linalg.norm(x[h0:n] - x_ref[h0:n], axis=1))
+    if not np.isfinite(d_none) or d_none > d_edge + NO_EDGE_MARGIN * target:
+        return None
+    return (f"no better than no edge: with no input from t = {h0 * dt:g} s on, the plant would "
+            f"have stayed as close to the cloud's path (rms deviation {d_none:.4g}; the edge's "
+            f"{d_edge:.4g}), so meeting the deviation target says nothing about the edge")
+
+
+def _rms(d: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(d**2)))
 
 
 def cloud_on_plant(plant, policy, n_steps: int, dt: float):
