@@ -168,3 +168,16 @@ def test_silence_applies_when_the_cloud_configures_the_edge():
 
     s = ne.run("auto", overrides={"network.silence": 0.5, "network.silence_at": 4.0}).summary
     assert s["neurons_silenced"] == round(0.5 * s["N"]) and s["silenced_at_s"] == 4.0
+
+
+def test_faults_cli_names_the_settings_that_could_not_run(tmp_path, capsys):
+    """A setting whose runs raise (silence at 100 s in a 1 s run) is a row of runs not ok and
+    a warning on the terminal with its error, not only a NaN in the table."""
+    from neuroedge.cli.main import main
+
+    code = main(["faults", "linear", "--silence", "0,0.9@100", "--seeds", "1", "--set",
+                 "simulation.duration=0.2", "--out", str(tmp_path / "f")])
+    out = capsys.readouterr().out
+    assert code in (0, None)
+    assert "warning: loss=0,latency_steps=0,outage=none,silence=0.9: 1 run(s) did not run " \
+           "(seeds 0): network.silence_at (100 s) is not within the run" in out.replace("\n", "")

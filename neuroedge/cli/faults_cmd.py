@@ -86,6 +86,14 @@ def faults_cmd(
         table.add_row(lab, f"{med:.4f}", f"{worst:.4f}", "-" if math.isnan(f) else f"{f:.3f}",
                       f"{lost.get(lab, math.nan):.0f}", str(bad))
     console.print(table)
+    errors: dict[tuple, list] = {}  # runs that could not run: once per setting and message
+    for r in rows:
+        if r.get("error"):
+            errors.setdefault((r["label"], r["error"]), []).append(r.get("seed"))
+    for (lab, msg), seeds_hit in errors.items():
+        console.print(f"[yellow]warning: {lab}: {len(seeds_hit)} run(s) did not run (seeds "
+                      f"{', '.join(str(s) for s in seeds_hit)}): {msg}[/yellow]",
+                      highlight=False)
     console.print(f"wrote {out / 'faults.json'}, {out / 'faults.nc'} and {len(figs)} figures")
 
 
