@@ -3,18 +3,22 @@ crash never leaves a half-written file that looks complete."""
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import signal
+import secrets
 import tempfile
-import threading
 from collections.abc import Callable
 from pathlib import Path
 
 
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``.
+
+    The temporary's name is drawn before the file is created (``O_CREAT | O_EXCL``, retried
+    on a clash), so an interruption (Ctrl-C) at any moment leaves no file whose name is
+    unknown: the temporary is removed on the way out. (Holding SIGINT back around
+    :func:`tempfile.mkstemp` did not do that in a process with other threads, such as
+    OpenBLAS's: the kernel hands the signal to a thread that does not block it.)
 
     Parameters
     ----------
@@ -30,35 +34,24 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd = tmp = None
-    try:  # an interruption (Ctrl-C) from here on removes the temporary
-        with _sigint_held():  # not inside mkstemp: the file would exist, its name unknown
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.",
-                                       suffix=path.suffix)
-        os.close(fd)
-        fd = None
+    tmp = None
+    try:  # from here on the temporary, once it exists, has a name this frame holds
+        for _ in range(100):
+            tmp = str(path.parent / f".{path.stem}.{secrets.token_hex(6)}{path.suffix}")
+            try:
+                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+                break
+            except FileExistsError:
+                tmp = None
+        else:
+            raise FileExistsError(f"no free temporary name beside {path}")
         write(tmp)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
-        if fd is not None:
-            os.close(fd)
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
     return path
-
-
-@contextlib.contextmanager
-def _sigint_held():
-    """Hold SIGINT back (delivered on leaving) where this thread can: POSIX, the main thread."""
-    held = (hasattr(signal, "pthread_sigmask")
-            and threading.current_thread() is threading.main_thread())
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if held else None
-    try:
-        yield
-    finally:
-        if held:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def write_text(path: str | Path, text: str) -> Path:

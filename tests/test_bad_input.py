@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import selectors
 import signal
 import subprocess
@@ -126,6 +127,88 @@ def test_autonomy_without_seeds_is_an_error(seeds, tmp_path, capsys):
     with pytest.raises(NeuroedgeError, match="seeds"):
         from neuroedge.studies.autonomy import compare
         compare("linear", 3.0, seeds=[], nengo=False)
+
+
+@pytest.mark.parametrize("seeds", ["0", "-1"])
+def test_zoo_without_seeds_is_an_error_and_writes_nothing(seeds, tmp_path, capsys,
+                                                          monkeypatch):
+    def boom(*a, **k):
+        raise AssertionError("the zoo started")
+    monkeypatch.setattr("neuroedge.studies.zoo.zoo_study", boom)
+    rc = main(["zoo", "--seeds", seeds, "--out", str(tmp_path / "z")])
+    _one_line(capsys, rc, f"--seeds must be >= 1, got {seeds}")
+    assert not (tmp_path / "z").exists()
+
+
+@pytest.mark.parametrize("args, want", [
+    (["--N", "10", "--set", "network.N=20"],
+     "--N and --set network.N both set network.N: give one"),
+    (["--link", "always", "--set", "link.schedule=seed"],
+     "--link and --set link.schedule both set link.schedule: give one"),
+    (["--seed", "1", "--set", "network.seed=2"], "--seed and --set network.seed both set"),
+    (["--eta", "0.1", "--set", "network.eta=0.2"], "--eta and --set network.eta both set"),
+    (["--no-plasticity", "--set", "network.eta=0.2"],
+     "--no-plasticity and --set network.eta both set network.eta"),
+    (["--no-plasticity", "--set", "teaching.rehearsal_eta=0.2"],
+     "--no-plasticity and --set teaching.rehearsal_eta both set teaching.rehearsal_eta"),
+    (["--N", "10", "--set", "network={N=20}"], "--N and --set network both set network.N"),
+    (["--N", "10", "--set", "network.N=10"], "--N and --set network.N both set"),  # even equal
+])
+def test_an_option_and_a_set_of_the_same_key_is_an_error(args, want, tmp_path, capsys,
+                                                         no_run):
+    rc = main(["run", "linear", *SHORT, *args, "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, want)
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_option_beside_a_set_of_another_key_is_fine():
+    from neuroedge.cli.main import set_spelling
+
+    sets = {"network.k": 3.0, "network": {"seed": 2}, "link.loss": 0.1}
+    assert set_spelling(sets, "network.N") is None
+    assert set_spelling(sets, "network.seed") == "network"
+    assert set_spelling(sets, "link.schedule") is None
+    assert set_spelling({"network.N.x": 1}, "network.N") is None
+
+
+@pytest.mark.parametrize("name", ["../../etc/x", "/tmp/x", ".hidden", "a/b"])
+def test_a_name_that_leaves_results_is_an_error(name, tmp_path, capsys, monkeypatch, no_run):
+    """Without --out the run goes to results/NAME: a name with a path in it is refused, from
+    --set or from a scenario file, before anything is written."""
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    rc = main(["run", "linear", *SHORT, "--set", f"name={name}"])
+    _one_line(capsys, rc, f"name must be a non-empty string of letters, digits, '.', '_' and "
+                          f"'-', not starting with '.', got {name!r}")
+    f = tmp_path / "mine.toml"
+    text = (Path(ne.__file__).parent / "config" / "scenarios" / "linear.toml").read_text()
+    f.write_text(text.replace('name = "linear"', f'name = "{name}"'))
+    rc = main(["run", str(f), *SHORT])
+    _one_line(capsys, rc, f"got {name!r}")
+    assert sorted(tmp_path.rglob("*")) == [f, work]
+
+
+def test_a_link_key_file_that_is_not_hex_says_so(tmp_path):
+    from neuroedge.link.wire import load_key
+
+    f = tmp_path / "edge.key"
+    want = "^" + re.escape(f"link key file '{f}' is not hex")
+    for text in ("zz", "0123456789abcdef0123456789abcdef0"):  # not hex; 33 digits
+        f.write_text(text + "\n")
+        with pytest.raises(NeuroedgeError, match=want):
+            load_key(f)
+    f.write_text("zz")
+    with pytest.raises(NeuroedgeError, match="edge.key' is not hex"):
+        ne.run("linear", overrides={"simulation.duration": 0.2, "link.key_file": str(f)})
+    # hex, and raw bytes of at least 16, are keys as before
+    f.write_text("00" * 16)
+    assert load_key(f) == bytes(16)
+    f.write_bytes(b"a raw key, not hex, 29 bytes")
+    assert load_key(f) == b"a raw key, not hex, 29 bytes"
+    f.write_text("abcd")
+    with pytest.raises(NeuroedgeError, match="the key must be at least 16 bytes, got 2"):
+        load_key(f)
 
 
 def test_scenario_dev_null_and_folder(tmp_path, capsys):
@@ -329,29 +412,50 @@ def test_front_page_bad_input_section():
 
 
 @pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
-def test_a_ctrl_c_while_the_temporary_is_made_comes_after_its_name_is_known(tmp_path):
-    """atomic_write holds SIGINT back while mkstemp creates the temporary (an interruption
-    inside it would leave a file whose name nobody knows): the Ctrl-C is raised once the name
-    is held, and the temporary is removed. In a fresh process: SIGINT reaches the main thread,
-    which an xdist worker's test is not."""
+@pytest.mark.parametrize("at", ["create", "close", "write", "replace"])
+def test_a_ctrl_c_anywhere_in_atomic_write_leaves_no_temporary(tmp_path, at):
+    """A Ctrl-C while atomic_write creates, closes, writes or renames its temporary leaves no
+    file behind, in a fresh process with other threads running (OpenBLAS's: a process-directed
+    SIGINT may be handed to any of them, so holding it back in the main thread is no guard).
+    The SIGINT is sent from inside the call, right after the step named by ``at``."""
     code = f"""
-import os, signal, tempfile
+import os, signal, threading, time
+import numpy as np  # OpenBLAS's threads
 from pathlib import Path
 from neuroedge import io
-real, reached = tempfile.mkstemp, []
-def mkstemp(**kw):
-    out = real(**kw)
-    os.kill(os.getpid(), signal.SIGINT)  # the Ctrl-C arrives inside mkstemp
-    reached.append(out[1])  # held back: mkstemp returns its name first
-    return out
-tempfile.mkstemp = mkstemp
+busy = threading.Thread(target=lambda: time.sleep(30), daemon=True)
+busy.start()  # one more thread in any case
+at = {at!r}
+def ctrl_c():
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.05)  # the handler runs at the next bytecode of the main thread
+real_open, real_close, real_replace = os.open, os.close, os.replace
+def fake_open(*a, **k):
+    fd = real_open(*a, **k)
+    if at == "create":
+        ctrl_c()
+    return fd
+def fake_close(fd):
+    real_close(fd)
+    if at == "close":
+        ctrl_c()
+def fake_replace(a, b):
+    if at == "replace":
+        ctrl_c()
+    real_replace(a, b)
+io.os.open, io.os.close, io.os.replace = fake_open, fake_close, fake_replace
+def write(p):
+    Path(p).write_text("x")
+    if at == "write":
+        ctrl_c()
 try:
-    io.atomic_write(Path({str(tmp_path)!r}) / "x.json", lambda p: None)
-    print("no interrupt")
+    io.atomic_write(Path({str(tmp_path)!r}) / "x.json", write)
+    print("no-interrupt")
 except KeyboardInterrupt:
-    print("interrupted", len(reached), reached and os.path.exists(reached[0]))
+    print("interrupted")
 """
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.split()
-    assert out == ["interrupted", "1", "False"]
-    assert sorted(tmp_path.iterdir()) == []
+                         check=True, env=env).stdout.split()
+    assert out == ["interrupted"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

@@ -12,7 +12,7 @@ import neuroedge as ne
 from neuroedge.cli.main import main
 from neuroedge.config.specs import SafetyParams
 from neuroedge.errors import NeuroedgeError
-from neuroedge.sim.monitor import EXIT_DIVERGED, Monitor, assess, verdict
+from neuroedge.sim.monitor import EXIT_DIVERGED, Monitor, assess
 
 WORKBENCH_A, WORKBENCH_B = [[0.0, 1.0], [-2.0, 0.0]], [[0.0], [1.0]]
 X0 = [5.0, 2.0]
@@ -170,7 +170,6 @@ def test_ok_run_exits_0_and_says_ok(tmp_path, capsys):
 def test_verdict_rules(finite, dev, target, safe, cut, ready, expected):
     kw = dict(finite=finite, max_dev=dev, max_dev_target=target, x0_norm=5.0,
               params=SafetyParams(), safe_mode_entered=safe, cut=cut, ready=ready)
-    assert verdict(**kw) == expected
     v, reasons = assess(**kw)
     assert v == expected and bool(reasons) == (expected != "ok")  # every other names a reason
     if expected == "degraded" and target > 0.05 * 5.0:

@@ -206,10 +206,10 @@ def first_nonfinite(x: np.ndarray) -> int | None:
     return int(np.argmax(bad)) if bad.any() else None
 
 
-def verdict(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: float,
-            params: SafetyParams, safe_mode_entered: bool, cut: bool,
-            ready: bool | None) -> str:
-    """The run's verdict (see the module docstring): :func:`assess` without the reasons.
+def assess(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: float,
+           params: SafetyParams, safe_mode_entered: bool, cut: bool,
+           ready: bool | None) -> tuple[str, list[str]]:
+    """The run's verdict and the reasons for it (empty for ``ok``).
 
     Parameters
     ----------
@@ -227,22 +227,6 @@ def verdict(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: flo
         The link was cut within the run.
     ready : bool or None
         The readiness check passed (None: no check).
-
-    Returns
-    -------
-    str
-        ``ok``, ``degraded``, ``not-ready`` or ``diverged``.
-    """
-    return assess(finite=finite, max_dev=max_dev, max_dev_target=max_dev_target,
-                  x0_norm=x0_norm, params=params, safe_mode_entered=safe_mode_entered,
-                  cut=cut, ready=ready)[0]
-
-
-def assess(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: float,
-           params: SafetyParams, safe_mode_entered: bool, cut: bool,
-           ready: bool | None) -> tuple[str, list[str]]:
-    """The run's verdict and the reasons for it (empty for ``ok``): the parameters of
-    :func:`verdict`.
 
     Returns
     -------
