@@ -76,6 +76,18 @@ def test_eta_and_link_options_reach_the_scenario(tmp_path):
     assert s["messages_down"] == 100 + 2 and s["link_duty_cycle"] == 1.0
 
 
+def test_a_table_given_to_set_is_merged_into_the_scenario_table(tmp_path):
+    """``--set 'network={N=10}'`` is ``--set network.N=10``: the scenario's other [network]
+    keys (spike_rule = "greedy", not the default "one") stay."""
+    out = tmp_path / "o"
+    assert main(["run", "linear", *SHORT, "--set", "network={N=10}", "--no-figures",
+                 "--out", str(out)]) == 0
+    with xr.open_dataset(out / "result.nc", engine="h5netcdf") as ds:
+        assert int(ds.attrs["network.N"]) == 10
+        assert ds.attrs["network.spike_rule"] == "greedy"
+        assert float(ds.attrs["network.k"]) == 500.0
+
+
 def test_scenario_file_as_positional_argument(tmp_path):
     text = (resources.files("neuroedge.config") / "scenarios" / "linear.toml").read_text()
     f = tmp_path / "mine.toml"

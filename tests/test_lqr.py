@@ -98,6 +98,37 @@ def test_asymmetric_weight_is_a_named_error():
         lqr(A_WB, B_WB, [[1.0, 0.5], [0.0, 1.0]], np.eye(1))
 
 
+@pytest.mark.parametrize("Q, R, match", [
+    ([[-1.0, 0.0], [0.0, 1.0]], [[1.0]], "Q must be positive semidefinite, its smallest "
+                                         "eigenvalue is -1"),
+    ([[1.0, 2.0], [2.0, 1.0]], [[1.0]], "Q must be positive semidefinite"),  # eigenvalue -1
+    (np.eye(2), [[0.0]], "R must be positive definite, its smallest eigenvalue is 0"),
+    (np.eye(2), [[-2.0]], "R must be positive definite"),
+])
+def test_indefinite_weights_are_named_and_not_memoised(Q, R, match):
+    """Not the Riccati solver's "Hamiltonian pencil" complaint: the weight and what it must be;
+    a failed design is never kept, so it fails again."""
+    import importlib
+
+    lqr_mod = importlib.import_module("neuroedge.control.lqr")
+    kept = dict(lqr_mod._GAINS)
+    for _ in range(2):
+        with pytest.raises(NeuroedgeError, match=f"^LQR design failed: {match}"):
+            lqr(A_WB, B_WB, Q, R)
+    assert lqr_mod._GAINS == kept
+
+
+def test_a_semidefinite_weight_with_rounding_still_designs():
+    """Q = c c^T (rank one, its zero eigenvalue -1e-16 after rounding) and a small R are
+    within the tolerance, relative to each weight's scale."""
+    c = np.array([[1.3], [0.9]])
+    Q = c @ c.T
+    assert np.linalg.eigvalsh(Q).min() < 0  # rounding
+    K = lqr(A_WB, B_WB, Q, 1e-3 * np.eye(1))
+    np.testing.assert_allclose(K, np.linalg.solve(
+        1e-3 * np.eye(1), B_WB.T @ solve_continuous_are(A_WB, B_WB, Q, 1e-3 * np.eye(1))))
+
+
 def test_controller_is_minus_K_x_as_a_policy():
     A, B, Q, R = _random_problem(5, 4, 2)
     c = LQRController(A, B, Q, R)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from importlib import resources
 
@@ -53,6 +54,76 @@ def test_overrides_replace_dotted_keys_and_are_validated_again():
     assert t.network.k == 3.0 and t.network.N == 7
     with pytest.raises(NeuroedgeError, match="network.N"):
         s.with_overrides({"network.N": -1})
+
+
+def test_a_table_override_is_merged_into_the_table():
+    """``{"network": {"N": 10}}`` is ``{"network.N": 10}``: the table's other keys stay (they
+    fell back to their defaults when the table replaced the scenario's)."""
+    base = load_scenario("linear")
+    s = load_scenario("linear", {"network": {"N": 10}})
+    assert s == load_scenario("linear", {"network.N": 10})
+    assert s.raw["network"] == {**base.raw["network"], "N": 10}
+    assert s.network.k == base.network.k == 500.0
+    assert base.with_overrides({"network": {"N": 10}}) == s
+    # beside dotted keys and other tables; the caller's table is not changed
+    given = {"network": {"k": 3.0}}
+    t = load_scenario("linear", {**given, "network.N": 7, "link": {"loss": 0.1}})
+    assert (t.network.k, t.network.N, t.faults.loss) == (3.0, 7, 0.1)
+    assert t.raw["link"] == {**base.raw["link"], "loss": 0.1}
+    assert given == {"network": {"k": 3.0}}
+    # a table the scenario lacks is set as given; a list of tables is replaced
+    assert load_scenario("linear", {"energy": {"pJ_per_spike": 2.0}}).energy.pJ_per_spike == 2.0
+    two = [{"center": [1, 2, 3], "radius": 1}, {"center": [4, 5, 6], "radius": 2}]
+    assert load_scenario("rendezvous-static", {"obstacles": two}).obstacles == two
+    # a table within a table is merged too (no scenario table holds one; the raw merge does)
+    from neuroedge.config.scenario import apply_overrides
+    raw = {"plant": {"b": {"c": 1, "d": 2}}}
+    assert apply_overrides(raw, {"plant": {"b": {"c": 3}}}) == {"plant": {"b": {"c": 3, "d": 2}}}
+    # unknown keys inside the table are rejected as dotted ones are
+    with pytest.raises(NeuroedgeError, match=r"^unknown scenario key 'network\.NN'$"):
+        load_scenario("linear", {"network": {"NN": 10}})
+    with pytest.raises(NeuroedgeError, match=r"^network\.N must be >= 1"):
+        load_scenario("linear", {"network": {"N": 0}})
+
+
+def test_a_table_given_through_set_is_merged_too():
+    over = parse_set(["network={N=10, seed=2}"])
+    assert over == {"network": {"N": 10, "seed": 2}}
+    s = load_scenario("linear", over)
+    assert (s.network.N, s.network.seed, s.network.spike_rule) == (10, 2, "greedy")  # not "one"
+
+
+@pytest.mark.parametrize("name", ["../../etc/x", "a/b", "..", ".", ".hidden", "", "a b",
+                                  "x\\y", "C:x", "a\nb", 3])
+def test_a_scenario_name_that_is_no_plain_folder_name_is_rejected(name, tmp_path):
+    """The name is the folder ``results/NAME``: it must not leave ``results``."""
+    msg = "^name must be a non-empty string of letters, digits.* got " + re.escape(repr(name))
+    with pytest.raises(NeuroedgeError, match=msg + "$"):
+        load_scenario("linear", {"name": name})
+    text = (resources.files("neuroedge.config") / "scenarios" / "linear.toml").read_text()
+    f = tmp_path / "mine.toml"
+    f.write_text(text.replace('name = "linear"', f"name = {_toml_str(name)}"))
+    with pytest.raises(NeuroedgeError, match="^name must be"):
+        load_scenario(f)
+
+
+def _toml_str(v):
+    import json
+    return json.dumps(v)  # a TOML basic string (or integer) for these values
+
+
+@pytest.mark.parametrize("name", ["linear", "my_run.v2", "A-1", "0"])
+def test_plain_scenario_names_pass(name):
+    assert load_scenario("linear", {"name": name}).name == name
+
+
+def test_every_builtin_and_derived_name_passes():
+    from neuroedge.sim.runner import free_scenario
+
+    for name in builtin_names():
+        scn = load_scenario(name)
+        assert scn.name == name
+        assert free_scenario(scn).name == f"{name}-free"
 
 
 @pytest.mark.parametrize(

@@ -123,20 +123,28 @@ def run_cmd(
     from neuroedge.config.scenario import load_scenario, parse_set
     from neuroedge.sim.runner import run
 
-    overrides = parse_set(set_)
+    sets = parse_set(set_)
+    options = []  # (the option, the scenario key it sets, its value)
     if N is not None:
-        overrides["network.N"] = N
+        options.append(("--N", "network.N", N))
     if seed is not None:
-        overrides["network.seed"] = seed
+        options.append(("--seed", "network.seed", seed))
     if eta is not None:
-        overrides["network.eta"] = eta
+        options.append(("--eta", "network.eta", eta))
     if no_plasticity:
         if eta not in (None, 0):
             raise NeuroedgeError(f"--no-plasticity contradicts --eta {eta}")
-        overrides["network.eta"] = 0.0
-        overrides["teaching.rehearsal_eta"] = 0.0
+        options = [o for o in options if o[0] != "--eta"]
+        options += [("--no-plasticity", "network.eta", 0.0),
+                    ("--no-plasticity", "teaching.rehearsal_eta", 0.0)]
     if link is not None:
-        overrides["link.schedule"] = link
+        options.append(("--link", "link.schedule", link))
+    overrides = dict(sets)
+    for flag, key, value in options:
+        given = set_spelling(sets, key)
+        if given is not None:
+            raise NeuroedgeError(f"{flag} and --set {given} both set {key}: give one")
+        overrides[key] = value
     if scenario is None and scenario_file is None:
         raise NeuroedgeError("give a SCENARIO name or --scenario FILE")
     scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
@@ -178,6 +186,34 @@ def run_cmd(
         raise typer.Exit(EXIT_DIVERGED)
 
 
+def set_spelling(sets: dict, key: str) -> str | None:
+    """The ``--set`` key that sets the dotted ``key``: itself, or a table holding it
+    (``network={N=10}`` sets ``network.N``); None if no ``--set`` does.
+
+    Parameters
+    ----------
+    sets : dict
+        The ``--set`` items (:func:`~neuroedge.config.scenario.parse_set`).
+    key : str
+        A dotted scenario key.
+
+    Returns
+    -------
+    str or None
+    """
+    for k, v in sets.items():
+        if k == key:
+            return k
+        if key.startswith(k + "."):
+            for part in key[len(k) + 1:].split("."):
+                if not isinstance(v, dict) or part not in v:
+                    break
+                v = v[part]
+            else:
+                return k
+    return None
+
+
 def interrupted(kept: str):
     """Ctrl-C: one line saying what was kept, exit code 130.
 
@@ -191,12 +227,14 @@ def interrupted(kept: str):
 
 
 def print_verdict(summary: dict) -> None:
-    """One line: the run's verdict, with what the monitor did (a warning unless ``ok``).
+    """The run's verdict, with what the monitor did (a warning unless ``ok``), then one line
+    per reason for it (``verdict_reasons``).
 
     Parameters
     ----------
     summary : dict
-        The run's summary (``verdict``, ``monitor_events``, ``ended_at_s``).
+        The run's summary (``verdict``, ``verdict_reasons``, ``monitor_events``,
+        ``ended_at_s``).
     """
     v = summary.get("verdict", "?")
     events = summary.get("monitor_events") or []
@@ -207,6 +245,8 @@ def print_verdict(summary: dict) -> None:
     style = "green" if v == "ok" else ("yellow" if v in ("degraded", "not-ready") else "red")
     prefix = "verdict" if v == "ok" else "warning: verdict"
     console.print(f"[{style}]{prefix}: {v}[/{style}]{extra}")
+    for why in summary.get("verdict_reasons") or []:
+        console.print(f"[{style}]  because {why}[/{style}]", highlight=False)
     over = summary.get("realtime_overruns") or 0
     if over:
         late = summary.get("realtime_overrun_max_s") or 0.0

@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from neuroedge.errors import NeuroedgeError
 from neuroedge.io import write_json
 
 console = Console()
@@ -76,6 +77,8 @@ def register(app: typer.Typer) -> None:
         from neuroedge.config.scenario import parse_set
         from neuroedge.studies.zoo import zoo_study, zoo_table
 
+        if seeds < 1:
+            raise NeuroedgeError(f"--seeds must be >= 1, got {seeds}")
         overrides = parse_set(set_)
         with Progress(console=console, transient=True) as bar:
             task = bar.add_task("zoo", total=None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -47,6 +48,8 @@ TABLES: dict[str, tuple[type, ...]] = {
 KIND_TABLES: dict[str, dict[str, type]] = {"plant": PLANT_SPECS, "controller": CONTROLLER_SPECS}
 #: Every top-level key of a scenario.
 SECTIONS = ("name", "description", "plant", "controller", "obstacles", *TABLES)
+#: What a scenario's ``name`` may be (it names the folder ``results/NAME``).
+_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
 
 
 @dataclass(frozen=True)
@@ -115,7 +118,8 @@ class Scenario:
         Parameters
         ----------
         overrides : dict
-            Dotted keys and their new values.
+            Dotted keys and their new values; a table given for a table is merged into it
+            (:func:`apply_overrides`).
 
         Returns
         -------
@@ -223,6 +227,10 @@ def parse_set(items: list[str]) -> dict[str, Any]:
 def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
     """A copy of a raw scenario with dotted keys replaced (not validated).
 
+    A table given for a key that is a table in the scenario is merged into it, key by key
+    and recursively: ``{"network": {"N": 10}}`` is ``{"network.N": 10}``, the table's other
+    keys are kept (and unknown keys in it are rejected when the scenario is validated).
+
     Parameters
     ----------
     raw : dict
@@ -244,8 +252,17 @@ def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
             d = d.setdefault(p, {})
             if not isinstance(d, dict):
                 raise NeuroedgeError(f"scenario key {key!r}: {p!r} is not a section")
-        d[parts[-1]] = value
+        _merge(d, parts[-1], copy.deepcopy(value))  # a copy: later keys must not edit it
     return raw
+
+
+def _merge(d: dict, key: str, value: Any) -> None:
+    """``d[key] = value``, a table merged key by key into a table already at ``d[key]``."""
+    if isinstance(value, dict) and isinstance(d.get(key), dict):
+        for k, v in value.items():
+            _merge(d[key], k, v)
+    else:
+        d[key] = value
 
 
 def _split(sec: str, table) -> list[dict]:
@@ -303,8 +320,10 @@ def from_dict(raw: dict) -> Scenario:
         if req not in raw:
             raise NeuroedgeError(f"scenario is missing [{req}]" if req != "name" else
                                  "scenario is missing 'name'")
-    if not isinstance(raw["name"], str) or not raw["name"]:
-        raise NeuroedgeError(f"name must be a non-empty string, got {raw['name']!r}")
+    if not isinstance(raw["name"], str) or not _NAME.fullmatch(raw["name"]):
+        # the name is a folder under results/: no path separator, no '..', no hidden file
+        raise NeuroedgeError(f"name must be a non-empty string of letters, digits, '.', '_' "
+                             f"and '-', not starting with '.', got {raw['name']!r}")
     (sim_t,) = _split("simulation", raw["simulation"])
     sim = SimulationSpec(**sim_t)
     n_steps = int(round(sim.duration / sim.dt))

@@ -27,9 +27,9 @@ def lqr(A, B, Q, R) -> np.ndarray:
     A : array_like, shape (n, n)
     B : array_like, shape (n, m)
     Q : array_like, shape (n, n)
-        Symmetric.
+        Symmetric, positive semidefinite.
     R : array_like, shape (m, m)
-        Symmetric.
+        Symmetric, positive definite.
 
     Returns
     -------
@@ -66,6 +66,15 @@ def _design(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.nd
     for name, M in (("Q", Q), ("R", R)):
         if not np.allclose(M, M.T):
             raise NeuroedgeError(f"LQR design failed: {name} must be symmetric")
+    # the Riccati solver's own complaint about an indefinite weight names neither matrix
+    # ("Hamiltonian pencil has eigenvalues too close to the imaginary axis"): check first,
+    # to a tolerance relative to the weight's scale (rounding leaves -1e-16 * |Q| on a PSD Q)
+    for name, M, need in (("Q", Q, "positive semidefinite"), ("R", R, "positive definite")):
+        w = np.linalg.eigvalsh((M + M.T) / 2.0)
+        tol = 1e-12 * float(np.abs(w).max())
+        if w.min() < -tol or (name == "R" and w.min() <= tol):
+            raise NeuroedgeError(f"LQR design failed: {name} must be {need}, its smallest "
+                                 f"eigenvalue is {w.min():.4g}")
     try:
         X = solve_continuous_are(A, B, Q, R)
         K = np.linalg.solve(R, B.T @ X)

@@ -21,6 +21,7 @@ import hashlib
 import hmac
 import math
 import os
+import re
 import struct
 import sys
 from dataclasses import dataclass
@@ -43,6 +44,7 @@ MAX_PAYLOAD = 0xFFFF  # floats (n is a u16)
 MAX_RANGES = 128  # ranges in one rehearsal request
 REASONS = ("malformed", "bad_mac", "replay", "stale", "out_of_bounds")
 KEY_ENV = "NEUROEDGE_LINK_KEY"
+_HEX_TEXT = re.compile(rb"[0-9A-Fa-f\s]+")  # a key file meant as hex (only digits and spaces)
 
 
 class Kind(IntEnum):
@@ -252,7 +254,8 @@ def load_key(key_file: str | Path | None = None, env: str | None = KEY_ENV) -> b
     """The per-edge key: from ``key_file`` if given, else from the environment variable ``env``.
 
     The file (or variable) holds the key as hex (at least 32 hex digits) or, in a file, as at
-    least 16 raw bytes. Returns None when neither is set.
+    least 16 raw bytes. Returns None when neither is set. A file that is not hex and too short
+    for raw bytes, or only hex digits that do not pair into bytes, is an error ("is not hex").
 
     Parameters
     ----------
@@ -282,6 +285,12 @@ def load_key(key_file: str | Path | None = None, env: str | None = KEY_ENV) -> b
     except (UnicodeDecodeError, ValueError):
         if key_file is None:
             raise NeuroedgeError(f"{where} must hold the key as hex digits") from None
+        if len(raw) < 16:  # too short for raw bytes: a key meant as hex, mistyped
+            raise NeuroedgeError(f"{where} is not hex (and its {len(raw)} bytes are too few "
+                                 "for a raw key of at least 16 bytes)") from None
+        if _HEX_TEXT.fullmatch(raw):  # hex digits that do not pair up: a digit too many or few
+            raise NeuroedgeError(f"{where} is not hex: its hex digits do not pair into whole "
+                                 "bytes (a digit missing or one too many?)") from None
         key = raw
     if len(key) < 16:
         raise NeuroedgeError(f"{where}: the key must be at least 16 bytes, got {len(key)}")

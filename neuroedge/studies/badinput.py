@@ -39,6 +39,16 @@ def _unstabilizable(tmp):
                                              "plant.B": [[0.0], [1.0]]}))
 
 
+def _indefinite_weight(tmp):
+    from neuroedge.sim import assemble
+    return assemble(load_scenario("linear", {"controller.Q": [[-1.0, 0.0], [0.0, 1.0]]}))
+
+
+def _key_not_hex(tmp):
+    from neuroedge.link.wire import load_key
+    return load_key(Path(tmp) / "afile")
+
+
 def _autonomy_no_seed(tmp):
     from neuroedge.studies.autonomy import compare
     return compare("linear", 3.0, seeds=0, nengo=False)
@@ -72,6 +82,11 @@ CASES = [
      "--set 'plant.A=[[1,0],[0,1]]' --set 'plant.B=[[0],[1]]'", _unstabilizable),
     ("autonomy over no seed", "neuroedge autonomy linear --cut 3 --seeds 0",
      _autonomy_no_seed),
+    ("misspelt key in a table", "--set 'network={NN=10}'", _load(network={"NN": 10})),
+    ("a name that leaves results/", "neuroedge run linear --set name=../../etc/x",
+     _load(name="../../etc/x")),
+    ("an indefinite LQR weight", "--set 'controller.Q=[[-1, 0], [0, 1]]'", _indefinite_weight),
+    ("a link key file that is not hex", "--set link.key_file=afile", _key_not_hex),
     ("scenario /dev/null", "neuroedge run --scenario /dev/null",
      lambda tmp: load_scenario("/dev/null")),
     ("scenario is a folder", "neuroedge run --scenario DIR", lambda tmp: load_scenario(tmp)),
