@@ -77,3 +77,18 @@ def test_every_verdict_but_ok_names_its_reasons():
     d = ne.run("linear", overrides={"plant.A": [[0.5, 1.0], [0.0, 0.5]], "link.schedule": "cut:0",
                                     "safety.monitor": False}).summary
     assert d["verdict"] == "diverged" and d["verdict_reasons"][0].startswith("diverged:")
+
+
+def test_a_teacher_beyond_the_link_s_bound_is_named():
+    """x0 = [2000, 1000] on the workbench: the LQR's u exceeds the link's default bound
+    (1000 x network.output_scale), the edge refuses those CONTROLs, and the run says so."""
+    s = ne.run("linear", overrides={"link.schedule": "always", "plant.x0": [2000.0, 1000.0],
+                                    "simulation.duration": 1.0}).summary
+    n = s["messages_rejected"]["out_of_bounds"]
+    assert n > 0 and s["verdict"] != "ok"
+    assert f"{n} message(s) rejected by the edge as out of bounds" in " ".join(
+        s["verdict_reasons"])
+    t = ne.run("linear", overrides={"link.schedule": "always", "plant.x0": [2000.0, 1000.0],
+                                    "simulation.duration": 1.0, "link.u_max": 1e6}).summary
+    assert t["messages_rejected"]["out_of_bounds"] == 0
+    assert not any("out of bounds" in r for r in t["verdict_reasons"])

@@ -231,7 +231,8 @@ def check_link_settings(scn: Scenario, start_step: int | None) -> list[str]:
 
 def link_problems(scn: Scenario, s: dict) -> list[str]:
     """What makes a run fail its purpose on the link's side (untaught, rehearsal incomplete,
-    link lost at the end, off target); each one turns an ``ok`` verdict into ``degraded``.
+    messages refused as out of bounds, link lost at the end, off target); each one turns an
+    ``ok`` verdict into ``degraded``.
 
     Parameters
     ----------
@@ -252,6 +253,12 @@ def link_problems(scn: Scenario, s: dict) -> list[str]:
                    f"{s['rehearsal_samples']} samples arrived")
     if s.get("link_lost_at_end"):
         why.append("link lost at the end of the run")
+    for side, key in (("the edge", "messages_rejected"), ("the cloud", "messages_rejected_cloud")):
+        n_oob = (s.get(key) or {}).get("out_of_bounds", 0)
+        if n_oob:  # a bound, not a fault: the teacher's own values were refused
+            why.append(f"{n_oob} message(s) rejected by {side} as out of bounds: their values "
+                       "exceed the link's bounds (link.u_max, by default 1000 x "
+                       "network.output_scale; link.x_max); raise the bound if they are real")
     fe, fc = s.get("final_position_error_m"), s.get("final_position_error_cloud_m")
     if fe is not None and fe > max(1.0, 2.0 * fc):
         why.append(f"off target: {fe:.3g} m from the target (cloud {fc:.3g} m)")
