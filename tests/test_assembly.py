@@ -99,3 +99,14 @@ def test_a_cloud_model_at_another_step_is_a_named_error():
     with pytest.raises(NeuroedgeError, match=r"cloud_model\.dt \(0\.05\) differs from "
                                              r"simulation\.dt \(0\.01\)"):
         ne.run("linear", plant=LTIPlant(A, B, 0.01, x0), cloud_model=LTIPlant(A, B, 0.05, x0))
+
+
+def test_a_weight_of_the_wrong_size_names_the_model_it_must_fit():
+    """The scenario's Q is 2 x 2; your own 3-state plant is the cloud's model: the error says
+    the size comes from the model."""
+    from neuroedge.plants import LTIPlant
+
+    triple = LTIPlant([[0, 1, 0], [0, 0, 1], [0, 0, 0]], [[0], [0], [1]], 0.01, [1, 0, 0])
+    with pytest.raises(NeuroedgeError, match=r"controller\.Q has shape \(2, 2\), expected "
+                                             r"\(3, 3\) \(the cloud's model has 3 state\(s\)"):
+        ne.run("linear", plant=triple)

@@ -149,9 +149,15 @@ def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
     """
     kind = controller.get("kind", "lqr")
     n, m = plant.n_states, plant.n_inputs
-    ctl = check_controller(controller, (n, m))
-    Q = weight_matrix("controller.Q", ctl.Q, n)
-    R = weight_matrix("controller.R", ctl.R, m)
+    try:
+        ctl = check_controller(controller, (n, m))
+        Q = weight_matrix("controller.Q", ctl.Q, n)
+        R = weight_matrix("controller.R", ctl.R, m)
+    except NeuroedgeError as exc:  # a size follows the model, which may not be the TOML's
+        if "shape" not in str(exc) and "entries" not in str(exc):
+            raise
+        raise NeuroedgeError(f"{exc} (the cloud's model has {n} state(s) and {m} input(s))"
+                             ) from None
     lqr = LQRController(plant.A, plant.B, Q, R)
     if kind == "lqr":
         return lqr
