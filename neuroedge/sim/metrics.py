@@ -161,7 +161,7 @@ def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=Non
         if taught.any() else float("nan"),
         "normalized_control_error_untaught": normalized_error(
             u_eval[~taught], rec.u_hat[~taught]) if (~taught).any() else float("nan"),
-        "state_deviation_rel": float(np.linalg.norm(rec.x - x_ref) / np.linalg.norm(x_ref)),
+        "state_deviation_rel": normalized_error(x_ref, rec.x),  # nan if x_ref is all zero
         "state_deviation_max": float(dev.max()),
         "state_deviation_max_rel_x0": float(dev.max() / x0n) if x0n > 0 else float("nan"),
         "spikes": spikes,
