@@ -106,7 +106,7 @@ def run_cmd(
         False, "--no-plasticity", help="no learning anywhere: network.eta = 0 and "
         "teaching.rehearsal_eta = 0 (the slow weights stay at zero)"),
     link: str | None = typer.Option(None, "--link",
-                                     help="schedule: seed, always, cut:T or teach:T"),
+                                     help="schedule: seed, always, cut:T, teach:T or handover:T"),
     set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
     scenario_file: Path | None = typer.Option(
         None, "--scenario", help="scenario TOML file (takes the place of SCENARIO)"),
@@ -256,7 +256,9 @@ def print_verdict(summary: dict) -> None:
 
 @app.command("autonomy")
 def autonomy_cmd(
-    scenario: str = typer.Argument(..., help="linear, rendezvous or rendezvous-static"),
+    scenario: str = typer.Argument(
+        ..., help="a base scenario with a -autonomy companion: linear, rendezvous, "
+        "rendezvous-static or rendezvous-moving"),
     cut: float = typer.Option(..., "--cut", help="time (s) at which the link is cut"),
     design: list[str] = typer.Option([], "--design",
                                      help="live, rehearsal, probe (repeatable; default all)"),
