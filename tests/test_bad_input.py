@@ -161,6 +161,15 @@ def test_an_option_and_a_set_of_the_same_key_is_an_error(args, want, tmp_path, c
     assert not (tmp_path / "o").exists()
 
 
+def test_a_scenario_name_and_a_scenario_file_together_is_an_error(tmp_path, capsys, no_run):
+    """run linear --scenario auto.toml ran auto and ignored linear, silently."""
+    f = tmp_path / "auto.toml"
+    f.write_text((Path(ne.__file__).parent / "config" / "scenarios" / "auto.toml").read_text())
+    rc = main(["run", "linear", "--scenario", str(f), "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, "give a SCENARIO name or --scenario FILE, not both")
+    assert not (tmp_path / "o").exists()
+
+
 def test_an_option_beside_a_set_of_another_key_is_fine():
     from neuroedge.cli.main import set_spelling
 

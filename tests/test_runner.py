@@ -1,6 +1,7 @@
 """neuroedge.sim.runner: ``run`` with your own plant and controller equals the scenario's."""
 
 import numpy as np
+import pytest
 
 import neuroedge as ne
 from neuroedge.sim.runner import free_scenario
@@ -77,6 +78,13 @@ def test_every_verdict_but_ok_names_its_reasons():
     d = ne.run("linear", overrides={"plant.A": [[0.5, 1.0], [0.0, 0.5]], "link.schedule": "cut:0",
                                     "safety.monitor": False}).summary
     assert d["verdict"] == "diverged" and d["verdict_reasons"][0].startswith("diverged:")
+    # the records end at the last good state, below the band; the state that crossed it is
+    # reported beside them
+    band = 10.0 * np.linalg.norm([5.0, 2.0])
+    assert d["state_deviation_max"] <= band < d["stopped_deviation"]
+    assert d["stopped_at_s"] == pytest.approx(d["ended_at_s"] + 0.01)
+    assert f"deviated {d['stopped_deviation']:.4g}" in d["verdict_reasons"][1]
+    assert "stopped_at_s" not in s  # a run that reached its end
 
 
 def test_a_teacher_beyond_the_link_s_bound_is_named():

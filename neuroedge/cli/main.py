@@ -147,6 +147,9 @@ def run_cmd(
         overrides[key] = value
     if scenario is None and scenario_file is None:
         raise NeuroedgeError("give a SCENARIO name or --scenario FILE")
+    if scenario is not None and scenario_file is not None:
+        raise NeuroedgeError(f"give a SCENARIO name or --scenario FILE, not both (got "
+                             f"{scenario!r} and {str(scenario_file)!r})")
     scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
     out = check_output_dir(out or Path("results") / scn.name)
     if transport not in ("inprocess", "zenoh"):

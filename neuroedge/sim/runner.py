@@ -167,12 +167,18 @@ def run(
     x_cloud_plant = cloud_on_plant(plant, policy, n_steps, dt) if (
         system.cloud_model is not plant) else None
 
+    stopped = {}  # the state that ended the run: its step and deviation (the records end before)
+
     def stop(xb, n0):
         """The run has failed: a non-finite state, or too far from the cloud's path."""
         with np.errstate(all="ignore"):
             d = np.linalg.norm(xb - cloud.x_ref[n0:n0 + len(xb)], axis=1)
         bad = ~np.isfinite(d) | (d > bound)
-        return int(np.argmax(bad)) if bad.any() else None
+        if not bad.any():
+            return None
+        j = int(np.argmax(bad))
+        stopped.update(step=n0 + j, deviation=float(d[j]))
+        return j
 
     if tp.design == "probe" and cloud_mode != "measured":
         raise NeuroedgeError("teaching.design = 'probe' needs simulation.cloud = 'measured' "
@@ -252,6 +258,13 @@ def run(
                 if x0n > 0 else float("nan")
     summary.update(judge(scn, summary, rec, monitor, ended_early, x0n,
                          ready=None if check is None else rec.ready_at is not None))
+    if stopped and ended_early:  # the records end at the last good state: what ended it
+        summary["stopped_at_s"] = stopped["step"] * dt
+        summary["stopped_deviation"] = stopped["deviation"]  # inf or nan: non-finite
+        if summary["verdict"] == "diverged":
+            summary["verdict_reasons"].append(
+                f"the state at t = {stopped['step'] * dt:g} s deviated {stopped['deviation']:.4g}"
+                f" from the cloud's path (the records end one step before it)")
     summary["ready_at_s"] = None if rec.ready_at is None else rec.ready_at * dt
     summary["handover_at_s"] = None if rec.handover_at is None else rec.handover_at * dt
     summary["readiness"] = None if check is None else {
