@@ -100,3 +100,24 @@ def test_a_teacher_beyond_the_link_s_bound_is_named():
                                     "simulation.duration": 1.0, "link.u_max": 1e6}).summary
     assert t["messages_rejected"]["out_of_bounds"] == 0
     assert not any("out of bounds" in r for r in t["verdict_reasons"])
+
+
+def test_the_front_page_verdict_section_runs_what_its_commands_say():
+    """Each case's command line parses (--set) to the overrides the case runs, and the
+    section is the one the report builds; every verdict but ok has a reason."""
+    import shlex
+
+    from neuroedge.config.scenario import parse_set
+    from neuroedge.studies import verdicts
+    from neuroedge.studies.frontpage import SECTIONS, _load_builtin_sections
+
+    _load_builtin_sections()
+    assert SECTIONS["verdicts"][1] is verdicts.verdicts_section
+    for _, scenario, overrides in verdicts.CASES:
+        argv = shlex.split(verdicts._command(scenario, overrides))
+        assert argv[:3] == ["neuroedge", "run", scenario]
+        sets = [argv[i + 1] for i, a in enumerate(argv) if a == "--set"]
+        assert parse_set(sets) == overrides
+    sec = verdicts.verdicts_section(None, quick=True)
+    assert not sec.failed and len(sec.rows) == len(verdicts.CASES)
+    assert all((r["reasons"] == "-") == (r["verdict"] == "ok") for r in sec.rows)

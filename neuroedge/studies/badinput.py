@@ -44,6 +44,13 @@ def _indefinite_weight(tmp):
     return assemble(load_scenario("linear", {"controller.Q": [[-1.0, 0.0], [0.0, 1.0]]}))
 
 
+def _lqr_too_fast(tmp):
+    from neuroedge.sim import assemble
+    return assemble(load_scenario("linear", {"plant.A": [[0.0]], "plant.B": [[1.0]],
+                                             "plant.x0": [1.0], "controller.Q": [[40401.0]],
+                                             "controller.R": [[1.0]], "link.e_th": [0.1]}))
+
+
 def _key_not_hex(tmp):
     from neuroedge.link.wire import load_key
     return load_key(Path(tmp) / "afile")
@@ -87,6 +94,8 @@ CASES = [
      _load(name="../../etc/x")),
     ("an indefinite LQR weight", "--set 'controller.Q=[[-1, 0], [0, 1]]'", _indefinite_weight),
     ("a link key file that is not hex", "--set link.key_file=afile", _key_not_hex),
+    ("an LQR too fast for the control step", "x' = u with --set 'controller.Q=[[40401]]' "
+     "(K = 201 at dt = 0.01)", _lqr_too_fast),
     ("scenario /dev/null", "neuroedge run --scenario /dev/null",
      lambda tmp: load_scenario("/dev/null")),
     ("scenario is a folder", "neuroedge run --scenario DIR", lambda tmp: load_scenario(tmp)),

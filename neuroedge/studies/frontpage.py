@@ -102,5 +102,6 @@ BUILTIN_SECTION_MODULES: list[str] = ["neuroedge.studies.keepout",
                                       "neuroedge.studies.zoo",
                                       "neuroedge.studies.integrators",
                                       "neuroedge.studies.badinput",
+                                      "neuroedge.studies.verdicts",
                                       "neuroedge.studies.faults",
                                       "neuroedge.studies.speed"]
