@@ -121,3 +121,18 @@ def test_the_front_page_verdict_section_runs_what_its_commands_say():
     sec = verdicts.verdicts_section(None, quick=True)
     assert not sec.failed and len(sec.rows) == len(verdicts.CASES)
     assert all((r["reasons"] == "-") == (r["verdict"] == "ok") for r in sec.rows)
+
+
+@pytest.mark.parametrize("n", [1, 63, 64, 65, 1000])
+def test_the_free_response_is_the_loop_of_products(n):
+    from neuroedge.plants.lti import zoh
+    from neuroedge.sim.runner import free_response
+
+    A = np.array([[0.0, 1.0, 0.0], [-2.0, -0.1, 0.3], [0.0, 0.0, -0.5]])
+    Ad, _ = zoh(A, np.zeros((3, 1)), 0.01)
+    z0 = np.array([1.0, -2.0, 0.5])
+    want = np.empty((n, 3))
+    want[0] = z0
+    for k in range(1, n):
+        want[k] = Ad @ want[k - 1]
+    np.testing.assert_allclose(free_response(Ad, z0, n), want, rtol=1e-12, atol=1e-14)

@@ -352,11 +352,8 @@ def no_better_than_none(x: np.ndarray, x_ref: np.ndarray, Ad: np.ndarray, h0: in
     n = min(len(x), len(x_ref))
     if h0 >= n - 1:
         return None
-    z = np.empty((n - h0, x.shape[1]))
-    z[0] = x[h0]
     with np.errstate(all="ignore"):
-        for i in range(1, n - h0):
-            z[i] = Ad @ z[i - 1]
+        z = free_response(Ad, x[h0], n - h0)
         d_none = _rms(np.linalg.norm(z - x_ref[h0:n], axis=1))
     d_edge = _rms(np.linalg.norm(x[h0:n] - x_ref[h0:n], axis=1))
     if not np.isfinite(d_none) or d_none > d_edge + NO_EDGE_MARGIN * target:
@@ -364,6 +361,38 @@ def no_better_than_none(x: np.ndarray, x_ref: np.ndarray, Ad: np.ndarray, h0: in
     return (f"no better than no edge: with no input from t = {h0 * dt:g} s on, the plant would "
             f"have stayed as close to the cloud's path (rms deviation {d_none:.4g}; the edge's "
             f"{d_edge:.4g}), so meeting the deviation target says nothing about the edge")
+
+
+def free_response(Ad: np.ndarray, z0: np.ndarray, n: int, chunk: int = 64) -> np.ndarray:
+    """``z[k] = Ad^k z0`` for ``k < n``, a chunk of steps per matrix product (the powers
+    ``Ad^0 .. Ad^(chunk-1)`` once, then one product per chunk): the loop of ``n`` products
+    ``z[k] = Ad @ z[k-1]`` to rounding (tested), at a 36,000-step run's length in a few ms.
+
+    Parameters
+    ----------
+    Ad : ndarray (nx, nx)
+    z0 : ndarray (nx,)
+    n : int
+    chunk : int
+
+    Returns
+    -------
+    ndarray (n, nx)
+        Non-finite where the response overflows.
+    """
+    nx = Ad.shape[0]
+    powers = np.empty((chunk, nx, nx))
+    powers[0] = np.eye(nx)
+    for i in range(1, chunk):
+        powers[i] = Ad @ powers[i - 1]
+    step = Ad @ powers[-1]  # Ad^chunk
+    z = np.empty((n, nx))
+    zj = np.asarray(z0, dtype=float)
+    for j in range(0, n, chunk):
+        k = min(chunk, n - j)
+        z[j:j + k] = powers[:k] @ zj
+        zj = step @ zj
+    return z
 
 
 def _rms(d: np.ndarray) -> float:
