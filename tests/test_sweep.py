@@ -168,6 +168,18 @@ def test_failed_run_is_nan_and_listed(monkeypatch):
     failed = json.loads(ds.attrs["failed_runs"])
     assert [(f["N"], f["seed"]) for f in failed] == [(8, 0), (8, 1)]
     assert "NaN" in failed[0]["error"]
+    assert ds["verdict"].sel(N=8).values.tolist() == ["error", "error"]
+    assert set(ds["verdict"].sel(N=5).values.tolist()) <= {"ok", "degraded"}
+
+
+def test_a_failed_run_is_run_again_on_resume(monkeypatch, tmp_path):
+    """A stored run that failed is not reused (the failure may be gone); the others are."""
+    calls = counting_run(monkeypatch, fail_N=8)
+    sweep("linear", "5,8", 1, overrides=SHORT, out=tmp_path / "s")
+    calls.clear()
+    with pytest.warns(SweepWarning, match="N8_seed0.json: failed before"):
+        ds = sweep("linear", "5,8", 1, overrides=SHORT, out=tmp_path / "s")
+    assert calls == [(8, 0)] and ds.attrs["runs_resumed"] == 1
 
 
 # -------------------------------------------------------------------------------- resume
@@ -420,6 +432,45 @@ def test_cli_sweep_writes_dataset_and_figures(tmp_path):
         "sweep", "linear", "--N", "5,8", "--seeds", "2", "--set", "simulation.duration=0.3",
         "--out", str(out)])
     assert res.exit_code == 0 and "0 runs computed, 4 reused" in res.output
+
+
+def test_cli_sweep_says_the_verdicts_and_exits_3_when_every_run_diverged(tmp_path):
+    """dt = 1 s on the workbench: every run diverges. The sweep says so (verdict counts, a
+    warning that the medians include them) and exits 3, as `run` does; sweep.nc holds each
+    run's verdict. The figures stay of a sane size with a size whose every run failed."""
+    out = tmp_path / "div"
+    res = CliRunner().invoke(cli_app(), [
+        "sweep", "linear", "--N", "5,8", "--seeds", "1", "--set", "simulation.dt=1",
+        "--set", "simulation.duration=20", "--out", str(out)])
+    assert res.exit_code == 3, res.output
+    text = " ".join(res.output.split())
+    assert "verdicts: diverged 2" in text and "2 of 2 runs diverged" in text
+    with xr.open_dataset(out / "sweep.nc", engine="h5netcdf") as ds:
+        assert ds["verdict"].values.tolist() == [["diverged"], ["diverged"]]
+
+
+def test_cli_sweep_whose_every_run_fails_is_an_error(tmp_path):
+    res = CliRunner().invoke(cli_app(), [
+        "sweep", "linear", "--N", "5,8", "--seeds", "1", "--set", "controller.R=[[1e-9]]",
+        "--set", "simulation.duration=0.3", "--out", str(tmp_path / "f")])
+    assert res.exit_code != 0
+    assert isinstance(res.exception, NeuroedgeError)
+    assert "every run of the sweep failed" in str(res.exception)
+
+
+def test_sweep_figures_skip_a_size_whose_every_run_failed(tmp_path):
+    """The largest N failed (NaN): the figure's labels are placed among the sizes that ran
+    (a label at N = 2,000,000 made a 2-million-pixel-wide PNG, or raised)."""
+    ds = synthetic([1.0, 0.6, 0.3, 0.2, 0.15, 0.104, 0.1, 0.1])
+    ds = ds.assign_coords(N=np.r_[ds.N.values[:-1], 2_000_000])
+    for k in ds.data_vars:
+        if "N" in ds[k].dims:
+            ds[k].loc[{"N": 2_000_000}] = np.nan
+    for fig in (fig_error_vs_N, fig_energy_vs_N):
+        p = fig(ds, tmp_path / f"{fig.__name__}.png")
+        from matplotlib.image import imread
+
+        assert imread(p).shape[1] < 2000
 
 
 @pytest.mark.parametrize("args, match", [

@@ -5,14 +5,18 @@
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
+
+from neuroedge.errors import NeuroedgeError
 
 console = Console()
 
@@ -113,9 +117,24 @@ def sweep_cmd(
     )
 
     print_sweep_table(ds, f"{scn.name}: median over {ds.sizes['seed']} seeds per N")
-    failed = ds.attrs.get("failed_runs", "[]")
-    if failed != "[]":
-        console.print(f"failed runs (NaN in the dataset): {failed}")
+    verdicts = verdict_counts(ds)
+    n_runs = int(ds.sizes["N"] * ds.sizes["seed"])
+    console.print("verdicts: " + ", ".join(f"{v} {c}" for v, c in verdicts.items()),
+                  style=None if set(verdicts) <= {"ok"} else "yellow", highlight=False)
+    by_error: dict[str, list] = {}
+    for f in json.loads(ds.attrs.get("failed_runs", "[]")):
+        by_error.setdefault(f["error"], []).append(f"N={f['N']} seed {f['seed']}")
+    for msg, which in by_error.items():
+        console.print(f"[yellow]warning: {len(which)} run(s) failed (NaN in the dataset; "
+                      f"{', '.join(which[:6])}{' ...' if len(which) > 6 else ''}): {msg}"
+                      "[/yellow]", highlight=False)
+    if verdicts.get("error", 0) == n_runs:
+        raise NeuroedgeError(f"every run of the sweep failed: {next(iter(by_error))}")
+    if verdicts.get("diverged"):
+        console.print(f"[yellow]warning: {verdicts['diverged']} of {n_runs} runs diverged: "
+                      "their metrics are of the steps before they were stopped, and they enter "
+                      "the medians, the boundary and the reductions below (sweep.nc's verdict "
+                      "says which)[/yellow]", highlight=False)
     if ERROR in ds.data_vars and bool(ds[ERROR].notnull().any()):
         n0, n30 = int(ds.N.values.min()), nearest_N(ds, 30)
         parts = [f"region boundary N = {region_boundary(ds)}"]
@@ -130,6 +149,30 @@ def sweep_cmd(
         figs = " (no figures: no finite control error)"
     console.print(f"{ds.attrs['runs_computed']} runs computed, {ds.attrs['runs_resumed']} "
                   f"reused, {ds.attrs['wall_time_s']:.1f} s; wrote {out / 'sweep.nc'}{figs}")
+    if verdicts.get("diverged", 0) == n_runs:
+        from neuroedge.sim.monitor import EXIT_DIVERGED
+
+        raise typer.Exit(EXIT_DIVERGED)  # as `run` does for its one run
+
+
+def verdict_counts(ds) -> dict[str, int]:
+    """How many runs of a sweep have each verdict (``error``: the run raised).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep with its ``verdict`` variable.
+
+    Returns
+    -------
+    dict
+        ``verdict -> count``, most frequent first.
+    """
+    if "verdict" not in ds.variables:
+        return {}
+    vals, counts = np.unique(ds["verdict"].values.astype(str), return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    return {str(vals[i]) or "none": int(counts[i]) for i in order}
 
 
 def register(app: typer.Typer) -> typer.Typer:

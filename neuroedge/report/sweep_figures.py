@@ -198,6 +198,12 @@ def _band(ax, ds, metric, color, label):
     ax.plot(Ns, med, "o-", color=color, ms=4, lw=1.5, label=label)
 
 
+def _sizes_with(ds: xr.Dataset, metric: str) -> np.ndarray:
+    """The sizes N at which some seed has a finite ``metric`` (all of them if none has)."""
+    ok = np.isfinite(ds[metric].transpose("N", "seed").values).any(axis=1)
+    return ds.N.values[ok] if ok.any() else ds.N.values
+
+
 def _regions(ax, boundary: int, Ns) -> None:
     lo, hi = float(np.min(Ns)), float(np.max(Ns))
     ax.axvline(boundary, color="k", ls="--", lw=1, zorder=1, label=f"our boundary N = {boundary}")
@@ -241,7 +247,7 @@ def fig_error_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
     Path
     """
     path = Path(path)
-    Ns = ds.N.values
+    Ns = _sizes_with(ds, ERROR)  # a size whose every run failed has no point to place
     boundary = region_boundary(ds, ERROR)
     n0, n30 = int(Ns.min()), nearest_N(ds, SEED_BOUNDARY_N)
     fig, axes = plt.subplots(2, 1, figsize=(6.5, 6.2), sharex=True)
@@ -297,7 +303,7 @@ def fig_energy_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
     path = Path(path)
     if ENERGY not in ds.data_vars:
         raise NeuroedgeError(f"the sweep has no metric {ENERGY!r}")
-    Ns = ds.N.values
+    Ns = _sizes_with(ds, ERROR if ERROR in ds.data_vars else ENERGY)
     fig, ax = plt.subplots(figsize=(6.5, 3.6))
     _band(ax, ds, ENERGY, "tab:green", "median")
     if ERROR in ds.data_vars and np.isfinite(ds[ERROR].values).any():

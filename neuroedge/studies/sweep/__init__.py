@@ -147,7 +147,9 @@ def sweep(
     -------
     xarray.Dataset
         Dimensions ``(N, seed)``; one float variable per numeric summary metric (ints and
-        bools as floats, NaN where a run lacks the metric or failed). Attributes: ``scenario``,
+        bools as floats, NaN where a run lacks the metric or failed), and the coordinate
+        ``verdict`` (N, seed): each run's verdict, ``error`` where it raised (a median hides a
+        diverged run; this does not). Attributes: ``scenario``,
         ``scenario_toml_json``, ``overrides`` (JSON), ``grid_N``, ``grid_seed``,
         ``n_basis_follows_N``, ``compare_free``, ``failed_runs`` (JSON list), ``wall_time_s``
         (this call), ``run_time_s`` (per run, flattened N-major: ``[iN * n_seed + iseed]``;
@@ -278,9 +280,18 @@ def _gather(records: dict, grid_N: list[int], grid_seed: list[int]) -> xr.Datase
         if kinds[k] == "bool":
             attrs["flag"] = "1 = true, 0 = false"
         variables[k] = (("N", "seed"), data[k], attrs)
+    # each run's verdict ("error" for a run that raised, "" for none): a median of metrics
+    # hides a diverged or degraded run, this does not
+    verdicts = np.full((len(grid_N), len(grid_seed)), "", dtype=object)
+    for (n, s), rec in records.items():
+        if n in iN and s in iS:
+            verdicts[iN[n], iS[s]] = ("error" if rec.get("error") else
+                                      str(rec["summary"].get("verdict", "")))
     return xr.Dataset(
         variables,
-        coords={"N": ("N", np.array(grid_N, dtype=np.int64), {"long_name": "neurons"}),
+        coords={"verdict": (("N", "seed"), verdicts.astype(str),
+                            {"long_name": "the run's verdict (error: the run raised)"}),
+                "N": ("N", np.array(grid_N, dtype=np.int64), {"long_name": "neurons"}),
                 "seed": ("seed", np.array(grid_seed, dtype=np.int64),
                          {"long_name": "network.seed"})},
     )

@@ -138,6 +138,8 @@ def _load_stored(runs_dir: Path, raw: dict, tasks: list[_Task], compare_free: bo
             stale.append(f"{t.name}: recorded with compare_free={rec.get('compare_free')}")
         elif not isinstance(rec.get("summary"), dict):
             stale.append(f"{t.name}: has no summary")
+        elif rec.get("error"):  # a failure is run again (the code or the machine may differ)
+            stale.append(f"{t.name}: failed before ({rec['error']})")
         else:
             found[(t.N, t.seed)] = rec
     return found, stale
