@@ -136,3 +136,32 @@ def test_the_free_response_is_the_loop_of_products(n):
     for k in range(1, n):
         want[k] = Ad @ want[k - 1]
     np.testing.assert_allclose(free_response(Ad, z0, n), want, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("returns, match", [
+    ("none", r"P\.step\(u\) returned None"),
+    ("short", r"P\.step\(u\) returned shape \(1,\), expected \(2,\)"),
+])
+def test_a_plant_whose_step_returns_no_state_is_a_named_error(returns, match):
+    """A Python plant that updates its state but returns None (read as NaN: 'diverged') or
+    one value of two (broadcast into the records: 'degraded') is an error naming step."""
+    from neuroedge import NeuroedgeError
+
+    class P:
+        n_states, n_inputs, dt = 2, 1, 0.01
+
+        def __init__(self):
+            self.reset()
+
+        def reset(self, x0=None):
+            self.state = np.array([5.0, 2.0])
+            return self.state
+
+        def step(self, u):
+            A = np.array([[0.0, 1.0], [-2.0, 0.0]])
+            self.state = self.state + self.dt * (A @ self.state + np.array([0.0, u[0]]))
+            return None if returns == "none" else self.state[:1]
+
+    model = ne.LTIPlant([[0, 1], [-2, 0]], [[0], [1]], 0.01, [5.0, 2.0])
+    with pytest.raises(NeuroedgeError, match=match):
+        ne.run("linear", plant=P(), cloud_model=model, overrides={"simulation.duration": 0.2})

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from neuroedge.errors import NeuroedgeError
 from neuroedge.link.base import Link
 from neuroedge.link.schedule import Schedule
 from neuroedge.sim.monitor import Monitor, first_nonfinite
@@ -123,7 +124,7 @@ def closed_loop(
             if sensing is not None:
                 u_in = sensing.filter(n * dt, rec.x[n], u_in)
             rec.u_plant[n] = u_in
-            rec.x[n + 1] = plant.step(u_in)
+            rec.x[n + 1] = stepped(plant, u_in, nx)
         after_block(n0, n1, teach)
 
     def ask_link(n0: int, n1: int, teach: bool) -> None:
@@ -238,7 +239,7 @@ def closed_loop(
                     sensing.sense(n, rec.x[n])
                     u_in = sensing.filter(n * dt, rec.x[n], u)
                 rec.u_plant[n] = u_in
-                rec.x[n + 1] = plant.step(u_in)
+                rec.x[n + 1] = stepped(plant, u_in, nx)
             check_stop(c0, c1)
 
     # the periodic check (link.check, see neuroedge.link.schedule.CHECKS)
@@ -398,3 +399,29 @@ def closed_loop(
 
 class _RunEnded(Exception):
     """Raised inside the loop when the run has failed and ends early (see ``stop``)."""
+
+
+def stepped(plant, u: np.ndarray, nx: int) -> np.ndarray:
+    """``plant.step(u)``: the plant's next state, checked to be ``nx`` numbers (a plant of the
+    Python protocol whose ``step`` returns nothing, or too few states, is a named error: it
+    read as NaN, or was broadcast into the records, and gave a wrong verdict).
+
+    Parameters
+    ----------
+    plant : Plant
+    u : ndarray (m,)
+    nx : int
+
+    Returns
+    -------
+    ndarray (nx,)
+    """
+    x = plant.step(u)
+    if x is None:
+        raise NeuroedgeError(f"{type(plant).__name__}.step(u) returned None: it must return "
+                             f"the plant's next state ({nx} values)")
+    x = np.asarray(x, dtype=float)
+    if x.shape != (nx,):
+        raise NeuroedgeError(f"{type(plant).__name__}.step(u) returned shape {x.shape}, "
+                             f"expected ({nx},): the plant's next state")
+    return x
