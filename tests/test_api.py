@@ -215,7 +215,7 @@ class NaNState(WrappedLinear):
     [
         ({"plant": BadDt()}, "dt"),
         ({"plant": NaNState()}, "NaN"),
-        ({"controller": lambda x, t: np.array([1.0, 2.0])}, "2 inputs, expected 1"),
+        ({"controller": lambda x, t: np.array([1.0, 2.0])}, "2 inputs at t = 0, expected 1"),
         ({"controller": lambda x, t: np.array([np.nan])}, "non-finite"),
         ({"overrides": {"link.e_th": [0.1, 0.1]}}, "link.e_th"),
         ({"overrides": {"network.bogus": 1}}, "network.bogus"),

@@ -110,3 +110,19 @@ def test_a_weight_of_the_wrong_size_names_the_model_it_must_fit():
     with pytest.raises(NeuroedgeError, match=r"controller\.Q has shape \(2, 2\), expected "
                                              r"\(3, 3\) \(the cloud's model has 3 state\(s\)"):
         ne.run("linear", plant=triple)
+
+
+@pytest.mark.parametrize("controller, match", [
+    (lambda x, t: np.array([1.0, 2.0]), "returned 2 inputs at t = 0, expected 1"),
+    (lambda x, t: "abc", "returned 'abc' at t=0, not a vector of numbers"),
+    (lambda x, t: None, "returned None at t = 0"),
+    (lambda x, t: np.array([np.nan]), "non-finite u at t = 0"),
+    (3, "controller must be a callable"),
+    (lambda x: -x[:1], r"a controller is called as policy\(x, t\)"),
+])
+@pytest.mark.parametrize("scenario", ["linear", "auto"])
+def test_your_own_controller_is_checked_once_before_anything_runs(controller, match, scenario):
+    """The same one-line error whether the cloud configures the edge (auto, which called the
+    controller unchecked: numpy's broadcast errors) or not."""
+    with pytest.raises(NeuroedgeError, match=match):
+        ne.run(scenario, controller=controller, overrides={"simulation.duration": 0.5})
