@@ -4,11 +4,14 @@ crash never leaves a half-written file that looks complete."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import secrets
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+
+import numpy as np
 
 
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
@@ -70,7 +73,9 @@ def write_text(path: str | Path, text: str) -> Path:
 
 
 def write_json(path: str | Path, obj) -> Path:
-    """Write ``obj`` as indented JSON to ``path`` atomically (NumPy scalars as floats).
+    """Write ``obj`` as indented JSON to ``path`` atomically (NumPy scalars as numbers; a NaN
+    or an infinity as ``null``: JSON has neither, and ``NaN`` tokens make the file unreadable
+    to strict parsers).
 
     Parameters
     ----------
@@ -82,7 +87,21 @@ def write_json(path: str | Path, obj) -> Path:
     -------
     Path
     """
-    return write_text(path, json.dumps(obj, indent=2, default=float) + "\n")
+    text = json.dumps(_finite_or_null(obj), indent=2, default=float, allow_nan=False)
+    return write_text(path, text + "\n")
+
+
+def _finite_or_null(v):
+    """``v`` with every non-finite float (NumPy's too) replaced by None, containers copied."""
+    if isinstance(v, dict):
+        return {k: _finite_or_null(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_finite_or_null(x) for x in v]
+    if isinstance(v, float | np.floating):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.ndarray):
+        return _finite_or_null(v.tolist())
+    return v
 
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:

@@ -109,7 +109,11 @@ def test_autonomy_cli_writes_the_table(tmp_path):
     rc = main(["autonomy", "linear", "--cut", "3", "--seeds", "1", "--design", "live",
                "--no-nengo", "--out", str(out)])
     assert rc == 0
-    recs = json.loads((out / "autonomy.json").read_text())
+    text = (out / "autonomy.json").read_text()
+    doc = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in autonomy.json"))
+    assert doc["scenario"] == "linear" and doc["cut_s"] == 3.0 and doc["designs"] == ["live"]
+    assert doc["seeds"] == 1 and doc["table"]
+    recs = doc["records"]
     assert {r["controller"] for r in recs} == {"cloud-only", "seed-network", "state-network"}
     assert (out / "autonomy.png").is_file()
     for r in recs:

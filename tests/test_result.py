@@ -93,3 +93,18 @@ def test_importing_the_package_leaves_the_heavy_libraries_out():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip().splitlines()[-1]
     assert out == "[]"
+
+
+def test_json_files_hold_no_nan_token(tmp_path):
+    """JSON has no NaN or Infinity: write_json writes null for them (NumPy's too), so strict
+    parsers read every file the project writes."""
+    import json
+
+    import numpy as np
+
+    from neuroedge.io import write_json
+
+    p = write_json(tmp_path / "x.json", {"a": float("nan"), "b": [np.float64("inf"), 1.5],
+                                         "c": np.float32(2.5), "d": {"e": -np.inf}, "f": 3})
+    doc = json.loads(p.read_text(), parse_constant=lambda c: pytest.fail(c))
+    assert doc == {"a": None, "b": [None, 1.5], "c": 2.5, "d": {"e": None}, "f": 3}

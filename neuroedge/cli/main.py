@@ -278,7 +278,8 @@ def autonomy_cmd(
 ) -> None:
     """Cut the link at T; compare a cloud-only plant, the seed's network, the state network
     with each teaching design (and with the edge shield when there are obstacles) and Nengo
-    PES. Writes autonomy.json and autonomy.png."""
+    PES. Writes autonomy.json (the parameters, one record per run, the table) and
+    autonomy.png."""
     from rich.progress import Progress
 
     from neuroedge.config.scenario import parse_set
@@ -326,7 +327,10 @@ def autonomy_cmd(
             cells.append("-" if a != a else f"{fmt.format(a)} / {fmt.format(b)}")
         table.add_row(r["controller"], r["design"], *cells)
     console.print(table)
-    write_json(out / "autonomy.json", records)
+    write_json(out / "autonomy.json", {
+        "scenario": scenario, "cut_s": cut, "designs": list(designs), "seeds": seeds,
+        "schedule": schedule, "nengo": nengo, "shield": shield, "overrides": parse_set(set_),
+        "records": records, "table": rows})
     console.print(f"wrote {out}/autonomy.json and {out}/autonomy.png")
 
 
