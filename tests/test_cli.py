@@ -176,7 +176,7 @@ def test_unknown_scenario_name(tmp_path, capsys):
 
 def test_malformed_toml_file(tmp_path, capsys):
     f = _bad_toml(tmp_path)
-    for argv in (["run", str(f)], ["run", "linear", "--scenario", str(f)]):
+    for argv in (["run", str(f)], ["run", "--scenario", str(f)]):
         rc = main([*argv, "--out", str(tmp_path / "o")])
         err = capsys.readouterr().err.strip().split("\n")
         assert rc != 0 and len(err) == 1, err
