@@ -158,3 +158,23 @@ def test_rehearsal_under_loss_is_complete_only_when_every_sample_arrived():
     assert s["rehearsal_complete"]
     assert s["rehearsal_samples_delivered"] == 4 * 11
     assert s["rehearsal_messages"] > 4 * 11  # some were lost and sent again
+
+
+def test_the_keys_that_define_the_task_change_every_row():
+    """--set simulation.duration=2 ran the baselines 10 s and the state network 2 s, uncut;
+    now the task's keys (plant, controller, obstacles, simulation, the link's faults) change
+    every row, the network's only the state network's, and --cut is checked against them."""
+    assert au.shared_overrides({"simulation.duration": 2.0, "network.N": 10, "link.loss": 0.1,
+                                "plant": {"x0": [1.0, 0.0]}, "link.schedule": "seed",
+                                "safety.monitor": False}) == {
+        "simulation.duration": 2.0, "link.loss": 0.1, "plant": {"x0": [1.0, 0.0]}}
+    with pytest.raises(ne.NeuroedgeError, match=r"--cut must lie in \[0, 2.0\] s"):
+        au.compare("linear", 3.0, designs=("live",), seeds=1, nengo=False,
+                   overrides={"simulation.duration": 2.0})
+    recs, _ = au.compare("linear", 1.0, designs=("live",), seeds=1, nengo=False,
+                         overrides={"simulation.duration": 2.0})
+    by = {r["controller"]: r for r in recs}
+    # the cloud streams u every step before the cut: 100 messages in 1 s, for every row
+    assert by["cloud-only"]["messages_down"] == 100
+    assert by["seed-network"]["messages_down"] <= 100 + 5
+    assert 100 <= by["state-network"]["messages_down"] <= 100 + 5

@@ -272,8 +272,9 @@ def autonomy_cmd(
     shield: bool | None = typer.Option(
         None, "--shield/--no-shield",
         help="also run the state network with the edge shield (default: with obstacles)"),
-    set_: list[str] = typer.Option([], "--set",
-                                   help="override a key of the state network's scenario"),
+    set_: list[str] = typer.Option(
+        [], "--set", help="override a scenario key: the task's (plant, controller, obstacles, "
+        "simulation, link faults) for every row, the others for the state network"),
     out: Path | None = typer.Option(None, "--out", help="output folder"),
 ) -> None:
     """Cut the link at T; compare a cloud-only plant, the seed's network, the state network

@@ -81,6 +81,27 @@ def cloud_only(base, cut: float) -> tuple[dict, dict]:
                "u_hat": u}
 
 
+#: the scenario keys that define the task every row of :func:`compare` is judged on
+SHARED_SECTIONS = ("plant", "controller", "obstacles", "simulation")
+SHARED_KEYS = ("link.loss", "link.latency_steps", "link.outages")
+
+
+def shared_overrides(overrides: dict) -> dict:
+    """The overrides that define the task (:data:`SHARED_SECTIONS`, :data:`SHARED_KEYS`):
+    dotted keys under those sections, those keys, or those sections given as tables.
+
+    Parameters
+    ----------
+    overrides : dict
+
+    Returns
+    -------
+    dict
+    """
+    return {k: v for k, v in overrides.items()
+            if k in SHARED_KEYS or k in SHARED_SECTIONS or k.split(".")[0] in SHARED_SECTIONS}
+
+
 def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe"), seeds=10,
             schedule: str = "teach", nengo: bool = True, progress=None,
             overrides: dict | None = None, shield: bool | None = None) -> tuple[list, dict]:
@@ -105,7 +126,10 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     progress : callable, optional
         ``progress(n_done, n_total, what)``.
     overrides : dict, optional
-        Scenario keys to change in the state network's scenario (e.g. ``network.N``).
+        Scenario keys to change (e.g. ``network.N``). Those that define the task
+        (:func:`shared_overrides`: the plant, the cloud's controller, the obstacles, the
+        simulation, the link's faults) change every row, so the rows stay comparable; the
+        others (the network, its teaching, the edge's safety ...) only the state network's.
     shield : bool, optional
         Also run every state-network design with the edge shield on (``state-network+shield``).
         None (default): when the scenario has obstacles.
@@ -119,7 +143,8 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     """
     if schedule not in ("teach", "cut"):
         raise NeuroedgeError(f"--schedule must be 'teach' or 'cut', got {schedule!r}")
-    base = load_scenario(scenario)
+    shared_ov = shared_overrides(overrides or {})
+    base = load_scenario(scenario, shared_ov or None)
     companion = f"{scenario}-autonomy"
     if companion not in builtin_names():
         raise NeuroedgeError(f"scenario {scenario!r} has no state-input companion "
@@ -135,7 +160,7 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     for seed in seed_list:
         records.append(_record("cloud-only", "hold-last-u", seed, s))
     examples["cloud-only"] = tr
-    jobs = [("seed-network", "live", scenario, {"link.schedule": f"cut:{cut}"})]
+    jobs = [("seed-network", "live", scenario, {**shared_ov, "link.schedule": f"cut:{cut}"})]
     k_ramp = [cut / 2, cut]
     for d in designs:
         ov = {"teaching.design": d, "link.schedule": f"{schedule}:{cut}",
