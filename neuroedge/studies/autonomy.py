@@ -151,6 +151,7 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
                              f"{companion!r}; built-in: {', '.join(builtin_names())}")
     if not (0 <= cut <= base.duration):
         raise NeuroedgeError(f"--cut must lie in [0, {base.duration}] s, got {cut}")
+    designs = tuple(dict.fromkeys(designs))  # a design given twice is run once
     for d in designs:
         if d not in ("live", "rehearsal", "probe"):
             raise NeuroedgeError(f"unknown design {d!r}; expected live, rehearsal or probe")
