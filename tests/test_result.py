@@ -108,3 +108,14 @@ def test_json_files_hold_no_nan_token(tmp_path):
                                          "c": np.float32(2.5), "d": {"e": -np.inf}, "f": 3})
     doc = json.loads(p.read_text(), parse_constant=lambda c: pytest.fail(c))
     assert doc == {"a": None, "b": [None, 1.5], "c": 2.5, "d": {"e": None}, "f": 3}
+
+
+def test_every_variable_of_a_result_is_labelled():
+    """result.nc: every variable and coordinate has a long_name; the energies, the time and
+    the counts name their units; the package version is an attribute."""
+    import neuroedge as ne
+
+    ds = ne.run("linear", overrides={"simulation.duration": 0.3}).dataset
+    assert [v for v in ds.variables if "long_name" not in ds[v].attrs] == []
+    assert ds["time"].attrs["units"] == "s" and ds["energy_per_step_pJ"].attrs["units"] == "pJ"
+    assert ds.attrs["neuroedge_version"] == ne.__version__

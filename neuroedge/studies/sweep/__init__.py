@@ -222,6 +222,7 @@ def sweep(
                          dtype=float)
     ds.attrs.update({
         "title": f"neuroedge sweep of {scn.name} over N and seed",
+        "neuroedge_version": _version(),
         "scenario": scn.name,
         "scenario_toml_json": _canon(raw),
         "overrides": _canon(user),
@@ -243,6 +244,12 @@ def sweep(
     if out is not None:
         atomic_write(out / "sweep.nc", lambda p: ds.to_netcdf(p, engine="h5netcdf"))
     return ds
+
+
+def _version() -> str:
+    from neuroedge import __version__
+
+    return __version__
 
 
 def _is_number(v: Any) -> bool:
@@ -276,7 +283,11 @@ def _gather(records: dict, grid_N: list[int], grid_seed: list[int]) -> xr.Datase
                 data[k][iN[n], iS[s]] = float(v)
     variables = {}
     for k in names:
-        attrs = {"summary_key": k}
+        attrs = {"summary_key": k, "long_name": k.replace("_", " ")}
+        for unit in ("pJ", "J", "s", "m"):  # the summary's keys end in their unit
+            if k.endswith(f"_{unit}"):
+                attrs.update(units=unit, long_name=k[:-len(unit) - 1].replace("_", " "))
+                break
         if kinds[k] == "bool":
             attrs["flag"] = "1 = true, 0 = false"
         variables[k] = (("N", "seed"), data[k], attrs)
