@@ -146,3 +146,12 @@ def test_zoo_cli_takes_scenario_keys_for_every_plant(tmp_path, capsys):
     rc = main(["zoo", "--plant", "motor", "--seeds", "1", "--set", "link.bogus=1",
                "--out", str(tmp_path / "bad")])
     assert rc == 2 and not (tmp_path / "bad").exists()
+
+
+def test_zoo_checks_its_output_folder_before_running(tmp_path, capsys):
+    from neuroedge.cli.main import main
+
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert main(["zoo", "--plant", "motor", "--seeds", "1", "--out", str(f)]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err

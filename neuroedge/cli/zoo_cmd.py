@@ -12,7 +12,7 @@ from rich.console import Console
 from rich.table import Table
 
 from neuroedge.errors import NeuroedgeError
-from neuroedge.io import write_json
+from neuroedge.io import check_output_dir, write_json
 
 console = Console()
 if not console.is_terminal:
@@ -79,6 +79,7 @@ def register(app: typer.Typer) -> None:
 
         if seeds < 1:
             raise NeuroedgeError(f"--seeds must be >= 1, got {seeds}")
+        out = check_output_dir(out)  # before anything runs
         overrides = parse_set(set_)
         with Progress(console=console, transient=True) as bar:
             task = bar.add_task("zoo", total=None)
