@@ -181,3 +181,21 @@ def test_faults_cli_names_the_settings_that_could_not_run(tmp_path, capsys):
     assert code in (0, None)
     assert "warning: loss=0,latency_steps=0,outage=none,silence=0.9: 1 run(s) did not run " \
            "(seeds 0): network.silence_at (100 s) is not within the run" in out.replace("\n", "")
+
+
+def test_faults_files_record_what_made_them(tmp_path):
+    """faults.json and faults.nc name the scenario as run, the overrides and the grid; an
+    outage-free setting's coordinate is 'none'."""
+    import json
+
+    import xarray as xr
+
+    out = tmp_path / "f"
+    assert main(["faults", "linear", "--loss", "0,0.1", "--seeds", "1", "--set",
+                 "simulation.duration=0.2", "--out", str(out)]) in (0, None)
+    doc = json.loads((out / "faults.json").read_text())
+    assert doc["overrides"] == {"simulation.duration": 0.2} and doc["loss"] == [0.0, 0.1]
+    assert json.loads(doc["scenario_toml_json"])["simulation"]["duration"] == 0.2
+    with xr.open_dataset(out / "faults.nc", engine="h5netcdf") as ds:
+        assert json.loads(ds.attrs["overrides"]) == {"simulation.duration": 0.2}
+        assert list(ds["outage"].values) == ["none", "none"]

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -69,7 +70,11 @@ def faults_cmd(
     rows = faults(scn, loss=_floats(loss, "--loss"), latency_steps=[int(v) for v in lat],
                   outage=windows, silence=fractions, silence_at=silence_at, seeds=seeds,
                   jobs=jobs, backend=backend, out=out)
-    write_faults(rows, out, scn.name)
+    write_faults(rows, out, scn.name, parameters={
+        "scenario_toml_json": json.dumps(scn.raw, default=float), "overrides": overrides,
+        "loss": _floats(loss, "--loss"), "latency_steps": [int(v) for v in lat],
+        "outage": [w for w in windows if w is not None], "silence": fractions,
+        "silence_at": silence_at, "seeds": seeds})
     figs = fault_figures(rows, out, scn.name)
     metric = ("normalized_control_error_after_cut"
               if any("normalized_control_error_after_cut" in r for r in rows)

@@ -199,7 +199,8 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
     return rows
 
 
-def write_faults(rows: list[dict], out: str | Path, scenario: str) -> Path:
+def write_faults(rows: list[dict], out: str | Path, scenario: str,
+                 parameters: dict | None = None) -> Path:
     """Write ``faults.json`` (one row per run) and ``faults.nc`` (setting x seed).
 
     Parameters
@@ -209,6 +210,9 @@ def write_faults(rows: list[dict], out: str | Path, scenario: str) -> Path:
     out : str or Path
     scenario : str
         The scenario's name (an attribute of both files).
+    parameters : dict, optional
+        What else produced them (the scenario as run, the overrides, the grid): in
+        ``faults.json`` as they are, in ``faults.nc`` as JSON attributes.
 
     Returns
     -------
@@ -238,11 +242,14 @@ def write_faults(rows: list[dict], out: str | Path, scenario: str) -> Path:
                 "label": ("setting", [first[s]["label"] for s in settings]),
                 "loss": ("setting", [first[s]["loss"] for s in settings]),
                 "latency_steps": ("setting", [first[s]["latency_steps"] for s in settings]),
-                "outage": ("setting", [json.dumps(first[s]["outage"]) for s in settings]),
+                "outage": ("setting", ["none" if first[s]["outage"] is None
+                                       else json.dumps(first[s]["outage"]) for s in settings]),
                 "silence": ("setting", [first[s].get("silence", 0.0) for s in settings])})
     ds.attrs["scenario"] = scenario
+    for k, v in (parameters or {}).items():
+        ds.attrs[k] = v if isinstance(v, str) else json.dumps(v, default=float)
     atomic_write(out / "faults.nc", lambda p: ds.to_netcdf(p, engine="h5netcdf"))
-    write_json(out / "faults.json", {"scenario": scenario, "rows": rows})
+    write_json(out / "faults.json", {"scenario": scenario, **(parameters or {}), "rows": rows})
     return out
 
 
