@@ -86,6 +86,9 @@ def print_summary(summary: dict, title: str) -> None:
     for key, label, fmt in SUMMARY_ROWS:
         if key in summary:
             v = summary[key]
+            if v is None:  # e.g. never ready: say so, not "None"
+                table.add_row(label, "never" if key == "ready_at_s" else "-")
+                continue
             try:
                 table.add_row(label, fmt.format(v))
             except (ValueError, TypeError):

@@ -204,6 +204,9 @@ def to_dataset(scn, rec, u_eval, x_ref, net, log, summary) -> xr.Dataset:
     ds.attrs["scenario"] = scn.name
     ds.attrs["neuroedge_version"] = __version__
     ds.attrs["scenario_toml_json"] = json.dumps(scn.raw, default=float)
+    # the state the run started from: your own plant's (it may differ from the TOML's x0, e.g.
+    # a plant object run again without reset())
+    ds.attrs["x0"] = np.asarray(rec.x[0], dtype=float)
     for k, v in p.to_dict().items():
         ds.attrs[f"network.{k}"] = _attr(v)
     ds.attrs["link.schedule"] = str(scn.schedule)
