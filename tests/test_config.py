@@ -150,3 +150,18 @@ def test_schema_command():
                           "raise SystemExit(main(['scenarios', '--schema']))"],
                          capture_output=True, text=True, check=True).stdout
     assert out == schema_toml()
+
+
+@pytest.mark.parametrize("value", [
+    True, False, 3, -0.5, 1e-12, float("inf"), "always", 'a "quoted" one', [1.0, 2.5],
+    [[0.0, 1.0], [-2.0, 0.0]], {"N": 10, "k": [1, 2]}, {"odd key": 1}, [],
+])
+def test_toml_value_is_read_back_by_tomllib(value):
+    """toml_value writes what tomllib (an independent parser) reads back as the same value:
+    the one writer of --set values (the schema, the cloud child's command line, the front
+    page's commands)."""
+    import tomllib
+
+    from neuroedge.config.scenario import toml_value
+
+    assert tomllib.loads(f"v = {toml_value(value)}")["v"] == value

@@ -224,9 +224,11 @@ def start_cloud_process(scenario: str, ep: str, overrides: dict | None = None, e
     subprocess.Popen
         The child (its stdout a text pipe); the caller ends it.
     """
+    from neuroedge.config.scenario import toml_value
+
     sets = []
     for k, v in (overrides or {}).items():
-        sets += ["--set", f"{k}={_toml(v)}"]
+        sets += ["--set", f"{k}={toml_value(v)}"]
     cmd = [sys.executable, "-c", "from neuroedge.cli.main import entry; entry()", "cloud",
            "serve", str(scenario), "--listen", ep, "--idle", f"{idle:g}", *sets, *extra]
     child = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -252,16 +254,6 @@ def raise_error(msg: str):
     from neuroedge.errors import NeuroedgeError
 
     raise NeuroedgeError(msg)
-
-
-def _toml(v) -> str:
-    import json
-
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    return json.dumps(v)
 
 
 def register(app: typer.Typer) -> None:

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import copy
+import json
 import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from neuroedge.config.specs import (
     CONTROLLER_SPECS,
@@ -184,6 +187,35 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     if overrides:
         raw = apply_overrides(raw, overrides)
     return from_dict(raw)
+
+
+def toml_value(v: Any) -> str:
+    """``v`` in TOML syntax, what :func:`parse_value` reads back (``--set KEY=VALUE``, the
+    schema's defaults): booleans, numbers (``inf``, ``nan``), strings, arrays and inline tables.
+
+    Parameters
+    ----------
+    v : bool, int, float, str, list, tuple or dict
+
+    Returns
+    -------
+    str
+    """
+    if isinstance(v, bool | np.bool_):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, tuple | list | np.ndarray):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k if _BARE_KEY.fullmatch(str(k)) else json.dumps(str(k))} = "
+                               f"{toml_value(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, np.generic):
+        v = v.item()
+    return repr(v)
+
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
 def parse_value(text: str) -> Any:

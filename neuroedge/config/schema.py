@@ -6,11 +6,10 @@ Every key, its type, bounds, default and doc come from the one declaration of th
 
 from __future__ import annotations
 
-import json
 import textwrap
 
 from neuroedge._checks import declared
-from neuroedge.config.scenario import KIND_TABLES, TABLES
+from neuroedge.config.scenario import KIND_TABLES, TABLES, toml_value
 from neuroedge.config.specs import ObstacleSpec
 
 __all__ = ["schema_markdown", "schema_toml", "tables"]
@@ -47,16 +46,6 @@ def _summary(cls) -> str:
     return " ".join((cls.__doc__ or "").strip().split("\n\n")[0].split())
 
 
-def _toml(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, tuple | list):
-        return "[" + ", ".join(_toml(x) for x in v) + "]"
-    return repr(v)
-
-
 def _what(row: dict) -> str:
     return row["type"] + (f", {row['bounds']}" if row["bounds"] else "")
 
@@ -82,7 +71,7 @@ def schema_toml() -> str:
             elif row["default"] is None:
                 lines.append(f"# {row['name']} = ...  (default: none)")
             else:
-                lines.append(f"{row['name']} = {_toml(row['default'])}")
+                lines.append(f"{row['name']} = {toml_value(row['default'])}")
         lines.append("")
     return "\n".join(lines)
 
@@ -104,7 +93,7 @@ def schema_markdown() -> str:
                 "|---|---|---|---|"]
         for row in rows:
             default = "required" if row["required"] else (
-                "none" if row["default"] is None else f"`{_toml(row['default'])}`")
+                "none" if row["default"] is None else f"`{toml_value(row['default'])}`")
             doc = row["doc"].replace("|", "\\|").replace("\n", " ")
             out.append(f"| `{row['name']}` | {_what(row).replace('|', '/')} | {default} | "
                        f"{doc} |")

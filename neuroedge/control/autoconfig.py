@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from neuroedge.errors import NeuroedgeError
+from neuroedge.link.cloud import controller_u, policy_loop
 from neuroedge.plants.lti import zoh
 
 # the rules' constants (docs/autoconfig.md says where each comes from)
@@ -66,10 +67,7 @@ def policy_gain(policy, n: int, m: int, x_scale: np.ndarray) -> np.ndarray:
         h = 1e-4 * x_scale[i]
         e = np.zeros(n)
         e[i] = h
-        up = np.asarray(policy(e, 0.0), dtype=float).reshape(-1)
-        dn = np.asarray(policy(-e, 0.0), dtype=float).reshape(-1)
-        if up.size != m or dn.size != m:
-            raise NeuroedgeError(f"the controller returned {up.size} inputs, expected {m}")
+        up, dn = controller_u(policy, e, 0.0, m), controller_u(policy, -e, 0.0, m)
         K[:, i] = -(up - dn) / (2 * h)
     return K
 
@@ -94,13 +92,7 @@ def nominal_run(Ad, Bd, policy, x0, dt: float, n_steps: int):
     x : ndarray, shape (n_steps + 1, nx)
     u : ndarray, shape (n_steps, m)
     """
-    x = np.empty((n_steps + 1, x0.size))
-    u = np.empty((n_steps, Bd.shape[1]))
-    x[0] = x0
-    for i in range(n_steps):
-        u[i] = np.asarray(policy(x[i], i * dt), dtype=float).reshape(-1)
-        x[i + 1] = Ad @ x[i] + Bd @ u[i]
-    return x, u
+    return policy_loop(policy, Ad, Bd, np.asarray(x0, dtype=float), dt, n_steps)
 
 
 def autoconfigure(A, B, dt: float, policy, x0, *, duration: float, deadline: float,

@@ -35,6 +35,85 @@ def own_loop(policy, name: str):
     return getattr(policy, name)
 
 
+def controller_u(policy, x: np.ndarray, t: float, m: int) -> np.ndarray:
+    """``policy(x, t)`` as ``m`` floats, or a one-line error naming what the controller did
+    (called as ``policy(x, t)``? returned None, too many or too few inputs, not numbers?).
+
+    Parameters
+    ----------
+    policy : callable
+    x : ndarray (nx,)
+    t : float
+        (s)
+    m : int
+        The plant's inputs.
+
+    Returns
+    -------
+    ndarray (m,)
+        Not checked for finiteness (a loop checks once, after it: NaN propagates).
+    """
+    try:
+        value = policy(x, t)
+    except TypeError as exc:  # a signature that takes no (x, t), or a TypeError inside it
+        raise NeuroedgeError(f"controller(x, t) failed at t = {t:g}: {exc} (a controller is "
+                             "called as policy(x, t))") from exc
+    if value is None:
+        raise NeuroedgeError(f"the controller returned None at t = {t:g}, expected {m} "
+                             "input(s)")
+    u = as_input(value, t)
+    if u.size != m:
+        raise NeuroedgeError(f"the controller returned {u.size} inputs at t = {t:g}, "
+                             f"expected {m}")
+    return u
+
+
+def policy_loop(policy, Ad: np.ndarray, Bd: np.ndarray, x0: np.ndarray, dt: float,
+                n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The closed loop ``u = policy(x, t)``, ``x+ = Ad x + Bd u`` from ``x0``, one checked call
+    (:func:`controller_u`) per step; a non-finite ``u`` is an error naming its time.
+
+    Parameters
+    ----------
+    policy : callable
+    Ad, Bd : ndarray
+    x0 : ndarray (nx,)
+    dt : float
+    n : int
+        Steps.
+
+    Returns
+    -------
+    x : ndarray (n + 1, nx)
+    u : ndarray (n, m)
+    """
+    m = Bd.shape[1]
+    x = np.empty((n + 1, x0.size))
+    u = np.empty((n, m))
+    x[0] = x0
+    for i in range(n):
+        u[i] = controller_u(policy, x[i], i * dt, m)
+        x[i + 1] = Ad @ x[i] + Bd @ u[i]
+    check_finite_u(u, dt)
+    return x, u
+
+
+def check_finite_u(u: np.ndarray, dt: float) -> None:
+    """A loop's inputs must be finite: else a one-line error at the first non-finite step.
+
+    Parameters
+    ----------
+    u : ndarray (n, m)
+        The inputs, a row per step.
+    dt : float
+        The step (s), for the error's time.
+    """
+    bad = ~np.isfinite(u).all(axis=1)  # checked once, after the loop (NaN propagates)
+    if bad.any():
+        raise NeuroedgeError(
+            f"the controller returned a non-finite u at t = {np.argmax(bad) * dt:g}")
+
+
 def as_input(value, t: float) -> np.ndarray:
     """A controller's output as a float vector, or a one-line error.
 
@@ -188,26 +267,11 @@ class CloudService:
         x_ref : ndarray (n_steps + 1, nx)
         u_ref : ndarray (n_steps, m)
         """
-        n, m = self.n_steps, self.Bd.shape[1]
-        x = np.empty((n + 1, x0.size))
-        u = np.empty((n, m))
-        x[0] = x0
-        Ad, Bd, dt, policy = self.Ad, self.Bd, self.dt, self.policy
-        rollout = own_loop(policy, "rollout")
-        if rollout is not None:  # a policy that runs its own closed loop (compiled)
-            x, u = rollout(x0, Ad, Bd, n)
-        else:
-            for i in range(n):
-                ui = as_input(policy(x[i], i * dt), i * dt)
-                if ui.size != m:
-                    raise NeuroedgeError(
-                        f"the controller returned {ui.size} inputs, expected {m}")
-                u[i] = ui
-                x[i + 1] = Ad @ x[i] + Bd @ ui
-        bad = ~np.isfinite(u).all(axis=1)  # checked once, after the loop (NaN propagates)
-        if bad.any():
-            raise NeuroedgeError(
-                f"the controller returned a non-finite u at t={np.argmax(bad) * dt:g}")
+        rollout = own_loop(self.policy, "rollout")
+        if rollout is None:  # a call per step, each checked
+            return policy_loop(self.policy, self.Ad, self.Bd, x0, self.dt, self.n_steps)
+        x, u = rollout(x0, self.Ad, self.Bd, self.n_steps)  # its own closed loop (compiled)
+        check_finite_u(u, self.dt)
         return x, u
 
     def episodes(self, x0s: np.ndarray, duration: float, sample_dt: float):

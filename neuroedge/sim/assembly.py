@@ -35,7 +35,7 @@ from neuroedge.control.obstacles import SphereObstacle
 from neuroedge.control.sensor import ObstacleSensor, SensorParams
 from neuroedge.control.shield import EdgeSensing, EdgeShield
 from neuroedge.errors import NeuroedgeError
-from neuroedge.link.cloud import CloudService, as_input
+from neuroedge.link.cloud import CloudService
 from neuroedge.plants import LTIPlant
 from neuroedge.plants.cw import CWPlant, mean_motion
 from neuroedge.sim.avoidance import augmented_params
@@ -280,39 +280,24 @@ class System:
         return int(self.plant.n_states)
 
 
-def check_policy(policy, x0: np.ndarray, m: int) -> None:
-    """Your own controller, called once at ``(x0, 0)`` before anything runs: it must be a
-    callable ``u = policy(x, t)`` returning ``m`` numbers. Every use of it then meets the same
-    one-line errors (the cloud's reference checks each step; the configuration by the cloud,
-    ``network.config = "auto"``, called it unchecked and raised numpy's own errors).
+def check_policy(policy) -> None:
+    """Your own controller must be a callable ``u = policy(x, t)``. It is not called here (a
+    controller may keep state): each call it gets is checked where it is made
+    (:func:`neuroedge.link.cloud.controller_u`: the cloud's reference, and the configuration
+    by the cloud under ``network.config = "auto"``).
 
     Parameters
     ----------
     policy : object
-    x0 : ndarray (nx,)
-    m : int
-        The plant's inputs.
 
     Raises
     ------
     NeuroedgeError
-        Not callable, or its ``u`` at ``(x0, 0)`` is not ``m`` finite numbers.
+        Not callable.
     """
     if not callable(policy):
         raise NeuroedgeError(f"controller must be a callable u = policy(x, t), got "
                              f"{type(policy).__name__}")
-    try:
-        u0 = policy(x0.copy(), 0.0)
-    except TypeError as exc:  # a signature that takes no (x, t)
-        raise NeuroedgeError(f"controller(x, t) failed at t = 0: {exc} (a controller is called "
-                             "as policy(x, t))") from None
-    if u0 is None:
-        raise NeuroedgeError(f"the controller returned None at t = 0, expected {m} input(s)")
-    u = as_input(u0, 0.0)
-    if u.size != m:
-        raise NeuroedgeError(f"the controller returned {u.size} inputs at t = 0, expected {m}")
-    if not np.all(np.isfinite(u)):
-        raise NeuroedgeError(f"the controller returned a non-finite u at t = 0: {u}")
 
 
 def check_sampled_lqr(policy, Ad: np.ndarray, Bd: np.ndarray, dt: float) -> None:
@@ -395,7 +380,7 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
     policy = controller if controller is not None else build_controller(
         scn.controller, cloud_model, obstacles)
     if controller is not None:
-        check_policy(controller, np.asarray(plant.state, dtype=float), cloud_model.n_inputs)
+        check_policy(controller)
     check_sampled_lqr(policy, cloud_model.Ad, cloud_model.Bd, dt)
     x0 = as_vector("x0", plant.state, plant.n_states).copy()
     m = plant.n_inputs

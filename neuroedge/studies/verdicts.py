@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from neuroedge.config.scenario import toml_value
 from neuroedge.studies.frontpage import Section, register
 
 __all__ = ["CASES", "verdict_cases"]
@@ -38,16 +39,8 @@ CASES = [
 
 
 def _command(scenario: str, overrides: dict) -> str:
-    sets = " ".join(f"--set '{k}={_toml(v)}'" for k, v in overrides.items())
+    sets = " ".join(f"--set '{k}={toml_value(v)}'" for k, v in overrides.items())
     return f"neuroedge run {scenario} {sets}".strip()
-
-
-def _toml(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return f'"{v}"'
-    return str(v)
 
 
 def verdict_cases() -> list[dict]:
