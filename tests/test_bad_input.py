@@ -161,6 +161,14 @@ def test_an_option_and_a_set_of_the_same_key_is_an_error(args, want, tmp_path, c
     assert not (tmp_path / "o").exists()
 
 
+def test_a_key_set_twice_with_two_values_is_an_error(tmp_path, capsys, no_run):
+    """--set network.N=10 --set network.N=20 ran N = 20 and said nothing of the 10."""
+    rc = main(["run", "linear", *SHORT, "--set", "network.N=10", "--set", "network.N=20",
+               "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, "--set network.N is given twice, with 10 and 20: give it once")
+    assert not (tmp_path / "o").exists()
+
+
 def test_a_scenario_name_and_a_scenario_file_together_is_an_error(tmp_path, capsys, no_run):
     """run linear --scenario auto.toml ran auto and ignored linear, silently."""
     f = tmp_path / "auto.toml"

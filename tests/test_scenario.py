@@ -180,6 +180,9 @@ def test_parse_set():
         "network.N": 5, "link.schedule": "cut:1"}
     with pytest.raises(NeuroedgeError, match="KEY=VALUE"):
         parse_set(["network.N"])
+    assert parse_set(["network.N=5", "network.N = 5"]) == {"network.N": 5}  # the same: fine
+    with pytest.raises(NeuroedgeError, match='given twice, with "a" and "b"'):
+        parse_set(["name=a", "name=b"])
 
 
 # ------------------------------------------------------------------ metrics

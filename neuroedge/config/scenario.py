@@ -246,13 +246,23 @@ def parse_set(items: list[str]) -> dict[str, Any]:
     Returns
     -------
     dict
+
+    Raises
+    ------
+    NeuroedgeError
+        An item without ``=``, or a key given twice with different values (which one was
+        meant is not for the program to guess).
     """
     out = {}
     for item in items:
         if "=" not in item:
             raise NeuroedgeError(f"--set expects KEY=VALUE, got {item!r}")
         k, v = item.split("=", 1)
-        out[k.strip()] = parse_value(v.strip())
+        k, value = k.strip(), parse_value(v.strip())
+        if k in out and out[k] != value:
+            raise NeuroedgeError(f"--set {k} is given twice, with {toml_value(out[k])} and "
+                                 f"{toml_value(value)}: give it once")
+        out[k] = value
     return out
 
 
