@@ -168,9 +168,11 @@ def test_the_keys_that_define_the_task_change_every_row():
                                 "plant": {"x0": [1.0, 0.0]}, "link.schedule": "seed",
                                 "safety.monitor": False}) == {
         "simulation.duration": 2.0, "link.loss": 0.1, "plant": {"x0": [1.0, 0.0]}}
-    with pytest.raises(ne.NeuroedgeError, match=r"--cut must lie in \[0, 2.0\] s"):
-        au.compare("linear", 3.0, designs=("live",), seeds=1, nengo=False,
-                   overrides={"simulation.duration": 2.0})
+    for cut in (3.0, 2.0, 0.0):  # after the end, at the end (nothing after), at 0 (untaught)
+        with pytest.raises(ne.NeuroedgeError, match=rf"--cut must lie inside the run, "
+                           rf"0 < T < 2 s .* got {cut:g}$"):
+            au.compare("linear", cut, designs=("live",), seeds=1, nengo=False,
+                       overrides={"simulation.duration": 2.0})
     recs, _ = au.compare("linear", 1.0, designs=("live",), seeds=1, nengo=False,
                          overrides={"simulation.duration": 2.0})
     by = {r["controller"]: r for r in recs}

@@ -149,8 +149,9 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     if companion not in builtin_names():
         raise NeuroedgeError(f"scenario {scenario!r} has no state-input companion "
                              f"{companion!r}; built-in: {', '.join(builtin_names())}")
-    if not (0 <= cut <= base.duration):
-        raise NeuroedgeError(f"--cut must lie in [0, {base.duration}] s, got {cut}")
+    if not (0 < cut < base.duration):  # at 0 nothing is taught, at the end nothing is left
+        raise NeuroedgeError(f"--cut must lie inside the run, 0 < T < {base.duration:g} s "
+                             f"(before it the edge is taught, after it it is alone), got {cut:g}")
     designs = tuple(dict.fromkeys(designs))  # a design given twice is run once
     for d in designs:
         if d not in ("live", "rehearsal", "probe"):
