@@ -117,6 +117,18 @@ def test_silence_zero_changes_nothing():
             == ref.summary["normalized_control_error_after_cut"])
 
 
+@pytest.mark.parametrize("at", [None, 0.25])
+def test_a_silence_label_says_when(at):
+    """The label of a silencing setting dropped its time ('silence=0.5' for 0.5@T): it is
+    'silence=0.5@T', T the run's own silenced_at_s (mid-run by default)."""
+    ov = {k: v for k, v in SILENCE.items() if k != "network.silence_at"}
+    rows = faults("linear-autonomy", silence=[0.0, 0.5], silence_at=at, seeds=1, overrides=ov)
+    quiet, silenced = sorted(rows, key=lambda r: r["silence"])
+    assert quiet["label"].endswith(",silence=0")
+    assert silenced["label"].endswith(f",silence=0.5@{silenced['silenced_at_s']:g}")
+    assert silenced["silenced_at_s"] == (1.0 if at is None else at)  # mid-run of 2 s
+
+
 def test_silence_outside_the_run_is_an_error():
     from neuroedge import run
 
@@ -179,7 +191,7 @@ def test_faults_cli_names_the_settings_that_could_not_run(tmp_path, capsys):
                  "simulation.duration=0.2", "--out", str(tmp_path / "f")])
     out = capsys.readouterr().out
     assert code in (0, None)
-    assert "warning: loss=0,latency_steps=0,outage=none,silence=0.9: 1 run(s) did not run " \
+    assert "warning: loss=0,latency_steps=0,outage=none,silence=0.9@100: 1 run(s) did not run " \
            "(seeds 0): network.silence_at (100 s) is not within the run" in out.replace("\n", "")
 
 

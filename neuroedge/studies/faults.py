@@ -89,12 +89,15 @@ def parse_silence(text: str) -> tuple[list[float], float | None]:
     return vals, t
 
 
-def setting_label(setting: dict) -> str:
+def setting_label(setting: dict, silence_at: float | None = None) -> str:
     """A short name of one fault setting (``loss=0.1,latency_steps=0,outage=none``).
 
     Parameters
     ----------
     setting : dict
+    silence_at : float, optional
+        When the silencing happens (s): a setting that silences neurons is then labelled
+        ``silence=0.5@5``.
 
     Returns
     -------
@@ -106,7 +109,10 @@ def setting_label(setting: dict) -> str:
         if isinstance(v, tuple):
             return f"{v[0]:g}:{v[1]:g}"
         return f"{v:g}"
-    return ",".join(f"{k}={fmt(v)}" for k, v in setting.items())
+
+    def at(k, v):
+        return f"@{silence_at:g}" if k == "silence" and v and silence_at is not None else ""
+    return ",".join(f"{k}={fmt(v)}{at(k, v)}" for k, v in setting.items())
 
 
 def _overrides(setting: dict) -> dict:
@@ -171,6 +177,9 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
     for st in settings:  # every setting validated before anything runs
         scn.with_overrides(_overrides(st))
     total, done = len(settings) * len(seed_list), 0
+    # when neurons are silenced (the same for every setting; default mid-run, as the run does)
+    t_silence = (scn.network.silence_at if scn.network.silence_at is not None
+                 else (scn.n_steps // 2) * scn.dt)
     rows = []
     with tempfile.TemporaryDirectory(prefix="neuroedge-faults-") as tmp:
         base = Path(out) if out is not None else Path(tmp)
@@ -187,7 +196,7 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
             for seed in seed_list:
                 rec = json.loads((sub / "runs" / run_file_name(scn.network.N, seed)).read_text())
                 s = rec["summary"]
-                row = {"setting": i, "label": setting_label(st),
+                row = {"setting": i, "label": setting_label(st, t_silence),
                        "loss": st["loss"], "latency_steps": st["latency_steps"],
                        "outage": None if st["outage"] is None else list(st["outage"]),
                        "silence": st["silence"], "seed": int(seed)}
