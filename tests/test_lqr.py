@@ -104,6 +104,9 @@ def test_asymmetric_weight_is_a_named_error():
     ([[1.0, 2.0], [2.0, 1.0]], [[1.0]], "Q must be positive semidefinite"),  # eigenvalue -1
     (np.eye(2), [[0.0]], "R must be positive definite, its smallest eigenvalue is 0"),
     (np.eye(2), [[-2.0]], "R must be positive definite"),
+    # positive definite, but 1e-20 of Q: scipy's "Hamiltonian pencil" said nothing of R
+    (np.eye(2), [[1e-20]], "R is too small against Q to solve the Riccati equation "
+                           r"\(smallest eigenvalue of R 1e-20, largest of Q 1;"),
 ])
 def test_indefinite_weights_are_named_and_not_memoised(Q, R, match):
     """Not the Riccati solver's "Hamiltonian pencil" complaint: the weight and what it must be;

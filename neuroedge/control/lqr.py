@@ -85,6 +85,13 @@ def _design(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.nd
             raise NeuroedgeError(
                 f"LQR design failed: the plant (A, B) is not stabilizable: B cannot move its "
                 f"mode(s) at {modes} (eigenvalues of A with real part >= 0)") from None
+        r_min = float(np.linalg.eigvalsh((R + R.T) / 2.0).min())
+        q_max = float(np.abs(np.linalg.eigvalsh((Q + Q.T) / 2.0)).max())
+        if q_max > 0 and r_min / q_max < 1e-12:  # scipy's message names no matrix
+            raise NeuroedgeError(
+                f"LQR design failed: R is too small against Q to solve the Riccati equation "
+                f"(smallest eigenvalue of R {r_min:.3g}, largest of Q {q_max:.3g}; scipy: "
+                f"{exc}); weigh u more (a larger controller.R)") from None
         raise NeuroedgeError(f"LQR design failed: {exc}") from None
     return np.asarray(K, dtype=float)
 
