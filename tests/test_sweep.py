@@ -185,6 +185,28 @@ def test_a_failed_run_is_run_again_on_resume(monkeypatch, tmp_path):
 # -------------------------------------------------------------------------------- resume
 
 
+@pytest.mark.parametrize("damage", ["drop a metric", "edit a metric", "no checksum"])
+def test_a_damaged_stored_run_is_run_again(monkeypatch, tmp_path, damage):
+    """A stored run whose summary lost a metric was reused: that N's median was then over
+    fewer seeds, silently. A run whose summary does not match its checksum is run again."""
+    full = sweep("linear", "5", 2, overrides=SHORT, out=tmp_path)
+    path = tmp_path / "runs" / run_file_name(5, 1)
+    rec = json.loads(path.read_text())
+    if damage == "drop a metric":
+        del rec["summary"]["normalized_control_error"]
+    elif damage == "edit a metric":
+        rec["summary"]["normalized_control_error"] *= 2
+    else:
+        del rec["summary_sha256"]
+    path.write_text(json.dumps(rec))
+    calls = counting_run(monkeypatch)
+    with pytest.warns(SweepWarning, match="N5_seed1.json: its summary does not match its "
+                                          "checksum"):
+        ds = sweep("linear", "5", 2, overrides=SHORT, out=tmp_path)
+    assert calls == [(5, 1)] and ds.attrs["runs_resumed"] == 1
+    xr.testing.assert_identical(without_timing(ds), without_timing(full))
+
+
 class Interrupt(Exception):
     pass
 

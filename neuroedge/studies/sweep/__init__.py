@@ -133,7 +133,8 @@ def sweep(
         every chunk of ``4 * jobs`` runs instead of one by one.
     out : str or Path, optional
         Folder for ``runs/N{N}_seed{seed}.json`` (one per finished run; matching stored runs
-        are reused, others are run again) and ``sweep.nc``. None: nothing is written and
+        are reused, others are run again: another scenario or overrides, a failed run, a
+        summary that does not match its checksum) and ``sweep.nc``. None: nothing is written and
         nothing is resumed.
     progress : callable, optional
         ``progress(n_done, n_total)``, called once at the start (``n_done`` = runs reused)

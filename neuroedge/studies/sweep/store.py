@@ -9,6 +9,7 @@ pickled, hash-named cache does none of that.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from dataclasses import dataclass
@@ -66,6 +67,21 @@ def _canon(v: Any) -> str:
     return json.dumps(_plain(v), sort_keys=True, default=str)
 
 
+def summary_digest(summary: dict) -> str:
+    """SHA-256 of a run's summary as stored (canonical JSON): a stored run whose summary no
+    longer matches it (a metric lost or edited) is run again, not put in the medians.
+
+    Parameters
+    ----------
+    summary : dict
+
+    Returns
+    -------
+    str
+    """
+    return hashlib.sha256(_canon(summary).encode()).hexdigest()
+
+
 _LAST_REFERENCE: dict = {}  # this process's last cloud reference (see _run_one)
 
 
@@ -102,6 +118,7 @@ def _record(raw: dict, task: _Task, compare_free: bool, result: dict) -> dict:
         "run_time_s": result["run_time_s"],
         "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         "summary": result["summary"],
+        "summary_sha256": summary_digest(result["summary"]),
     }
 
 
@@ -138,6 +155,9 @@ def _load_stored(runs_dir: Path, raw: dict, tasks: list[_Task], compare_free: bo
             stale.append(f"{t.name}: recorded with compare_free={rec.get('compare_free')}")
         elif not isinstance(rec.get("summary"), dict):
             stale.append(f"{t.name}: has no summary")
+        elif rec.get("summary_sha256") != summary_digest(rec["summary"]):
+            stale.append(f"{t.name}: its summary does not match its checksum (damaged, edited "
+                         f"or written by an older neuroedge)")
         elif rec.get("error"):  # a failure is run again (the code or the machine may differ)
             stale.append(f"{t.name}: failed before ({rec['error']})")
         else:
