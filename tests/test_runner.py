@@ -165,3 +165,29 @@ def test_a_plant_whose_step_returns_no_state_is_a_named_error(returns, match):
     model = ne.LTIPlant([[0, 1], [-2, 0]], [[0], [1]], 0.01, [5.0, 2.0])
     with pytest.raises(NeuroedgeError, match=match):
         ne.run("linear", plant=P(), cloud_model=model, overrides={"simulation.duration": 0.2})
+
+
+def test_a_plant_run_again_without_reset_is_warned_about():
+    """ne.run(plant=p) twice started the second run where the first left p, silently (as
+    documented); it now warns, in the summary too. After p.reset(), no warning."""
+    import warnings
+
+    from neuroedge.sim.runner import PlantWarning
+
+    p = ne.LTIPlant([[0, 1], [-2, 0]], [[0], [1]], 0.01, [5.0, 2.0])
+    short = {"simulation.duration": 0.3}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PlantWarning)
+        first = ne.run("linear", plant=p, overrides=short)
+    assert "warnings" not in first.summary
+    left = p.state.copy()
+    assert not np.allclose(left, [5.0, 2.0])
+    with pytest.warns(PlantWarning, match="starts where an earlier run left it.*plant.reset()"):
+        again = ne.run("linear", plant=p, overrides=short)
+    assert again.summary["warnings"][0].startswith("your plant object starts where")
+    np.testing.assert_array_equal(again.records.x[0], left)
+    p.reset()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PlantWarning)
+        fresh = ne.run("linear", plant=p, overrides=short)
+    np.testing.assert_array_equal(fresh.records.x, first.records.x)

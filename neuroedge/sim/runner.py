@@ -5,6 +5,8 @@ from __future__ import annotations
 import copy
 import math
 import time
+import warnings
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +32,50 @@ from neuroedge.sim.result import RunResult, dataset_builder
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
 from neuroedge.snn import EdgeNetwork
 
-__all__ = ["free_scenario", "judge", "run", "silence_step"]
+__all__ = ["PlantWarning", "free_scenario", "judge", "run", "silence_step"]
+
+
+class PlantWarning(UserWarning):
+    """Your plant object starts this run where an earlier run left it (not reset)."""
+
+
+#: your plant objects, and the state each run left them in (a plant run again without
+#: ``reset()`` starts there: as documented, and warned about)
+_LEFT_AT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _left_at(plant) -> np.ndarray | None:
+    try:
+        return _LEFT_AT.get(plant)
+    except TypeError:  # not hashable or not weakly referenceable: not followed
+        return None
+
+
+def _remember(plant) -> None:
+    try:
+        _LEFT_AT[plant] = np.array(plant.state, dtype=float, copy=True)
+    except TypeError:
+        pass
+
+
+def reused_plant_warning(plant) -> str | None:
+    """The warning for your ``plant`` object when it is still where an earlier run left it.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    str or None
+    """
+    left = _left_at(plant)
+    state = np.asarray(plant.state, dtype=float)
+    if left is None or left.shape != state.shape or not np.array_equal(left, state):
+        return None
+    return (f"your plant object starts where an earlier run left it, x = "
+            f"{np.array2string(state, precision=4, separator=', ')}: call plant.reset() "
+            "before running it again to start from its initial state")
 
 
 def silence_step(scn: Scenario, net_params) -> int | None:
@@ -84,7 +129,9 @@ def run(
         Your own plant (default: the scenario's ``[plant]``). Plants exposing exact ``Ad``,
         ``Bd`` are stepped inside the compiled kernel; others from Python through ``step``.
         The run starts from the plant's current ``state`` and leaves it at the last state:
-        call ``plant.reset()`` before running the same plant object again.
+        call ``plant.reset()`` before running the same plant object again (a plant still where
+        an earlier run left it is run from there, with a :class:`PlantWarning`, also in the
+        summary's ``warnings``).
     controller : callable, optional
         Your own cloud controller ``u = policy(x, t)`` (default: the scenario's).
     cloud_model : LTIPlant, optional
@@ -117,6 +164,10 @@ def run(
     if overrides:
         scn = scn.with_overrides(overrides)
     dt, n_steps = scn.dt, scn.n_steps
+    user_plant = plant
+    reused = None if user_plant is None else reused_plant_warning(user_plant)
+    if reused:
+        warnings.warn(reused, PlantWarning, stacklevel=2)
     system = assemble(scn, plant=plant, controller=controller, cloud_model=cloud_model,
                       cloud_reference=cloud_reference)
     plant, obstacles, cloud, policy = system.plant, system.obstacles, system.cloud, system.policy
@@ -291,8 +342,10 @@ def run(
     if silenced_step is not None:  # what the network did, not what was asked
         summary["neurons_silenced"] = int(net.silenced.size)
         summary["silenced_at_s"] = silenced_step * dt
-    if link_warnings:
-        summary["warnings"] = link_warnings
+    if link_warnings or reused:
+        summary["warnings"] = [*([reused] if reused else []), *link_warnings]
+    if user_plant is not None:
+        _remember(user_plant)
     # untaught, rehearsal incomplete, link lost at the end, off target, an edge no better
     # than none: not "ok"
     reasons = link_problems(scn, summary)
