@@ -49,9 +49,39 @@ def test_lock_step_zenoh_equals_in_process(key_env, overrides):
     np.testing.assert_array_equal(rz.records.u_hat, ri.records.u_hat)
     np.testing.assert_array_equal(rz.records.taught, ri.records.taught)
     for k in ("normalized_control_error_after_cut", "messages_up", "messages_down",
-              "bytes_up", "bytes_down", "messages_lost", "link_retries", "u_held_steps"):
+              "bytes_up", "bytes_down", "messages_lost", "link_retries", "u_held_steps",
+              "messages_rejected_cloud", "messages_other_session_cloud"):
         assert rz.summary[k] == ri.summary[k], k
     assert sum(rz.summary["messages_rejected"].values()) == 0
+
+
+def test_the_cloud_in_another_peer_reports_what_it_rejected(key_env):
+    """A datagram forged by a third peer on the edge's up key is rejected by the cloud, and
+    the edge's summary says so, by reason, as one process says it (messages_rejected_cloud
+    was missing over zenoh)."""
+    from neuroedge.link.zenoh_transport import keys
+
+    scn = load_scenario("linear-autonomy", {"simulation.duration": 2.0,
+                                            "link.schedule": "teach:1.5",
+                                            "network.k_anneal": [0.75, 1.5]})
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = _cloud_thread(scn, ep)
+    attacker = open_session(connect=ep)
+    pub = attacker.declare_publisher(keys(0)[0])
+
+    def tap(step, got):
+        if step == 50:
+            pub.put(b"D" + bytes(40))  # not a datagram of this link
+        return []
+
+    try:
+        rz = ne.run(scn, link=zenoh_link_factory(ep, tap=tap))
+    finally:
+        attacker.close()
+    th.join(10)
+    assert sum(rz.summary["messages_rejected_cloud"].values()) == 1
+    assert rz.summary["messages_rejected_cloud"].keys() == ne.run(
+        scn).summary["messages_rejected_cloud"].keys()
 
 
 def test_run_transport_zenoh_two_processes(tmp_path):

@@ -243,6 +243,10 @@ class EdgeLink(Link):
         if cloud is not None and hasattr(cloud, "rejected"):
             out["messages_rejected_cloud"] = cloud.rejected
             out["messages_other_session_cloud"] = cloud.codec.other_session
+        said = getattr(self.transport, "cloud_counters", None)  # a cloud in another process
+        if said is not None:
+            out["messages_rejected_cloud"] = dict(said["rejected"])
+            out["messages_other_session_cloud"] = int(said["other_session"])
         return out
 
     def close(self):

@@ -6,8 +6,10 @@ Key expressions, per edge ``E``: ``neuroedge/E/up`` (edge -> cloud) and ``neuroe
 * ``D`` + datagram: a protocol datagram (docs/protocol.md), the only frames counted as traffic.
 * ``T`` + step (i64): the edge's clock has reached ``step``; the cloud handles what has
   arrived, runs its timers for ``step`` and answers ``E``.
-* ``E`` + step (i64) + next (i64): the cloud is done with ``step``; its next unprompted event
-  is at step ``next``.
+* ``E`` + step (i64) + next (i64) [+ JSON]: the cloud is done with ``step``; its next
+  unprompted event is at step ``next``. When its counters of rejected datagrams changed, the
+  JSON ``{"rejected": {reason: n}, "other_session": n}`` follows (the summary's
+  ``messages_rejected_cloud``, as in one process).
 * ``B``: the edge is done; the cloud may exit.
 
 Lock-step: the clock frames make a run as fast as possible and deterministic; the fault model
@@ -18,6 +20,7 @@ endpoints given.
 
 from __future__ import annotations
 
+import json
 import struct
 import time
 
@@ -29,6 +32,16 @@ from neuroedge.link.wire import _HEADER
 
 _STEP = struct.Struct("<q")
 _DONE = struct.Struct("<qq")
+
+
+def _done_frame(t: int, nxt: int, cloud, sent: list) -> bytes:
+    """The ``E`` frame for step ``t``; the cloud's counters follow when they changed since
+    the last frame (``sent``: the last counters sent, a one-element list)."""
+    counts = {"rejected": dict(cloud.rejected), "other_session": int(cloud.codec.other_session)}
+    if counts == sent[0]:
+        return b"E" + _DONE.pack(t, nxt)
+    sent[0] = counts
+    return b"E" + _DONE.pack(t, nxt) + json.dumps(counts).encode()
 
 
 def check_endpoint(endpoint: str) -> str:
@@ -136,6 +149,7 @@ class ZenohTransport(Transport):
         self.cloud_next = 0
         self._late: list[bytes] = []
         self.cloud_silent_steps = 0  # steps the cloud did not answer (gone or restarting)
+        self.cloud_counters = {"rejected": {}, "other_session": 0}  # as the cloud last said
         self.cloud_gone = False
         self.gone_wait_s = 0.02
         self.dt = float(dt)
@@ -185,6 +199,8 @@ class ZenohTransport(Transport):
                 out.append(frame[1:])
             elif tag == b"E":
                 done, nxt = _DONE.unpack_from(frame, 1)
+                if len(frame) > 1 + _DONE.size:
+                    self.cloud_counters = json.loads(frame[1 + _DONE.size:])
                 if done == step:
                     self.cloud_next = nxt
                     return out
@@ -350,7 +366,7 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
     pub = session.declare_publisher(down_key)
     sub = session.declare_subscriber(up_key)
     cloud = endpoint_cloud(lambda data, step, kind, seq: pub.put(b"D" + data))
-    step, answered = 0, 0
+    step, answered, sent = 0, 0, [None]
     pending: list[bytes] = []
     arrivals: list[float] = []  # real time: wall time of each clock frame
     work: list[float] = []  # real time: the cloud's time per clock frame
@@ -379,7 +395,7 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
                     nxt = cloud.next_event(step + 1)
                 else:
                     nxt = 0
-                pub.put(b"E" + _DONE.pack(t, nxt))
+                pub.put(_done_frame(t, nxt, cloud, sent))
                 answered += 1
                 if realtime and t > -(1 << 61):
                     arrivals.append(last)
@@ -428,7 +444,7 @@ def serve_many(makers: dict, listen: str, session=None, idle_s: float = 60.0) ->
         pub = session.declare_publisher(down_key)
         edges[e] = {"sub": session.declare_subscriber(up_key), "pub": pub,
                     "cloud": make(lambda data, step, kind, seq, pub=pub: pub.put(b"D" + data)),
-                    "pending": [], "step": 0, "steps": 0, "done": False}
+                    "pending": [], "step": 0, "steps": 0, "done": False, "sent": [None]}
     frames = datagrams = 0
     last = time.monotonic()
     cpu0, wall0 = time.process_time(), time.perf_counter()
@@ -458,7 +474,7 @@ def serve_many(makers: dict, listen: str, session=None, idle_s: float = 60.0) ->
                             ed["cloud"].tick(t)
                             nxt = ed["cloud"].next_event(t + 1)
                             ed["steps"] += 1
-                        ed["pub"].put(b"E" + _DONE.pack(t, nxt))
+                        ed["pub"].put(_done_frame(t, nxt, ed["cloud"], ed["sent"]))
                     elif tag == b"B":
                         ed["done"] = True
             if busy:
