@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroedge.studies.speed import CASES, cpu_per_step, growth, teacher_path
+from neuroedge.studies.speed import CASES, cpu_per_step, growth, provenance, teacher_path
 
 OUT = Path(__file__).parent / "results"
 
@@ -80,6 +80,7 @@ def main() -> None:
             res["peak_rss_MB"]["sweep_200_runs"] = peak_rss(code_sweep)
     print("peak RSS: " + ", ".join(f"{k} {v:.0f} MB" for k, v in res["peak_rss_MB"].items()))
     OUT.mkdir(exist_ok=True)
+    res["provenance"] = provenance()
     (OUT / "bench_growth.json").write_text(json.dumps(res, indent=2) + "\n")
     try:
         import matplotlib

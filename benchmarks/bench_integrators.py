@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import neuroedge as ne
-from neuroedge.studies.speed import live_network_cpu
+from neuroedge.studies.speed import live_network_cpu, provenance
 
 OUT = Path(__file__).parent / "results"
 CASES = [("substep, h = 1 ms", {"network.substeps": 10}),
@@ -131,6 +131,7 @@ def main() -> None:
         out[name] = {k: {kk: vv for kk, vv in v.items() if kk != "omega_s"}
                      for k, v in rows.items()}
     OUT.mkdir(exist_ok=True)
+    out["provenance"] = provenance()
     (OUT / "bench_integrators.json").write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {OUT / 'bench_integrators.json'}")
 

@@ -62,6 +62,7 @@ from neuroedge.sim import assemble
 from neuroedge.sim.loop import closed_loop
 from neuroedge.sim.metrics import normalized_error
 from neuroedge.snn import NetworkParams
+from neuroedge.studies.speed import provenance
 
 sys.path.insert(0, str(Path(__file__).parent))  # bench_loop's helpers
 
@@ -378,6 +379,7 @@ def main() -> None:
         print(f"\nnengo over seeds {ns['seeds']}: error median {ns['error_median']:.4f}, "
               f"max {ns['error_max']:.4f}; spikes median {ns['spikes_median']:,.0f}")
     OUT.mkdir(exist_ok=True)
+    results["provenance"] = provenance()
     (OUT / "bench_peers.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
     print(f"\nwrote {OUT / 'bench_peers.json'}")
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import neuroedge.sim.runner as runner
 from neuroedge.sim import run
+from neuroedge.studies.speed import provenance
 
 OUT = Path(__file__).parent / "results"
 TARGET_CPU_S = 0.3
@@ -59,7 +60,7 @@ def main() -> None:
     OUT.mkdir(exist_ok=True)
     (OUT / "bench_rehearsal.json").write_text(json.dumps(
         {"cases": rows, "total_cpu_s": total, "target_cpu_s": TARGET_CPU_S,
-         "target_met": total < TARGET_CPU_S}, indent=2) + "\n")
+         "target_met": total < TARGET_CPU_S, "provenance": provenance()}, indent=2) + "\n")
     print(f"wrote {OUT / 'bench_rehearsal.json'}")
 
 

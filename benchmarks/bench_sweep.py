@@ -32,6 +32,7 @@ import xarray as xr
 
 from neuroedge.report.sweep_figures import nearest_N, plateau, reduction, region_boundary
 from neuroedge.sim.runner import run
+from neuroedge.studies.speed import provenance
 from neuroedge.studies.sweep import backends, parse_grid, sweep, without_timing
 
 OUT = Path(__file__).parent / "results"
@@ -161,6 +162,7 @@ def main() -> None:
         "fig5b": fig5,
     }
     OUT.mkdir(exist_ok=True)
+    results["provenance"] = provenance()
     (OUT / "bench_sweep.json").write_text(json.dumps(results, indent=2) + "\n")
     print(f"\nwrote {OUT / 'bench_sweep.json'}")
 

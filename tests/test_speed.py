@@ -42,3 +42,31 @@ def test_front_page_section_of_speed(tmp_path):
     assert a == b > 0  # the kernel and the reference it is timed against spike alike
     split = next(v for k, v in by_what.items() if "live loop's network" in k)
     assert "36000 steps" in split and np.isfinite(float(split.split(" s CPU")[0]))
+
+
+def test_the_last_bench_rows_say_what_and_when(tmp_path):
+    """The front page's peers rows come from make bench's JSON files, each with when and at
+    which commit it was measured; none without the files (an installed package)."""
+    import json
+
+    from neuroedge.studies.speed import last_bench, provenance
+
+    assert last_bench(tmp_path) == []
+    p = provenance()
+    assert set(p) >= {"measured_utc", "commit", "neuroedge_version", "cpus"}
+    ratios = {"wall_nengo_over_ours": 48.0, "spikes_nengo_over_ours": 230.0,
+              "error_ours_over_nengo": 0.82}
+    (tmp_path / "bench_peers.json").write_text(json.dumps({
+        "ratios": {"neuroedge_state_substep": ratios},
+        "steps_per_s_ratios": {"neuroedge_state_substep": {"brian2_cython_closed": 211.2},
+                               "neuroedge_open_substep_over_brian2_cpp_standalone": 11.6},
+        "provenance": {**p, "measured_utc": "2026-12-21T16:40:00+00:00", "commit": "abc1234"}}))
+    (tmp_path / "bench_rehearsal.json").write_text(json.dumps(
+        {"total_cpu_s": 0.35, "target_cpu_s": 0.3, "target_met": False}))
+    rows = last_bench(tmp_path)
+    values = [r["value"] for r in rows]
+    assert values[0] == "48.0x less wall, 230x fewer spikes, error ours / Nengo's 0.82"
+    assert values[1:3] == ["211x the steps per second", "11.6x the steps per second"]
+    assert values[3] == "0.350 s CPU (not met)"
+    assert [r["measured"] for r in rows] == ["2026-12-21T16:40:00+00:00, abc1234"] * 3 + [
+        "not recorded"]

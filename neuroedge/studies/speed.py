@@ -12,8 +12,13 @@ into its network and the rest (link, plant, monitor). ``benchmarks/bench_growth.
 from __future__ import annotations
 
 import contextlib
+import json
+import os
+import platform
 import statistics
+import subprocess
 import time
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +32,105 @@ from neuroedge.studies.frontpage import Section, register
 CASES = {"state basis, substep (10)": {"basis_input": "state", "integrator": "substep"},
          "state basis, event": {"basis_input": "state", "integrator": "event"},
          "rate basis, substep (10)": {"basis_input": "rate", "integrator": "substep"}}
+
+
+#: where ``make bench`` writes its results, in a checkout of the project
+BENCH_RESULTS = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
+
+
+def provenance() -> dict:
+    """What made a benchmark's numbers: when (UTC), which code (the package's version and, in
+    a git checkout, its commit, ``+dirty`` with uncommitted changes), which machine.
+
+    Returns
+    -------
+    dict
+    """
+    from neuroedge import __version__
+
+    root = Path(__file__).resolve().parents[2]
+    commit = None
+    with contextlib.suppress(OSError, subprocess.SubprocessError):
+        git = ["git", "-C", str(root)]
+        head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10)
+        if head.returncode == 0:
+            dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"],
+                                   capture_output=True, text=True, timeout=10).stdout.strip()
+            commit = head.stdout.strip() + ("+dirty" if dirty else "")
+    return {"measured_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+            "neuroedge_version": __version__, "commit": commit,
+            "machine": platform.machine(), "cpus": os.cpu_count(),
+            "python": platform.python_version()}
+
+
+def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
+    """Rows of the last ``make bench`` (its JSON files in ``results``): neuroedge against
+    Nengo PES and Brian2 on the rendezvous, the workbench sweep and the rehearsal against
+    issue 13's targets. Empty when there are none (an installed package has no benchmarks).
+
+    Parameters
+    ----------
+    results : Path
+
+    Returns
+    -------
+    list of dict
+        ``what``, ``value``, ``measured`` (UTC and commit, or "not recorded").
+    """
+    def load(name):
+        try:
+            return json.loads((results / name).read_text())
+        except (OSError, ValueError):
+            return None
+
+    def when(d):
+        p = d.get("provenance") or {}
+        return (f"{p.get('measured_utc', '?')}, {p.get('commit') or 'no commit'}"
+                if p else "not recorded")
+
+    rows = []
+    peers = load("bench_peers.json")
+    if peers:
+        r, sr = peers.get("ratios", {}), peers.get("steps_per_s_ratios", {})
+        for key, label in (("neuroedge_state_substep", "state network (substep)"),
+                           ("neuroedge_state_event", "state network (event)"),
+                           ("neuroedge_always", "seed's rate network, teacher always")):
+            if key in r:
+                rows.append({"what": f"rendezvous closed loop, {label}, against Nengo PES",
+                             "value": f"{r[key]['wall_nengo_over_ours']:.1f}x less wall, "
+                                      f"{r[key]['spikes_nengo_over_ours']:.0f}x fewer spikes, "
+                                      f"error ours / Nengo's "
+                                      f"{r[key]['error_ours_over_nengo']:.2f}",
+                             "measured": when(peers)})
+            b = sr.get(key, {}).get("brian2_cython_closed")
+            if b is not None:
+                rows.append({"what": f"rendezvous closed loop, {label}, against Brian2 "
+                                     "(runtime cython, plant in a network_operation)",
+                             "value": f"{b:.0f}x the steps per second",
+                             "measured": when(peers)})
+        o = sr.get("neuroedge_open_substep_over_brian2_cpp_standalone")
+        if o is not None:
+            rows.append({"what": "open tracking network against Brian2 cpp_standalone (its "
+                                 "compilation not counted)",
+                         "value": f"{o:.1f}x the steps per second", "measured": when(peers)})
+    sw = load("bench_sweep.json")
+    if sw and "wall_s" in sw:
+        total = sw["startup_s"] + sw["wall_s"]["jobs2_forked"]
+        rows.append({"what": f"workbench sweep, {sw['runs']} runs, 2 jobs, with the "
+                             f"interpreter's start-up (issue 13: < {sw['target_s']} s)",
+                     "value": f"{total:.2f} s ({'met' if total < sw['target_s'] else 'not met'}"
+                              f"); the CLI end to end with its figures "
+                              f"{sw.get('cli_end_to_end_s', float('nan')):.2f} s",
+                     "measured": when(sw)})
+    rh = load("bench_rehearsal.json")
+    if rh and "total_cpu_s" in rh:
+        rows.append({"what": f"rendezvous-autonomy's rehearsal, 40 episodes of 60 s (issue "
+                             f"13: < {rh['target_cpu_s']} s CPU)",
+                     "value": f"{rh['total_cpu_s']:.3f} s CPU "
+                              f"({'met' if rh['target_met'] else 'not met'})",
+                     "measured": when(rh)})
+    return rows
 
 
 def teacher_path(seconds: float):
@@ -228,6 +332,9 @@ def speed_section(out: Path, quick: bool) -> Section:
                  "value": f"{split['network_cpu_s']:.4f} s CPU in {split['network_calls']} "
                           f"calls, of a {split['loop_wall_s']:.4f} s loop "
                           f"({split['steps']} steps)"})
+    for r in rows:
+        r["measured"] = "this run"
+    rows += last_bench()
     return Section(
         title="Speed",
         text=("The network stepped alone on the rendezvous-autonomy plant (teacher and "
@@ -236,13 +343,14 @@ def speed_section(out: Path, quick: bool) -> Section:
               "update lies in D^T's span), so a control step costs O(m (N + Nb)), slope 1. "
               "The last row splits one live loop (rehearsal excluded) into the network's calls "
               "and the rest: the authenticated link's messages, the plant, the monitor. The "
-              "comparison with "
-              "Nengo PES and Brian2 needs their environments and minutes: `make bench` "
-              "(benchmarks/bench_peers.py) measures it, and the README gives its last run. "
-              "One run each on a shared machine: read the ratios."),
-        columns=["what", "value"],
+              "comparison with Nengo PES and Brian2 needs their environments and minutes, so "
+              "`make run` does not run it: the rows measured at a date are `make bench`'s "
+              "last run (benchmarks/results/*.json, with the commit they measured), the peers "
+              "side by side in one process on one machine. One run each on a shared machine: "
+              "read the ratios."),
+        columns=["what", "value", "measured"],
         rows=rows,
         figures={"CPU per control step against N": fig},
-        command=".venv/bin/python benchmarks/bench_growth.py; .venv/bin/python "
-                "benchmarks/bench_peers.py",
+        command=".venv/bin/python benchmarks/bench_growth.py; make bench (the peers, the "
+                "sweep, the rehearsal)",
     )
