@@ -10,9 +10,10 @@ with neuroedge imported and the kernels loaded); ``jobs=2`` on joblib's loky wit
 (worker processes started, neuroedge imported and the numba kernel loaded from its on-disk
 cache inside the timed call: what a threaded process gets); and loky again with the pool warm
 (loky keeps its workers between calls). The datasets must agree. Then the CLI end to end
-in a fresh process, figures included: what a user waits for. Also prints the seed
-Fig. 5b numbers of the sweep: the region boundary and the N = 5 -> N = 30 changes of the
-normalized control error and of the MSE. Writes
+in a fresh process, with its figures and with ``--no-figures``: what a user waits for (the
+second pays what the in-process timings do not: the first import of xarray, dask and
+h5netcdf). Also prints the seed Fig. 5b numbers of the sweep: the region boundary and the
+N = 5 -> N = 30 changes of the normalized control error and of the MSE. Writes
 benchmarks/results/bench_sweep.json.
 """
 
@@ -56,14 +57,15 @@ FIRST_RUN = ("import neuroedge; neuroedge.run('linear', overrides="
              "{'simulation.duration': 0.1})")
 
 
-def cli_wall(grid: str, seeds: int) -> float:
+def cli_wall(grid: str, seeds: int, *extra: str) -> float:
     """Wall time of ``neuroedge sweep linear`` with 2 jobs in a fresh process, as a user types
-    it: start-up, the runs, the stores, sweep.nc and the two figures."""
+    it: start-up, the runs, the stores, sweep.nc and the two figures (none with
+    ``--no-figures`` in ``extra``)."""
     exe = Path(sys.executable).with_name("neuroedge")
     with tempfile.TemporaryDirectory(prefix="bench_sweep_cli_") as tmp:
         t0 = time.perf_counter()
         subprocess.run([str(exe), "sweep", "linear", "--N", grid, "--seeds", str(seeds),
-                        "--jobs", "2", "--out", str(Path(tmp) / "out")], check=True,
+                        "--jobs", "2", "--out", str(Path(tmp) / "out"), *extra], check=True,
                        stdout=subprocess.DEVNULL)
         return time.perf_counter() - t0
 
@@ -110,8 +112,12 @@ def main() -> None:
     start = startup_s()
     first = startup_s(code=FIRST_RUN)
     cli = cli_wall(args.grid, args.seeds)
+    cli_bare = cli_wall(args.grid, args.seeds, "--no-figures")
     print(f"  the CLI end to end, a fresh process (`neuroedge sweep linear --N {args.grid} "
-          f"--seeds {args.seeds} --jobs 2`, figures 5b and 5c included): {cli:.2f} s")
+          f"--seeds {args.seeds} --jobs 2`, figures 5b and 5c included): {cli:.2f} s; with "
+          f"--no-figures (start-up, runs, stores, sweep.nc: the sweep as a user starts it) "
+          f"{cli_bare:.2f} s against the target {TARGET_S} s: "
+          f"{'met' if cli_bare < TARGET_S else 'MISSED'}")
     print(f"  a fresh interpreter: import neuroedge {start:.2f} s; import and a first 0.1 s "
           f"run {first:.2f} s (medians of 3)")
     per_run = ds1.attrs["run_time_total_s"] / n_runs
@@ -148,6 +154,7 @@ def main() -> None:
         "startup_s": start,
         "startup_and_first_run_s": first,
         "cli_end_to_end_s": cli,
+        "cli_no_figures_s": cli_bare,
         "per_run_s": per_run,
         "wall_s": {"jobs1": wall1, "jobs2_forked": wall2f, "jobs2_loky_cold": wall2,
                    "jobs2_loky_warm": wall2w},

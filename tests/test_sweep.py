@@ -454,6 +454,13 @@ def test_cli_sweep_writes_dataset_and_figures(tmp_path):
         "sweep", "linear", "--N", "5,8", "--seeds", "2", "--set", "simulation.duration=0.3",
         "--out", str(out)])
     assert res.exit_code == 0 and "0 runs computed, 4 reused" in res.output
+    # --no-figures: the same numbers, no figure (in a new folder)
+    res = CliRunner().invoke(cli_app(), [
+        "sweep", "linear", "--N", "5,8", "--seeds", "2", "--set", "simulation.duration=0.3",
+        "--out", str(tmp_path / "nofig"), "--no-figures"])
+    assert res.exit_code == 0 and "(no figures: --no-figures)" in res.output
+    assert "region boundary N =" in res.output and (tmp_path / "nofig" / "sweep.nc").is_file()
+    assert not list((tmp_path / "nofig").glob("*.png"))
 
 
 def test_cli_sweep_says_the_verdicts_and_exits_3_when_every_run_diverged(tmp_path):

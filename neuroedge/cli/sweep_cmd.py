@@ -65,6 +65,8 @@ def sweep_cmd(
     backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
     out: Path | None = typer.Option(
         None, "--out", help="output folder (default results/sweep-NAME); rerun to resume"),
+    figures: bool = typer.Option(True, "--figures/--no-figures",
+                                 help="write figures 5b and 5c"),
 ) -> None:
     """Run SCENARIO for every N and seed; print medians; write sweep.nc and figures 5b, 5c."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
@@ -142,6 +144,9 @@ def sweep_cmd(
             if metric in ds.data_vars:
                 parts.append(f"{metric} N={n0} -> N={n30}: {reduction(ds, metric, n0, n30):+.2%}")
         console.print("; ".join(parts))
+    if not figures:
+        figs = " (no figures: --no-figures)"
+    elif ERROR in ds.data_vars and bool(ds[ERROR].notnull().any()):
         fig_error_vs_N(ds, out / FIG_ERROR)
         fig_energy_vs_N(ds, out / FIG_ENERGY)
         figs = f", {out / FIG_ERROR}, {out / FIG_ENERGY}"

@@ -23,20 +23,27 @@ import math
 import warnings
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import xarray as xr
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import xarray as xr  # noqa: E402
-
-from neuroedge.errors import NeuroedgeError  # noqa: E402
-from neuroedge.io import save_figure  # noqa: E402
+from neuroedge.errors import NeuroedgeError
+from neuroedge.io import save_figure
 
 ERROR = "normalized_control_error"
 MSE = "control_mse"
 ENERGY = "energy_pJ"
 SEED_BOUNDARY_N = 30  # the seed's region 1 / region 2 boundary in Fig. 5b
+
+
+def _pyplot():
+    """matplotlib's pyplot on the Agg backend, imported when a figure is drawn (0.5 s: the
+    numbers of this module, the boundary and the reductions, need none of it)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def _median(ds: xr.Dataset, metric: str) -> xr.DataArray:
@@ -250,7 +257,7 @@ def fig_error_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
     Ns = _sizes_with(ds, ERROR)  # a size whose every run failed has no point to place
     boundary = region_boundary(ds, ERROR)
     n0, n30 = int(Ns.min()), nearest_N(ds, SEED_BOUNDARY_N)
-    fig, axes = plt.subplots(2, 1, figsize=(6.5, 6.2), sharex=True)
+    fig, axes = _pyplot().subplots(2, 1, figsize=(6.5, 6.2), sharex=True)
     for ax, metric, color, ylabel in (
         (axes[0], ERROR, "tab:red", r"$\|u-\hat u\| / \|u\|$"),
         (axes[1], MSE, "tab:blue", r"control MSE $\langle (u-\hat u)^2 \rangle$"),
@@ -304,7 +311,7 @@ def fig_energy_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
     if ENERGY not in ds.data_vars:
         raise NeuroedgeError(f"the sweep has no metric {ENERGY!r}")
     Ns = _sizes_with(ds, ERROR if ERROR in ds.data_vars else ENERGY)
-    fig, ax = plt.subplots(figsize=(6.5, 3.6))
+    fig, ax = _pyplot().subplots(figsize=(6.5, 3.6))
     _band(ax, ds, ENERGY, "tab:green", "median")
     if ERROR in ds.data_vars and np.isfinite(ds[ERROR].values).any():
         _regions(ax, region_boundary(ds, ERROR), Ns)

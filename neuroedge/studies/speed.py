@@ -120,8 +120,10 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
         rows.append({"what": f"workbench sweep, {sw['runs']} runs, 2 jobs, with the "
                              f"interpreter's start-up (issue 13: < {sw['target_s']} s)",
                      "value": f"{total:.2f} s ({'met' if total < sw['target_s'] else 'not met'}"
-                              f"); the CLI end to end with its figures "
-                              f"{sw.get('cli_end_to_end_s', float('nan')):.2f} s",
+                              f"); the CLI from a fresh process "
+                              f"{sw.get('cli_no_figures_s', float('nan')):.2f} s without its "
+                              f"figures, {sw.get('cli_end_to_end_s', float('nan')):.2f} s "
+                              "with them",
                      "measured": when(sw)})
     rh = load("bench_rehearsal.json")
     if rh and "total_cpu_s" in rh:
