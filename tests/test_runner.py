@@ -191,3 +191,21 @@ def test_a_plant_run_again_without_reset_is_warned_about():
         warnings.simplefilter("error", PlantWarning)
         fresh = ne.run("linear", plant=p, overrides=short)
     np.testing.assert_array_equal(fresh.records.x, first.records.x)
+
+
+def test_a_run_too_long_for_memory_is_refused_before_anything_is_built(monkeypatch):
+    """duration = 1e6 s (1e8 steps) ran for minutes, its cloud's reference growing, before
+    the memory check after assembly; the check now comes first, from the scenario alone."""
+    import neuroedge.sim.runner as runner
+    from neuroedge.sim.records import estimate_bytes
+
+    def never(*a, **k):
+        raise AssertionError("assembled")
+
+    monkeypatch.setattr(runner, "assemble", never)
+    with pytest.raises(ne.NeuroedgeError, match=r"the run needs about 54.4 GiB of memory "
+                                                r"\(network.N = 30, Nb = 30, 100000000 steps"):
+        monkeypatch.setattr("neuroedge.sim.records.available_bytes", lambda: 23 * 2**30)
+        runner.run("linear", overrides={"simulation.duration": 1e6})
+    # the lower bound is the records of one state and one input: below any real run's need
+    assert estimate_bytes(10, 1, 1, 30, 30) < estimate_bytes(10, 2, 1, 30, 30)

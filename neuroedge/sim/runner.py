@@ -164,6 +164,10 @@ def run(
     if overrides:
         scn = scn.with_overrides(overrides)
     dt, n_steps = scn.dt, scn.n_steps
+    # before anything is built (the cloud's reference alone is as long as the run): the run's
+    # records at the least, one state and one input (the estimate is refined below)
+    check_memory(n_steps, getattr(plant, "n_states", 1), getattr(plant, "n_inputs", 1),
+                 scn.network.N, scn.network.nb)
     user_plant = plant
     reused = None if user_plant is None else reused_plant_warning(user_plant)
     if reused:
