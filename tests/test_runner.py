@@ -35,8 +35,10 @@ def test_an_edge_no_better_than_none_is_not_ok_even_on_the_cloud_s_path():
     """Never taught (cut at t = 0, monitor off): the edge outputs zero, the plant stays within
     1e-5 |x0| of the cloud's path, and so would a plant with no input at all. The verdict is
     degraded, and the reason says why. The same plant taught at every step (no cut: the edge
-    is never on its own) is ok with no reason; the workbench taught for 3 s and then on its
-    own (linear-autonomy) keeps the plant far closer than no input would, and is ok."""
+    is never on its own) is not judged by its path, but by its output: the u it needs is
+    below the network's resolution (error 1.24 >= 1, worse than no output; this test said ok
+    before the rule on taught steps); the workbench taught for 3 s and then on its own
+    (linear-autonomy) keeps the plant far closer than no input would, and is ok."""
     s = ne.run("linear", overrides={**_DEAF, "link.schedule": "cut:0",
                                     "safety.monitor": False}).summary
     assert s["state_deviation_max_rel_x0"] < 1e-4 and s["taught_fraction"] == 0
@@ -44,9 +46,27 @@ def test_an_edge_no_better_than_none_is_not_ok_even_on_the_cloud_s_path():
     assert s["verdict"] == "degraded"
     assert any(r.startswith("no better than no edge") for r in s["verdict_reasons"])
     t = ne.run("linear", overrides={**_DEAF, "link.schedule": "always"}).summary
-    assert t["verdict"] == "ok" and t["verdict_reasons"] == []
+    assert t["verdict"] == "degraded" and len(t["verdict_reasons"]) == 1
+    assert t["verdict_reasons"][0].startswith("not learned")
     a = ne.run("linear-autonomy").summary
     assert a["verdict"] == "ok" and a["verdict_reasons"] == []
+
+
+@pytest.mark.parametrize("overrides", [
+    {**_DEAF, "network.decoder_var": 1e-30},  # decoders ~0: the output is 0, error exactly 1
+    {"plant.A": [[0.0, 1.0], [-2.0, -3.0]], "plant.x0": [0.01, 0.0], "link.schedule": "always",
+     "simulation.duration": 2.0},  # a u below the network's resolution: error about 3
+])
+def test_an_edge_that_did_not_learn_u_while_taught_is_not_ok(overrides):
+    """With the teacher on (no cut), an edge whose output was no closer to the cloud's u than
+    no output at all (error >= 1 at taught steps) was ok on a plant that needs little of u;
+    it is degraded and says why. The reference: u_hat = 0 gives ||u - 0|| / ||u|| = 1."""
+    s = ne.run("linear", overrides=overrides).summary
+    assert s["normalized_control_error_taught"] >= 1.0 and s["taught_fraction"] > 0
+    assert s["verdict"] == "degraded"
+    assert any(r.startswith("not learned: at the steps it was taught") and
+               f"{s['normalized_control_error_taught']:.4g} >= 1" in r
+               for r in s["verdict_reasons"])
 
 
 def test_no_better_than_none_against_a_closed_form():

@@ -353,10 +353,18 @@ def run(
     # untaught, rehearsal incomplete, link lost at the end, off target, an edge no better
     # than none: not "ok"
     reasons = link_problems(scn, summary)
+    e_taught = summary.get("normalized_control_error_taught")
+    if e_taught is not None and np.isfinite(e_taught) and e_taught >= 1.0:
+        # ||u - u_hat|| >= ||u|| with the teacher on: u_hat = 0 would have been as close
+        reasons.append(f"not learned: at the steps it was taught, the edge's output was no "
+                       f"closer to the cloud's u than no output at all (normalized control "
+                       f"error {e_taught:.4g} >= 1)")
     cut = scn.schedule.cut_step(dt)
     if summary["verdict"] == "ok" and not reasons and (
             rec.handover_at is not None or (cut is not None and cut < n_steps)):
-        # the edge on its own after a cut or handover: did it control the plant at all?
+        # the edge on its own after a cut or handover: did it control the plant at all? (with
+        # the teacher on, the rule above judges its output: a plant that hardly feels u
+        # follows the cloud's path whatever an edge taught at every step does)
         h0 = rec.handover_at if rec.handover_at is not None else cut
         why = no_better_than_none(rec.x, x_ref, system.cloud_model.Ad, min(h0, n_run), dt,
                                   scn.safety.max_deviation_rel * (x0n if x0n > 0 else 1.0))

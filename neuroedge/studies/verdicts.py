@@ -4,8 +4,8 @@
 Each case is one :func:`neuroedge.sim.run` of a built-in scenario with a few keys changed, the
 call ``neuroedge run SCENARIO --set KEY=VALUE ...`` makes. The cases are chosen to meet each rule
 of the verdict once (:func:`neuroedge.sim.monitor.assess`, :func:`neuroedge.sim.link_setup.
-link_problems`, :func:`neuroedge.sim.runner.no_better_than_none`); the verdicts are whatever the
-runs give.
+link_problems`, :func:`neuroedge.sim.runner.no_better_than_none`, the taught-error rule of
+:func:`neuroedge.sim.runner.run`); the verdicts are whatever the runs give.
 """
 
 from __future__ import annotations
@@ -84,7 +84,8 @@ def verdicts_section(out: Path, quick: bool) -> Section:
         text=(f"{len(rows)} short runs, {bad} of them not ok; every verdict but ok lists its "
               "reasons with their numbers (summary.json's verdict_reasons, printed under the "
               "verdict). Meeting the deviation target is not enough: after a cut the edge must "
-              "keep the plant closer to the cloud's path than no input at all would, and a "
+              "keep the plant closer to the cloud's path than no input at all would, while taught "
+              "its output must be closer to the cloud's u than no output, and a "
               "link that refused the teacher's values, lost the teacher or ended lost makes a "
               "run degraded too."),
         columns=["case", "verdict", "reasons", "command"],
