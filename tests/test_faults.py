@@ -182,17 +182,39 @@ def test_silence_applies_when_the_cloud_configures_the_edge():
     assert s["neurons_silenced"] == round(0.5 * s["N"]) and s["silenced_at_s"] == 4.0
 
 
-def test_faults_cli_names_the_settings_that_could_not_run(tmp_path, capsys):
-    """A setting whose runs raise (silence at 100 s in a 1 s run) is a row of runs not ok and
-    a warning on the terminal with its error, not only a NaN in the table."""
+def test_faults_cli_names_the_settings_that_could_not_run(tmp_path, capsys, monkeypatch):
+    """A setting whose runs raise is a row of runs not ok and a warning on the terminal with
+    its error, not only a NaN in the table."""
+    import neuroedge.studies.sweep.store as store
     from neuroedge.cli.main import main
 
-    code = main(["faults", "linear", "--silence", "0,0.9@100", "--seeds", "1", "--set",
+    real = store.run
+
+    def run(scn, overrides=None, **kw):
+        if (overrides or {}).get("network.silence") == 0.9:
+            raise NeuroedgeError("a run that raises")
+        return real(scn, overrides=overrides, **kw)
+
+    monkeypatch.setattr(store, "run", run)
+    code = main(["faults", "linear", "--silence", "0,0.9@0.1", "--seeds", "1", "--set",
                  "simulation.duration=0.2", "--out", str(tmp_path / "f")])
     out = capsys.readouterr().out
     assert code in (0, None)
-    assert "warning: loss=0,latency_steps=0,outage=none,silence=0.9@100: 1 run(s) did not run " \
-           "(seeds 0): network.silence_at (100 s) is not within the run" in out.replace("\n", "")
+    assert "warning: loss=0,latency_steps=0,outage=none,silence=0.9@0.1: 1 run(s) did not run " \
+           "(seeds 0): a run that raises" in out.replace("\n", "")
+
+
+def test_a_silence_after_the_run_is_an_error_before_anything_runs(tmp_path, capsys):
+    """--silence 0.5@20 in a 10 s run: every run of the setting raised, the study exited 0
+    and wrote files of error rows. It is now one line and exit 2, as --outage past the end."""
+    from neuroedge.cli.main import main
+
+    code = main(["faults", "linear", "--silence", "0,0.5@20", "--seeds", "1",
+                 "--out", str(tmp_path / "f")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and not (tmp_path / "f").exists()
+    assert err.endswith("network.silence_at (20 s) is not within the run [0, 10) s: no neuron "
+                        "would be silenced")
 
 
 def test_faults_files_record_what_made_them(tmp_path):

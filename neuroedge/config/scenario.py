@@ -384,6 +384,10 @@ def from_dict(raw: dict) -> Scenario:
     faults = LinkFaults(**fault_t)
     link_params = LinkParams(**proto_t)
     _check_run_length(faults, sim.dt, sim.duration, n_steps)
+    at = network.silence_at
+    if network.silence > 0 and at is not None and not 0 <= at < sim.duration:
+        raise NeuroedgeError(f"network.silence_at ({at:g} s) is not within the run "
+                             f"[0, {sim.duration:g}) s: no neuron would be silenced")
     (energy_t,) = _split("energy", raw.get("energy", {}))
     energy = EnergyModel(**energy_t)
     (teach_t,) = _split("teaching", raw.get("teaching", {}))

@@ -97,12 +97,9 @@ def silence_step(scn: Scenario, net_params) -> int | None:
     fault = scn.network
     if fault.silence <= 0 or round(fault.silence * net_params.N) == 0:
         return None
-    at = fault.silence_at
+    at = fault.silence_at  # within the run (checked when the scenario loads)
     if at is None:
         return scn.n_steps // 2
-    if not 0 <= at < scn.duration:
-        raise NeuroedgeError(f"network.silence_at ({at:g} s) is not within the run "
-                             f"[0, {scn.duration:g}) s")
     return int(round(at / scn.dt))
 
 
