@@ -179,7 +179,7 @@ def test_a_scenario_name_and_a_scenario_file_together_is_an_error(tmp_path, caps
 
 
 def test_an_option_beside_a_set_of_another_key_is_fine():
-    from neuroedge.cli.main import set_spelling
+    from neuroedge.config.scenario import set_spelling
 
     sets = {"network.k": 3.0, "network": {"seed": 2}, "link.loss": 0.1}
     assert set_spelling(sets, "network.N") is None
@@ -476,3 +476,29 @@ except KeyboardInterrupt:
                          check=True, env=env).stdout.split()
     assert out == ["interrupted"]
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("args, want", [
+    (["faults", "linear-autonomy", "--seeds", "1", "--set", "link.loss=0.3"],
+     "--set link.loss sets link.loss, which faults sets itself from --loss: give it there"),
+    (["faults", "linear-autonomy", "--seeds", "1", "--set", "network={seed=5}"],
+     "--set network sets network.seed, which faults sets itself from --seeds"),
+    (["faults", "linear-autonomy", "--silence", "0,0.5@1", "--set", "network.silence_at=2"],
+     "--set network.silence_at sets network.silence_at, which faults sets itself from "
+     "--silence F@T"),
+    (["zoo", "--plant", "pendulum", "--seeds", "1", "--set", "network.seed=5"],
+     "--set network.seed sets network.seed, which zoo sets itself from --seeds"),
+    (["autonomy", "linear", "--cut", "3", "--seeds", "1", "--set", "link.schedule=always"],
+     "--set link.schedule sets link.schedule, which autonomy sets itself from --cut"),
+    (["autonomy", "linear", "--cut", "3", "--seeds", "1", "--set", "teaching.design=probe"],
+     "--set teaching.design sets teaching.design, which autonomy sets itself from --design"),
+    (["sweep", "linear", "--N", "5", "--seeds", "1", "--set", "network.seed=2"],
+     "--set network.seed sets network.seed, which the sweep sets itself from its grid"),
+])
+def test_a_set_of_a_key_the_study_sets_itself_is_an_error(args, want, tmp_path, capsys):
+    """faults --set link.loss=0.3 ran every setting at its own --loss (0) and recorded the 0.3
+    as applied; zoo and faults --set network.seed ran the grid's seeds; autonomy --set
+    link.schedule replaced its cut. Each is one line, exit 2, nothing written."""
+    rc = main([*args, "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, want)
+    assert not (tmp_path / "o").exists()

@@ -154,8 +154,9 @@ def test_parse_silence_rejects(text):
 
 
 def test_silence_grid_rows(tmp_path):
+    ov = {k: v for k, v in SILENCE.items() if k != "network.silence_at"}  # the @T's
     rows = faults("linear-autonomy", silence=[0.0, 0.5], silence_at=0.5, seeds=1,
-                  overrides=SILENCE, out=tmp_path)
+                  overrides=ov, out=tmp_path)
     assert [r["silence"] for r in rows] == [0.0, 0.5]
     assert "neurons_silenced" not in rows[0] and rows[1]["neurons_silenced"] == 25
     assert rows[1]["silenced_at_s"] == 0.5

@@ -106,7 +106,7 @@ def test_seeds():
 
 def test_bad_sweep_arguments_fail_before_running(monkeypatch, tmp_path):
     calls = counting_run(monkeypatch)
-    with pytest.raises(NeuroedgeError, match="network.N is set by the sweep's grid"):
+    with pytest.raises(NeuroedgeError, match="network.N, which the sweep sets itself from"):
         sweep("linear", "5,10", 1, overrides={"network.N": 3})
     with pytest.raises(NeuroedgeError, match="unknown backend 'spark'"):
         sweep("linear", "5", 1, backend="spark")

@@ -57,8 +57,8 @@ def faults_cmd(
     )
 
     overrides = parse_set(set_)
-    scn = load_scenario(scenario).with_overrides(overrides) if overrides else \
-        load_scenario(scenario)
+    base = load_scenario(scenario)
+    scn = base.with_overrides(overrides) if overrides else base
     lat = _floats(latency, "--latency")
     if any(v != int(v) or v < 0 for v in lat):
         from neuroedge.errors import NeuroedgeError
@@ -67,13 +67,13 @@ def faults_cmd(
     windows = [parse_outage(o) for o in outage] or [None]
     fractions, silence_at = parse_silence(silence)
     out = out or Path("results") / f"faults-{scn.name}"
-    rows = faults(scn, loss=_floats(loss, "--loss"), latency_steps=[int(v) for v in lat],
+    rows = faults(base, loss=_floats(loss, "--loss"), latency_steps=[int(v) for v in lat],
                   outage=windows, silence=fractions, silence_at=silence_at, seeds=seeds,
-                  jobs=jobs, backend=backend, out=out)
+                  overrides=overrides, jobs=jobs, backend=backend, out=out)
     write_faults(rows, out, scn.name, parameters={
         "scenario_toml_json": json.dumps(scn.raw, default=float), "overrides": overrides,
         "loss": _floats(loss, "--loss"), "latency_steps": [int(v) for v in lat],
-        "outage": [w for w in windows if w is not None], "silence": fractions,
+        "outage": ["none" if w is None else list(w) for w in windows], "silence": fractions,
         "silence_at": silence_at, "seeds": seeds})
     figs = fault_figures(rows, out, scn.name)
     metric = ("normalized_control_error_after_cut"

@@ -123,7 +123,7 @@ def run_cmd(
 ) -> None:
     """Run one scenario; print a summary and its verdict; write result.nc, summary.json and
     figures. Exit code 3 when the verdict is ``diverged`` (after writing the results)."""
-    from neuroedge.config.scenario import load_scenario, parse_set
+    from neuroedge.config.scenario import load_scenario, parse_set, set_spelling
     from neuroedge.sim.runner import run
 
     sets = parse_set(set_)
@@ -190,34 +190,6 @@ def run_cmd(
     print_verdict(res.summary)
     if res.summary.get("verdict") == "diverged":
         raise typer.Exit(EXIT_DIVERGED)
-
-
-def set_spelling(sets: dict, key: str) -> str | None:
-    """The ``--set`` key that sets the dotted ``key``: itself, or a table holding it
-    (``network={N=10}`` sets ``network.N``); None if no ``--set`` does.
-
-    Parameters
-    ----------
-    sets : dict
-        The ``--set`` items (:func:`~neuroedge.config.scenario.parse_set`).
-    key : str
-        A dotted scenario key.
-
-    Returns
-    -------
-    str or None
-    """
-    for k, v in sets.items():
-        if k == key:
-            return k
-        if key.startswith(k + "."):
-            for part in key[len(k) + 1:].split("."):
-                if not isinstance(v, dict) or part not in v:
-                    break
-                v = v[part]
-            else:
-                return k
-    return None
 
 
 def interrupted(kept: str):

@@ -266,6 +266,59 @@ def parse_set(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def set_spelling(sets: dict, key: str) -> str | None:
+    """The ``--set`` key that sets the dotted ``key``: itself, or a table holding it
+    (``network={N=10}`` sets ``network.N``); None if no ``--set`` does.
+
+    Parameters
+    ----------
+    sets : dict
+        The ``--set`` items (:func:`~neuroedge.config.scenario.parse_set`).
+    key : str
+        A dotted scenario key.
+
+    Returns
+    -------
+    str or None
+    """
+    for k, v in sets.items():
+        if k == key:
+            return k
+        if key.startswith(k + "."):
+            for part in key[len(k) + 1:].split("."):
+                if not isinstance(v, dict) or part not in v:
+                    break
+                v = v[part]
+            else:
+                return k
+    return None
+
+
+def check_owned(overrides: dict, owned: dict[str, str], who: str) -> None:
+    """Refuse an override of a key that a study sets itself (it would be replaced, or would
+    replace the study's own setting, silently).
+
+    Parameters
+    ----------
+    overrides : dict
+        The caller's overrides (``--set``).
+    owned : dict
+        ``dotted key -> the option that sets it`` (``{"link.loss": "--loss"}``).
+    who : str
+        The study (``faults``).
+
+    Raises
+    ------
+    NeuroedgeError
+        The first owned key an override sets, directly or in a table.
+    """
+    for key, option in owned.items():
+        given = set_spelling(overrides, key)
+        if given is not None:
+            raise NeuroedgeError(f"--set {given} sets {key}, which {who} sets itself from "
+                                 f"{option}: give it there")
+
+
 def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
     """A copy of a raw scenario with dotted keys replaced (not validated).
 

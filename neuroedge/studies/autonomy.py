@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from neuroedge.config.scenario import builtin_names, load_scenario
+from neuroedge.config.scenario import builtin_names, check_owned, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.sim import assemble, run
 from neuroedge.sim.metrics import cut_metrics, obstacle_metrics
@@ -143,6 +143,9 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
     """
     if schedule not in ("teach", "cut"):
         raise NeuroedgeError(f"--schedule must be 'teach' or 'cut', got {schedule!r}")
+    check_owned(overrides or {}, {"link.schedule": "--cut and --schedule",
+                                  "network.seed": "--seeds", "teaching.design": "--design"},
+                "autonomy")
     shared_ov = shared_overrides(overrides or {})
     base = load_scenario(scenario, shared_ov or None)
     companion = f"{scenario}-autonomy"

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from neuroedge.config.scenario import Scenario, load_scenario
+from neuroedge.config.scenario import Scenario, check_owned, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import atomic_write, write_json
 from neuroedge.studies.sweep import parse_seeds, run_file_name, sweep
@@ -162,6 +162,12 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
     list of dict
         One row per run.
     """
+    owned = {"link.loss": "--loss", "link.latency_steps": "--latency",
+             "link.outages": "--outage", "network.silence": "--silence",
+             "network.seed": "--seeds"}
+    if silence_at is not None:
+        owned["network.silence_at"] = "--silence F@T"
+    check_owned(overrides or {}, owned, "faults")
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if silence_at is not None:
         overrides = dict(overrides or {}, **{"network.silence_at": float(silence_at)})

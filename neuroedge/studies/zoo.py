@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from neuroedge.config.scenario import check_owned
 from neuroedge.control import lqr
 from neuroedge.plants import zoo as plant_zoo
 from neuroedge.sim.runner import run
@@ -74,6 +75,7 @@ def zoo_study(seeds: int = 10, names=None, progress=None,
     list of dict
         One record per run (:func:`run_plant`).
     """
+    check_owned(overrides or {}, {"network.seed": "--seeds"}, "zoo")
     names = list(names) if names else plant_zoo.names()
     total, out = len(names) * seeds, []
     for i, name in enumerate(names):

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from neuroedge.config.scenario import Scenario, load_scenario
+from neuroedge.config.scenario import Scenario, check_owned, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import atomic_write
 from neuroedge.studies.sweep.backends import BACKENDS, _execute, check_backend
@@ -83,10 +83,8 @@ def sweep_overrides(scn: Scenario, overrides: dict | None = None) -> tuple[dict,
         True when ``Nb`` is set to ``N`` in every run (see the module docstring).
     """
     overrides = dict(overrides or {})
-    for key in ("network.N", "network.seed"):
-        if key in overrides:
-            raise NeuroedgeError(
-                f"{key} is set by the sweep's grid; do not give it as an override")
+    check_owned(overrides, {"network.N": "its grid (--N)", "network.seed": "its grid (--seeds)"},
+                "the sweep")
     base = scn.with_overrides(overrides) if overrides else scn
     nb = base.network.n_basis
     follows = "network.n_basis" not in overrides and (nb is None or nb == base.network.N)
