@@ -502,3 +502,29 @@ def test_a_set_of_a_key_the_study_sets_itself_is_an_error(args, want, tmp_path, 
     rc = main([*args, "--out", str(tmp_path / "o")])
     _one_line(capsys, rc, want)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_sweep_over_N_of_an_auto_scenario_is_an_error(tmp_path, capsys):
+    """sweep auto --N 5,10 ran two identical rows (the cloud chose N = 50 for both) and
+    reported a +0.00 % change from N = 5 to N = 10."""
+    rc = main(["sweep", "auto", "--N", "5,10", "--seeds", "1", "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, "a sweep over N needs network.config = 'manual'")
+    assert not (tmp_path / "o").exists()
+
+
+def test_network_keys_that_auto_does_not_use_are_warned_about(tmp_path, capsys):
+    """run auto --N 5 ran N = 50 and printed 'auto: N=5, ..., eta=0.001' above its table:
+    now a one-line warning names the key and the network run, the summary keeps it, and the
+    header shows the network run."""
+    import json
+
+    rc = main(["run", "auto", "--N", "5", "--set", "simulation.duration=4", "--no-figures",
+               "--out", str(tmp_path / "o")])
+    cap = capsys.readouterr()
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert rc == 0 and s["N"] != 5
+    want = (f"network.config = 'auto': the cloud chose the network, so network.N is not used "
+            f"(the network run: N = {s['N']}, eta = {s['eta']:.4g})")
+    assert f"neuroedge: warning: {want}" in cap.err.replace("\n", "")
+    assert any(w.startswith(want) for w in s["warnings"])
+    assert f"auto: N={s['N']}, seed=0" in cap.out and "N=5," not in cap.out

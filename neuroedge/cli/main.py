@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import warnings
 from pathlib import Path
 
 import typer
@@ -183,8 +184,9 @@ def run_cmd(
     except KeyboardInterrupt:
         interrupted(f"the run finished; the files already in {out} are complete (each is "
                     "written to a temporary file and renamed), the others were not written")
-    print_summary(res.summary, f"{scn.name}: N={scn.network.N}, seed={scn.network.seed}, "
-                  f"link={scn.schedule}, eta={scn.network.eta}")
+    s = res.summary  # the network run (under network.config = 'auto', the cloud's choice)
+    print_summary(s, f"{scn.name}: N={s.get('N', scn.network.N)}, seed={scn.network.seed}, "
+                  f"link={scn.schedule}, eta={s.get('eta', scn.network.eta):.4g}")
     console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
                                                                      else ""))
     print_verdict(res.summary)
@@ -409,7 +411,9 @@ def main(argv: list[str] | None = None) -> int:
         The exit code: 0, 2 (bad input), 3 (diverged), 130 (interrupted).
     """
     try:
-        rc = app(args=argv, standalone_mode=False)  # click returns the code of typer.Exit
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            rc = app(args=argv, standalone_mode=False)  # click returns the code of typer.Exit
     except NeuroedgeError as exc:
         print(f"neuroedge: error: {exc}", file=sys.stderr)
         return 2
@@ -425,6 +429,19 @@ def main(argv: list[str] | None = None) -> int:
         print("neuroedge: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     return rc if isinstance(rc, int) else 0
+
+
+_PY_SHOWWARNING = warnings.showwarning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """neuroedge's own warnings (a link setting with no effect, a key the run does not use, a
+    plant not reset, stored runs redone) as one line, ``neuroedge: warning: ...``, on stderr;
+    any other as Python shows it."""
+    if category.__module__.startswith("neuroedge"):
+        print(f"neuroedge: warning: {message}", file=sys.stderr)
+    else:
+        _PY_SHOWWARNING(message, category, filename, lineno, file, line)
 
 
 def entry() -> None:

@@ -32,11 +32,15 @@ from neuroedge.sim.result import RunResult, dataset_builder
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
 from neuroedge.snn import EdgeNetwork
 
-__all__ = ["PlantWarning", "free_scenario", "judge", "run", "silence_step"]
+__all__ = ["ConfigWarning", "PlantWarning", "free_scenario", "judge", "run", "silence_step"]
 
 
 class PlantWarning(UserWarning):
     """Your plant object starts this run where an earlier run left it (not reset)."""
+
+
+class ConfigWarning(UserWarning):
+    """A key of your scenario that the run does not use (``network.config = "auto"``)."""
 
 
 #: your plant objects, and the state each run left them in (a plant run again without
@@ -326,6 +330,15 @@ def run(
         "last": check.history[-1] if check.history else None,
         "upload_floats": check.upload_floats(net)}
     summary["network_config"] = net_config if net_config is not None else {"mode": "manual"}
+    ignored = (net_config or {}).get("ignored_network_keys")
+    if ignored:  # the cloud chose the network: the user's own network keys are not used
+        msg = (f"network.config = 'auto': the cloud chose the network, so "
+               f"{', '.join('network.' + k for k in ignored)} "
+               f"{'is' if len(ignored) == 1 else 'are'} not used (the network run: N = "
+               f"{net_params.N}, eta = {net_params.eta:.4g}); set network.config = 'manual' "
+               "to choose them yourself")
+        warnings.warn(msg, ConfigWarning, stacklevel=2)
+        summary.setdefault("warnings", []).append(msg)
     if sensing is not None:
         if sensing.shield is not None:
             summary.update(sensing.shield.summary(scn.energy))
@@ -344,7 +357,8 @@ def run(
         summary["neurons_silenced"] = int(net.silenced.size)
         summary["silenced_at_s"] = silenced_step * dt
     if link_warnings or reused:
-        summary["warnings"] = [*([reused] if reused else []), *link_warnings]
+        summary["warnings"] = [*([reused] if reused else []), *link_warnings,
+                               *summary.get("warnings", [])]
     if user_plant is not None:
         _remember(user_plant)
     # untaught, rehearsal incomplete, link lost at the end, off target, an edge no better
