@@ -144,3 +144,16 @@ def test_bad_inputs_raise_a_named_error(kwargs, match):
     kwargs = {"dt": 0.01, **kwargs}
     with pytest.raises(NeuroedgeError, match=match):
         LTIPlant(**kwargs)
+
+
+def test_a_b_of_the_wrong_shape_is_not_transposed_silently():
+    """LTIPlant(A, [[0, 1]]) took the 1 x 2 matrix for its 2 x 1 transpose; the same B in a
+    scenario file is an error, and so it is here. A 1-D B is one input's column."""
+    import pytest
+
+    from neuroedge import LTIPlant, NeuroedgeError
+
+    A = [[0.0, 1.0], [-2.0, 0.0]]
+    assert LTIPlant(A, [0.0, 1.0], 0.01).B.tolist() == [[0.0], [1.0]]
+    with pytest.raises(NeuroedgeError, match=r"B has shape \(1, 2\), expected \(2, m\)"):
+        LTIPlant(A, [[0.0, 1.0]], 0.01)

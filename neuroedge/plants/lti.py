@@ -62,11 +62,13 @@ class LTIPlant:
         n = A.shape[0]
         if A.shape[1] != n:
             raise NeuroedgeError(f"A must be square, got shape {A.shape}")
+        one_d = np.ndim(B) == 1  # a vector [b1, .., bn]: one input's column
         B = as_matrix("B", B, (None, None))
         if B.shape[0] != n:
-            if B.ndim == 2 and B.shape[0] == 1 and B.shape[1] == n:
+            if one_d and B.shape == (1, n):
                 B = B.T
-            else:
+            else:  # a (1, n) matrix is not guessed to be its transpose (a scenario file's
+                # is not either): which one was meant is for the caller to say
                 raise NeuroedgeError(f"B has shape {B.shape}, expected ({n}, m) to match A")
         dt = as_positive("dt", dt)
         self.A, self.B, self.dt = A, B, dt
