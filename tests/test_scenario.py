@@ -169,6 +169,22 @@ def test_missing_sections_and_files(tmp_path):
         load_scenario(f)
 
 
+def test_network_and_link_tables_may_be_left_out():
+    """Every key of [network] and [link] has a default (the schema says so); a scenario
+    without them failed with 'scenario is missing [link]'. It is the scenario with both
+    tables empty, and overrides of their keys still work."""
+    import copy
+
+    from neuroedge.config.scenario import from_dict
+
+    raw = copy.deepcopy(load_scenario("linear").raw)
+    short = {k: raw[k] for k in ("name", "plant", "controller", "simulation")}
+    a, b = from_dict(short), from_dict({**short, "network": {}, "link": {}})
+    assert a.network == b.network and a.schedule == b.schedule and a.faults == b.faults
+    assert a.raw == b.raw
+    assert a.with_overrides({"link.loss": 0.2, "network.N": 7}).network.N == 7
+
+
 @pytest.mark.parametrize("text, value", [("3", 3), ("1e-3", 1e-3), ("[1, 2]", [1, 2]),
                                          ("true", True), ("cut:3", "cut:3"), ("'a b'", "a b")])
 def test_parse_value(text, value):

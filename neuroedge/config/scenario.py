@@ -411,10 +411,12 @@ def from_dict(raw: dict) -> Scenario:
     for key in raw:
         if key not in SECTIONS:
             raise NeuroedgeError(f"unknown scenario key {key!r}")
-    for req in ("name", "plant", "controller", "simulation", "network", "link"):
+    for req in ("name", "plant", "controller", "simulation"):
         if req not in raw:
             raise NeuroedgeError(f"scenario is missing [{req}]" if req != "name" else
                                  "scenario is missing 'name'")
+    # every key of [network] and [link] has a default: a scenario may leave either out
+    raw = {**raw, **{sec: raw.get(sec, {}) for sec in ("network", "link")}}
     if not isinstance(raw["name"], str) or not _NAME.fullmatch(raw["name"]):
         # the name is a folder under results/: no path separator, no '..', no hidden file
         raise NeuroedgeError(f"name must be a non-empty string of letters, digits, '.', '_' "
