@@ -229,3 +229,22 @@ def test_a_run_too_long_for_memory_is_refused_before_anything_is_built(monkeypat
         runner.run("linear", overrides={"simulation.duration": 1e6})
     # the lower bound is the records of one state and one input: below any real run's need
     assert estimate_bytes(10, 1, 1, 30, 30) < estimate_bytes(10, 2, 1, 30, 30)
+
+
+def test_a_feedback_too_stiff_for_the_sub_step_is_warned_about():
+    """k h >= 1 (the parameter's documentation: it must stay well below 1) ran without a word;
+    network.k = 1e9 on a rendezvous ran for minutes. It warns, with the sub-steps it needs;
+    the event integrator (no sub-step) does not."""
+    import warnings
+
+    from neuroedge.sim.runner import ConfigWarning
+
+    with pytest.warns(ConfigWarning, match=r"network.k x h = 1e\+03 >= 1 \(k = 1e\+06, h = "
+                                           r"dt / substeps = 0.001 s\).*substeps >= 20000"):
+        s = ne.run("linear", overrides={"network.k": 1e6, "simulation.duration": 0.2}).summary
+    assert any(w.startswith("network.k x h = 1e+03") for w in s["warnings"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConfigWarning)
+        ne.run("linear", overrides={"simulation.duration": 0.2})  # k h = 0.5
+        ne.run("linear-autonomy", overrides={"network.k": 1e6, "network.integrator": "event",
+                                             "simulation.duration": 0.2})

@@ -62,6 +62,34 @@ def _remember(plant) -> None:
         pass
 
 
+def stiff_feedback(params, dt: float) -> str | None:
+    """The warning for a feedback gain too stiff for the network's sub-step: ``k h >= 1``
+    (``h = dt / substeps``), where the sub-stepped feedback loop is unstable (the parameter's
+    own documentation says it must stay well below 1); None when it is below, or under the
+    event integrator (exact, no sub-step).
+
+    Parameters
+    ----------
+    params : NetworkParams
+    dt : float
+        Control period (s).
+
+    Returns
+    -------
+    str or None
+    """
+    if params.integrator == "event":
+        return None
+    kh = params.k * dt / params.effective_substeps
+    if kh < 1.0:
+        return None
+    need = math.ceil(2.0 * params.k * dt)  # k h = 0.5
+    return (f"network.k x h = {kh:.3g} >= 1 (k = {params.k:g}, h = dt / substeps = "
+            f"{dt / params.effective_substeps:g} s): the network's feedback loop is unstable "
+            f"at this sub-step (expect a run of many spikes and a large error); use "
+            f"network.substeps >= {need} or a smaller network.k")
+
+
 def reused_plant_warning(plant) -> str | None:
     """The warning for your ``plant`` object when it is still where an earlier run left it.
 
@@ -212,6 +240,9 @@ def run(
             raise NeuroedgeError("the CONFIG datagram does not carry the cloud's configuration")
     n_feat = 0 if sensing is None else sensing.n_features
     check_memory(n_steps, plant.n_states + n_feat, m, net_params.N, net_params.nb)
+    stiff = stiff_feedback(net_params, dt)
+    if stiff:
+        warnings.warn(stiff, ConfigWarning, stacklevel=2)
     net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
     silenced_step = silence_step(scn, net_params)
     safety = scn.safety
@@ -330,6 +361,8 @@ def run(
         "last": check.history[-1] if check.history else None,
         "upload_floats": check.upload_floats(net)}
     summary["network_config"] = net_config if net_config is not None else {"mode": "manual"}
+    if stiff:
+        summary.setdefault("warnings", []).append(stiff)
     ignored = (net_config or {}).get("ignored_network_keys")
     if ignored:  # the cloud chose the network: the user's own network keys are not used
         msg = (f"network.config = 'auto': the cloud chose the network, so "
