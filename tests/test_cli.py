@@ -225,7 +225,7 @@ def test_realtime_overruns_are_a_warning_and_the_latency_is_shown(capsys):
     print_summary(s, "t")
     print_verdict(s)
     out = " ".join(capsys.readouterr().out.split())
-    assert "p99 (s) │ 0.1180" in out and "overran their period │ 11" in out
+    assert "p99 (s) │ 0.118 │" in out and "overran their period │ 11" in out
     assert "warning: real time: 11 of 301 steps overran their period (at most 52.0 ms late)" in out
     print_verdict({**s, "realtime_overruns": 0})
     assert "warning" not in capsys.readouterr().out
