@@ -53,6 +53,11 @@ def cloud_serve(
 ) -> None:
     """Serve one edge of SCENARIO over zenoh until it says goodbye (or several: --edges).
     The cloud is clocked by the edge's clock frames, lock-step or real time alike.
+    \f
+    Parameters
+    ----------
+    scenario, listen, key_file, set_, idle, edges, key_dir, report, realtime
+        The command's arguments and options (``--help``).
     """
     from neuroedge.link.zenoh_transport import serve
     from neuroedge.sim.link_setup import cloud_endpoint
@@ -114,6 +119,11 @@ def edge_run(
                                   "of u and the steps that overran"),
 ) -> None:
     """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json.
+    \f
+    Parameters
+    ----------
+    scenario, connect, key_file, set_, out, realtime
+        The command's arguments and options (``--help``).
     """
     from neuroedge.cli.main import print_summary, print_verdict
     from neuroedge.sim.link_setup import zenoh_link_factory
