@@ -286,6 +286,13 @@ def test_ctrl_c_during_run_exits_130_and_says_nothing_was_written(monkeypatch, t
     rc = main(["run", "linear", *SHORT, "--out", str(out)])
     _one_line(capsys, rc, "interrupted: nothing was written", code=130)
     assert not out.exists()
+    # a folder holding an earlier run's files: they are not this run's, and the line says so
+    out.mkdir()
+    for name in ("result.nc", "summary.json"):
+        (out / name).write_text("an earlier run")
+    rc = main(["run", "linear", *SHORT, "--out", str(out)])
+    _one_line(capsys, rc, f"nothing was written (the run had not finished); {out} still holds "
+                          "an earlier run's result.nc, summary.json", code=130)
 
 
 def test_ctrl_c_during_sweep_exits_130_and_says_what_was_kept(monkeypatch, tmp_path, capsys):

@@ -175,7 +175,11 @@ def run_cmd(
         else:
             res = run(scn)
     except KeyboardInterrupt:
-        interrupted("nothing was written (the run had not finished)")
+        old = sorted(f.name for f in (out.glob("*") if out.is_dir() else ())
+                     if f.is_file() and not f.name.startswith("."))
+        interrupted("nothing was written (the run had not finished)" + (
+            f"; {out} still holds an earlier run's {', '.join(old[:4])}"
+            f"{', ...' if len(old) > 4 else ''}" if old else ""))
     try:
         if figures:
             from neuroedge.report import write_run
