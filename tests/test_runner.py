@@ -248,3 +248,16 @@ def test_a_feedback_too_stiff_for_the_sub_step_is_warned_about():
         ne.run("linear", overrides={"simulation.duration": 0.2})  # k h = 0.5
         ne.run("linear-autonomy", overrides={"network.k": 1e6, "network.integrator": "event",
                                              "simulation.duration": 0.2})
+
+
+@pytest.mark.parametrize("overrides", [
+    {"plant.A": [[-1.0, 0.0], [0.0, -2.0]], "plant.B": [[0.0], [0.0]]},  # u cannot reach it
+    {"plant.x0": [0.0, 0.0]},  # at rest: the LQR's u is 0
+])
+def test_a_run_with_nothing_to_teach_is_not_ok(overrides):
+    """B = 0 (LQR gain 0) or x0 = 0: the cloud's u is 0 at every step, every control error is
+    undefined (null), and the verdict was ok. It is degraded, with the reason."""
+    s = ne.run("linear", overrides={**overrides, "simulation.duration": 0.5}).summary
+    assert s["normalized_control_error"] is None
+    assert s["verdict"] == "degraded"
+    assert s["verdict_reasons"][-1].startswith("nothing to teach: the cloud's u is 0")

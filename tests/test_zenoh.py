@@ -69,9 +69,12 @@ def test_the_cloud_in_another_peer_reports_what_it_rejected(key_env):
     attacker = open_session(connect=ep)
     pub = attacker.declare_publisher(keys(0)[0])
 
+    sent = []
+
     def tap(step, got):
-        if step == 50:
+        if 50 <= step <= 150 and step % 10 == 0:  # a few: the third peer's route may be late
             pub.put(b"D" + bytes(40))  # not a datagram of this link
+            sent.append(step)
         return []
 
     try:
@@ -79,7 +82,7 @@ def test_the_cloud_in_another_peer_reports_what_it_rejected(key_env):
     finally:
         attacker.close()
     th.join(10)
-    assert sum(rz.summary["messages_rejected_cloud"].values()) == 1
+    assert 1 <= sum(rz.summary["messages_rejected_cloud"].values()) <= len(sent)
     assert rz.summary["messages_rejected_cloud"].keys() == ne.run(
         scn).summary["messages_rejected_cloud"].keys()
 

@@ -397,6 +397,9 @@ def run(
     # untaught, rehearsal incomplete, link lost at the end, off target, an edge no better
     # than none: not "ok"
     reasons = link_problems(scn, summary)
+    if n_run > 0 and not np.any(u_eval):
+        reasons.append("nothing to teach: the cloud's u is 0 at every step (a plant its input "
+                       "does not reach, or one at rest), so every control error is undefined")
     e_taught = summary.get("normalized_control_error_taught")
     if e_taught is not None and np.isfinite(e_taught) and e_taught >= 1.0:
         # ||u - u_hat|| >= ||u|| with the teacher on: u_hat = 0 would have been as close
