@@ -6,8 +6,10 @@ that the fixture kills)."""
 from __future__ import annotations
 
 import json
+import re
 import socket
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -68,6 +70,9 @@ def test_the_cloud_in_another_peer_reports_what_it_rejected(key_env):
     th = _cloud_thread(scn, ep)
     attacker = open_session(connect=ep)
     pub = attacker.declare_publisher(keys(0)[0])
+    t_end = time.monotonic() + 10
+    while not pub.matching_status.matching and time.monotonic() < t_end:
+        time.sleep(0.01)  # the route to the cloud's subscriber (a lock-step run is quick)
 
     sent = []
 
@@ -145,7 +150,6 @@ def _start_cloud(scenario, ep, overrides, procs):
 
 
 def test_the_cloud_killed_and_restarted_the_edge_resynchronises(key_env, children):
-    import time
 
     ov = {"simulation.duration": 8.0, "link.schedule": "teach:6.0",
           "network.k_anneal": [3.0, 6.0]}
@@ -200,8 +204,6 @@ def test_realtime_pacing_latency_and_overruns(key_env):
     teaching window), the wall-clock latency of u recorded, and a step held up on purpose
     (50 ms at the first step from 20 at which a datagram arrives: in real time one may not arrive
     at step 20 itself) counted as an overrun; bounded in time."""
-    import time
-
     ov = {"simulation.duration": 1.0, "link.schedule": "teach:0.5",
           "network.k_anneal": [0.25, 0.5]}
     scn = load_scenario("linear-autonomy", ov)
@@ -234,3 +236,32 @@ def test_realtime_needs_zenoh(tmp_path, capsys):
     assert main(["run", "linear-autonomy", "--realtime", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--realtime" in err[0]
+
+
+def test_an_edge_refuses_a_cloud_of_another_scenario(key_env):
+    """cloud serve of one scenario and edge run of another both exited 0, the edge reporting
+    an error of 2.3 as a result. The cloud says the tables both must share (plant, controller,
+    simulation, obstacles) when the edge connects; the edge refuses another one, naming the
+    key, and runs with the same one (the link's keys may differ: faults are the edge's)."""
+    from neuroedge.sim.link_setup import scenario_fingerprint
+
+    ov = {"simulation.duration": 0.5, "link.schedule": "always"}
+    edge_scn = load_scenario("linear", ov)
+    for cloud_ov, want in (({"plant.x0": [1.0, 0.0]}, "its [plant] differs: plant.x0 is "
+                                                      "[1.0, 0.0] on the cloud, [5.0, 2.0] here"),
+                           ({"link.loss": 0.2}, None)):
+        cloud_scn = load_scenario("linear", {**ov, **cloud_ov})
+        ep = f"tcp/127.0.0.1:{free_port()}"
+        th = threading.Thread(target=serve, args=(cloud_endpoint(cloud_scn), ep),
+                              kwargs={"idle_s": 20, "scenario": scenario_fingerprint(cloud_scn)},
+                              daemon=True)
+        th.start()
+        factory = zenoh_link_factory(ep, scenario=edge_scn)
+        if want:
+            with pytest.raises(NeuroedgeError, match=re.escape(
+                    f"the cloud on {ep} serves another scenario: {want}; start both")):
+                ne.run(edge_scn, link=factory)
+        else:
+            assert ne.run(edge_scn, link=factory).summary["taught_fraction"] == 1.0
+        th.join(10)
+        assert not th.is_alive()  # the cloud ended on the edge's goodbye

@@ -60,7 +60,7 @@ def cloud_serve(
         The command's arguments and options (``--help``).
     """
     from neuroedge.link.zenoh_transport import serve
-    from neuroedge.sim.link_setup import cloud_endpoint
+    from neuroedge.sim.link_setup import cloud_endpoint, scenario_fingerprint
 
     if edges > 1 or key_dir is not None:
         _serve_many(scenario, listen, set_, edges, key_dir, idle, report)
@@ -74,7 +74,7 @@ def cloud_serve(
     try:
         n = serve(make, listen, scn.link.edge_id, session=session, idle_s=idle,
                   log=(lambda msg: print(f"cloud: {msg}", flush=True)) if realtime else None,
-                  realtime=realtime)
+                  realtime=realtime, scenario=scenario_fingerprint(scn))
     finally:
         session.close()
     print(f"cloud: done after {n} clock frames", flush=True)
@@ -84,7 +84,7 @@ def _serve_many(scenario, listen, set_, edges, key_dir, idle, report) -> None:
     from neuroedge.errors import NeuroedgeError
     from neuroedge.io import write_json
     from neuroedge.link.zenoh_transport import open_session, serve_many
-    from neuroedge.sim.link_setup import cloud_endpoint
+    from neuroedge.sim.link_setup import cloud_endpoint, scenario_fingerprint
 
     if edges < 1 or key_dir is None:
         raise NeuroedgeError("--edges N needs N >= 1 and --key-dir DIR (DIR/edge-i.key)")
@@ -96,7 +96,8 @@ def _serve_many(scenario, listen, set_, edges, key_dir, idle, report) -> None:
     session = open_session(listen=listen)
     print(f"cloud: serving {edges} edges of {scenario} on {listen}", flush=True)
     try:
-        out = serve_many(makers, listen, session=session, idle_s=idle)
+        out = serve_many(makers, listen, session=session, idle_s=idle,
+                         scenario=scenario_fingerprint(scn))
     finally:
         session.close()
     if report is not None:
@@ -130,7 +131,7 @@ def edge_run(
     from neuroedge.sim.runner import run
 
     scn = _scenario(scenario, set_, key_file)
-    res = run(scn, link=zenoh_link_factory(connect, realtime=realtime))
+    res = run(scn, link=zenoh_link_factory(connect, realtime=realtime, scenario=scn))
     out = out or Path("results") / scn.name
     res.write(out)
     print_summary(res.summary, f"{scn.name} over zenoh ({connect})")

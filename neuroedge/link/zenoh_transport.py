@@ -150,6 +150,7 @@ class ZenohTransport(Transport):
         self._late: list[bytes] = []
         self.cloud_silent_steps = 0  # steps the cloud did not answer (gone or restarting)
         self.cloud_counters = {"rejected": {}, "other_session": 0}  # as the cloud last said
+        self.cloud_scenario = None  # the shared tables of the cloud's scenario, if it says
         self.cloud_gone = False
         self.gone_wait_s = 0.02
         self.dt = float(dt)
@@ -200,7 +201,11 @@ class ZenohTransport(Transport):
             elif tag == b"E":
                 done, nxt = _DONE.unpack_from(frame, 1)
                 if len(frame) > 1 + _DONE.size:
-                    self.cloud_counters = json.loads(frame[1 + _DONE.size:])
+                    said = json.loads(frame[1 + _DONE.size:])
+                    if "rejected" in said:
+                        self.cloud_counters = said
+                    if "scenario" in said:
+                        self.cloud_scenario = said["scenario"]
                 if done == step:
                     self.cloud_next = nxt
                     return out
@@ -336,8 +341,15 @@ class ZenohTransport(Transport):
             self.session.close()
 
 
+def _probe_answer(t: int, scenario: dict | None) -> bytes:
+    """The answer to the edge's first clock frame (the cloud is there): with the shared tables
+    of the cloud's scenario when it has them, for the edge to check."""
+    tail = b"" if scenario is None else json.dumps({"scenario": scenario}).encode()
+    return b"E" + _DONE.pack(t, 0) + tail
+
+
 def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: float = 60.0,
-          log=None, realtime: bool = False) -> int:
+          log=None, realtime: bool = False, scenario: dict | None = None) -> int:
     """Serve one edge over zenoh until it says goodbye (``B``) or is silent ``idle_s``.
 
     Parameters
@@ -354,6 +366,10 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
         The edge paces in real time: the cloud (clocked by the edge's frames in both modes)
         also records the wall-clock interval between clock frames and its own time per frame,
         and logs their median and 99th percentile at the end.
+    scenario : dict, optional
+        The shared tables of the cloud's scenario
+        (:func:`~neuroedge.sim.link_setup.scenario_fingerprint`), said in the answer to the
+        edge's first clock frame: an edge of another scenario refuses to run.
 
     Returns
     -------
@@ -392,10 +408,9 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
                         cloud.receive(d, step)
                     pending.clear()
                     cloud.tick(step)
-                    nxt = cloud.next_event(step + 1)
+                    pub.put(_done_frame(t, cloud.next_event(step + 1), cloud, sent))
                 else:
-                    nxt = 0
-                pub.put(_done_frame(t, nxt, cloud, sent))
+                    pub.put(_probe_answer(t, scenario))
                 answered += 1
                 if realtime and t > -(1 << 61):
                     arrivals.append(last)
@@ -417,7 +432,8 @@ def serve(endpoint_cloud, listen: str, edge_id: int = 0, session=None, idle_s: f
     return answered
 
 
-def serve_many(makers: dict, listen: str, session=None, idle_s: float = 60.0) -> dict:
+def serve_many(makers: dict, listen: str, session=None, idle_s: float = 60.0,
+               scenario: dict | None = None) -> dict:
     """Serve several edges at once over one zenoh session (one cloud, one loop): each edge
     ``E`` on its own key expressions with its own :class:`CloudEndpoint` and key.
 
@@ -429,6 +445,8 @@ def serve_many(makers: dict, listen: str, session=None, idle_s: float = 60.0) ->
     session : zenoh.Session, optional
     idle_s : float
         Exit when every edge has said goodbye, or after this long without a frame.
+    scenario : dict, optional
+        The shared tables of the edges' scenario (as :func:`serve`).
 
     Returns
     -------
@@ -465,7 +483,6 @@ def serve_many(makers: dict, listen: str, session=None, idle_s: float = 60.0) ->
                         datagrams += 1
                     elif tag == b"T":
                         (t,) = _STEP.unpack_from(frame, 1)
-                        nxt = 0
                         if t > -(1 << 61):
                             ed["step"] = t
                             for d in ed["pending"]:
@@ -474,7 +491,9 @@ def serve_many(makers: dict, listen: str, session=None, idle_s: float = 60.0) ->
                             ed["cloud"].tick(t)
                             nxt = ed["cloud"].next_event(t + 1)
                             ed["steps"] += 1
-                        ed["pub"].put(_done_frame(t, nxt, ed["cloud"], ed["sent"]))
+                            ed["pub"].put(_done_frame(t, nxt, ed["cloud"], ed["sent"]))
+                        else:
+                            ed["pub"].put(_probe_answer(t, scenario))
                     elif tag == b"B":
                         ed["done"] = True
             if busy:

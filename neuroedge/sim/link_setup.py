@@ -346,8 +346,57 @@ def cloud_endpoint(scn: Scenario, key: bytes | None = None):
     return make
 
 
+#: the tables of a scenario that the cloud and the edge must share: the plant (and its
+#: initial state), the cloud's controller, the simulation's clock and the obstacles; the
+#: network's and the link's keys may differ (each side's own, or applied on the edge's side)
+SHARED_TABLES = ("plant", "controller", "simulation", "obstacles")
+
+
+def scenario_fingerprint(scn: Scenario) -> dict:
+    """The tables of ``scn`` a cloud and an edge must share (:data:`SHARED_TABLES`), as plain
+    JSON: the cloud says them to an edge that connects (``cloud serve``), and the edge refuses
+    a cloud that serves another scenario (:func:`fingerprint_mismatch`).
+
+    Parameters
+    ----------
+    scn : Scenario
+
+    Returns
+    -------
+    dict
+    """
+    import json
+
+    return json.loads(json.dumps({k: scn.raw.get(k) for k in SHARED_TABLES}, default=float))
+
+
+def fingerprint_mismatch(cloud: dict, edge: dict) -> str | None:
+    """The first shared table (and key) in which the cloud's scenario differs from the edge's,
+    as a sentence; None if they agree.
+
+    Parameters
+    ----------
+    cloud, edge : dict
+        :func:`scenario_fingerprint` of each side.
+
+    Returns
+    -------
+    str or None
+    """
+    for table in SHARED_TABLES:
+        a, b = cloud.get(table), edge.get(table)
+        if a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):
+            key = next(k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k))
+            return (f"its [{table}] differs: {table}.{key} is {a.get(key)!r} on the cloud, "
+                    f"{b.get(key)!r} here")
+        return f"its [{table}] differs ({a!r} on the cloud, {b!r} here)"
+    return None
+
+
 def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float = 5.0,
-                       realtime: bool = False, tap=None):
+                       realtime: bool = False, tap=None, scenario: Scenario | None = None):
     """``link(cloud, faults, seed)`` for :func:`neuroedge.run`: the edge's protocol over the
     zenoh transport to a cloud at ``connect``.
 
@@ -365,6 +414,9 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
     tap : callable, optional
         ``tap(step, datagrams) -> extra datagrams``, called on what the edge receives
         (tests and benchmarks: an attacker, or a hook that kills the cloud).
+    scenario : Scenario, optional
+        The edge's scenario: a cloud that says it serves another one (``cloud serve``) is
+        refused, a one-line error before the run.
 
     Returns
     -------
@@ -382,6 +434,13 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
                                  "variable NEUROEDGE_LINK_KEY")
         tr = ZenohTransport(connect, faults, seed, cloud.dt, setup.params.edge_id, timeout_s,
                             realtime=realtime)
+        said = tr.cloud_scenario
+        why = (None if scenario is None or said is None
+               else fingerprint_mismatch(said, scenario_fingerprint(scenario)))
+        if why:
+            tr.close()
+            raise NeuroedgeError(f"the cloud on {connect} serves another scenario: {why}; "
+                                 "start both with the same scenario and --set")
         edge = EdgeEndpoint(k, setup.dims, setup.params, cloud.dt, tr.send_up)
         if realtime:
             edge.wall_latency = tr.wall_latency
