@@ -535,3 +535,13 @@ def test_network_keys_that_auto_does_not_use_are_warned_about(tmp_path, capsys):
     assert f"neuroedge: warning: {want}" in cap.err.replace("\n", "")
     assert any(w.startswith(want) for w in s["warnings"])
     assert f"auto: N={s['N']}, seed=0" in cap.out and "N=5," not in cap.out
+
+
+@pytest.mark.parametrize("sets", [["link.e_th=[0.1, 0.2]"], ["controller.R=[[1e-20]]"]])
+def test_an_error_found_while_the_run_is_built_comes_before_the_running_line(sets, tmp_path,
+                                                                              capsys):
+    """'running linear: 1000 steps ...' was printed before these errors, as if the run had
+    started: it now comes once the run is checked and built."""
+    rc = main(["run", "linear", *[a for s in sets for a in ("--set", s)],
+               "--out", str(tmp_path / "o")])
+    assert rc == 2 and "running" not in capsys.readouterr().out

@@ -163,17 +163,23 @@ def run_cmd(
     if realtime and transport != "zenoh":
         raise NeuroedgeError("--realtime needs --transport zenoh (in-process runs are "
                              "lock-step)")
-    console.print(f"running {scn.name}: {scn.n_steps} steps of {scn.dt:g} s (Ctrl-C stops it; "
-                  f"nothing is written to {out} before it ends)")
+    said = []
+
+    def started(done: int, total: int) -> None:  # once the run is checked and built
+        if not said:
+            said.append(True)
+            console.print(f"running {scn.name}: {total} steps of {scn.dt:g} s (Ctrl-C stops "
+                          f"it; nothing is written to {out} before it ends)")
+
     try:
         if transport == "zenoh":
             from neuroedge.cli.link_cmd import local_cloud
 
             with local_cloud(scenario_file or scenario, overrides,
                              realtime=realtime) as link_factory:
-                res = run(scn, link=link_factory)
+                res = run(scn, link=link_factory, progress=started)
         else:
-            res = run(scn)
+            res = run(scn, progress=started)
     except KeyboardInterrupt:
         old = sorted(f.name for f in (out.glob("*") if out.is_dir() else ())
                      if f.is_file() and not f.name.startswith("."))

@@ -171,7 +171,8 @@ def run(
     link : callable, optional
         ``link(cloud, faults, seed) -> Link``; default: :class:`~neuroedge.link.InProcessLink`.
     progress : callable, optional
-        ``progress(n_done, n_total)``.
+        ``progress(n_done, n_total)``: ``(0, n_total)`` once the run is checked and built
+        (before the rehearsal, if any), then as the steps are run.
     compare_free : bool
         With obstacles: also run the same scenario without them (same seed and N) and report
         ``energy_increase_vs_free``.
@@ -244,6 +245,8 @@ def run(
     if stiff:
         warnings.warn(stiff, ConfigWarning, stacklevel=2)
     net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
+    if progress is not None:  # the run is checked and built: it starts (the CLI says so now)
+        progress(0, n_steps)
     silenced_step = silence_step(scn, net_params)
     safety = scn.safety
     monitor = Monitor(safety, net.x_scale[:plant.n_states])
