@@ -545,3 +545,12 @@ def test_an_error_found_while_the_run_is_built_comes_before_the_running_line(set
     rc = main(["run", "linear", *[a for s in sets for a in ("--set", s)],
                "--out", str(tmp_path / "o")])
     assert rc == 2 and "running" not in capsys.readouterr().out
+
+
+def test_apf_on_a_plant_without_a_3d_position_says_so(tmp_path, capsys):
+    """controller.kind = 'apf' on the 2-state workbench said 'nominal(x, t) must return 3
+    components, got 1', naming an internal function: it now names the plant's sizes."""
+    rc = main(["run", "linear", "--set", "controller.kind=apf", "--set",
+               "obstacles=[{center=[1.0, 1.0, 0.0], radius=0.5}]", "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, "controller.kind = 'apf' pushes a 3-D position (the state's first 3 "
+                          "entries) with 3 inputs; the cloud's model has 2 state(s) and 1 input(s)")

@@ -163,6 +163,10 @@ def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
         return lqr
     if not obstacles:
         raise NeuroedgeError(f"controller.kind = {kind!r} needs at least one [[obstacles]]")
+    if kind == "apf" and (n < 3 or m != 3):  # its repulsion is an acceleration in 3-D
+        raise NeuroedgeError(
+            f"controller.kind = 'apf' pushes a 3-D position (the state's first 3 entries) with "
+            f"3 inputs; the cloud's model has {n} state(s) and {m} input(s)")
     try:
         if kind == "cbf":
             return CBFSafetyFilter(
