@@ -32,7 +32,8 @@ from neuroedge.sim.result import RunResult, dataset_builder
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
 from neuroedge.snn import EdgeNetwork
 
-__all__ = ["ConfigWarning", "PlantWarning", "free_scenario", "judge", "run", "silence_step"]
+__all__ = ["ConfigWarning", "PlantWarning", "free_scenario", "judge", "run", "silence_step",
+           "silence_time"]
 
 
 class PlantWarning(UserWarning):
@@ -129,10 +130,23 @@ def silence_step(scn: Scenario, net_params) -> int | None:
     fault = scn.network
     if fault.silence <= 0 or round(fault.silence * net_params.N) == 0:
         return None
-    at = fault.silence_at  # within the run (checked when the scenario loads)
-    if at is None:
-        return scn.n_steps // 2
-    return int(round(at / scn.dt))
+    return int(round(silence_time(scn) / scn.dt))
+
+
+def silence_time(scn: Scenario) -> float:
+    """When ``network.silence`` strikes (s): ``network.silence_at`` (within the run, checked
+    when the scenario loads), else mid-run (step ``n_steps // 2``).
+
+    Parameters
+    ----------
+    scn : Scenario
+
+    Returns
+    -------
+    float
+    """
+    at = scn.network.silence_at
+    return at if at is not None else (scn.n_steps // 2) * scn.dt
 
 
 def run(
@@ -198,10 +212,16 @@ def run(
     # records at the least, one state and one input (the estimate is refined below)
     check_memory(n_steps, getattr(plant, "n_states", 1), getattr(plant, "n_inputs", 1),
                  scn.network.N, scn.network.nb)
+    said: list[str] = []  # the run's warnings, in the order given (summary["warnings"])
+
+    def warn(msg: str | None, category) -> None:
+        if msg:
+            warnings.warn(msg, category, stacklevel=3)
+            said.append(msg)
+
     user_plant = plant
-    reused = None if user_plant is None else reused_plant_warning(user_plant)
-    if reused:
-        warnings.warn(reused, PlantWarning, stacklevel=2)
+    if user_plant is not None:
+        warn(reused_plant_warning(user_plant), PlantWarning)
     system = assemble(scn, plant=plant, controller=controller, cloud_model=cloud_model,
                       cloud_reference=cloud_reference)
     plant, obstacles, cloud, policy = system.plant, system.obstacles, system.cloud, system.policy
@@ -216,7 +236,7 @@ def run(
                                   cloud_mode == "measured",
                                   getattr(cloud, "rehearsal_table", None))
     start_step = open_step(scn, ts_rehearsal)
-    link_warnings = check_link_settings(scn, start_step)
+    said += check_link_settings(scn, start_step)  # issued there
     # beyond u, the cloud sends the configuration it chose (CONFIG) and answers readiness
     # checks on the edge's uploads (READOUT -> READY)
     cloud.link_config, cloud.readiness, check = cloud_side(scn, system)
@@ -241,9 +261,7 @@ def run(
             raise NeuroedgeError("the CONFIG datagram does not carry the cloud's configuration")
     n_feat = 0 if sensing is None else sensing.n_features
     check_memory(n_steps, plant.n_states + n_feat, m, net_params.N, net_params.nb)
-    stiff = stiff_feedback(net_params, dt)
-    if stiff:
-        warnings.warn(stiff, ConfigWarning, stacklevel=2)
+    warn(stiff_feedback(net_params, dt), ConfigWarning)
     net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
     if progress is not None:  # the run is checked and built: it starts (the CLI says so now)
         progress(0, n_steps)
@@ -364,17 +382,13 @@ def run(
         "last": check.history[-1] if check.history else None,
         "upload_floats": check.upload_floats(net)}
     summary["network_config"] = net_config if net_config is not None else {"mode": "manual"}
-    if stiff:
-        summary.setdefault("warnings", []).append(stiff)
     ignored = (net_config or {}).get("ignored_network_keys")
     if ignored:  # the cloud chose the network: the user's own network keys are not used
-        msg = (f"network.config = 'auto': the cloud chose the network, so "
-               f"{', '.join('network.' + k for k in ignored)} "
-               f"{'is' if len(ignored) == 1 else 'are'} not used (the network run: N = "
-               f"{net_params.N}, eta = {net_params.eta:.4g}); set network.config = 'manual' "
-               "to choose them yourself")
-        warnings.warn(msg, ConfigWarning, stacklevel=2)
-        summary.setdefault("warnings", []).append(msg)
+        warn(f"network.config = 'auto': the cloud chose the network, so "
+             f"{', '.join('network.' + k for k in ignored)} "
+             f"{'is' if len(ignored) == 1 else 'are'} not used (the network run: N = "
+             f"{net_params.N}, eta = {net_params.eta:.4g}); set network.config = 'manual' "
+             "to choose them yourself", ConfigWarning)
     if sensing is not None:
         if sensing.shield is not None:
             summary.update(sensing.shield.summary(scn.energy))
@@ -392,9 +406,8 @@ def run(
     if silenced_step is not None:  # what the network did, not what was asked
         summary["neurons_silenced"] = int(net.silenced.size)
         summary["silenced_at_s"] = silenced_step * dt
-    if link_warnings or reused:
-        summary["warnings"] = [*([reused] if reused else []), *link_warnings,
-                               *summary.get("warnings", [])]
+    if said:
+        summary["warnings"] = said
     if user_plant is not None:
         _remember(user_plant)
     # untaught, rehearsal incomplete, link lost at the end, off target, an edge no better

@@ -22,6 +22,7 @@ import xarray as xr
 from neuroedge.config.scenario import Scenario, check_owned, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import atomic_write, write_json
+from neuroedge.sim.runner import silence_time
 from neuroedge.studies.sweep import parse_seeds, run_file_name, sweep
 
 __all__ = ["FAULT_AXES", "ROW_KEYS", "faults", "parse_outage", "parse_silence", "setting_label",
@@ -183,9 +184,7 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
     for st in settings:  # every setting validated before anything runs
         scn.with_overrides(_overrides(st))
     total, done = len(settings) * len(seed_list), 0
-    # when neurons are silenced (the same for every setting; default mid-run, as the run does)
-    t_silence = (scn.network.silence_at if scn.network.silence_at is not None
-                 else (scn.n_steps // 2) * scn.dt)
+    t_silence = silence_time(scn)  # when neurons are silenced: the same for every setting
     rows = []
     with tempfile.TemporaryDirectory(prefix="neuroedge-faults-") as tmp:
         base = Path(out) if out is not None else Path(tmp)

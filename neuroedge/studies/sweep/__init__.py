@@ -169,12 +169,13 @@ def sweep(
     check_backend(backend)
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     user, follows = sweep_overrides(scn, overrides)
-    if len(grid_N) > 1 and (scn.with_overrides(user) if user else scn).network_config == "auto":
+    base = scn.with_overrides(user) if user else scn  # every run's scenario, but N and seed
+    if len(grid_N) > 1 and base.network_config == "auto":
         raise NeuroedgeError(
             "a sweep over N needs network.config = 'manual': under 'auto' the cloud chooses "
             "N, so every size would run the same network (sweep one N over seeds, or set "
             "network.config = 'manual')")
-    compare_free = bool(scn.with_overrides(user).obstacles) if user else bool(scn.obstacles)
+    compare_free = bool(base.obstacles)
     raw = scn.raw
     tasks = []
     for n in grid_N:
