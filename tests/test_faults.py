@@ -234,3 +234,16 @@ def test_faults_files_record_what_made_them(tmp_path):
     with xr.open_dataset(out / "faults.nc", engine="h5netcdf") as ds:
         assert json.loads(ds.attrs["overrides"]) == {"simulation.duration": 0.2}
         assert list(ds["outage"].values) == ["none", "none"]
+
+
+def test_faults_on_an_auto_scenario_warn_of_no_key_the_user_did_not_set():
+    """faults auto ran its one size through the sweep, which set network.N and n_basis: every
+    run then warned that the user's network.N was not used (the user had set none)."""
+    import warnings
+
+    from neuroedge.sim.runner import ConfigWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConfigWarning)
+        rows = faults("auto", seeds=1, overrides={"simulation.duration": 4.0})
+    assert rows[0]["verdict"] in ("ok", "degraded", "not-ready")

@@ -170,7 +170,7 @@ def sweep(
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     user, follows = sweep_overrides(scn, overrides)
     base = scn.with_overrides(user) if user else scn  # every run's scenario, but N and seed
-    if len(grid_N) > 1 and base.network_config == "auto":
+    if len(grid_N) > 1 and base.network_config == "auto":  # (one N: faults on auto)
         raise NeuroedgeError(
             "a sweep over N needs network.config = 'manual': under 'auto' the cloud chooses "
             "N, so every size would run the same network (sweep one N over seeds, or set "
@@ -178,10 +178,12 @@ def sweep(
     compare_free = bool(base.obstacles)
     raw = scn.raw
     tasks = []
+    auto = base.network_config == "auto"  # the cloud chooses N: the one size is not set
     for n in grid_N:
         for s in grid_seed:
-            ovr = {**user, "network.N": n, "network.seed": s}
-            if follows:
+            ovr = {**user, "network.seed": s} if auto else {**user, "network.N": n,
+                                                             "network.seed": s}
+            if follows and not auto:
                 ovr["network.n_basis"] = n
             tasks.append(_Task(n, s, ovr))
     for n in grid_N:  # validate every size before anything runs
