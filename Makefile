@@ -15,7 +15,11 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml requirements.lock
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -r requirements.lock
+	$(BIN)/python -m pip install --quiet --no-compile -r requirements.lock
+	@# pip byte-compiles every file of every wheel on one core (40 of a fresh venv's 60 s here);
+	@# the same on both cores, without the packages' own test suites, takes 15 s
+	$(BIN)/python -m compileall -q -j 0 -x '/tests?/' \
+		"$$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	$(BIN)/python -m pip check  # a dependency missing from the lock fails here
 	touch $(STAMP)

@@ -33,6 +33,21 @@ CASES = [("substep, h = 1 ms", {"network.substeps": 10}),
          ("substep, h = 0.1 ms", {"network.substeps": 100}),
          ("substep, h = 0.01 ms", {"network.substeps": 1000}),
          ("event", {"network.integrator": "event"})]
+#: not an integrator to use (one sub-step of 10 ms: k h = 5, and its runs drift from the
+#: reference): the work each control step needs whatever integrates the network within it
+#: (the basis, the slow input, one pass over the neurons, the read-out, the plant), so the
+#: bound on what any integrator can gain over the 1 ms kernel
+FLOOR = ("floor: 1 sub-step (h = 10 ms)", {"network.substeps": 1})
+TIMED = (CASES[0][0], CASES[-1][0], FLOOR[0])  # best of 3: the ratios compare these
+
+
+def bound(sub: dict, floor: dict) -> float:
+    """How many times less network CPU than the 1 ms kernel (``sub``) a live run could take if
+    every control step cost what one sub-step costs (``floor``'s per-step costs, weighted by
+    ``sub``'s taught and autonomous steps)."""
+    least = (floor["us_per_step_taught"] * sub["steps_taught"]
+             + floor["us_per_step_autonomous"] * sub["steps_autonomous"])
+    return 1e6 * sub["cpu_live_network_s"] / max(least, 1e-300)
 
 
 def _spikes_per_untaught_step(rec) -> float:
@@ -79,6 +94,8 @@ def table(name: str, rows: dict) -> str:
         return f"{100.0 * (a - b) / b:+.2f} %" if b else "n/a"
 
     for label, r in rows.items():
+        if label == FLOOR[0]:
+            continue  # its accuracy is not the point: below, its cost per step
         fpe = r["final_position_error_m"]
         fpe_s = "n/a" if fpe is None else (
             f"{fpe:.4f} ({fpe - ev['final_position_error_m']:+.4f})")
@@ -110,6 +127,14 @@ def table(name: str, rows: dict) -> str:
         f"{fine['wall_live_s'] / ev['wall_live_s']:.1f}x faster than 0.01 ms; live network "
         f"CPU {rows['substep, h = 1 ms']['cpu_live_network_s'] / ev['cpu_live_network_s']:.2f}x "
         f"less than the default sub-step (issue 13's target: 10x).")
+    fl = rows[FLOOR[0]]
+    lines.append(
+        f"The bound on any integrator: one sub-step per control step costs "
+        f"{fl['us_per_step_taught']:.2f} us taught and {fl['us_per_step_autonomous']:.2f} us "
+        f"autonomous (the 1 ms kernel {rows['substep, h = 1 ms']['us_per_step_taught']:.2f} / "
+        f"{rows['substep, h = 1 ms']['us_per_step_autonomous']:.2f} us), so a live run's "
+        f"network can be at most {bound(rows['substep, h = 1 ms'], fl):.2f}x less CPU than "
+        f"the 1 ms kernel's, whatever integrates within the step.")
     return "\n".join(lines)
 
 
@@ -123,13 +148,14 @@ def main() -> None:
     out = {}
     for name in names:
         rows = {}
-        for label, ov in CASES:  # the two compared for speed: best of 3 (the same run each time)
-            reps = 3 if label in (CASES[0][0], CASES[-1][0]) else 1
+        for label, ov in (*CASES, FLOOR):  # those compared for speed: best of 3 (same run)
+            reps = 3 if label in TIMED else 1
             rows[label] = min((one(name, ov) for _ in range(reps)),
                               key=lambda r: r["cpu_live_network_s"])
         print(table(name, rows) + "\n", flush=True)
         out[name] = {k: {kk: vv for kk, vv in v.items() if kk != "omega_s"}
                      for k, v in rows.items()}
+        out[name]["bound_any_integrator_x"] = bound(rows[CASES[0][0]], rows[FLOOR[0]])
     OUT.mkdir(exist_ok=True)
     out["provenance"] = provenance()
     (OUT / "bench_integrators.json").write_text(json.dumps(out, indent=2) + "\n")

@@ -512,3 +512,20 @@ def test_cli_bad_input_raises_neuroedge_error(tmp_path, args, match):
     with pytest.raises(NeuroedgeError, match=match):
         cli_app()(args=["sweep", "linear", *args, "--out", str(tmp_path)],
                   standalone_mode=False)
+
+
+def test_a_worker_validates_its_base_scenario_once_and_never_serves_another():
+    """The runs of a sweep share their base scenario, validated once per process; a scenario
+    that differs in any key (here its plant's x0) is validated on its own."""
+    import copy
+
+    from neuroedge.config.scenario import load_scenario
+    from neuroedge.studies.sweep import store
+
+    raw = load_scenario("linear").raw
+    first = store._base_scenario(raw)
+    assert store._base_scenario(copy.deepcopy(raw)) is first
+    other = copy.deepcopy(raw)
+    other["plant"]["x0"] = [1.0, 0.0]
+    changed = store._base_scenario(other)
+    assert changed is not first and changed.plant["x0"] != first.plant["x0"]

@@ -83,6 +83,16 @@ def summary_digest(summary: dict) -> str:
 
 
 _LAST_REFERENCE: dict = {}  # this process's last cloud reference (see _run_one)
+_BASE: dict = {}  # this process's last validated base scenario, by its canonical TOML
+
+
+def _base_scenario(raw: dict):
+    """``from_dict(raw)``, validated once per process for the runs of one sweep (each run's
+    N and seed are validated again by ``with_overrides``)."""
+    key = _canon(raw)
+    if _BASE.get("key") != key:
+        _BASE["scn"], _BASE["key"] = from_dict(raw), key
+    return _BASE["scn"]
 
 
 def _run_one(raw: dict, N: int, seed: int, overrides: dict, compare_free: bool) -> dict:
@@ -95,7 +105,7 @@ def _run_one(raw: dict, N: int, seed: int, overrides: dict, compare_free: bool) 
     try:
         # the runs of a sweep usually share their cloud (N and seed are the edge's): the
         # reference of this process's last run is reused when its digest says it is this one
-        res = run(from_dict(raw), overrides=overrides, compare_free=compare_free,
+        res = run(_base_scenario(raw), overrides=overrides, compare_free=compare_free,
                   cloud_reference=_LAST_REFERENCE.get("ref"))
         if res.cloud_reference is not None:
             _LAST_REFERENCE["ref"] = res.cloud_reference
