@@ -42,11 +42,11 @@ TIMED = (CASES[0][0], CASES[-1][0], FLOOR[0])  # best of 3: the ratios compare t
 
 
 def bound(sub: dict, floor: dict) -> float:
-    """How many times less network CPU than the 1 ms kernel (``sub``) a live run could take if
-    every control step cost what one sub-step costs (``floor``'s per-step costs, weighted by
-    ``sub``'s taught and autonomous steps)."""
-    least = (floor["us_per_step_taught"] * sub["steps_taught"]
-             + floor["us_per_step_autonomous"] * sub["steps_autonomous"])
+    """How many times less network CPU than the 1 ms kernel (``sub``) a live run could take at
+    best: its taught steps free, and each autonomous step costing what one sub-step costs
+    (``floor``; at k h = 5 its taught steps spike more than the kernel's, so they are left
+    out rather than taken as a least cost)."""
+    least = floor["us_per_step_autonomous"] * sub["steps_autonomous"]
     return 1e6 * sub["cpu_live_network_s"] / max(least, 1e-300)
 
 
@@ -128,13 +128,13 @@ def table(name: str, rows: dict) -> str:
         f"CPU {rows['substep, h = 1 ms']['cpu_live_network_s'] / ev['cpu_live_network_s']:.2f}x "
         f"less than the default sub-step (issue 13's target: 10x).")
     fl = rows[FLOOR[0]]
+    sub = rows["substep, h = 1 ms"]
     lines.append(
-        f"The bound on any integrator: one sub-step per control step costs "
-        f"{fl['us_per_step_taught']:.2f} us taught and {fl['us_per_step_autonomous']:.2f} us "
-        f"autonomous (the 1 ms kernel {rows['substep, h = 1 ms']['us_per_step_taught']:.2f} / "
-        f"{rows['substep, h = 1 ms']['us_per_step_autonomous']:.2f} us), so a live run's "
-        f"network can be at most {bound(rows['substep, h = 1 ms'], fl):.2f}x less CPU than "
-        f"the 1 ms kernel's, whatever integrates within the step.")
+        f"The bound on any integrator: an autonomous control step with one sub-step costs "
+        f"{fl['us_per_step_autonomous']:.2f} us (the 1 ms kernel's "
+        f"{sub['us_per_step_autonomous']:.2f} us): with its taught steps free, a live run's "
+        f"network could take at most {bound(sub, fl):.2f}x less CPU than the 1 ms kernel's, "
+        f"whatever integrates within the step.")
     return "\n".join(lines)
 
 
