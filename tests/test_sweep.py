@@ -148,7 +148,7 @@ def test_dataset_dims_metrics_and_attrs(tmp_path):
     # every run stored, the dataset written atomically, equal to what was returned
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == sorted(
         run_file_name(n, s) for n in (5, 8) for s in (0, 1, 2))
-    with xr.open_dataset(tmp_path / "sweep.nc", engine="h5netcdf") as disk:
+    with xr.open_dataset(tmp_path / "sweep.nc", engine="scipy") as disk:
         xr.testing.assert_equal(disk.load(), ds)
         assert disk.attrs["scenario"] == "linear"
     assert not [p for p in tmp_path.rglob("*.tmp")]
@@ -447,7 +447,7 @@ def test_cli_sweep_writes_dataset_and_figures(tmp_path):
     assert (out / "sweep.nc").is_file() and len(os.listdir(out / "runs")) == 4
     for name in (FIG_ERROR, FIG_ENERGY):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
-    with xr.open_dataset(out / "sweep.nc", engine="h5netcdf") as ds:
+    with xr.open_dataset(out / "sweep.nc", engine="scipy") as ds:
         assert dict(ds.sizes) == {"N": 2, "seed": 2}
     # again: everything is reused
     res = CliRunner().invoke(cli_app(), [
@@ -474,7 +474,7 @@ def test_cli_sweep_says_the_verdicts_and_exits_3_when_every_run_diverged(tmp_pat
     assert res.exit_code == 3, res.output
     text = " ".join(res.output.split())
     assert "verdicts: diverged 2" in text and "2 of 2 runs diverged" in text
-    with xr.open_dataset(out / "sweep.nc", engine="h5netcdf") as ds:
+    with xr.open_dataset(out / "sweep.nc", engine="scipy") as ds:
         assert ds["verdict"].values.tolist() == [["diverged"], ["diverged"]]
 
 
