@@ -32,6 +32,27 @@ def test_zoh_matches_python_control_and_the_closed_forms():
                                rtol=1e-13)
 
 
+def test_zoh_gives_the_same_matrices_again_as_copies():
+    """zoh keeps what it computed in this process: the same matrices and dt give expm's
+    numbers again, bit for bit, as fresh arrays (editing one changes nothing after); another
+    dt, or another A, is computed."""
+    from scipy.linalg import expm
+
+    from neuroedge.plants import lti
+
+    A, B, dt = np.array([[0.0, 1.0], [-2.0, -0.3]]), np.array([[0.0], [1.0]]), 0.01
+    Ad, Bd = zoh(A, B, dt)
+    E = expm(dt * np.block([[A, B], [np.zeros((1, 3))]]))
+    assert np.array_equal(Ad, E[:2, :2]) and np.array_equal(Bd, E[:2, 2:])
+    Ad[:] = 0.0
+    Ad2, Bd2 = zoh(A.copy(), B.copy(), dt)
+    assert np.array_equal(Ad2, E[:2, :2]) and Ad2 is not Ad and Bd2 is not Bd
+    assert not np.array_equal(zoh(A, B, 2 * dt)[0], Ad2)
+    A[1, 1] = -0.4
+    assert not np.array_equal(zoh(A, B, dt)[0], Ad2)
+    assert len(lti._ZOH) <= lti._ZOH_KEPT
+
+
 def test_assemble_wires_the_scenario():
     sysm = ne.assemble(ne.load_scenario("linear"))
     assert sysm.n_states == 2 and sysm.n_inputs == 1

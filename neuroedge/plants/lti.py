@@ -31,11 +31,25 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     from scipy.linalg import expm
 
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A, B
-    E = expm(dt * M)
-    return E[:n, :n].copy(), E[:n, n:].copy()
+    # the runs of a sweep or a study discretise the same plant again and again (expm, 1 ms
+    # of a 6 ms workbench run): matrices already discretised at this dt in this process are
+    # returned again (copies), bit for bit what expm gives
+    key = (A.shape, A.tobytes(), B.shape, B.tobytes(), float(dt))
+    hit = _ZOH.get(key)
+    if hit is None:
+        n, m = B.shape
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = A, B
+        E = expm(dt * M)
+        hit = E[:n, :n].copy(), E[:n, n:].copy()
+        if len(_ZOH) >= _ZOH_KEPT:
+            _ZOH.pop(next(iter(_ZOH)))  # the oldest
+        _ZOH[key] = hit
+    return hit[0].copy(), hit[1].copy()
+
+
+_ZOH: dict = {}  # (shape, bytes) of A and B, dt -> (Ad, Bd) (discretised in this process)
+_ZOH_KEPT = 64
 
 
 class LTIPlant:

@@ -185,6 +185,10 @@ def available_bytes() -> int | None:
         return None
 
 
+#: a run whose records need less than this is not checked (any machine that runs it has it)
+SMALL_RUN_BYTES = 64 << 20
+
+
 def check_memory(n: int, nx: int, m: int, N: int, Nb: int) -> None:
     """Refuse a run that cannot fit in memory, before anything is allocated.
 
@@ -202,7 +206,10 @@ def check_memory(n: int, nx: int, m: int, N: int, Nb: int) -> None:
     NeuroedgeError
         The estimate (:func:`estimate_bytes`) exceeds the memory available.
     """
-    need, have = estimate_bytes(n, nx, m, N, Nb), available_bytes()
+    need = estimate_bytes(n, nx, m, N, Nb)
+    if need < SMALL_RUN_BYTES:
+        return  # not worth reading /proc/meminfo for (twice a run)
+    have = available_bytes()
     if have is not None and need > have:
         raise NeuroedgeError(
             f"the run needs about {_size(need)} of memory (network.N = {N}, Nb = {Nb}, "
