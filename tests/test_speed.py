@@ -63,10 +63,15 @@ def test_the_last_bench_rows_say_what_and_when(tmp_path):
         "provenance": {**p, "measured_utc": "2026-12-21T16:40:00+00:00", "commit": "abc1234"}}))
     (tmp_path / "bench_rehearsal.json").write_text(json.dumps(
         {"total_cpu_s": 0.35, "target_cpu_s": 0.3, "target_met": False}))
+    (tmp_path / "bench_integrators.json").write_text(json.dumps({"rendezvous-autonomy": {
+        "substep, h = 1 ms": {"cpu_live_network_s": 0.038}, "event": {"cpu_live_network_s": 0.04},
+        "bound_any_integrator_x": 2.15}}))
     rows = last_bench(tmp_path)
     values = [r["value"] for r in rows]
     assert values[0] == "48.0x less wall, 230x fewer spikes, error ours / Nengo's 0.82"
     assert values[1:3] == ["211x the steps per second", "11.6x the steps per second"]
-    assert values[3] == "0.350 s CPU (not met)"
+    assert values[3] == ("0.95x less CPU (not met); no integrator could reach more than 2.15x "
+                         "(an autonomous step at the cost of one sub-step, taught steps free)")
+    assert values[4] == "0.350 s CPU (not met)"
     assert [r["measured"] for r in rows] == ["2026-12-21T16:40:00+00:00, abc1234"] * 3 + [
-        "not recorded"]
+        "not recorded"] * 2

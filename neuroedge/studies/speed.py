@@ -125,6 +125,19 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
                               f"figures, {sw.get('cli_end_to_end_s', float('nan')):.2f} s "
                               "with them",
                      "measured": when(sw)})
+    ig = (load("bench_integrators.json") or {}).get("rendezvous-autonomy")
+    if ig and "event" in ig and "substep, h = 1 ms" in ig:
+        ratio = (ig["substep, h = 1 ms"]["cpu_live_network_s"]
+                 / max(ig["event"]["cpu_live_network_s"], 1e-300))
+        bound = ig.get("bound_any_integrator_x")
+        rows.append({"what": "rendezvous-autonomy live run's network, event integrator against "
+                             "the 1 ms sub-stepped kernel, N = 50 (issue 13: >= 10x)",
+                     "value": f"{ratio:.2f}x less CPU ({'met' if ratio >= 10 else 'not met'})"
+                              + ("" if bound is None else
+                                 f"; no integrator could reach more than {bound:.2f}x (an "
+                                 "autonomous step at the cost of one sub-step, taught steps "
+                                 "free)"),
+                     "measured": when(load("bench_integrators.json"))})
     rh = load("bench_rehearsal.json")
     if rh and "total_cpu_s" in rh:
         rows.append({"what": f"rendezvous-autonomy's rehearsal, 40 episodes of 60 s (issue "
