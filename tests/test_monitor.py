@@ -196,3 +196,17 @@ def test_monitor_envelope_and_growth():
 def test_bad_safety_table_is_one_line_error(key, value):
     with pytest.raises(NeuroedgeError, match="safety"):
         ne.load_scenario("linear-autonomy", {key: value})
+
+
+def test_a_run_that_ends_before_any_readiness_check_passed_is_not_ready():
+    """handover:20 on a 1 s run: the checks at 0.5 s and 1 s found the edge not ready (the one
+    at the run's end has nothing left to rehearse and does not pass). The run was reported
+    'ready at 1.0 s' and 'ok' when no check had passed and the edge never drove the plant."""
+    import neuroedge as ne
+
+    s = ne.run("auto", overrides={"simulation.duration": 1.0,
+                                  "link.schedule": "handover:20"}).summary
+    assert s["readiness"]["passed"] == 0
+    assert s["ready_at_s"] is None and s["handover_at_s"] is None
+    assert s["verdict"] == "not-ready"
+    assert "the run ended before any readiness check passed" in s["verdict_reasons"][0]

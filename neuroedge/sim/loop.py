@@ -314,8 +314,8 @@ def closed_loop(
             if n < next_check:
                 break
             next_check += schedule.check_every
-            if readiness is None:
-                continue
+            if readiness is None or n >= n_steps:
+                continue  # (at the run's end nothing is left to hand over)
             sent = n - 1 if n == cut else n  # at the cut: the last messages before the link drops
             # READOUT up, the cloud's check on it, READY down (None: a message was lost)
             if not link.readiness_check(sent, sent * dt, readiness.upload(net, rec.x[n]), n):
@@ -334,8 +334,8 @@ def closed_loop(
             rec.handover_at = None
             n = r
             next_check = r + schedule.check_every
-        if rec.handover_at is None:
-            rec.handover_at = end
+        if rec.handover_at is None and end < n_steps:
+            rec.handover_at = end  # the cut: on its own, ready or not
         if end < n_steps:
             run_auto(end, n_steps)
 

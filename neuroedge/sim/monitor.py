@@ -21,7 +21,8 @@ The verdict of a run (``summary["verdict"]``):
 
 * ``diverged``: the plant state became non-finite (the run ends at the last finite step) or
   deviated from the cloud's path by more than ``divergence_factor * |x0|``;
-* ``not-ready``: the link was cut before the edge's readiness check passed;
+* ``not-ready``: the link was cut before the edge's readiness check passed, or (``handover:T``
+  with T past the run's end) the run ended before any passed;
 * ``degraded``: bounded, but outside the targets (the safe mode was entered, or the maximum
   deviation after the cut, or over the run when there is no cut, exceeds
   ``max_deviation_rel * |x0|``);
@@ -208,7 +209,7 @@ def first_nonfinite(x: np.ndarray) -> int | None:
 
 def assess(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: float,
            params: SafetyParams, safe_mode_entered: bool, cut: bool,
-           ready: bool | None) -> tuple[str, list[str]]:
+           ready: bool | None, ended_before_handover: bool = False) -> tuple[str, list[str]]:
     """The run's verdict and the reasons for it (empty for ``ok``).
 
     Parameters
@@ -227,6 +228,8 @@ def assess(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: floa
         The link was cut within the run.
     ready : bool or None
         The readiness check passed (None: no check).
+    ended_before_handover : bool
+        The run ended before its handover deadline (``handover:T`` with T past the end).
 
     Returns
     -------
@@ -243,14 +246,18 @@ def assess(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: floa
         return "diverged", [f"diverged: {why} (deviation from the cloud's path > "
                             f"{params.divergence_factor:g} |x0| = {limit:.4g})"]
     reasons = []
+    unready = ready is False and (cut or ended_before_handover)
     if cut and ready is False:
         reasons.append("not-ready: no readiness check passed before the cut")
+    elif unready:
+        reasons.append("not-ready: the run ended before any readiness check passed (the edge "
+                       "never drove the plant on its own)")
     if safe_mode_entered:
         reasons.append("safe mode: the monitor put the edge in its safe mode")
     target = params.max_deviation_rel * scale
     if max_dev_target > target:
         reasons.append(f"off the cloud's path: max deviation {max_dev_target:.4g} > "
                        f"{params.max_deviation_rel:g} |x0| = {target:.4g}")
-    if cut and ready is False:
+    if unready:
         return "not-ready", reasons
     return ("degraded", reasons) if reasons else ("ok", [])

@@ -124,7 +124,7 @@ class ReadinessCheck:
         x_now = np.asarray(x_now, dtype=float)
         H = self.n_steps - n
         if H <= 0:
-            return True
+            return False  # the run is over: no handover to rehearse, none to pass
         starts = [x_now]
         z = x_now / net.x_scale
         zn = float(np.linalg.norm(z))

@@ -604,7 +604,9 @@ def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_ea
     v, why = assess(finite=not ended_early, max_dev=max_dev, max_dev_target=target,
                     x0_norm=x0_norm, params=scn.safety,
                     safe_mode_entered=rec.safe_from is not None,
-                    cut=cut is not None and cut < scn.n_steps, ready=ready)
+                    cut=cut is not None and cut < scn.n_steps, ready=ready,
+                    ended_before_handover=(scn.schedule.kind == "handover"
+                                           and (cut is None or cut >= scn.n_steps)))
     return {
         "verdict": v,
         "verdict_reasons": why,
