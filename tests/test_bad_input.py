@@ -550,7 +550,25 @@ def test_an_error_found_while_the_run_is_built_comes_before_the_running_line(set
 def test_apf_on_a_plant_without_a_3d_position_says_so(tmp_path, capsys):
     """controller.kind = 'apf' on the 2-state workbench said 'nominal(x, t) must return 3
     components, got 1', naming an internal function: it now names the plant's sizes."""
-    rc = main(["run", "linear", "--set", "controller.kind=apf", "--set",
+    three = ["--set", "plant.A=[[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]", "--set",
+             "plant.B=[[1.0], [0.0], [0.0]]", "--set", "plant.x0=[1.0, 1.0, 1.0]", "--set",
+             "controller.Q=[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]"]
+    rc = main(["run", "linear", "--set", "controller.kind=apf", *three, "--set",
                "obstacles=[{center=[1.0, 1.0, 0.0], radius=0.5}]", "--out", str(tmp_path / "o")])
     _one_line(capsys, rc, "controller.kind = 'apf' pushes a 3-D position (the state's first 3 "
-                          "entries) with 3 inputs; the cloud's model has 2 state(s) and 1 input(s)")
+                          "entries) with 3 inputs; the cloud's model has 3 state(s) and 1 input(s)")
+
+
+@pytest.mark.parametrize("plant", [
+    {"A": [[0.0]], "B": [[1.0]], "x0": [1.0]},  # ran, its one state read as (x, x, x)
+    {},  # the workbench's 2 states: a traceback from the metrics after the whole run
+])
+def test_obstacles_on_a_plant_without_a_3d_position_are_one_line(plant):
+    ov = {"obstacles": [{"center": [1.0, 0.0, 0.0], "radius": 0.5}],
+          "simulation.duration": 0.5, **{f"plant.{k}": v for k, v in plant.items()}}
+    if plant:
+        ov["controller.Q"] = [[1.0]]
+    with pytest.raises(ne.NeuroedgeError, match=r"\[\[obstacles\]\] are keep-out spheres "
+                                                r"around a 3-D position .* the plant has "
+                                                rf"{len(plant.get('x0', [0, 0]))} state"):
+        ne.run("linear", overrides=ov)

@@ -121,8 +121,15 @@ def build_obstacles(obstacles: list, plant) -> list[SphereObstacle]:
     -------
     list of SphereObstacle
     """
+    checked = check_obstacles(obstacles)
+    n = getattr(plant, "n_states", None)
+    if checked and n is not None and n < 3:  # a 1-state plant read as (x, x, x), a 2-state
+        # one failed at the end of the run in the metrics' broadcast
+        raise NeuroedgeError(
+            f"[[obstacles]] are keep-out spheres around a 3-D position (the state's first 3 "
+            f"entries); the plant has {n} state(s)")
     return [SphereObstacle(ob.center, ob.radius, ob.velocity, ob.motion, getattr(plant, "n", None))
-            for ob in check_obstacles(obstacles)]
+            for ob in checked]
 
 
 def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
