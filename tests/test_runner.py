@@ -261,3 +261,22 @@ def test_a_run_with_nothing_to_teach_is_not_ok(overrides):
     assert s["normalized_control_error"] is None
     assert s["verdict"] == "degraded"
     assert s["verdict_reasons"][-1].startswith("nothing to teach: the cloud's u is 0")
+
+
+def test_the_dataset_records_the_plant_and_controller_that_ran():
+    """Your own plant (or controller) replaces the scenario's table in the dataset's
+    scenario_toml_json: it recorded the workbench's [plant] for a plant of yours."""
+    import json
+
+    def policy(x, t):
+        return -np.array([[0.3, 1.1]]) @ x
+
+    p = ne.LTIPlant([[0.0, 1.0], [-5.0, -1.0]], [[0.0], [1.0]], 0.01, [5.0, 2.0])
+    r = ne.run("linear", plant=p, controller=policy, overrides={"simulation.duration": 0.5})
+    rec = json.loads(r.dataset.attrs["scenario_toml_json"])
+    assert rec["plant"]["kind"] == "python" and rec["plant"]["type"].endswith("LTIPlant")
+    assert rec["plant"]["A"] == [[0.0, 1.0], [-5.0, -1.0]] and rec["plant"]["x0"] == [5.0, 2.0]
+    assert rec["controller"]["type"].endswith("policy")
+    plain = json.loads(ne.run("linear", overrides={"simulation.duration": 0.5})
+                       .dataset.attrs["scenario_toml_json"])
+    assert plain["plant"]["A"] == [[0.0, 1.0], [-2.0, 0.0]] and plain["controller"]["kind"] == "lqr"

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
+import types
 import warnings
 import weakref
 from pathlib import Path
@@ -440,8 +442,55 @@ def run(
     extra = None if obst_pos is None else {
         "obstacle_position": (("time", "obstacle", "axis"), obst_pos[:-1]),
         "obstacle_radius": (("obstacle",), np.array([o.radius for o in obstacles]))}
-    build = dataset_builder(scn, rec, u_eval, x_ref, net, lk, summary, extra)
+    recorded = as_run(scn, user_plant, controller, cloud_model, rec.x[0])
+    build = dataset_builder(recorded, rec, u_eval, x_ref, net, lk, summary, extra)
     return RunResult(scn, build, summary, rec, cloud.shared)
+
+
+def _own(obj, **known) -> dict:
+    """What a dataset records of an object of yours that replaced a scenario table: its type,
+    and the matrices it exposes (an LTI plant's ``A``, ``B``, ``dt``; an LQR's ``K``)."""
+    named = obj if isinstance(obj, types.FunctionType | types.MethodType) else type(obj)
+    out = {"kind": "python",
+           "type": f"{named.__module__}.{getattr(named, '__qualname__', type(obj).__name__)}",
+           **known}
+    for attr in ("A", "B", "dt", "K"):
+        v = getattr(obj, attr, None)
+        if isinstance(v, np.ndarray | float | int) and not isinstance(v, bool):
+            out[attr] = np.asarray(v, dtype=float).tolist()
+    return out
+
+
+def as_run(scn: Scenario, plant, controller, cloud_model, x0) -> Scenario:
+    """``scn`` as it ran, for the dataset's ``scenario_toml_json``: a plant, a controller or a
+    cloud model of yours replaces the scenario's table it stood in for (the dataset recorded
+    the workbench's ``[plant]`` for a pendulum of yours).
+
+    Parameters
+    ----------
+    scn : Scenario
+    plant, controller, cloud_model : object or None
+        What :func:`run` was given (None: the scenario's).
+    x0 : ndarray
+        The state the run started from.
+
+    Returns
+    -------
+    Scenario
+        ``scn`` itself when nothing of yours ran.
+    """
+    if plant is None and controller is None and cloud_model is None:
+        return scn
+    raw = copy.deepcopy(scn.raw)
+    if plant is not None:
+        raw["plant"] = _own(plant, n_states=int(np.size(x0)),
+                            n_inputs=int(getattr(plant, "n_inputs", 0)) or None,
+                            x0=np.asarray(x0, dtype=float).tolist())
+    if cloud_model is not None:
+        raw["cloud_model"] = _own(cloud_model)
+    if controller is not None:
+        raw["controller"] = _own(controller)
+    return dataclasses.replace(scn, raw=raw)
 
 
 #: how much closer to the cloud's path than no edge at all an edge must keep the plant, as a
