@@ -155,3 +155,25 @@ def test_zoo_checks_its_output_folder_before_running(tmp_path, capsys):
     f.write_text("x")
     assert main(["zoo", "--plant", "motor", "--seeds", "1", "--out", str(f)]) == 2
     assert "is a file, not a folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("key,value", [("controller.Q", 100.0), ("plant.x0", [0.1, 0.1])])
+def test_a_set_of_the_zoo_plants_own_tables_is_refused(key, value):
+    """zoo --set controller.Q=100 or plant.x0 was accepted, listed in zoo.json's overrides and
+    ignored: each zoo plant runs with its own model, start state and LQR."""
+    from neuroedge.studies.zoo import zoo_study
+
+    with pytest.raises(NeuroedgeError, match=rf"--set {key}: the zoo runs each plant"):
+        zoo_study(1, ["motor"], overrides={key: value})
+
+
+def test_run_refuses_overrides_of_the_table_your_own_plant_replaces():
+    import neuroedge as ne
+
+    p = ne.LTIPlant([[0.0, 1.0], [-5.0, -1.0]], [[0.0], [1.0]], 0.01, [5.0, 2.0])
+    with pytest.raises(NeuroedgeError, match=r"overrides set plant.x0, but the run's plant is "
+                                             r"your own"):
+        ne.run("linear", plant=p, overrides={"plant.x0": [1.0, 0.0]})
+    with pytest.raises(NeuroedgeError, match=r"overrides set controller, but the run's "
+                                             r"controller is your own"):
+        ne.run("linear", controller=lambda x, t: -x[:1], overrides={"controller": {"R": 2.0}})

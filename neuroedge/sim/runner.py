@@ -207,6 +207,11 @@ def run(
         The dataset, the summary (with its ``verdict``) and the records.
     """
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    for own, section in ((plant, "plant"), (controller, "controller")):
+        key = next((k for k in overrides or {} if k.split(".")[0] == section), None)
+        if own is not None and key is not None:  # it was validated, recorded and ignored
+            raise NeuroedgeError(f"overrides set {key}, but the run's {section} is your own "
+                                 f"({section}=): the scenario's [{section}] is not used")
     if overrides:
         scn = scn.with_overrides(overrides)
     dt, n_steps = scn.dt, scn.n_steps

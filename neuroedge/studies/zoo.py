@@ -8,6 +8,7 @@ import numpy as np
 
 from neuroedge.config.scenario import check_owned
 from neuroedge.control import lqr
+from neuroedge.errors import NeuroedgeError
 from neuroedge.plants import zoo as plant_zoo
 from neuroedge.sim.runner import run
 from neuroedge.studies.frontpage import Section, register
@@ -76,6 +77,11 @@ def zoo_study(seeds: int = 10, names=None, progress=None,
         One record per run (:func:`run_plant`).
     """
     check_owned(overrides or {}, {"network.seed": "--seeds"}, "zoo")
+    for key in overrides or {}:
+        if key.split(".")[0] in ("plant", "controller"):
+            raise NeuroedgeError(
+                f"--set {key}: the zoo runs each plant of neuroedge.plants.zoo with its own "
+                f"model, start state and LQR, not the scenario's [{key.split('.')[0]}]")
     names = list(names) if names else plant_zoo.names()
     total, out = len(names) * seeds, []
     for i, name in enumerate(names):
