@@ -247,3 +247,14 @@ def test_faults_on_an_auto_scenario_warn_of_no_key_the_user_did_not_set():
         warnings.simplefilter("error", ConfigWarning)
         rows = faults("auto", seeds=1, overrides={"simulation.duration": 4.0})
     assert rows[0]["verdict"] in ("ok", "degraded", "not-ready")
+
+
+def test_a_setting_whose_link_cannot_work_is_refused_before_anything_runs(tmp_path):
+    """--latency 250 at dt = 0.01 is 2.5 s, over link.max_age_s: every message would be stale
+    (run says so and exits 2). faults ran the other settings, printed nan for it and exited 0."""
+    with pytest.raises(NeuroedgeError, match=r"faults: the setting .*latency_steps=250.*: "
+                                             r"link.latency_steps \(250 steps = 2.5 s\) is not "
+                                             r"below link.max_age_s"):
+        faults("linear", latency_steps=[0, 250], seeds=1, out=tmp_path / "f",
+               overrides={"simulation.duration": 3.0})
+    assert not (tmp_path / "f").exists()

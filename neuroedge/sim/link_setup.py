@@ -194,6 +194,28 @@ def open_step(scn: Scenario, ts_rehearsal=None) -> int | None:
     return -max(int(math.ceil(open_s / dt - 1e-9)), 2 * scn.faults.latency_steps + 2)
 
 
+def check_link_errors(scn: Scenario) -> None:
+    """The link settings that make the link useless, whatever else the run does: a one-line
+    error (a study checks each of its settings with it before anything runs).
+
+    Parameters
+    ----------
+    scn : Scenario
+
+    Raises
+    ------
+    NeuroedgeError
+    """
+    L, dt = scn.faults.latency_steps, scn.dt
+    if L >= scn.n_steps:
+        raise NeuroedgeError(f"link.latency_steps ({L}) is as long as the run "
+                             f"({scn.n_steps} steps): no u would ever arrive")
+    if L * dt >= scn.link.max_age_s:
+        raise NeuroedgeError(
+            f"link.latency_steps ({L} steps = {L * dt:g} s) is not below link.max_age_s "
+            f"({scn.link.max_age_s:g} s): every message would be rejected as stale")
+
+
 def check_link_settings(scn: Scenario, start_step: int | None) -> list[str]:
     """Bad link settings: an error for those that make the link useless, a warning (returned
     and issued as :class:`LinkWarning`) for those that do nothing.
@@ -209,15 +231,8 @@ def check_link_settings(scn: Scenario, start_step: int | None) -> list[str]:
     list of str
         The warnings.
     """
-    f, p, dt = scn.faults, scn.link, scn.dt
-    L = f.latency_steps
-    if L >= scn.n_steps:
-        raise NeuroedgeError(f"link.latency_steps ({L}) is as long as the run "
-                             f"({scn.n_steps} steps): no u would ever arrive")
-    if L * dt >= p.max_age_s:
-        raise NeuroedgeError(
-            f"link.latency_steps ({L} steps = {L * dt:g} s) is not below link.max_age_s "
-            f"({p.max_age_s:g} s): every message would be rejected as stale")
+    check_link_errors(scn)
+    f, dt = scn.faults, scn.dt
     t_first = (start_step if start_step is not None else 0) * dt
     out = []
     for t0, t1 in f.outages:

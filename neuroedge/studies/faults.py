@@ -22,6 +22,7 @@ import xarray as xr
 from neuroedge.config.scenario import Scenario, check_owned, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import atomic_write, write_json
+from neuroedge.sim.link_setup import check_link_errors
 from neuroedge.sim.runner import silence_time
 from neuroedge.studies.sweep import parse_seeds, run_file_name, sweep
 
@@ -182,7 +183,10 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
             raise NeuroedgeError(f"faults: no values for {name}")
     settings = [dict(zip(axes, combo, strict=True)) for combo in itertools.product(*axes.values())]
     for st in settings:  # every setting validated before anything runs
-        scn.with_overrides(_overrides(st))
+        try:
+            check_link_errors(scn.with_overrides(_overrides(st)))
+        except NeuroedgeError as exc:
+            raise NeuroedgeError(f"faults: the setting {setting_label(st)}: {exc}") from None
     total, done = len(settings) * len(seed_list), 0
     t_silence = silence_time(scn)  # when neurons are silenced: the same for every setting
     rows = []
