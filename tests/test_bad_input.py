@@ -572,3 +572,12 @@ def test_obstacles_on_a_plant_without_a_3d_position_are_one_line(plant):
                                                 r"around a 3-D position .* the plant has "
                                                 rf"{len(plant.get('x0', [0, 0]))} state"):
         ne.run("linear", overrides=ov)
+
+
+@pytest.mark.parametrize("flag", [["--no-plasticity"], ["--eta", "0.5"]])
+def test_a_learning_flag_under_auto_is_one_line(tmp_path, capsys, flag):
+    """run auto --no-plasticity gave the auto run bit for bit: the cloud chose eta anyway."""
+    rc = main(["run", "auto", *flag, "--no-figures", "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, f"{flag[0]} sets network.eta, which the cloud chooses under "
+                          "network.config = 'auto'")
+    assert not (tmp_path / "o").exists()

@@ -157,6 +157,10 @@ def run_cmd(
         raise NeuroedgeError(f"give a SCENARIO name or --scenario FILE, not both (got "
                              f"{scenario!r} and {str(scenario_file)!r})")
     scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
+    flag = "--no-plasticity" if no_plasticity else ("--eta" if eta is not None else None)
+    if flag and scn.network_config == "auto":  # the cloud's choice replaced it, bit for bit
+        raise NeuroedgeError(f"{flag} sets network.eta, which the cloud chooses under "
+                             "network.config = 'auto': add --set network.config=manual")
     out = check_output_dir(out or Path("results") / scn.name)
     if transport not in ("inprocess", "zenoh"):
         raise NeuroedgeError(f"--transport must be inprocess or zenoh, got {transport!r}")
