@@ -121,6 +121,11 @@ def test_autonomy_cli_writes_the_table(tmp_path):
                   "state_deviation_rel_max_after_cut", "spikes", "energy_pJ", "messages_down",
                   "messages_up", "link_duty_cycle"):
             assert k in r
+    # each run's verdict and why (the seed network after the cut is off the cloud's path)
+    nets = [r for r in recs if r["controller"] != "cloud-only"]
+    assert all(r["verdict"] in ("ok", "degraded", "diverged", "not-ready") for r in nets)
+    assert all(bool(r["verdict_reasons"]) == (r["verdict"] != "ok") for r in nets)
+    assert [r["verdict"] for r in recs if r["controller"] == "cloud-only"] == [None]
 
 
 def test_autonomy_rejects_bad_input(capsys):

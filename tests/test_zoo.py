@@ -94,6 +94,8 @@ def test_a_configured_edge_gets_its_config_through_loss_before_the_manoeuvre(see
     r = run_plant("pendulum", seed, {"link.loss": 0.3, "simulation.duration": 0.3,
                                      "link.schedule": "handover:0.2"})
     assert r["verdict"] is not None
+    assert isinstance(r["verdict_reasons"], list)
+    assert bool(r["verdict_reasons"]) == (r["verdict"] != "ok")  # zoo.json says why
 
 
 def test_zoo_cli_prints_one_table_and_writes_json(tmp_path, capsys):

@@ -37,6 +37,8 @@ def _record(controller: str, design: str, seed: int, s: dict) -> dict:
         v = s.get(k)
         v = float("nan") if v is None else v  # None: not defined for this run
         rec[k] = v if not isinstance(v, np.generic) else v.item()
+    rec["verdict"] = s.get("verdict")  # None: no run of neuroedge's (the cloud alone)
+    rec["verdict_reasons"] = list(s.get("verdict_reasons") or [])
     return rec
 
 

@@ -49,6 +49,7 @@ def run_plant(name: str, seed: int, overrides: dict | None = None) -> dict:
            "deadline": None if cut is None else cut * scn.dt}
     for c in COLUMNS:
         out[c] = s.get(c)
+    out["verdict_reasons"] = list(s.get("verdict_reasons") or [])
     out["teaching_design"] = s["teaching_design"]
     out["cloud"] = s["network_config"]["cloud"]
     if out["state_deviation_rel_max_after_handover"] is None:
