@@ -581,3 +581,43 @@ def test_a_learning_flag_under_auto_is_one_line(tmp_path, capsys, flag):
     _one_line(capsys, rc, f"{flag[0]} sets network.eta, which the cloud chooses under "
                           "network.config = 'auto'")
     assert not (tmp_path / "o").exists()
+
+
+def test_a_plant_object_short_of_the_protocol_or_of_its_model_is_one_line():
+    """A plant without dt was an AttributeError from assembly; one declaring 2 inputs against
+    a 1-input cloud model a reshape error; one whose step returns 3 states for 2 a broadcast
+    error from the cloud-on-plant reference, which did not name step."""
+    import numpy as np
+
+    model = ne.LTIPlant([[0, 1], [-2, 0]], [[0], [1]], 0.01, [5.0, 2.0])
+
+    class Plant:
+        n_states, n_inputs, dt = 2, 1, 0.01
+
+        def __init__(self):
+            self.state = np.array([5.0, 2.0])
+
+        def step(self, u):
+            self.state = self.state + self.dt * np.array([self.state[1],
+                                                          -2 * self.state[0] + u[0]])
+            return self.state
+
+    class NoDt(Plant):
+        dt = property(lambda self: (_ for _ in ()).throw(AttributeError("dt")))
+
+    class TwoInputs(Plant):
+        n_inputs = 2
+
+    class ThreeStates(Plant):
+        def step(self, u):
+            return np.r_[super().step(u), 0.0]
+
+    ov = {"simulation.duration": 0.2}
+    for plant, want in ((NoDt(), r"the plant \(NoDt\) has no dt: a plant is an object with "
+                                 r"state, step, n_states, n_inputs, dt"),
+                        (TwoInputs(), r"the plant has 2 state\(s\) and 2 input\(s\), its cloud "
+                                      r"model 2 and 1"),
+                        (ThreeStates(), r"ThreeStates.step\(u\) returned shape \(3,\), "
+                                        r"expected \(2,\)")):
+        with pytest.raises(ne.NeuroedgeError, match=want):
+            ne.run("linear", plant=plant, cloud_model=model, overrides=ov)

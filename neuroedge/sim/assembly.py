@@ -107,6 +107,10 @@ def build_plant(plant: dict, dt: float) -> LTIPlant:
     return PLANTS[plant.get("kind", "lti")](plant, dt)
 
 
+#: what :func:`assemble` needs of a plant object (``reset()`` only to run it again)
+PLANT_PROTOCOL = ("state", "step", "n_states", "n_inputs", "dt")
+
+
 def build_obstacles(obstacles: list, plant) -> list[SphereObstacle]:
     """The scenario's ``[[obstacles]]``: keep-out spheres (static, linear or CW drift).
 
@@ -373,6 +377,10 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
     dt, n_steps = scn.dt, scn.n_steps
     if plant is None:
         plant = build_plant(scn.plant, dt)
+    missing = [a for a in PLANT_PROTOCOL if not hasattr(plant, a)]
+    if missing:
+        raise NeuroedgeError(f"the plant ({type(plant).__name__}) has no {', '.join(missing)}: "
+                             f"a plant is an object with {', '.join(PLANT_PROTOCOL)}")
     if not np.all(np.isfinite(np.asarray(plant.state, dtype=float))):
         raise NeuroedgeError("the plant's initial state contains NaN or inf")
     if abs(float(plant.dt) - dt) > 1e-12:
@@ -387,6 +395,13 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
         raise NeuroedgeError(
             f"cloud_model.dt ({cloud_model.dt}) differs from simulation.dt ({dt}): the cloud's "
             "model must be discretised at the control step")
+    Ad = np.asarray(getattr(cloud_model, "Ad", np.zeros((0, 0))))
+    Bd = np.asarray(getattr(cloud_model, "Bd", np.zeros((0, 0))))
+    if Ad.ndim == 2 and Bd.ndim == 2 and Ad.size and (
+            Bd.shape != (int(plant.n_states), int(plant.n_inputs))):
+        raise NeuroedgeError(
+            f"the plant has {plant.n_states} state(s) and {plant.n_inputs} input(s), its cloud "
+            f"model {Bd.shape[0]} and {Bd.shape[1]}")
     obstacles = build_obstacles(scn.obstacles, cloud_model)
     policy = controller if controller is not None else build_controller(
         scn.controller, cloud_model, obstacles)

@@ -26,7 +26,7 @@ from neuroedge.sim.link_setup import (
     link_setup,
     open_step,
 )
-from neuroedge.sim.loop import closed_loop
+from neuroedge.sim.loop import closed_loop, stepped
 from neuroedge.sim.metrics import normalized_error, summarize
 from neuroedge.sim.monitor import Monitor, assess
 from neuroedge.sim.records import Records, check_memory
@@ -605,7 +605,8 @@ def cloud_on_plant(plant, policy, n_steps: int, dt: float):
     x[0] = np.asarray(plant.state, dtype=float)
     with np.errstate(all="ignore"):
         for i in range(n_steps):
-            x[i + 1] = p.step(np.asarray(policy(x[i], i * dt), dtype=float).reshape(-1))
+            x[i + 1] = stepped(p, np.asarray(policy(x[i], i * dt), dtype=float).reshape(-1),
+                               x.shape[1])
             if not np.all(np.isfinite(x[i + 1])):
                 return None
     return x
