@@ -621,3 +621,13 @@ def test_a_plant_object_short_of_the_protocol_or_of_its_model_is_one_line():
                                         r"expected \(2,\)")):
         with pytest.raises(ne.NeuroedgeError, match=want):
             ne.run("linear", plant=plant, cloud_model=model, overrides=ov)
+
+
+def test_a_kind_changed_by_set_names_the_key_the_old_kind_left(tmp_path, capsys):
+    """--set controller.kind=lqr on a cbf scenario said "unknown scenario key
+    'controller.alpha1'", a key the user never typed: it now says whose key it is and how to
+    change the kind."""
+    rc = main(["run", "rendezvous-static", "--set", "controller.kind=lqr", "--no-figures",
+               "--out", str(tmp_path / "o")])
+    _one_line(capsys, rc, "unknown scenario key 'controller.alpha1' for controller.kind = 'lqr' "
+                          "(its keys: Q, R, kind); it is a key of kind 'cbf', kept by --set")

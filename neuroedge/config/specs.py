@@ -333,7 +333,18 @@ def check_controller(table: dict, dims: tuple[int, int] | None = None):
     if kind not in CONTROLLER_SPECS:
         raise NeuroedgeError(
             f"controller.kind must be one of {tuple(CONTROLLER_SPECS)}, got {kind!r}")
-    ctl = CONTROLLER_SPECS[kind](**table)
+    spec_cls = CONTROLLER_SPECS[kind]
+    other = sorted(set(table) - spec_cls.field_names())
+    if other:  # e.g. a cbf scenario's alpha1 left over by --set controller.kind=lqr
+        others = [k for k, c in CONTROLLER_SPECS.items() if other[0] in c.field_names()]
+        raise NeuroedgeError(
+            f"unknown scenario key 'controller.{other[0]}' for controller.kind = {kind!r} (its "
+            f"keys: {', '.join(sorted(spec_cls.field_names()))})"
+            + (f"; it is a key of kind {' and '.join(repr(k) for k in others)}, kept by --set "
+               f"(it merges into the scenario's table): to change the kind, copy the scenario "
+               f"file, edit its [controller] and run it with --scenario FILE"
+               if others else ""))
+    ctl = spec_cls(**table)
     if dims is not None:
         weight_matrix("controller.Q", ctl.Q, dims[0])
         weight_matrix("controller.R", ctl.R, dims[1])
