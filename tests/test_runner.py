@@ -280,3 +280,21 @@ def test_the_dataset_records_the_plant_and_controller_that_ran():
     plain = json.loads(ne.run("linear", overrides={"simulation.duration": 0.5})
                        .dataset.attrs["scenario_toml_json"])
     assert plain["plant"]["A"] == [[0.0, 1.0], [-2.0, 0.0]] and plain["controller"]["kind"] == "lqr"
+
+
+def test_a_duration_between_control_steps_is_warned_about():
+    """duration = 1.005 at dt = 0.01 ran 100 steps and 1.009 ran 101, without a word."""
+    import warnings
+
+    from neuroedge.sim.runner import ConfigWarning
+
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        s = ne.run("linear", overrides={"simulation.duration": 1.005}).summary
+    msg = ("simulation.duration = 1.005 s is not a whole number of control steps (dt = 0.01 s):"
+           " the run is 100 steps, 1 s")
+    assert any(w.category is ConfigWarning and str(w.message) == msg for w in got)
+    assert msg in s["warnings"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConfigWarning)
+        ne.run("linear", overrides={"simulation.duration": 1.0})

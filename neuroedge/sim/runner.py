@@ -65,6 +65,26 @@ def _remember(plant) -> None:
         pass
 
 
+def uneven_duration(scn: Scenario) -> str | None:
+    """The warning for a duration that is not a whole number of control steps (the run is
+    rounded to the nearest: ``duration = 1.005`` at ``dt = 0.01`` runs 100 steps, 1.009 runs
+    101); None when it is one.
+
+    Parameters
+    ----------
+    scn : Scenario
+
+    Returns
+    -------
+    str or None
+    """
+    steps = scn.duration / scn.dt
+    if abs(steps - round(steps)) <= 1e-9 * max(1.0, steps):
+        return None
+    return (f"simulation.duration = {scn.duration:g} s is not a whole number of control steps "
+            f"(dt = {scn.dt:g} s): the run is {scn.n_steps} steps, {scn.n_steps * scn.dt:g} s")
+
+
 def stiff_feedback(params, dt: float) -> str | None:
     """The warning for a feedback gain too stiff for the network's sub-step: ``k h >= 1``
     (``h = dt / substeps``), where the sub-stepped feedback loop is unstable (the parameter's
@@ -269,6 +289,7 @@ def run(
     n_feat = 0 if sensing is None else sensing.n_features
     check_memory(n_steps, plant.n_states + n_feat, m, net_params.N, net_params.nb)
     warn(stiff_feedback(net_params, dt), ConfigWarning)
+    warn(uneven_duration(scn), ConfigWarning)
     net = EdgeNetwork(net_params, m, plant.n_states + n_feat, dt)
     if progress is not None:  # the run is checked and built: it starts (the CLI says so now)
         progress(0, n_steps)
@@ -341,8 +362,12 @@ def run(
             n_run, m)
     free = None
     if obstacles and compare_free and controller is None:
-        free = (free_summary if free_summary is not None
-                else run(free_scenario(scn), compare_free=False).summary)
+        if free_summary is not None:
+            free = free_summary
+        else:  # its warnings are its own cloud's (another configuration): not this run's
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                free = run(free_scenario(scn), compare_free=False).summary
     summary, obst_pos = summarize(
         system=system, rec=rec, u_eval=u_eval, x_ref=x_ref, net=net, link=lk, wall_s=wall,
         wall_total_s=wall_total, phase=phase, spikes_rehearsal=spikes_rehearsal, free=free)
