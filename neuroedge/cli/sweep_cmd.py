@@ -140,8 +140,8 @@ def sweep_cmd(
     if ERROR in ds.data_vars and bool(ds[ERROR].notnull().any()):
         n0, n30 = int(ds.N.values.min()), nearest_N(ds, 30)
         parts = [f"region boundary N = {region_boundary(ds)}"]
-        for metric in (ERROR, MSE):
-            if metric in ds.data_vars:
+        for metric in (ERROR, MSE):  # the seed's Fig. 5b change, from the smallest N to 30
+            if metric in ds.data_vars and n30 > n0:
                 parts.append(f"{metric} N={n0} -> N={n30}: {reduction(ds, metric, n0, n30):+.2%}")
         console.print("; ".join(parts))
     if not figures:
