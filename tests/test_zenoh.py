@@ -265,3 +265,23 @@ def test_an_edge_refuses_a_cloud_of_another_scenario(key_env):
             assert ne.run(edge_scn, link=factory).summary["taught_fraction"] == 1.0
         th.join(10)
         assert not th.is_alive()  # the cloud ended on the edge's goodbye
+
+
+def test_edge_run_exits_3_on_a_diverged_run_and_checks_out_first(key_env, tmp_path):
+    """edge run printed 'verdict: diverged' and exited 0 (run exits 3); with --out a file it
+    ran the whole edge and then failed with a FileExistsError traceback."""
+    (tmp_path / "afile").write_text("x")
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    assert main(["edge", "run", "linear-autonomy", "--connect", ep, "--out",
+                 str(tmp_path / "afile")]) == 2  # no cloud needed to say so
+    unstable = ["--set", "plant.A=[[0.0, 1.0], [2.0, 0.0]]", "--set", "network.eta=0",
+                "--set", "teaching.rehearsal_eta=0", "--set", "simulation.duration=4"]
+    scn = load_scenario("linear-autonomy", {"plant.A": [[0.0, 1.0], [2.0, 0.0]],
+                                            "network.eta": 0, "teaching.rehearsal_eta": 0,
+                                            "simulation.duration": 4})
+    th = _cloud_thread(scn, ep)
+    assert main(["edge", "run", "linear-autonomy", "--connect", ep, *unstable, "--out",
+                 str(tmp_path / "e")]) == 3
+    th.join(10)
+    s = json.loads((tmp_path / "e" / "summary.json").read_text())
+    assert s["verdict"] == "diverged"

@@ -59,9 +59,12 @@ def cloud_serve(
     scenario, listen, key_file, set_, idle, edges, key_dir, report, realtime
         The command's arguments and options (``--help``).
     """
+    from neuroedge.errors import NeuroedgeError
     from neuroedge.link.zenoh_transport import serve
     from neuroedge.sim.link_setup import cloud_endpoint, scenario_fingerprint
 
+    if not idle > 0:
+        raise NeuroedgeError(f"--idle must be > 0 seconds, got {idle:g}")
     if edges > 1 or key_dir is not None:
         _serve_many(scenario, listen, set_, edges, key_dir, idle, report)
         return
@@ -75,6 +78,10 @@ def cloud_serve(
         n = serve(make, listen, scn.link.edge_id, session=session, idle_s=idle,
                   log=(lambda msg: print(f"cloud: {msg}", flush=True)) if realtime else None,
                   realtime=realtime, scenario=scenario_fingerprint(scn))
+    except KeyboardInterrupt:
+        from neuroedge.cli.main import interrupted
+
+        interrupted("the cloud stopped serving (it writes nothing; the edge sees the link lost)")
     finally:
         session.close()
     print(f"cloud: done after {n} clock frames", flush=True)
@@ -98,6 +105,11 @@ def _serve_many(scenario, listen, set_, edges, key_dir, idle, report) -> None:
     try:
         out = serve_many(makers, listen, session=session, idle_s=idle,
                          scenario=scenario_fingerprint(scn))
+    except KeyboardInterrupt:
+        from neuroedge.cli.main import interrupted
+
+        interrupted("the cloud stopped serving (nothing written: --report is written at the "
+                    "end)")
     finally:
         session.close()
     if report is not None:
@@ -126,17 +138,28 @@ def edge_run(
     scenario, connect, key_file, set_, out, realtime
         The command's arguments and options (``--help``).
     """
-    from neuroedge.cli.main import print_summary, print_verdict
+    from neuroedge.cli.main import interrupted, print_summary, print_verdict
+    from neuroedge.io import check_output_dir
     from neuroedge.sim.link_setup import zenoh_link_factory
+    from neuroedge.sim.monitor import EXIT_DIVERGED
     from neuroedge.sim.runner import run
 
     scn = _scenario(scenario, set_, key_file)
-    res = run(scn, link=zenoh_link_factory(connect, realtime=realtime, scenario=scn))
-    out = out or Path("results") / scn.name
-    res.write(out)
+    out = check_output_dir(out or Path("results") / scn.name)  # before the run, as run's
+    try:
+        res = run(scn, link=zenoh_link_factory(connect, realtime=realtime, scenario=scn))
+    except KeyboardInterrupt:
+        interrupted("nothing was written (the edge's run had not finished)")
+    try:
+        res.write(out)
+    except KeyboardInterrupt:
+        interrupted(f"the run finished; the files already in {out} are complete (each is "
+                    "written to a temporary file and renamed), the others were not written")
     print_summary(res.summary, f"{scn.name} over zenoh ({connect})")
     print_verdict(res.summary)
     console.print(f"wrote {out / 'result.nc'}, {out / 'summary.json'}")
+    if res.summary.get("verdict") == "diverged":
+        raise typer.Exit(EXIT_DIVERGED)
 
 
 def free_port() -> int:
