@@ -731,3 +731,15 @@ def test_a_config_sent_before_the_edge_has_its_session_is_sent_again_with_the_we
     assert got_at is not None and got_at < 0
     assert got_at == welcomes[0]  # with the WELCOME that gave the edge its session
     np.testing.assert_array_equal(got, np.arange(5.0))
+
+
+def test_a_link_lost_to_the_end_counts_its_time():
+    """An outage from 4 s to the end: link_lost_at_end was True with link_lost_s 0 and no
+    period (only losses the link came back from were counted)."""
+    import neuroedge as ne
+
+    s = ne.run("linear", overrides={"link.outages": [[4.0, 10.0]]}).summary
+    assert s["link_lost_at_end"] and s["link_lost_events"] == 1
+    (a, b), = s["link_lost_periods"]
+    assert 3.5 < a < 4.0 and b == pytest.approx(10.0)
+    assert s["link_lost_s"] == pytest.approx(b - a)

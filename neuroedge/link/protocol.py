@@ -451,27 +451,33 @@ class EdgeEndpoint(_Endpoint):
             self.rh_data[e, i] = msg.payload[2:]
             self.rh_last_rx = step
 
-    def summary(self, dt: float) -> dict:
+    def summary(self, dt: float, end_step: int | None = None) -> dict:
         """Counters of the edge's side for ``summary.json``.
 
         Parameters
         ----------
         dt : float
             Control period (s).
+        end_step : int, optional
+            The step the link ended at: a loss still open then counts up to it (its period
+            the last of ``link_lost_periods``; a link lost to the end read 0 s lost).
 
         Returns
         -------
         dict
         """
         lat = np.asarray(self.latencies)
-        lost_steps = self.lost_steps
+        lost_steps, periods = self.lost_steps, list(self.lost_periods)
+        if self.lost_since is not None and end_step is not None and end_step > self.lost_since:
+            lost_steps += end_step - self.lost_since
+            periods.append((self.lost_since, end_step))
         return {
             "messages_rejected": self.rejected,
             "messages_other_session": self.codec.other_session,
             "link_retries": self.retries,
             "link_lost_events": self.lost_events,
             "link_lost_s": lost_steps * dt,
-            "link_lost_periods": [[a * dt, b * dt] for a, b in self.lost_periods],
+            "link_lost_periods": [[a * dt, b * dt] for a, b in periods],
             "link_lost_at_end": self.lost_since is not None,
             "link_handshakes": self.handshakes,
             "u_latency_p50_s": float(np.percentile(lat, 50)) if lat.size else float("nan"),

@@ -231,7 +231,8 @@ class EdgeLink(Link):
         return s + 1
 
     def summary(self) -> dict:
-        out = self.edge.summary(self.dt)
+        # a loss still open at the end lasted through the last step the link ran
+        out = self.edge.summary(self.dt, None if self.now is None else self.now + 1)
         out["u_held_steps"] = self.held
         rt = getattr(self.transport, "realtime_summary", None)
         if rt is not None:
