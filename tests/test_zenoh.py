@@ -285,3 +285,19 @@ def test_edge_run_exits_3_on_a_diverged_run_and_checks_out_first(key_env, tmp_pa
     th.join(10)
     s = json.loads((tmp_path / "e" / "summary.json").read_text())
     assert s["verdict"] == "diverged"
+
+
+def test_the_readiness_record_is_the_same_over_zenoh(key_env):
+    """Over zenoh the cloud's readiness check runs in the cloud's peer: the summary said 0
+    checks, 0 passed beside ready_at_s = 2.5. The record is now the edge's view, the same on
+    both links."""
+    scn = load_scenario("auto", {"simulation.duration": 3.0})
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = _cloud_thread(scn, ep)
+    rz = ne.run(scn, link=zenoh_link_factory(ep)).summary
+    th.join(10)
+    ri = ne.run(scn).summary
+    keep = ("checks", "answered", "passed")
+    assert {k: rz["readiness"][k] for k in keep} == {k: ri["readiness"][k] for k in keep}
+    assert rz["readiness"]["passed"] >= 1 and rz["ready_at_s"] == ri["ready_at_s"]
+    assert rz["readiness"]["last"]["t"] == ri["readiness"]["last"]["t"]

@@ -318,7 +318,9 @@ def closed_loop(
                 continue  # (at the run's end nothing is left to hand over)
             sent = n - 1 if n == cut else n  # at the cut: the last messages before the link drops
             # READOUT up, the cloud's check on it, READY down (None: a message was lost)
-            if not link.readiness_check(sent, sent * dt, readiness.upload(net, rec.x[n]), n):
+            ok = link.readiness_check(sent, sent * dt, readiness.upload(net, rec.x[n]), n)
+            rec.ready_checks.append((n, ok))
+            if not ok:
                 continue
             if rec.ready_at is None:
                 rec.ready_at = n

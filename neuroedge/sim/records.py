@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -50,6 +50,9 @@ class Records:
         Step of the first readiness check that passed.
     handover_at : int or None
         Step at which the edge went on its own (handover or cut).
+    ready_checks : list of (int, bool or None)
+        The readiness checks as the edge saw them: the step and whether the cloud's answer
+        said ready (None: no answer arrived).
     """
 
     t: np.ndarray  # (n,)
@@ -69,6 +72,8 @@ class Records:
     safe_from: int | None = None  # first step in the edge's safe mode
     ready_at: int | None = None  # step of the first readiness check that passed
     handover_at: int | None = None  # step at which the edge went on its own (handover or cut)
+    # the readiness checks as the edge saw them: (step, passed), passed None if no answer came
+    ready_checks: list = field(default_factory=list)
 
     @property
     def n_run(self) -> int:
@@ -91,7 +96,8 @@ class Records:
             checks=self.checks[:n], k=self.k[:n], spikes=self.spikes[:n],
             omega_row=self.omega_row[:n], u_plant=self.u_plant[:n],
             obs=None if self.obs is None else self.obs[:n + 1], n_end=n,
-            safe_from=self.safe_from, ready_at=self.ready_at, handover_at=self.handover_at)
+            safe_from=self.safe_from, ready_at=self.ready_at, handover_at=self.handover_at,
+            ready_checks=[c for c in self.ready_checks if c[0] <= n])
 
     def kernel_view(self) -> dict:
         """The arrays the kernel writes in place (``x`` is the observation when learned

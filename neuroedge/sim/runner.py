@@ -410,8 +410,14 @@ def run(
     summary["readiness"] = None if check is None else {
         "design": "the cloud simulates the edge's uploaded network on its model",
         "starts": check.n_starts, "allowed_deviation": check.target,
-        "checks": len(check.history), "passed": sum(c["passed"] for c in check.history),
-        "last": check.history[-1] if check.history else None,
+        # as the edge saw them (the same over zenoh, where the cloud's check runs in its own
+        # process and its deviations stay there)
+        "checks": len(rec.ready_checks),
+        "answered": sum(ok is not None for _, ok in rec.ready_checks),
+        "passed": sum(ok is True for _, ok in rec.ready_checks),
+        "last": check.history[-1] if check.history else next(
+            ({"t": n * dt, "passed": ok} for n, ok in reversed(rec.ready_checks)
+             if ok is not None), None),
         "upload_floats": check.upload_floats(net)}
     summary["network_config"] = net_config if net_config is not None else {"mode": "manual"}
     ignored = (net_config or {}).get("ignored_network_keys")
