@@ -301,3 +301,21 @@ def test_the_readiness_record_is_the_same_over_zenoh(key_env):
     assert {k: rz["readiness"][k] for k in keep} == {k: ri["readiness"][k] for k in keep}
     assert rz["readiness"]["passed"] >= 1 and rz["ready_at_s"] == ri["ready_at_s"]
     assert rz["readiness"]["last"]["t"] == ri["readiness"]["last"]["t"]
+
+
+def test_two_keys_say_so_in_the_verdict(key_env, tmp_path):
+    """Cloud and edge with different keys: the edge ran to the end 'untaught: the edge never
+    received the teacher', the real cause only in messages_rejected_cloud."""
+    other = tmp_path / "other.key"
+    other.write_text("ff" * 16)
+    cloud = load_scenario("linear-autonomy", {"simulation.duration": 2.0,
+                                              "link.key_file": str(other)})
+    edge = load_scenario("linear-autonomy", {"simulation.duration": 2.0})
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = _cloud_thread(cloud, ep)
+    s = ne.run(edge, link=zenoh_link_factory(ep)).summary
+    th.join(25)
+    assert s["verdict"] == "degraded"
+    assert re.search(r"untaught: the edge never received the teacher \(\d+ datagram\(s\) "
+                     r"rejected by the cloud as not authentic, bad_mac: do the two sides hold "
+                     r"the same key\?\)", " | ".join(s["verdict_reasons"])), s["verdict_reasons"]

@@ -269,6 +269,10 @@ def link_problems(scn: Scenario, s: dict) -> list[str]:
     if s.get("link_lost_at_end"):
         why.append("link lost at the end of the run")
     for side, key in (("the edge", "messages_rejected"), ("the cloud", "messages_rejected_cloud")):
+        n_mac = (s.get(key) or {}).get("bad_mac", 0)
+        if n_mac and why and why[0].startswith("untaught"):  # what a wrong key looks like
+            why[0] += (f" ({n_mac} datagram(s) rejected by {side} as not authentic, bad_mac: "
+                       "do the two sides hold the same key?)")
         n_oob = (s.get(key) or {}).get("out_of_bounds", 0)
         if n_oob:  # a bound, not a fault: the teacher's own values were refused
             why.append(f"{n_oob} message(s) rejected by {side} as out of bounds: their values "
