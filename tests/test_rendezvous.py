@@ -91,6 +91,15 @@ def test_animation_writes_a_gif_with_the_expected_frames(tmp_path, monkeypatch):
     assert (tmp_path / "again.gif").read_bytes() == (out / "animation.gif").read_bytes()
     with xr.open_dataset(out / "result.nc") as ds:
         assert "obstacle_position" in ds
+    # bad options are one line each, exit 2 (they were tracebacks, exit 1)
+    (tmp_path / "afile").write_text("x")
+    for args, want in ((["--fps", "0"], "fps must be >= 1"),
+                       (["--out", str(tmp_path / "x.mp4")], "does not end in .gif"),
+                       (["--out", str(tmp_path / "afile" / "a.gif")], "is a file"),
+                       (["--frames", "100000"], "frames must be at most the run's 300 steps")):
+        with pytest.raises(ne.NeuroedgeError, match=want):
+            animate(out, **{"fps": 15, **{a.lstrip("-"): (int(v) if v.isdigit() else v)
+                                          for a, v in [args]}})
 
 
 def test_figures_of_an_obstacle_run_the_filter_never_acted_in(tmp_path):

@@ -18,7 +18,7 @@ import xarray as xr  # noqa: E402
 from matplotlib.animation import FFMpegWriter, PillowWriter  # noqa: E402
 
 from neuroedge.errors import NeuroedgeError  # noqa: E402
-from neuroedge.io import atomic_write  # noqa: E402
+from neuroedge.io import atomic_write, check_output_dir  # noqa: E402
 from neuroedge.report.figures import _equal_box  # noqa: E402
 
 
@@ -62,6 +62,14 @@ def animate(run_dir: str | Path, out: str | Path | None = None, *, frames: int =
         raise NeuroedgeError(f"format must be 'gif' or 'mp4', got {fmt!r}")
     if frames < 2:
         raise NeuroedgeError(f"frames must be >= 2, got {frames}")
+    if fps < 1:
+        raise NeuroedgeError(f"fps must be >= 1, got {fps}")
+    if out is not None:
+        out = Path(out)
+        if out.suffix.lower() != f".{fmt}":
+            raise NeuroedgeError(f"--out {out} does not end in .{fmt}, the format (give "
+                                 f"--format {out.suffix.lstrip('.') or '...'} or a .{fmt} name)")
+        check_output_dir(out.parent, "--out's folder")
     ffmpeg = _ffmpeg() if fmt == "mp4" else None
     if fmt == "mp4" and ffmpeg is None:
         raise NeuroedgeError("mp4 needs imageio-ffmpeg (pip install 'neuroedge[video]')")
@@ -69,8 +77,10 @@ def animate(run_dir: str | Path, out: str | Path | None = None, *, frames: int =
         ds = f.load()
     if ds.sizes["state"] < 3:
         raise NeuroedgeError("animate needs a run with 3-D positions (a rendezvous scenario)")
-    out = Path(out) if out is not None else run_dir / f"animation.{fmt}"
+    out = out if out is not None else run_dir / f"animation.{fmt}"
     t = ds.time.values
+    if frames > t.size:
+        raise NeuroedgeError(f"frames must be at most the run's {t.size} steps, got {frames}")
     idx = np.unique(np.linspace(0, t.size - 1, frames).round().astype(int))
     x, xr_ = ds.x.values[:, :3], ds.x_ref.values[:, :3]
     spk_n, spk_i = np.nonzero(ds.spikes.values)
