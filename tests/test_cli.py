@@ -229,3 +229,19 @@ def test_realtime_overruns_are_a_warning_and_the_latency_is_shown(capsys):
     assert "warning: real time: 11 of 301 steps overran their period (at most 52.0 ms late)" in out
     print_verdict({**s, "realtime_overruns": 0})
     assert "warning" not in capsys.readouterr().out
+
+
+def test_a_run_into_a_folder_with_an_earlier_runs_figures_says_so(tmp_path, capsys):
+    """--no-figures into a folder of an earlier run left its figures beside the new results
+    without a word."""
+    import os
+
+    out = tmp_path / "rr"
+    assert main(["run", "linear", "--set", "simulation.duration=0.5", "--out", str(out)]) == 0
+    for f in out.glob("fig*.png"):  # written a while ago
+        os.utime(f, (f.stat().st_atime - 60, f.stat().st_mtime - 60))
+    capsys.readouterr()
+    assert main(["run", "linear", "--set", "simulation.duration=0.5", "--no-figures",
+                 "--out", str(out)]) == 0
+    assert f"{out} still holds an earlier run's fig3_states.png" in " ".join(
+        capsys.readouterr().out.split())

@@ -200,6 +200,12 @@ def run_cmd(
     except KeyboardInterrupt:
         interrupted(f"the run finished; the files already in {out} are complete (each is "
                     "written to a temporary file and renamed), the others were not written")
+    new = (out / "result.nc").stat().st_mtime
+    stale = sorted(f.name for f in [*out.glob("fig*.png"), *out.glob("animation.*")]
+                   if f.stat().st_mtime < new)
+    if stale:  # an earlier run's figures beside this run's results
+        console.print(f"[yellow]warning: {out} still holds an earlier run's "
+                      f"{', '.join(stale)}[/yellow]", highlight=False)
     s = res.summary  # the network run (under network.config = 'auto', the cloud's choice)
     print_summary(s, f"{scn.name}: N={s.get('N', scn.network.N)}, seed={scn.network.seed}, "
                   f"link={scn.schedule}, eta={s.get('eta', scn.network.eta):.4g}")
