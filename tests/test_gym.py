@@ -70,6 +70,11 @@ def test_gym_plant_rejects_discrete_actions_and_unknown_ids():
         GymPlant("CartPole-v1")
     with pytest.raises(NeuroedgeError, match="could not make"):
         GymPlant("NoSuchEnv-v9")
+    # Pendulum-v1 steps 0.05 s: dt = 0.01 was accepted and the run's time axis 5x off
+    with pytest.raises(NeuroedgeError, match=r"GymPlant\(dt=0.01\): the environment steps "
+                                             r"0.05 s at a time"):
+        GymPlant("Pendulum-v1", dt=0.01)
+    assert GymPlant("Pendulum-v1", dt=0.05).dt == 0.05
 
 
 def test_gym_plant_needs_cloud_model():

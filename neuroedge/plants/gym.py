@@ -64,10 +64,15 @@ class GymPlant:
                 f"on_terminated must be one of {ON_TERMINATED}, got {on_terminated!r}")
         self.env = env
         self.on_terminated = on_terminated
+        own = getattr(env.unwrapped, "dt", None)
         if dt is None:
-            dt = getattr(env.unwrapped, "dt", None)
-            if dt is None:
+            if own is None:
                 raise NeuroedgeError("the environment has no dt: pass GymPlant(env, dt=...)")
+            dt = own
+        elif own is not None and abs(float(dt) - float(own)) > 1e-12 * max(1.0, float(own)):
+            # every step is the environment's own: another dt mislabels the run's time axis
+            raise NeuroedgeError(f"GymPlant(dt={float(dt):g}): the environment steps "
+                                 f"{float(own):g} s at a time (leave dt out to use it)")
         self.dt = float(dt)
         self._shape = env.action_space.shape
         self.n_inputs = int(np.prod(self._shape))
