@@ -319,3 +319,33 @@ def test_two_keys_say_so_in_the_verdict(key_env, tmp_path):
     assert re.search(r"untaught: the edge never received the teacher \(\d+ datagram\(s\) "
                      r"rejected by the cloud as not authentic, bad_mac: do the two sides hold "
                      r"the same key\?\)", " | ".join(s["verdict_reasons"])), s["verdict_reasons"]
+
+
+def test_sigterm_on_a_zenoh_run_ends_its_cloud_child_too(tmp_path):
+    """run --transport zenoh sent SIGTERM left its cloud serve child orphaned: the signal
+    ended the process without its cleanup. It is now handled as Ctrl-C."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    psutil = pytest.importorskip("psutil")
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from neuroedge.cli.main import entry; entry()", "run",
+         "rendezvous", "--transport", "zenoh", "--no-figures", "--out", str(tmp_path / "o")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    try:
+        for line in proc.stdout:  # the cloud child is up before the run starts
+            if line.startswith("running"):
+                break
+        children = psutil.Process(proc.pid).children(recursive=True)
+        assert children, "no cloud child"
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 130 and "interrupted" in err, err
+        gone, alive = psutil.wait_procs(children, timeout=10)
+        assert not alive
+    finally:
+        if proc.poll() is None:
+            proc.kill()

@@ -466,6 +466,16 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
         _PY_SHOWWARNING(message, category, filename, lineno, file, line)
 
 
+def _terminated(signum, frame) -> None:
+    """SIGTERM: handled as Ctrl-C, so the same cleanup runs (a run's zenoh cloud child is
+    killed, a temporary file removed, what was kept said) instead of an exit that skips it."""
+    raise KeyboardInterrupt
+
+
 def entry() -> None:
-    """The ``neuroedge`` console script: :func:`main`, its code as the exit status."""
+    """The ``neuroedge`` console script: :func:`main`, its code as the exit status (SIGTERM
+    as Ctrl-C: exit 130 after the same cleanup)."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminated)
     sys.exit(main())

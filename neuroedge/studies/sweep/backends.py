@@ -36,8 +36,10 @@ def check_backend(backend: str) -> str:
 def _worker_ignores_sigint() -> None:
     """Initializer of each loky worker: a Ctrl-C in a terminal reaches the whole process group,
     and the parent alone acts on it (it cancels the sweep, kills the workers and says what was
-    kept), so a worker must not print a KeyboardInterrupt traceback of its own."""
+    kept), so a worker must not print a KeyboardInterrupt traceback of its own. SIGTERM ends a
+    worker at once (a forked one inherits the CLI's Ctrl-C handling of it)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 @contextlib.contextmanager
