@@ -257,3 +257,26 @@ def test_cloud_killed_in_process_loses_its_session_and_the_edge_reopens():
     assert killed["messages_up"] > plain["messages_up"]  # HELLO retries into the void
     with pytest.raises(NeuroedgeError, match="come back"):
         cloud_killed_link(5.0, 1.0)
+
+
+def test_a_keepout_sphere_around_the_start_or_the_target_is_warned_about():
+    """A sphere around the target ran 'ok' with the final position error the cloud also had
+    (46 m for radius 40); one around the start point ran without a word before the verdict."""
+    import warnings
+
+    from neuroedge.sim.runner import ConfigWarning
+
+    for ob, want in (({"center": [0.0, 0.0, 0.0], "radius": 2.0}, "contains the origin"),
+                     ({"center": [1.0, 0.0, 0.0], "radius": 2.0}, "contains the origin"),
+                     ({"center": [0.0, -100.0, 0.0], "radius": 5.0}, "starts inside")):
+        ov = {"obstacles": [ob], "simulation.duration": 0.5, "plant.x0": [0.0, -100.0, 0.0,
+                                                                          0.0, 0.5, 0.0]}
+        with warnings.catch_warnings(record=True) as got:
+            warnings.simplefilter("always")
+            s = ne.run("rendezvous-static", overrides=ov, compare_free=False).summary
+        msgs = [str(w.message) for w in got if w.category is ConfigWarning]
+        assert any(want in m for m in msgs), msgs
+        assert any(want in m for m in s["warnings"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConfigWarning)
+        ne.run("rendezvous-static", overrides={"simulation.duration": 0.5}, compare_free=False)

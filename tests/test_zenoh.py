@@ -301,6 +301,8 @@ def test_the_readiness_record_is_the_same_over_zenoh(key_env):
     assert {k: rz["readiness"][k] for k in keep} == {k: ri["readiness"][k] for k in keep}
     assert rz["readiness"]["passed"] >= 1 and rz["ready_at_s"] == ri["ready_at_s"]
     assert rz["readiness"]["last"]["t"] == ri["readiness"]["last"]["t"]
+    # the summary says which link carried the run
+    assert rz["link_transport"] == f"zenoh {ep}" and ri["link_transport"] == "in-process"
 
 
 def test_two_keys_say_so_in_the_verdict(key_env, tmp_path):

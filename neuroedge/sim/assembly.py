@@ -107,6 +107,33 @@ def build_plant(plant: dict, dt: float) -> LTIPlant:
     return PLANTS[plant.get("kind", "lti")](plant, dt)
 
 
+def obstacle_warnings(obstacles, x0) -> list[str]:
+    """What a run's keep-out spheres make impossible from the start: a plant starting inside
+    one, or a static one around the origin (where an LQR steers the plant: it cannot arrive
+    without entering, and a cloud that avoids it misses the target as far as the edge does).
+
+    Parameters
+    ----------
+    obstacles : list of SphereObstacle
+    x0 : ndarray
+        The plant's start state (its first 3 entries a position).
+
+    Returns
+    -------
+    list of str
+    """
+    out = []
+    for i, ob in enumerate(obstacles):
+        where = f"keep-out sphere {i} (centre {ob.position(0.0).tolist()}, radius {ob.radius:g})"
+        if np.linalg.norm(np.asarray(x0[:3], dtype=float) - ob.position(0.0)) < ob.radius:
+            out.append(f"the plant starts inside {where}")
+        static = not np.any(ob.velocity) and (ob.motion == "linear" or not np.any(ob.center))
+        if static and np.linalg.norm(ob.center) < ob.radius:
+            out.append(f"{where} contains the origin, where the LQR steers the plant: the "
+                       "target cannot be reached without entering it")
+    return out
+
+
 #: what :func:`assemble` needs of a plant object (``reset()`` only to run it again)
 PLANT_PROTOCOL = ("state", "step", "n_states", "n_inputs", "dt")
 

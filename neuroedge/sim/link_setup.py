@@ -467,4 +467,5 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
         lk.tap = tap
         return lk
 
+    make.transport = f"zenoh {connect}" + (" (real time)" if realtime else "")
     return make

@@ -16,7 +16,12 @@ import numpy as np
 from neuroedge.config.scenario import Scenario, from_dict, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link import InProcessLink
-from neuroedge.sim.assembly import assemble, params_from_config, with_edge_keys
+from neuroedge.sim.assembly import (
+    assemble,
+    obstacle_warnings,
+    params_from_config,
+    with_edge_keys,
+)
 from neuroedge.sim.avoidance import augmented_params, rehearse_with_obstacles
 from neuroedge.sim.link_setup import (
     check_link_settings,
@@ -253,6 +258,8 @@ def run(
                       cloud_reference=cloud_reference)
     plant, obstacles, cloud, policy = system.plant, system.obstacles, system.cloud, system.policy
     x0, e_th, m = system.x0, system.e_th, system.n_inputs
+    for msg in obstacle_warnings(obstacles, x0):
+        warn(msg, ConfigWarning)
     net_params, tp, net_config, cloud_mode = (system.network, system.teaching,
                                               system.network_config, system.cloud_mode)
     sensing = system.sensing
@@ -441,6 +448,9 @@ def run(
                                           "sphere" + (f" (min clearance {clear:.3g} m)"
                                                       if clear is not None else ""))
     summary.update(lk.summary())
+    # which link carried the run (a zenoh run's files looked like an in-process run's)
+    summary["link_transport"] = ("in-process" if link is None
+                                 else getattr(link, "transport", type(link).__name__))
     if silenced_step is not None:  # what the network did, not what was asked
         summary["neurons_silenced"] = int(net.silenced.size)
         summary["silenced_at_s"] = silenced_step * dt
