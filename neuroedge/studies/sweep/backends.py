@@ -168,6 +168,11 @@ def _execute_forked(raw: dict, order: list[_Task], compare_free: bool, jobs: int
     try:
         futures = [pool.submit(_run_one, raw, t.N, t.seed, t.overrides, compare_free)
                    for t in order]
+        # while the workers run: the libraries the gathering needs (xarray, pandas, dask
+        # when installed, SciPy's netCDF writer: 0.5-1 s that came after the last run)
+        import scipy.io  # noqa: F401
+        import xarray  # noqa: F401
+
         for fut in as_completed(futures):
             on_result(fut.result())
         done = True
