@@ -55,7 +55,10 @@ def provenance() -> dict:
         head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True,
                               text=True, timeout=10)
         if head.returncode == 0:
-            dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"],
+            # the benchmarks' own results do not make the code dirty (one bench's JSON, just
+            # written, marked the next one's measurement "+dirty")
+            dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no", "--",
+                                    ".", ":(exclude)benchmarks/results"],
                                    capture_output=True, text=True, timeout=10).stdout.strip()
             commit = head.stdout.strip() + ("+dirty" if dirty else "")
     return {"measured_utc": datetime.now(UTC).isoformat(timespec="seconds"),
