@@ -119,6 +119,17 @@ def test_report_html_is_well_formed_and_every_image_exists(report):
 
 
 @pytest.mark.xdist_group("reproduce")  # one worker runs the report once
+def test_the_front_page_says_when_and_from_which_code(report):
+    """A front page 58 commits behind the code could not be told from a fresh one."""
+    import re
+
+    md = (report / "report.md").read_text()
+    assert re.search(r"Written \d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\+00:00 by neuroedge "
+                     r"\S+( at commit [0-9a-f]+(\+dirty)?)? on \S+ with \d+ CPUs\.", md)
+    assert "Written " in (report / "report.html").read_text()
+
+
+@pytest.mark.xdist_group("reproduce")  # one worker runs the report once
 def test_the_video_and_the_sweeps_are_written(report):
     assert (report / "rendezvous-moving" / "seed" / "animation.gif").stat().st_size > 10_000
     for label in ("seed", "always"):

@@ -52,6 +52,10 @@ def test_the_last_bench_rows_say_what_and_when(tmp_path):
     from neuroedge.studies.speed import last_bench, provenance
 
     assert last_bench(tmp_path) == []
+    from neuroedge.studies.speed import bench_rows
+
+    (none,) = bench_rows(tmp_path)  # the front page says why the rows are missing
+    assert none["value"].startswith(f"not shown: no results in {tmp_path}")
     p = provenance()
     assert set(p) >= {"measured_utc", "commit", "neuroedge_version", "cpus"}
     ratios = {"wall_nengo_over_ours": 48.0, "spikes_nengo_over_ours": 230.0,

@@ -148,6 +148,12 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
         "the same run with the plasticity off (eta = 0), so that what the learning "
         "contributes is visible."
     )
+    prov = meta.get("provenance") or {}
+    if prov:  # a front page says when and from which code it was made
+        intro += (f" Written {prov.get('measured_utc', '?')} by neuroedge "
+                  f"{prov.get('neuroedge_version', '?')}"
+                  + (f" at commit {prov['commit']}" if prov.get("commit") else "")
+                  + f" on {prov.get('machine', '?')} with {prov.get('cpus', '?')} CPUs.")
     # markdown
     md = ["# neuroedge: the seed's claims beside our measurements", "", intro, "",
           "| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]

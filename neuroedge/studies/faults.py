@@ -330,7 +330,7 @@ def _register_section():
                      "runs not ok"],
             rows=table,
             figures={"error after the cut against the loss": fig} if fig else {},
-            command="neuroedge faults linear-autonomy --loss 0,0.1,0.3,0.5 --seeds 10")
+            command=f"neuroedge faults linear-autonomy --loss 0,0.1,0.3,0.5 --seeds {seeds}")
 
 
 _register_section()

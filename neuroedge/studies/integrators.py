@@ -35,6 +35,9 @@ def compare(scenario: str = "linear-autonomy", substeps=(10, 100, 1000)) -> list
     """
     runs = [(f"substep {s}", {"network.substeps": int(s)}) for s in substeps]
     runs.append(("event", {"network.integrator": "event"}))
+    for _, ov in (runs[0], runs[-1]):  # each kernel compiled (or loaded) before its run is timed:
+        run(scenario, overrides={**ov, "simulation.duration": 0.2})  # a fresh install's first
+        # report showed the event kernel's compilation as its wall, 5 s against 0.002 s
     res = {label: run(scenario, overrides=ov) for label, ov in runs}
     ev = res["event"]
     w_ev = ev.dataset["omega_s"].values

@@ -351,6 +351,8 @@ def frontpage_section(out: Path, quick: bool) -> Section:
     from neuroedge.report.safety_figures import clearance_figure
 
     rows_, traces = [], {}
+    blind_edge(SCENARIOS[0], "projection")  # the shield compiled (or loaded) before its wall
+    # is shown (a fresh install's first report: 1.03 s against 0.04 s)
     for name in SCENARIOS:
         traces[name] = {}
         for method in (None, "projection"):
@@ -385,9 +387,12 @@ def frontpage_section(out: Path, quick: bool) -> Section:
                  "shield energy (pJ)", "shield wall (s)"],
         rows=rows_,
         figures={"clearance to the keep-out sphere, obstacle-blind edge (red: inside)": fig},
-        command="neuroedge autonomy rendezvous-static --cut 20 --seeds 10 --design rehearsal "
-                "--no-nengo; neuroedge autonomy rendezvous-moving --cut 15 --seeds 10 --design "
-                "rehearsal --no-nengo; python -m neuroedge.studies.keepout --seeds 10",
+        command="python -c \"from neuroedge.studies.keepout import blind_edge; [print(s, m, "
+                "blind_edge(s, m)['clearance'].min()) for s in ('rendezvous-static', "
+                "'rendezvous-moving') for m in (None, 'projection')]\" (this table); the "
+                "spiking network with the shield: neuroedge autonomy rendezvous-static --cut 20 "
+                "--seeds 10 --design rehearsal --no-nengo, python -m neuroedge.studies.keepout "
+                "--seeds 10",
     )
 
 

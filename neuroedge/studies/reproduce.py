@@ -601,7 +601,10 @@ def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
     K_c = assemble(load_scenario("linear")).policy.K
     claims = build_claims(wr, sweeps, rv, quick=quick, wb_ds={**fig34, **fig6}, K_c=K_c)
     timings["total"] = time.perf_counter() - t_all
+    from neuroedge.studies.speed import provenance
+
     meta = {"quick": quick, "jobs": jobs, "sweep_grid": grid, "sweep_seeds": n_seeds,
+            "provenance": provenance(),
             "timings_s": timings}
     write_json(out / "claims.json", claims)
     write_report(out, claims, figures, meta, sections)

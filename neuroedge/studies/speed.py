@@ -151,6 +151,24 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
     return rows
 
 
+def bench_rows(results: Path = BENCH_RESULTS) -> list[dict]:
+    """:func:`last_bench`'s rows, or one row saying why there are none (an installed package
+    has no ``benchmarks/results``: its front page dropped these rows without a word).
+
+    Parameters
+    ----------
+    results : Path
+
+    Returns
+    -------
+    list of dict
+    """
+    return last_bench(results) or [{
+        "what": "make bench's last run (the peers, the sweep, the rehearsal, the integrators)",
+        "value": f"not shown: no results in {results} (they are in the source repository, "
+                 "not in an installed package; make bench writes them)", "measured": "-"}]
+
+
 def teacher_path(seconds: float):
     """rendezvous-autonomy's scenario (run for ``seconds``), its plant and the cloud's LQR
     input along the nominal path, the inputs :func:`cpu_per_step` feeds the network.
@@ -352,7 +370,7 @@ def speed_section(out: Path, quick: bool) -> Section:
                           f"({split['steps']} steps)"})
     for r in rows:
         r["measured"] = "this run"
-    rows += last_bench()
+    rows += bench_rows()
     return Section(
         title="Speed",
         text=("The network stepped alone on the rendezvous-autonomy plant (teacher and "

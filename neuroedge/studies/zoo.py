@@ -183,4 +183,5 @@ def zoo_section(out, quick: bool) -> Section:
     return Section(title="Plants nobody tuned the edge for (network.config = auto)", text=text,
                    columns=cols, rows=table, figures={"worst deviation after the handover":
                                                       fig},
-                   command="neuroedge zoo --seeds 10")
+                   command=f"neuroedge zoo --seeds {seeds}"
+                   + ("".join(f" --plant {n}" for n in names) if quick else ""))
