@@ -245,3 +245,15 @@ def test_a_run_into_a_folder_with_an_earlier_runs_figures_says_so(tmp_path, caps
                  "--out", str(out)]) == 0
     assert f"{out} still holds an earlier run's fig3_states.png" in " ".join(
         capsys.readouterr().out.split())
+
+
+def test_version_and_the_scenario_list_line_up(capsys):
+    from neuroedge import __version__, builtin_names
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"neuroedge {__version__}"
+    assert main(["scenarios"]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip()]
+    width = max(len(n) for n in builtin_names())
+    assert {ln[width] for ln in lines} == {" "} and {ln[width + 1] for ln in lines} != {" "}
+    assert "SPEC.md" not in "".join(lines)  # a file users do not have

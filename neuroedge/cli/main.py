@@ -27,6 +27,20 @@ EXIT_INTERRUPTED = 130
 if not console.is_terminal:  # files and pipes: room for the wide tables
     console = Console(width=160)
 
+
+def _version(value: bool) -> None:
+    if value:
+        from neuroedge import __version__
+
+        print(f"neuroedge {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _options(version: bool = typer.Option(False, "--version", callback=_version,
+                                          is_eager=True, help="print the version and exit")):
+    """Neuromorphic cloud-edge control: reproduce and extend the seed's experiments."""
+
 SUMMARY_ROWS = [
     ("normalized_control_error", "normalized control error ||u-u_hat||/||u|| (end of step)",
      "{:.4g}"),
@@ -400,9 +414,10 @@ def scenarios_cmd(
         sys.stdout.write(schema_markdown() if markdown else schema_toml())
         return
 
+    width = max(len(n) for n in builtin_names())  # the descriptions in one column
     for name in builtin_names():
         first = load_scenario(name).description.strip().splitlines()
-        console.print(f"{name:24s} {first[0] if first else ''}")
+        console.print(f"{name:<{width}s} {first[0] if first else ''}")
 
 
 from neuroedge.cli.sweep_cmd import register as _register_sweep  # noqa: E402

@@ -54,7 +54,7 @@ def _window(v):
 
 @spec("network")
 class NetworkParams:
-    """Parameters of the edge network (seed section 3.1, Tables 1-2; SPEC.md section 2)."""
+    """Parameters of the edge network (seed section 3.1, Tables 1-2; the README)."""
 
     N: Integer = param(30, "Number of LIF neurons.", ge=1)
     n_basis: Integer | None = param(
