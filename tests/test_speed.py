@@ -74,7 +74,8 @@ def test_the_last_bench_rows_say_what_and_when(tmp_path):
     values = [r["value"] for r in rows]
     assert values[0] == "48.0x less wall, 230x fewer spikes, error ours / Nengo's 0.82"
     assert values[1:3] == ["211x the steps per second", "11.6x the steps per second"]
-    assert values[3] == ("0.95x less CPU (not met); no integrator could reach more than 2.15x "
+    assert values[3] == ("0.95x as fast (network CPU; not met); no integrator could reach "
+                         "more than 2.15x "
                          "(an autonomous step at the cost of one sub-step, taught steps free)")
     assert values[4] == "0.350 s CPU (not met)"
     assert [r["measured"] for r in rows] == ["2026-12-21T16:40:00+00:00, abc1234"] * 3 + [

@@ -135,7 +135,8 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
         bound = ig.get("bound_any_integrator_x")
         rows.append({"what": "rendezvous-autonomy live run's network, event integrator against "
                              "the 1 ms sub-stepped kernel, N = 50 (issue 13: >= 10x)",
-                     "value": f"{ratio:.2f}x less CPU ({'met' if ratio >= 10 else 'not met'})"
+                     "value": f"{ratio:.2f}x as fast (network CPU; "
+                              f"{'met' if ratio >= 10 else 'not met'})"
                               + ("" if bound is None else
                                  f"; no integrator could reach more than {bound:.2f}x (an "
                                  "autonomous step at the cost of one sub-step, taught steps "
