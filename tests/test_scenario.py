@@ -287,3 +287,20 @@ def test_a_builtin_name_wins_over_a_folder_of_the_same_name(tmp_path, monkeypatc
     (tmp_path / "linear").mkdir()  # e.g. an output folder left by `neuroedge run --out linear`
     monkeypatch.chdir(tmp_path)
     assert load_scenario("linear").name == "linear"
+
+
+def test_none_sets_a_key_back_to_its_default():
+    """--set network.k_anneal=none failed ('must be [t0, t1]'): a key whose default is none
+    could not be set back to it once a scenario set it. none (None through the API) removes
+    the key, so its default applies."""
+    from neuroedge.config.scenario import load_scenario, parse_set
+
+    assert parse_set(["network.k_anneal=none", "network.n_basis=None"]) == {
+        "network.k_anneal": None, "network.n_basis": None}
+    tuned = load_scenario("linear-autonomy")
+    assert tuned.network.k_anneal is not None and tuned.network.n_basis is not None
+    back = load_scenario("linear-autonomy", parse_set(["network.k_anneal=none",
+                                                       "network.n_basis=none"]))
+    assert back.network.k_anneal is None and back.network.n_basis is None
+    assert load_scenario("linear", {"network.N": None}).network.N == 30  # the default
+    assert load_scenario("linear", {"network": {"N": None}}).network.N == 30

@@ -13,6 +13,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from neuroedge.cli import SET_HELP
+
 console = Console()
 if not console.is_terminal:  # files and pipes: room for the setting labels
     console = Console(width=160)
@@ -38,7 +40,7 @@ def faults_cmd(
         "0", "--silence", help="fractions of the edge's neurons silenced (never to spike "
         "again) at time T: F1,F2,...[@T] (s; default mid-run), e.g. 0,0.1,0.3,0.5@5"),
     seeds: int = typer.Option(10, "--seeds", help="number of seeds (network.seed 0 .. K-1)"),
-    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    set_: list[str] = typer.Option([], "--set", help=SET_HELP),
     jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
     backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default "

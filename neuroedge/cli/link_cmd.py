@@ -17,6 +17,8 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from neuroedge.cli import SET_HELP
+
 console = Console()
 cloud_app = typer.Typer(help="The cloud side of the link, as its own process.",
                         no_args_is_help=True)
@@ -39,7 +41,7 @@ def cloud_serve(
     listen: str = typer.Option(..., "--listen", help="endpoint, e.g. tcp/127.0.0.1:7447"),
     key_file: Path | None = typer.Option(None, "--key-file", help="the edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
-    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    set_: list[str] = typer.Option([], "--set", help=SET_HELP),
     idle: float = typer.Option(60.0, "--idle", help="exit after this long without a frame (s)"),
     edges: int = typer.Option(1, "--edges", help="serve edges 0 .. EDGES-1 at once, edge i "
                               "with network.seed = i and its key in KEY_DIR/edge-i.key"),
@@ -124,7 +126,7 @@ def edge_run(
     connect: str = typer.Option(..., "--connect", help="the cloud's endpoint"),
     key_file: Path | None = typer.Option(None, "--key-file", help="this edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
-    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    set_: list[str] = typer.Option([], "--set", help=SET_HELP),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
     realtime: bool = typer.Option(False, "--realtime", help="real-time pacing: one control "
                                   "step per dt of wall clock (100 Hz at dt = 10 ms), never "

@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from neuroedge.cli import SET_HELP
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import check_output_dir, write_json
 from neuroedge.sim.monitor import EXIT_DIVERGED
@@ -127,7 +128,7 @@ def run_cmd(
         "teaching.rehearsal_eta = 0 (the slow weights stay at zero)"),
     link: str | None = typer.Option(None, "--link",
                                      help="schedule: seed, always, cut:T, teach:T or handover:T"),
-    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    set_: list[str] = typer.Option([], "--set", help=SET_HELP),
     scenario_file: Path | None = typer.Option(
         None, "--scenario", help="scenario TOML file (takes the place of SCENARIO)"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),

@@ -16,6 +16,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from neuroedge.cli import SET_HELP
 from neuroedge.errors import NeuroedgeError
 
 console = Console()
@@ -60,7 +61,7 @@ def sweep_cmd(
     N: str = typer.Option(..., "--N", help="network sizes: START:STOP:STEP, a list 5,10,30 "
                                           "or one integer"),
     seeds: int = typer.Option(..., "--seeds", help="number of seeds (0 .. SEEDS-1)"),
-    set_: list[str] = typer.Option([], "--set", help="override a scenario key: KEY=VALUE"),
+    set_: list[str] = typer.Option([], "--set", help=SET_HELP),
     jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
     backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
     out: Path | None = typer.Option(

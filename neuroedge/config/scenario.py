@@ -219,7 +219,8 @@ _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value: TOML syntax (``3``, ``1e-3``, ``[1, 2]``, ``true``) or a bare string.
+    """A ``--set`` value: TOML syntax (``3``, ``1e-3``, ``[1, 2]``, ``true``), ``none`` (the
+    key's default: None), or a bare string.
 
     Parameters
     ----------
@@ -229,6 +230,8 @@ def parse_value(text: str) -> Any:
     -------
     object
     """
+    if text.strip().lower() == "none":
+        return None  # the key's default (TOML has no null; see apply_overrides)
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -322,6 +325,7 @@ def check_owned(overrides: dict, owned: dict[str, str], who: str) -> None:
 def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
     """A copy of a raw scenario with dotted keys replaced (not validated).
 
+    A value of None removes the key, so its default applies (``--set network.k_anneal=none``).
     A table given for a key that is a table in the scenario is merged into it, key by key
     and recursively: ``{"network": {"N": 10}}`` is ``{"network.N": 10}``, the table's other
     keys are kept (and unknown keys in it are rejected when the scenario is validated).
@@ -347,13 +351,18 @@ def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
             d = d.setdefault(p, {})
             if not isinstance(d, dict):
                 raise NeuroedgeError(f"scenario key {key!r}: {p!r} is not a section")
+        if value is None:  # none: the key's default (a built-in scenario's k_anneal could
+            d.pop(parts[-1], None)  # not be set back to the default "none")
+            continue
         _merge(d, parts[-1], copy.deepcopy(value))  # a copy: later keys must not edit it
     return raw
 
 
 def _merge(d: dict, key: str, value: Any) -> None:
     """``d[key] = value``, a table merged key by key into a table already at ``d[key]``."""
-    if isinstance(value, dict) and isinstance(d.get(key), dict):
+    if value is None:  # the key's default
+        d.pop(key, None)
+    elif isinstance(value, dict) and isinstance(d.get(key), dict):
         for k, v in value.items():
             _merge(d[key], k, v)
     else:
