@@ -743,3 +743,18 @@ def test_a_link_lost_to_the_end_counts_its_time():
     (a, b), = s["link_lost_periods"]
     assert 3.5 < a < 4.0 and b == pytest.approx(10.0)
     assert s["link_lost_s"] == pytest.approx(b - a)
+
+
+@pytest.mark.parametrize("args,kw,want", [
+    (("seed",), {"first_steps": -1}, "must be >= 1"),  # ran a 1 s run for minutes, growing
+    (("seed",), {"check_every": 0}, "must be >= 1"),
+    (("seed",), {"check": "x"}, "link.check must be one of"),
+    (("seed",), {"check_sum": float("nan")}, "link.check_sum must be a number > 0"),
+    (("foo",), {}, "link schedule kind must be one of"),
+    (("cut", -1.0), {}, "its time must be >= 0 s"),
+])
+def test_a_schedule_built_directly_is_checked(args, kw, want):
+    from neuroedge import NeuroedgeError, Schedule
+
+    with pytest.raises(NeuroedgeError, match=want):
+        Schedule(*args, **kw)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from neuroedge.errors import NeuroedgeError
@@ -15,6 +16,21 @@ CHECKS = {
                   "of the signed e_j of the checks since the edge was last taught exceeds "
                   "check_sum x e_th_j",
 }
+
+
+KINDS = ("seed", "always", "cut", "teach", "handover")
+
+
+def _check_counts(first_steps, check_every, check, check_sum) -> None:
+    """A schedule's counts and check rule, or a one-line error."""
+    for v in (first_steps, check_every):
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
+            raise NeuroedgeError("link.first_steps and link.check_every must be >= 1")
+    if check not in CHECKS:
+        raise NeuroedgeError(f"link.check must be one of {tuple(CHECKS)}, got {check!r}")
+    if isinstance(check_sum, bool) or not (isinstance(check_sum, int | float)
+                                           and math.isfinite(check_sum) and check_sum > 0):
+        raise NeuroedgeError(f"link.check_sum must be a number > 0, got {check_sum!r}")
 
 
 @dataclass(frozen=True)
@@ -60,6 +76,17 @@ class Schedule:
     check: str = "predictive"
     check_sum: float = 10.0
 
+    def __post_init__(self):
+        """The same checks as :meth:`parse`, for a schedule built directly (``Schedule("seed",
+        first_steps=-1)`` ran a 1 s run for minutes, its memory growing)."""
+        if self.kind not in KINDS:
+            raise NeuroedgeError(f"link schedule kind must be one of {KINDS}, got {self.kind!r}")
+        _check_counts(self.first_steps, self.check_every, self.check, self.check_sum)
+        T = self.cut_time
+        if self.kind in ("cut", "teach", "handover") and not (
+                isinstance(T, int | float) and math.isfinite(T) and T >= 0):
+            raise NeuroedgeError(f"link schedule {self.kind}: its time must be >= 0 s, got {T!r}")
+
     @classmethod
     def parse(cls, text: str, first_steps: int = 50, check_every: int = 50,
               check: str = "predictive", check_sum: float = 10.0) -> Schedule:
@@ -81,13 +108,7 @@ class Schedule:
         Schedule
         """
         s = str(text).strip()
-        if first_steps < 1 or check_every < 1:
-            raise NeuroedgeError("link.first_steps and link.check_every must be >= 1")
-        if check not in CHECKS:
-            raise NeuroedgeError(f"link.check must be one of {tuple(CHECKS)}, got {check!r}")
-        if isinstance(check_sum, bool) or not (isinstance(check_sum, int | float)
-                                               and math.isfinite(check_sum) and check_sum > 0):
-            raise NeuroedgeError(f"link.check_sum must be a number > 0, got {check_sum!r}")
+        _check_counts(first_steps, check_every, check, check_sum)
         if s in ("seed", "always"):
             return cls(s, math.inf, first_steps, check_every, check, float(check_sum))
         kind, _, arg = s.partition(":")
