@@ -631,3 +631,36 @@ def test_a_kind_changed_by_set_names_the_key_the_old_kind_left(tmp_path, capsys)
                "--out", str(tmp_path / "o")])
     _one_line(capsys, rc, "unknown scenario key 'controller.alpha1' for controller.kind = 'lqr' "
                           "(its keys: Q, R, kind); it is a key of kind 'cbf', kept by --set")
+
+
+def test_run_arguments_of_the_wrong_kind_are_one_line():
+    """plant=5, overrides=5, progress=5, link=5, cloud_model=5, cloud_reference=5,
+    free_summary=5, load_scenario(None) and RunResult.write into a file were AttributeErrors,
+    TypeErrors and a FileExistsError from inside the library."""
+    import pathlib
+    import tempfile
+
+    ov = {"simulation.duration": 0.2}
+    for kw, want in (({"plant": 5}, r"the plant \(int\) has no state"),
+                     ({"cloud_model": 5}, "cloud_model must be an LTI model"),
+                     ({"cloud_reference": 5}, "cloud_reference must be"),
+                     ({"progress": 5}, "progress must be callable"),
+                     ({"link": 5}, "link must be callable"),
+                     ({"free_summary": 5}, "free_summary must be")):
+        with pytest.raises(ne.NeuroedgeError, match=want):
+            ne.run("linear", overrides=ov, **kw)
+    with pytest.raises(ne.NeuroedgeError, match="overrides must be a dict"):
+        ne.run("linear", overrides=5)
+    for bad in (None, 5):
+        with pytest.raises(ne.NeuroedgeError, match="a scenario is a built-in name"):
+            ne.load_scenario(bad)
+    with pytest.raises(ne.NeuroedgeError, match="overrides must be a dict"):
+        ne.load_scenario("linear", [("network.N", 5)])
+    res = ne.run("linear", overrides=ov)
+    with tempfile.TemporaryDirectory() as d:
+        f = pathlib.Path(d) / "afile"
+        f.write_text("x")
+        with pytest.raises(ne.NeuroedgeError, match="is a file"):
+            res.write(f)
+        with pytest.raises(ne.NeuroedgeError, match="out must be a folder's path"):
+            res.write(5)

@@ -162,6 +162,12 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     -------
     Scenario
     """
+    if not isinstance(name_or_path, str | Path):
+        raise NeuroedgeError(f"a scenario is a built-in name or a TOML file's path, got "
+                             f"{type(name_or_path).__name__}")
+    if overrides is not None and not isinstance(overrides, dict):
+        raise NeuroedgeError(f"overrides must be a dict of dotted keys, got "
+                             f"{type(overrides).__name__}")
     p = Path(name_or_path)
     names = builtin_names()
     if p.suffix == ".toml" or (str(name_or_path) not in names and p.exists()):

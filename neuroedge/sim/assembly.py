@@ -138,6 +138,20 @@ def obstacle_warnings(obstacles, x0) -> list[str]:
 PLANT_PROTOCOL = ("state", "step", "n_states", "n_inputs", "dt")
 
 
+def check_plant_object(plant) -> None:
+    """A plant object has what :func:`assemble` needs (:data:`PLANT_PROTOCOL`), or a one-line
+    error naming what it lacks.
+
+    Parameters
+    ----------
+    plant : object
+    """
+    missing = [a for a in PLANT_PROTOCOL if not hasattr(plant, a)]
+    if missing:
+        raise NeuroedgeError(f"the plant ({type(plant).__name__}) has no {', '.join(missing)}: "
+                             f"a plant is an object with {', '.join(PLANT_PROTOCOL)}")
+
+
 def build_obstacles(obstacles: list, plant) -> list[SphereObstacle]:
     """The scenario's ``[[obstacles]]``: keep-out spheres (static, linear or CW drift).
 
@@ -404,10 +418,7 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
     dt, n_steps = scn.dt, scn.n_steps
     if plant is None:
         plant = build_plant(scn.plant, dt)
-    missing = [a for a in PLANT_PROTOCOL if not hasattr(plant, a)]
-    if missing:
-        raise NeuroedgeError(f"the plant ({type(plant).__name__}) has no {', '.join(missing)}: "
-                             f"a plant is an object with {', '.join(PLANT_PROTOCOL)}")
+    check_plant_object(plant)
     if not np.all(np.isfinite(np.asarray(plant.state, dtype=float))):
         raise NeuroedgeError("the plant's initial state contains NaN or inf")
     if abs(float(plant.dt) - dt) > 1e-12:

@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from neuroedge.config.scenario import Scenario
-from neuroedge.io import atomic_write, write_json
+from neuroedge.errors import NeuroedgeError
+from neuroedge.io import atomic_write, check_output_dir, write_json
 from neuroedge.link.messages import UP_KINDS
 from neuroedge.sim.records import Records
 
@@ -247,7 +248,9 @@ def write_result(res: RunResult, out: str | Path, extra=None, *, compress: bool 
     Path
         ``out``.
     """
-    out = Path(out)
+    if not isinstance(out, str | Path):
+        raise NeuroedgeError(f"out must be a folder's path, got {type(out).__name__}")
+    out = check_output_dir(out, "out")  # a file there was a FileExistsError
     out.mkdir(parents=True, exist_ok=True)
     summary_path = out / "summary.json"
     if summary_path.exists():

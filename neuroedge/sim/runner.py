@@ -231,6 +231,9 @@ def run(
     RunResult
         The dataset, the summary (with its ``verdict``) and the records.
     """
+    check_run_arguments(plant=plant, cloud_model=cloud_model, overrides=overrides, link=link,
+                        progress=progress, free_summary=free_summary,
+                        cloud_reference=cloud_reference)
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     for own, section in ((plant, "plant"), (controller, "controller")):
         key = next((k for k in overrides or {} if k.split(".")[0] == section), None)
@@ -491,6 +494,36 @@ def run(
     recorded = as_run(scn, user_plant, controller, cloud_model, rec.x[0])
     build = dataset_builder(recorded, rec, u_eval, x_ref, net, lk, summary, extra)
     return RunResult(scn, build, summary, rec, cloud.shared)
+
+
+def check_run_arguments(*, plant, cloud_model, overrides, link, progress, free_summary,
+                        cloud_reference) -> None:
+    """:func:`run`'s arguments of the wrong kind, as one-line errors (they were
+    AttributeErrors and TypeErrors from deep inside the run).
+
+    Parameters
+    ----------
+    plant, cloud_model, overrides, link, progress, free_summary, cloud_reference
+        As :func:`run` was given them.
+    """
+    from neuroedge.link.cloud import CloudReference
+    from neuroedge.sim.assembly import check_plant_object
+
+    if plant is not None:
+        check_plant_object(plant)
+    if cloud_model is not None and not (hasattr(cloud_model, "Ad") and hasattr(cloud_model, "Bd")):
+        raise NeuroedgeError(f"cloud_model must be an LTI model with Ad and Bd (an LTIPlant), "
+                             f"got {type(cloud_model).__name__}")
+    for name, v, kind in (("overrides", overrides, "a dict of dotted keys"),
+                          ("free_summary", free_summary, "a run's summary (a dict)")):
+        if v is not None and not isinstance(v, dict):
+            raise NeuroedgeError(f"{name} must be {kind}, got {type(v).__name__}")
+    for name, v in (("link", link), ("progress", progress)):
+        if v is not None and not callable(v):
+            raise NeuroedgeError(f"{name} must be callable, got {type(v).__name__}")
+    if cloud_reference is not None and not isinstance(cloud_reference, CloudReference):
+        raise NeuroedgeError(f"cloud_reference must be a RunResult's cloud_reference, got "
+                             f"{type(cloud_reference).__name__}")
 
 
 def _own(obj, **known) -> dict:
