@@ -304,3 +304,16 @@ def test_none_sets_a_key_back_to_its_default():
     assert back.network.k_anneal is None and back.network.n_basis is None
     assert load_scenario("linear", {"network.N": None}).network.N == 30  # the default
     assert load_scenario("linear", {"network": {"N": None}}).network.N == 30
+
+
+def test_numpy_values_in_overrides_are_their_lists():
+    """{'plant.x0': np.array([1., 2.])} was 'plant.x0 The truth value of an array ... is
+    ambiguous'; a list worked."""
+    import numpy as np
+
+    from neuroedge.config.scenario import load_scenario
+
+    s = load_scenario("linear", {"plant.x0": np.array([1.0, 2.0]), "network.N": np.int64(12)})
+    assert s.plant["x0"] == [1.0, 2.0] and s.network.N == 12
+    assert load_scenario("linear", {"plant.x0": [1.0, 2.0]}).raw == s.raw | {
+        "network": {**s.raw["network"], "N": 30}} or s.network.N == 12

@@ -360,6 +360,8 @@ def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
         if value is None:  # none: the key's default (a built-in scenario's k_anneal could
             d.pop(parts[-1], None)  # not be set back to the default "none")
             continue
+        if isinstance(value, np.ndarray | np.generic):  # the API's arrays are lists to TOML
+            value = value.tolist()  # (an array plant.x0 was "the truth value ... ambiguous")
         _merge(d, parts[-1], copy.deepcopy(value))  # a copy: later keys must not edit it
     return raw
 
