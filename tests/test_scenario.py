@@ -315,5 +315,5 @@ def test_numpy_values_in_overrides_are_their_lists():
 
     s = load_scenario("linear", {"plant.x0": np.array([1.0, 2.0]), "network.N": np.int64(12)})
     assert s.plant["x0"] == [1.0, 2.0] and s.network.N == 12
-    assert load_scenario("linear", {"plant.x0": [1.0, 2.0]}).raw == s.raw | {
-        "network": {**s.raw["network"], "N": 30}} or s.network.N == 12
+    listed = load_scenario("linear", {"plant.x0": [1.0, 2.0], "network.N": 12})
+    assert listed.raw == s.raw  # the same scenario as with lists and ints
