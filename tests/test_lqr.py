@@ -273,3 +273,22 @@ def test_the_cloud_reference_of_an_lqr_is_its_loop_of_calls_bit_for_bit():
             cloud.reference(s.x0)
         msgs.append(str(e.value))
     assert msgs[0] == msgs[1]
+
+
+def test_a_wrong_input_to_the_plant_or_the_lqr_is_one_line():
+    """LTIPlant.step([0, 1]) on a 1-input plant was numpy's 'cannot reshape array of size 2
+    into shape (1,)'; LQRController([1, 0, 0], t) a matmul ValueError."""
+    import numpy as np
+    import pytest
+
+    import neuroedge as ne
+
+    p = ne.LTIPlant([[0, 1], [-2, 0]], [[0], [1]], 0.01, [5, 2])
+    c = ne.LQRController([[0, 1], [0, 0]], [[0], [1]], np.eye(2), 1)
+    for call, want in ((lambda: p.step([0.0, 1.0]), r"LTIPlant.step\(u\): u must be 1 number"),
+                       (lambda: p.step(["a"]), r"LTIPlant.step\(u\): u must be 1 number"),
+                       (lambda: c([1, 0, 0], 0.0), r"LQRController\(x, t\): x must be 2 number"),
+                       (lambda: c("ab", 0.0), r"LQRController\(x, t\): x must be 2 number")):
+        with pytest.raises(ne.NeuroedgeError, match=want):
+            call()
+    np.testing.assert_array_equal(c([1.0, 0.0], 0.0), -c.K @ np.array([1.0, 0.0]))

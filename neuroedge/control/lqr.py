@@ -139,7 +139,11 @@ class LQRController:
         self.K = lqr(A, B, Q, R)
 
     def __call__(self, x: np.ndarray, t: float = 0.0) -> np.ndarray:
-        return -self.K @ x
+        try:
+            return -self.K @ x
+        except (TypeError, ValueError):  # numpy's matmul or ufunc error named nothing
+            raise NeuroedgeError(f"LQRController(x, t): x must be {self.K.shape[1]} number(s), "
+                                 f"got {x!r}") from None
 
     def reference_key(self) -> tuple | None:
         """What this controller's closed loop on a model depends on (its gain), for

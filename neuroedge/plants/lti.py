@@ -125,7 +125,11 @@ class LTIPlant:
         ndarray, shape (n,)
             The new state.
         """
-        u = np.asarray(u, dtype=float).reshape(self.n_inputs)
+        try:
+            u = np.asarray(u, dtype=float).reshape(self.n_inputs)
+        except (TypeError, ValueError):  # a numpy reshape or cast error named nothing
+            raise NeuroedgeError(f"LTIPlant.step(u): u must be {self.n_inputs} number(s), got "
+                                 f"{u!r}") from None
         self.state = self.Ad @ self.state + self.Bd @ u
         return self.state
 
