@@ -433,10 +433,11 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
         raise NeuroedgeError(
             f"cloud_model.dt ({cloud_model.dt}) differs from simulation.dt ({dt}): the cloud's "
             "model must be discretised at the control step")
-    Ad = np.asarray(getattr(cloud_model, "Ad", np.zeros((0, 0))))
-    Bd = np.asarray(getattr(cloud_model, "Bd", np.zeros((0, 0))))
-    if Ad.ndim == 2 and Bd.ndim == 2 and Ad.size and (
-            Bd.shape != (int(plant.n_states), int(plant.n_inputs))):
+    if not (hasattr(cloud_model, "Ad") and hasattr(cloud_model, "Bd")):
+        raise NeuroedgeError(f"cloud_model must be an LTI model with Ad and Bd (an LTIPlant), "
+                             f"got {type(cloud_model).__name__}")
+    Bd = np.asarray(cloud_model.Bd)
+    if Bd.shape != (int(plant.n_states), int(plant.n_inputs)):
         raise NeuroedgeError(
             f"the plant has {plant.n_states} state(s) and {plant.n_inputs} input(s), its cloud "
             f"model {Bd.shape[0]} and {Bd.shape[1]}")

@@ -322,8 +322,6 @@ def closed_loop(
             rec.ready_checks.append((n, ok))
             if not ok:
                 continue
-            if rec.ready_at is None:
-                rec.ready_at = n
             rec.handover_at = n
             if n >= end:
                 break

@@ -247,10 +247,9 @@ def assess(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: floa
                             f"{params.divergence_factor:g} |x0| = {limit:.4g})"]
     reasons = []
     unready = ready is False and (cut or ended_before_handover)
-    if cut and ready is False:
-        reasons.append("not-ready: no readiness check passed before the cut")
-    elif unready:
-        reasons.append("not-ready: the run ended before any readiness check passed (the edge "
+    if unready:
+        reasons.append("not-ready: no readiness check passed before the cut" if cut else
+                       "not-ready: the run ended before any readiness check passed (the edge "
                        "never drove the plant on its own)")
     if safe_mode_entered:
         reasons.append("safe mode: the monitor put the edge in its safe mode")

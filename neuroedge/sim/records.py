@@ -70,10 +70,14 @@ class Records:
     obs: np.ndarray | None = None  # (n+1, nx + nf) the basis' observation (learned avoidance)
     n_end: int = -1  # steps actually run (< n when the run ended early: diverged)
     safe_from: int | None = None  # first step in the edge's safe mode
-    ready_at: int | None = None  # step of the first readiness check that passed
     handover_at: int | None = None  # step at which the edge went on its own (handover or cut)
     # the readiness checks as the edge saw them: (step, passed), passed None if no answer came
     ready_checks: list = field(default_factory=list)
+
+    @property
+    def ready_at(self) -> int | None:
+        """Step of the first readiness check that passed (None: none did)."""
+        return next((n for n, ok in self.ready_checks if ok), None)
 
     @property
     def n_run(self) -> int:
@@ -96,7 +100,7 @@ class Records:
             checks=self.checks[:n], k=self.k[:n], spikes=self.spikes[:n],
             omega_row=self.omega_row[:n], u_plant=self.u_plant[:n],
             obs=None if self.obs is None else self.obs[:n + 1], n_end=n,
-            safe_from=self.safe_from, ready_at=self.ready_at, handover_at=self.handover_at,
+            safe_from=self.safe_from, handover_at=self.handover_at,
             ready_checks=[c for c in self.ready_checks if c[0] <= n])
 
     def kernel_view(self) -> dict:

@@ -231,9 +231,8 @@ def run(
     RunResult
         The dataset, the summary (with its ``verdict``) and the records.
     """
-    check_run_arguments(plant=plant, cloud_model=cloud_model, overrides=overrides, link=link,
-                        progress=progress, free_summary=free_summary,
-                        cloud_reference=cloud_reference)
+    check_run_arguments(overrides=overrides, link=link, progress=progress,
+                        free_summary=free_summary, cloud_reference=cloud_reference)
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     for own, section in ((plant, "plant"), (controller, "controller")):
         key = next((k for k in overrides or {} if k.split(".")[0] == section), None)
@@ -255,10 +254,10 @@ def run(
             said.append(msg)
 
     user_plant = plant
+    system = assemble(scn, plant=plant, controller=controller, cloud_model=cloud_model,
+                      cloud_reference=cloud_reference)  # checks the plant object first
     if user_plant is not None:
         warn(reused_plant_warning(user_plant), PlantWarning)
-    system = assemble(scn, plant=plant, controller=controller, cloud_model=cloud_model,
-                      cloud_reference=cloud_reference)
     plant, obstacles, cloud, policy = system.plant, system.obstacles, system.cloud, system.policy
     x0, e_th, m = system.x0, system.e_th, system.n_inputs
     for msg in obstacle_warnings(obstacles, x0):
@@ -496,24 +495,18 @@ def run(
     return RunResult(scn, build, summary, rec, cloud.shared)
 
 
-def check_run_arguments(*, plant, cloud_model, overrides, link, progress, free_summary,
-                        cloud_reference) -> None:
+def check_run_arguments(*, overrides, link, progress, free_summary, cloud_reference) -> None:
     """:func:`run`'s arguments of the wrong kind, as one-line errors (they were
-    AttributeErrors and TypeErrors from deep inside the run).
+    AttributeErrors and TypeErrors from deep inside the run; the plant and the cloud model
+    are checked where they are assembled).
 
     Parameters
     ----------
-    plant, cloud_model, overrides, link, progress, free_summary, cloud_reference
+    overrides, link, progress, free_summary, cloud_reference
         As :func:`run` was given them.
     """
     from neuroedge.link.cloud import CloudReference
-    from neuroedge.sim.assembly import check_plant_object
 
-    if plant is not None:
-        check_plant_object(plant)
-    if cloud_model is not None and not (hasattr(cloud_model, "Ad") and hasattr(cloud_model, "Bd")):
-        raise NeuroedgeError(f"cloud_model must be an LTI model with Ad and Bd (an LTIPlant), "
-                             f"got {type(cloud_model).__name__}")
     for name, v, kind in (("overrides", overrides, "a dict of dotted keys"),
                           ("free_summary", free_summary, "a run's summary (a dict)")):
         if v is not None and not isinstance(v, dict):
