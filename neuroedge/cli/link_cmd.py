@@ -140,7 +140,7 @@ def edge_run(
     scenario, connect, key_file, set_, out, realtime
         The command's arguments and options (``--help``).
     """
-    from neuroedge.cli.main import interrupted, print_summary, print_verdict
+    from neuroedge.cli.main import interrupted, print_summary, print_verdict, write_finished
     from neuroedge.io import check_output_dir
     from neuroedge.sim.link_setup import zenoh_link_factory
     from neuroedge.sim.monitor import EXIT_DIVERGED
@@ -152,11 +152,7 @@ def edge_run(
         res = run(scn, link=zenoh_link_factory(connect, realtime=realtime, scenario=scn))
     except KeyboardInterrupt:
         interrupted("nothing was written (the edge's run had not finished)")
-    try:
-        res.write(out)
-    except KeyboardInterrupt:
-        interrupted(f"the run finished; the files already in {out} are complete (each is "
-                    "written to a temporary file and renamed), the others were not written")
+    write_finished(lambda: res.write(out), out)
     print_summary(res.summary, f"{scn.name} over zenoh ({connect})")
     print_verdict(res.summary)
     console.print(f"wrote {out / 'result.nc'}, {out / 'summary.json'}")

@@ -205,16 +205,12 @@ def run_cmd(
         interrupted("nothing was written (the run had not finished)" + (
             f"; {out} still holds an earlier run's {', '.join(old[:4])}"
             f"{', ...' if len(old) > 4 else ''}" if old else ""))
-    try:
-        if figures:
-            from neuroedge.report import write_run
+    if figures:
+        from neuroedge.report import write_run
 
-            write_run(res, out)
-        else:
-            res.write(out)
-    except KeyboardInterrupt:
-        interrupted(f"the run finished; the files already in {out} are complete (each is "
-                    "written to a temporary file and renamed), the others were not written")
+        write_finished(lambda: write_run(res, out), out)
+    else:
+        write_finished(lambda: res.write(out), out)
     new = (out / "result.nc").stat().st_mtime
     stale = sorted(f.name for f in [*out.glob("fig*.png"), *out.glob("animation.*")]
                    if f.stat().st_mtime < new)
@@ -229,6 +225,22 @@ def run_cmd(
     print_verdict(res.summary)
     if res.summary.get("verdict") == "diverged":
         raise typer.Exit(EXIT_DIVERGED)
+
+
+def write_finished(write, out: Path) -> None:
+    """``write()`` the results of a finished run into ``out``; on Ctrl-C, say which files are
+    complete (:func:`interrupted`).
+
+    Parameters
+    ----------
+    write : callable
+    out : Path
+    """
+    try:
+        write()
+    except KeyboardInterrupt:
+        interrupted(f"the run finished; the files already in {out} are complete (each is "
+                    "written to a temporary file and renamed), the others were not written")
 
 
 def interrupted(kept: str):

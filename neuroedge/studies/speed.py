@@ -128,7 +128,8 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
                               f"figures, {sw.get('cli_end_to_end_s', float('nan')):.2f} s "
                               "with them",
                      "measured": when(sw)})
-    ig = (load("bench_integrators.json") or {}).get("rendezvous-autonomy")
+    integrators = load("bench_integrators.json") or {}
+    ig = integrators.get("rendezvous-autonomy")
     if ig and "event" in ig and "substep, h = 1 ms" in ig:
         ratio = (ig["substep, h = 1 ms"]["cpu_live_network_s"]
                  / max(ig["event"]["cpu_live_network_s"], 1e-300))
@@ -141,7 +142,7 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
                                  f"; no integrator could reach more than {bound:.2f}x (an "
                                  "autonomous step at the cost of one sub-step, taught steps "
                                  "free)"),
-                     "measured": when(load("bench_integrators.json"))})
+                     "measured": when(integrators)})
     rh = load("bench_rehearsal.json")
     if rh and "total_cpu_s" in rh:
         rows.append({"what": f"rendezvous-autonomy's rehearsal, 40 episodes of 60 s (issue "
