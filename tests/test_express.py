@@ -20,7 +20,8 @@ from neuroedge.link.wire import Dims, Kind, ReplayWindow
 
 DT = 0.01
 _SKIP = {"_send_cb", "clock", "service", "key", "_mac", "dims", "params", "faults", "rng",
-         "stats", "log", "transport", "edge", "cloud", "tap", "rehearsal", "express"}
+         "stats", "log", "transport", "edge", "cloud", "tap", "rehearsal", "express",
+         "process"}
 
 
 def _norm(v):
@@ -53,6 +54,7 @@ def snapshot(link: InProcessLink) -> dict:
     return {
         "link": _state(link), "edge": _state(link.edge), "cloud": _state(tr.cloud),
         "up": _state(tr.up), "down": _state(tr.down),
+        "faults": (_state(tr.up.process), _state(tr.down.process)),
         "rng": (repr(tr.up.rng.bit_generator.state), repr(tr.down.rng.bit_generator.state)),
         "stats": tr.stats.as_dict(), "log": link.log.table().tobytes(),
     }
@@ -119,6 +121,11 @@ FAULTS = [
     LinkFaults(latency_steps=1, outages=((2.0, 2.6), (5.0, 9.0))),  # long: the link is lost
     LinkFaults(loss=0.7, latency_steps=12),  # the cloud stops streaming to a silent edge
     LinkFaults(loss=0.05, latency_steps=40, outages=((3.0, 3.05),)),
+    LinkFaults(burst_fraction=0.2, burst_length=8, burst_loss=0.9, loss=0.02,
+               latency_steps=2),  # burst loss
+    LinkFaults(duplicate=0.05, reorder=0.05, reorder_steps=4, latency_steps=1),
+    LinkFaults(loss=0.3, latency_steps=20, outages=((2.0, 3.0),), burst_fraction=0.1,
+               burst_length=20, duplicate=0.02, reorder=0.02),  # all at once
 ]
 PARAMS = [
     LinkParams(),
@@ -175,7 +182,7 @@ def test_express_rare_branches(what):
         for op in ops:
             if op == ("deaf",):
                 for link in (ref, fast):
-                    link.transport.up._loss = 0.98
+                    link.transport.up.process.loss = 0.98
                 continue
             a, b = _call(ref, op), _call(fast, op)
             if isinstance(a, tuple):
@@ -370,6 +377,8 @@ def test_message_log_extend_keeps_the_order():
     ("linear", {}),
     ("linear", {"link.loss": 0.2, "link.latency_steps": 3, "link.outages": [[2.0, 2.5]]}),
     ("rendezvous-autonomy", {"simulation.duration": 40.0}),
+    ("linear", {"link.burst_fraction": 0.2, "link.burst_length": 15, "link.duplicate": 0.05,
+                "link.reorder": 0.05, "link.latency_steps": 2}),
 ])
 def test_whole_runs_are_the_same(monkeypatch, scenario, overrides):
     """A run's records, summary and message log, with and without the express path."""

@@ -128,14 +128,6 @@ def test_outage_windows_are_half_open():
     f = LinkFaults(outages=((1.0, 2.0), (5.0, 5.5)))
     t = np.array([0.99, 1.0, 1.5, 1.999, 2.0, 4.9, 5.0, 5.49, 5.5])
     np.testing.assert_array_equal(f.in_outage(t), [0, 1, 1, 1, 0, 0, 1, 1, 0])
-    np.testing.assert_array_equal(f.lost(t, np.random.default_rng(0)), f.in_outage(t))
-
-
-def test_loss_probability_statistics():
-    f = LinkFaults(loss=0.2)
-    lost = f.lost(np.zeros(20_000), np.random.default_rng(1))
-    sd = math.sqrt(0.2 * 0.8 / 20_000)
-    assert abs(lost.mean() - 0.2) < 5 * sd
 
 
 # ------------------------------------------------------------------ schedules: exact counts

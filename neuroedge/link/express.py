@@ -11,7 +11,9 @@ datagram by datagram (:meth:`EdgeLink._stream_step
 <neuroedge.link.session.EdgeLink._stream_step>`, ``EdgeLink._download``):
 
 * the sequence numbers and replay windows;
-* the loss draws (each channel's random stream, in the same order) and the outages;
+* the fault draws: each channel's :class:`~neuroedge.link.faults.FaultProcess` decides the
+  block's datagrams at once (:meth:`~neuroedge.link.faults.FaultProcess.block`), with the
+  same numbers of its stream in the same order, and the same burst states, as one by one;
 * the counters and the message log;
 * the timers, the latencies, the u and the downloaded table.
 
@@ -35,7 +37,9 @@ exchange:
 * the edge's link-lost timeout, or the cloud's silent-edge stop;
 * the end of the cloud's reference, or of its queue;
 * the edge's re-request after a gap in the download;
-* another kind in flight.
+* another kind in flight;
+* a datagram that the fault model duplicates or holds back (reordering), and the steps
+  until it and its copy have arrived.
 
 A download block also ends after the step that completes the table.
 """
@@ -54,7 +58,7 @@ from neuroedge.link.wire import _HEADER, HEADER_BYTES, Codec, Kind, message_byte
 _CONTROL, _HB_UP = int(Kind.CONTROL), int(Kind.HEARTBEAT_UP)
 #: shortest stream call worth a block (a threshold check streams one step)
 MIN_STEPS = 4
-_CHANNEL = ("offer", "due", "has_due", "next_arrival")
+_CHANNEL = ("offer", "put", "due", "has_due", "next_arrival")
 _ENDPOINT = ("tick", "receive", "_send", "next_event")
 _CODEC = ("seal", "check", "open")
 
@@ -70,31 +74,6 @@ def _latest(at: np.ndarray, S: np.ndarray, side: str, before: int) -> np.ndarray
     "left") or at it ("right"), or ``before`` if none."""
     j = np.searchsorted(at, S, side=side) - 1
     return np.where(j >= 0, at[np.maximum(j, 0)] if at.size else before, before)
-
-
-def _restore(ch, state) -> None:
-    """Put a channel's random stream back (``state`` None: it draws nothing)."""
-    if state is not None:
-        ch.rng.bit_generator.state = state
-
-
-def _in_outage(t: np.ndarray, outages) -> np.ndarray:
-    out = np.zeros(t.shape, dtype=bool)
-    for t0, t1 in outages:
-        out |= (t0 <= t) & (t < t1)
-    return out
-
-
-def _losses(ch, n: int, t: np.ndarray, t_arrival: np.ndarray | None) -> np.ndarray:
-    """What :meth:`FaultChannel.offer` decides for ``n`` datagrams sent at ``t`` (draws taken
-    from the channel's stream)."""
-    lost = ch.rng.random(n) < ch._loss if ch._loss > 0 else np.zeros(n, dtype=bool)
-    if ch._outages:
-        out = _in_outage(t, ch._outages)
-        if t_arrival is not None:
-            out |= _in_outage(t_arrival, ch._outages)
-        lost |= out
-    return lost
 
 
 def _plain(obj, cls, methods) -> bool:
@@ -308,20 +287,24 @@ def _block(link, a: int, n1: int, flow) -> int:
             return a
         arr0[j], seq0[j], t0[j] = s_arr, seq, t
         p0[j] = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER_BYTES)
-    if k0 and (seq0[0] <= e.codec.window.highest or np.any(np.diff(seq0) <= 0)):
+    if k0 and (seq0[0] <= e.codec.window.highest or np.any(np.diff(seq0) <= 0)
+               or arr0[-1] > a + d):  # a duplicate, or one held back past the block's first
         return a
 
     # the block as if nothing ended it, then cut at the first step that is not steady
-    st_up = up.rng.bit_generator.state if up._loss > 0 else None
-    st_down = down.rng.bit_generator.state if down._loss > 0 else None
+    pd, pu = down.process, up.process
+    mark_down, mark_up = pd.mark(), pu.mark()
     S = np.arange(a, b)
-    lost_c = _losses(down, b - a, S * down.dt, (S + d) * down.dt if d > 0 else None)
+    lost_c, extra_c, twice_c = pd.block(S)
     Hs = np.arange(max(a, e.last_tx + e.H + 1), b, e.H + 1)
-    lost_h = _losses(up, Hs.size, Hs * up.dt, None)
+    lost_h, extra_h, twice_h = pu.block(Hs)
+    # a datagram duplicated or reordered (and delivered): datagram by datagram from its step
+    b_all, b = b, min(b, _first(~lost_c & ((extra_c > 0) | twice_c), S, b),
+            _first(~lost_h & ((extra_h > 0) | twice_h), Hs, b))
 
     # the edge's view: every datagram that reaches it (in flight first, then the block's)
     keep = ~lost_c
-    p_all = flow.payloads(c, a, b)  # the cloud's payload of every step of the block
+    p_all = flow.payloads(c, a, b_all)  # the cloud's payload of every step of the block
     if not lost_c.any():
         arr, t_msg, p_new = S + d, S * c.dt, p_all
     else:
@@ -344,18 +327,18 @@ def _block(link, a: int, n1: int, flow) -> int:
     last_rx_c = _latest(Hs[~lost_h], S, "right", c.last_rx)
     b = min(b, _first(S - last_rx_c > 10 * c.T_out, S, b))
     if b <= a:
-        _restore(up, st_up)
-        _restore(down, st_down)
+        pu.reset(mark_up)
+        pd.reset(mark_down)
         return a
 
     # the block [a, b): the random streams advanced by exactly its draws
     nc, nh = b - a, int(np.searchsorted(Hs, b))
     if nc < S.size:
-        _restore(down, st_down)
-        lost_c = _losses(down, nc, S[:nc] * down.dt, (S[:nc] + d) * down.dt if d > 0 else None)
+        pd.reset(mark_down)
+        lost_c = pd.block(S[:nc])[0]
     if nh < Hs.size:
-        _restore(up, st_up)
-        lost_h = _losses(up, nh, Hs[:nh] * up.dt, None)
+        pu.reset(mark_up)
+        lost_h = pu.block(Hs[:nh])[0]
     S, Hs = S[:nc], Hs[:nh]
     seq_c = c.codec.seq + 1 + np.arange(nc)
     seq_h = e.codec.seq + 1 + np.arange(nh)

@@ -30,6 +30,8 @@ class LinkStats:
         Their bytes.
     lost_up, lost_down : int
         How many of them the fault model lost.
+    duplicated_up, duplicated_down, reordered_up, reordered_down : int
+        How many of them it delivered twice, or held back (neither is traffic).
     """
 
     messages_up: int = 0
@@ -38,6 +40,10 @@ class LinkStats:
     bytes_down: int = 0
     lost_up: int = 0
     lost_down: int = 0
+    duplicated_up: int = 0
+    duplicated_down: int = 0
+    reordered_up: int = 0
+    reordered_down: int = 0
 
     def as_dict(self) -> dict:
         """The counters as a dict.

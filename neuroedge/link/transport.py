@@ -1,9 +1,9 @@
 """Transports: how datagrams cross, with the fault model applied on the way.
 
-The fault model (loss, latency, outages of :class:`~neuroedge.link.LinkFaults`) is applied by a
-:class:`FaultChannel` per direction on the edge's side of every transport, with its own random
-stream, so the in-process transport and the network transport in lock-step lose and delay the
-same datagrams. ``latency_steps`` delays cloud -> edge datagrams; edge -> cloud datagrams arrive
+The fault model (:class:`~neuroedge.link.LinkFaults`, applied by
+:class:`~neuroedge.link.faults.FaultProcess`) acts through a :class:`FaultChannel` per direction
+on the edge's side of every transport, with its own random stream, so the in-process transport
+and the network transport in lock-step lose, delay, duplicate and reorder the same datagrams. ``latency_steps`` delays cloud -> edge datagrams; edge -> cloud datagrams arrive
 within the step they are sent (the round trip of a check is ``latency_steps``).
 """
 
@@ -15,18 +15,19 @@ from collections import deque
 import numpy as np
 
 from neuroedge.link.base import inherit_docs
-from neuroedge.link.faults import LinkFaults
+from neuroedge.link.faults import FaultProcess, LinkFaults
 from neuroedge.link.messages import LinkStats, MessageLog
 
 
 class FaultChannel:
-    """One direction of a link: counts and logs every datagram, loses and delays some.
+    """One direction of a link: counts and logs every datagram; its :class:`FaultProcess`
+    loses, delays, duplicates and reorders some.
 
     Parameters
     ----------
     faults : LinkFaults
     rng : numpy.random.Generator
-        This direction's loss process.
+        This direction's fault stream.
     delay : int
         Delay in steps.
     dt : float
@@ -38,17 +39,22 @@ class FaultChannel:
 
     def __init__(self, faults: LinkFaults, rng, delay: int, dt: float, stats: LinkStats,
                  log: MessageLog, up: bool):
-        self.faults, self.rng, self.delay, self.dt = faults, rng, int(delay), float(dt)
+        self.faults, self.delay, self.dt = faults, int(delay), float(dt)
+        self.process = FaultProcess(faults, rng, delay, dt)
         self.stats, self.log, self.up = stats, log, up
         self.q: deque = deque()
-        self._outages = faults.outages
-        self._loss = float(faults.loss)
 
-    def _in_outage(self, t: float) -> bool:
-        return any(t0 <= t < t1 for t0, t1 in self._outages)
+    @property
+    def rng(self):
+        """This direction's fault stream."""
+        return self.process.rng
 
     def offer(self, data: bytes, step: int, kind: int, seq: int, deliver: bool = True) -> bool:
         """A datagram sent at ``step``: counted, logged, and queued for delivery unless lost.
+
+        A duplicated datagram is queued twice and a reordered one later; neither copy nor
+        delay is traffic (the counters count what was sent), each is counted apart
+        (``duplicated_*``, ``reordered_*``).
 
         Parameters
         ----------
@@ -66,13 +72,9 @@ class FaultChannel:
         bool
             True if the fault model lost it.
         """
-        t = step * self.dt
-        lost = self._loss > 0 and self.rng.random() < self._loss
-        if self._outages and not lost:
-            lost = self._in_outage(t) or (
-                self.delay > 0 and self._in_outage((step + self.delay) * self.dt))
+        lost, extra, twice = self.process.datagram(step)
         nb = len(data)
-        self.log.append(int(kind), seq, step, t, nb, lost)
+        self.log.append(int(kind), seq, step, step * self.dt, nb, lost)
         s = self.stats
         if self.up:
             s.messages_up += 1
@@ -83,8 +85,38 @@ class FaultChannel:
             s.bytes_down += nb
             s.lost_down += lost
         if not lost and deliver:
-            self.q.append((step + self.delay, data))
+            self.put(step + self.delay + extra, data)
+            if extra or twice:
+                self._count(extra, twice)
+            if twice:
+                self.put(step + self.delay + extra, data)
         return lost
+
+    def _count(self, extra: int, twice: bool) -> None:
+        s = self.stats
+        if self.up:
+            s.reordered_up += extra > 0
+            s.duplicated_up += twice
+        else:
+            s.reordered_down += extra > 0
+            s.duplicated_down += twice
+
+    def put(self, arrival: int, data: bytes) -> None:
+        """Queue ``data`` to arrive at step ``arrival``, after what arrives then already.
+
+        Parameters
+        ----------
+        arrival : int
+        data : bytes
+        """
+        q = self.q
+        if not q or q[-1][0] <= arrival:
+            q.append((arrival, data))
+            return
+        i = len(q)
+        while i and q[i - 1][0] > arrival:
+            i -= 1
+        q.insert(i, (arrival, data))
 
     def due(self, step: int) -> list[bytes]:
         """Datagrams arriving at or before ``step``, in order (taken off the queue).
@@ -182,7 +214,8 @@ class Transport(ABC):
 
 def fault_channels(faults: LinkFaults, seed: int, dt: float, stats: LinkStats,
                    log: MessageLog) -> tuple[FaultChannel, FaultChannel]:
-    """The up and down channels of a link with ``faults`` (loss streams seeded by ``seed``).
+    """The up and down channels of a link with ``faults``: their streams are seeded by
+    ``link.seed``, else by ``seed`` (the network's seed).
 
     Parameters
     ----------
@@ -196,6 +229,7 @@ def fault_channels(faults: LinkFaults, seed: int, dt: float, stats: LinkStats,
     -------
     up, down : FaultChannel
     """
+    seed = faults.seed_for(seed)
     up = FaultChannel(faults, np.random.default_rng([seed, 7, 0]), 0, dt, stats, log, True)
     down = FaultChannel(faults, np.random.default_rng([seed, 7, 1]), faults.latency_steps, dt,
                         stats, log, False)

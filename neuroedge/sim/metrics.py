@@ -175,6 +175,11 @@ def summarize(*, system, rec, u_eval, x_ref, net, link, wall_s, wall_total_s=Non
         "bytes_down": stats.bytes_down,
         "bytes_up": stats.bytes_up,
         "messages_lost": stats.lost_up + stats.lost_down,
+        # copies and hold-backs of the fault model (not traffic): only where it makes them
+        **({"messages_duplicated": stats.duplicated_up + stats.duplicated_down}
+           if stats.duplicated_up + stats.duplicated_down else {}),
+        **({"messages_reordered": stats.reordered_up + stats.reordered_down}
+           if stats.reordered_up + stats.reordered_down else {}),
         # the fraction of control steps at which the edge needed the cloud's u: over the live
         # run, and over one timeline that also holds the rehearsal's steps (each of them driven
         # by the cloud's streamed (state, u) samples)
