@@ -258,3 +258,134 @@ def test_a_setting_whose_link_cannot_work_is_refused_before_anything_runs(tmp_pa
         faults("linear", latency_steps=[0, 250], seeds=1, out=tmp_path / "f",
                overrides={"simulation.duration": 3.0})
     assert not (tmp_path / "f").exists()
+
+
+# -- the fault model (neuroedge.link.faults) -----------------------------------------------
+
+def _process(seed=0, delay=0, **kw):
+    from neuroedge.link import LinkFaults
+    from neuroedge.link.faults import FaultProcess
+
+    return FaultProcess(LinkFaults(**kw), np.random.default_rng(seed), delay, 0.01)
+
+
+def test_outage_windows_are_half_open_and_random_loss_has_its_rate():
+    from neuroedge.link import LinkFaults
+
+    f = LinkFaults(outages=((1.0, 2.0), (5.0, 5.5)))
+    t = np.array([0.99, 1.0, 1.5, 1.999, 2.0, 4.9, 5.0, 5.49, 5.5])
+    np.testing.assert_array_equal(f.in_outage(t), [0, 1, 1, 1, 0, 0, 1, 1, 0])
+    p = _process(outages=((1.0, 2.0), (5.0, 5.5)))
+    lost = p.block(np.round(t / 0.01).astype(int))[0]
+    np.testing.assert_array_equal(lost, f.in_outage(np.round(t / 0.01) * 0.01))
+    lost = _process(seed=1, loss=0.2).block(np.arange(20_000))[0]
+    assert abs(lost.mean() - 0.2) < 5 * np.sqrt(0.2 * 0.8 / 20_000)
+
+
+@pytest.mark.parametrize("f, L", [(0.1, 5.0), (0.3, 20.0), (0.5, 2.0)])
+def test_burst_loss_has_the_closed_form_rate_and_burst_length(f, L):
+    """One datagram per step, lost in every burst and never outside it: the loss rate is
+    the stationary share f of the bad state, and the lost runs are the bursts, geometric with
+    mean L; with loss inside and outside, the rate is (1 - f) loss + f burst_loss."""
+    n = 400_000
+    lost = _process(seed=3, burst_fraction=f, burst_length=L).block(np.arange(n))[0]
+    # runs of the chain: their number is about n f / L; the mean's relative sd ~ 1/sqrt(runs)
+    edges = np.diff(np.concatenate(([0], lost.astype(np.int8), [0])))
+    runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+    corr = (1 + (1 - 1 / L - f / L / (1 - f))) / (1 - (1 - 1 / L - f / L / (1 - f)))
+    assert abs(lost.mean() - f) < 5 * np.sqrt(f * (1 - f) * corr / n)
+    sd_run = np.sqrt(L * (L - 1)) / np.sqrt(runs.size)  # geometric: var = (1 - r) / r^2
+    assert abs(runs.mean() - L) < 5 * max(sd_run, 1e-9) + 1e-9
+    mixed = _process(seed=4, burst_fraction=f, burst_length=L, burst_loss=0.7, loss=0.05)
+    lost = mixed.block(np.arange(n))[0]
+    want = mixed.faults.stationary_loss()
+    assert want == pytest.approx((1 - f) * 0.05 + f * 0.7)
+    assert abs(lost.mean() - want) < 5 * np.sqrt(want * (1 - want) * corr / n)
+
+
+def test_burst_state_between_sparse_datagrams_follows_the_matrix_power():
+    """Datagrams every k steps: P(lost next | lost) is the chain's k-step transition,
+    checked against numpy's matrix power of the one-step matrix."""
+    from neuroedge.link import LinkFaults
+
+    faults = LinkFaults(burst_fraction=0.25, burst_length=12.0)
+    p, r = faults.transitions()
+    P = np.array([[1 - p, p], [r, 1 - r]])
+    for k in (1, 3, 17):
+        lost = _process(seed=k, burst_fraction=0.25, burst_length=12.0).block(
+            np.arange(0, 300_000 * k, k))[0]
+        both = np.mean(lost[1:] & lost[:-1]) / np.mean(lost[:-1])
+        want = np.linalg.matrix_power(P, k)[1, 1]
+        assert abs(both - want) < 0.01, (k, both, want)
+
+
+@pytest.mark.parametrize("kw", [
+    {"loss": 0.2}, {"loss": 0.1, "outages": ((0.5, 0.9),)},
+    {"burst_fraction": 0.2, "burst_length": 6.0, "burst_loss": 0.8, "loss": 0.05},
+    {"duplicate": 0.3, "reorder": 0.2, "reorder_steps": 5, "outages": ((1.0, 1.2),)},
+    {"loss": 0.3, "burst_fraction": 0.1, "burst_length": 30.0, "duplicate": 0.1,
+     "reorder": 0.1, "outages": ((0.3, 0.6),)},
+])
+def test_one_by_one_is_the_block(kw):
+    """The per-datagram method and the block method decide the same fates and leave the same
+    stream and burst state, on irregular send steps split into random blocks."""
+    rng = np.random.default_rng(5)
+    steps = np.cumsum(rng.integers(0, 4, 3000))
+    one, blk = _process(seed=9, delay=3, **kw), _process(seed=9, delay=3, **kw)
+    got = np.array([one.datagram(int(s)) for s in steps], dtype=object)
+    cuts = np.sort(rng.choice(np.arange(1, steps.size), 40, replace=False))
+    parts = [blk.block(part) for part in np.split(steps, cuts)]
+    lost, extra, twice = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    np.testing.assert_array_equal(got[:, 0].astype(bool), lost)
+    np.testing.assert_array_equal(got[:, 1].astype(int), extra)
+    np.testing.assert_array_equal(got[:, 2].astype(bool), twice)
+    assert repr(one.rng.bit_generator.state) == repr(blk.rng.bit_generator.state)
+    assert (one.bad, one.last) == (blk.bad, blk.last)
+    if kw.get("duplicate"):
+        assert twice.any() and extra.any()
+
+
+def test_a_burst_channel_that_cannot_be_is_refused():
+    from neuroedge.link import LinkFaults
+
+    with pytest.raises(NeuroedgeError, match=r"link.burst_length \(1.5 steps\) must be at "
+                                             r"least 1 / \(1 - link.burst_fraction\) = 2"):
+        LinkFaults(burst_fraction=0.5, burst_length=1.5)
+
+
+def test_link_seed_draws_the_faults_and_nothing_else():
+    """Unset, the faults draw from network.seed (as always); link.seed = that value is the
+    same run; another link.seed loses other messages with the same network."""
+    from neuroedge import run
+
+    base = {"simulation.duration": 2.0, "link.schedule": "teach:1.5", "link.loss": 0.3,
+            "network.k_anneal": [0.75, 1.5], "network.seed": 2}
+    a = run("linear-autonomy", overrides=base, compare_free=False)
+    b = run("linear-autonomy", overrides={**base, "link.seed": 2}, compare_free=False)
+    c = run("linear-autonomy", overrides={**base, "link.seed": 11}, compare_free=False)
+    np.testing.assert_array_equal(a.records.received, b.records.received)
+    assert a.summary["spikes"] == b.summary["spikes"]
+    assert not np.array_equal(a.records.received, c.records.received)
+    assert abs(c.summary["messages_lost"] - a.summary["messages_lost"]) < 0.2 * a.summary[
+        "messages_lost"]
+
+
+def test_copies_are_rejected_as_replays_and_are_not_traffic():
+    """Each duplicate that reaches a side is rejected there as a replay; the traffic
+    (messages, bytes) is what was sent, the same as without copies."""
+    from neuroedge import run
+
+    base = {"simulation.duration": 2.0, "link.schedule": "teach:1.5",
+            "network.k_anneal": [0.75, 1.5]}
+    clean = run("linear-autonomy", overrides=base, compare_free=False).summary
+    s = run("linear-autonomy", overrides={**base, "link.duplicate": 0.2},
+            compare_free=False).summary
+    n_dup = s["messages_duplicated"]
+    assert n_dup > 0.1 * s["messages_down"]
+    replays = (s["messages_rejected"].get("replay", 0)
+               + s["messages_rejected_cloud"].get("replay", 0))
+    assert replays == n_dup
+    for k in ("messages_down", "messages_up", "bytes_down", "bytes_up"):
+        assert s[k] == clean[k], k
+    assert s["normalized_control_error_after_cut"] == clean["normalized_control_error_after_cut"]
+    assert "messages_duplicated" not in clean and "messages_reordered" not in clean
