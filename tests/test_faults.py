@@ -389,3 +389,59 @@ def test_copies_are_rejected_as_replays_and_are_not_traffic():
         assert s[k] == clean[k], k
     assert s["normalized_control_error_after_cut"] == clean["normalized_control_error_after_cut"]
     assert "messages_duplicated" not in clean and "messages_reordered" not in clean
+
+
+# -- burst loss, duplication, reordering in a grid -------------------------------------------
+
+@pytest.mark.parametrize("text, want", [("0.1:20", (0.1, 20.0, 1.0)),
+                                        ("0.2:5:0.5", (0.2, 5.0, 0.5)), ("none", None)])
+def test_parse_burst(text, want):
+    from neuroedge.studies.faults import parse_burst
+
+    assert parse_burst(text) == want
+
+
+@pytest.mark.parametrize("text", ["0.1", "0:5", "1:5", "0.1:0.5", "0.1:5:2", "a:b", "0.1:inf"])
+def test_parse_burst_rejects(text):
+    from neuroedge.studies.faults import parse_burst
+
+    with pytest.raises(NeuroedgeError, match="--burst"):
+        parse_burst(text)
+
+
+def test_a_zip_grid_of_the_new_faults(tmp_path):
+    """--zip: setting i is the i-th value of each option; the new axes are in the labels,
+    rows and files only where the grid has them; copies and hold-backs are counted."""
+    out = tmp_path / "f"
+    args = ["faults", "linear-autonomy", "--burst", "none", "--burst", "0.2:10",
+            "--burst", "none", "--duplicate", "0,0,0.2", "--reorder", "0,0,0.2", "--zip",
+            "--seeds", "1", "--out", str(out)]
+    for s in [f"{k}={v}" for k, v in SHORT.items()]:
+        args += ["--set", s]
+    assert main(args) in (0, None)
+    rows = json.loads((out / "faults.json").read_text())["rows"]
+    assert [r["label"] for r in rows] == [
+        "loss=0,latency_steps=0,outage=none,silence=0,burst=none,duplicate=0,reorder=0",
+        "loss=0,latency_steps=0,outage=none,silence=0,burst=0.2:10:1,duplicate=0,reorder=0",
+        "loss=0,latency_steps=0,outage=none,silence=0,burst=none,duplicate=0.2,reorder=0.2"]
+    clean, bursty, copied = rows
+    assert clean["messages_lost"] == 0 and bursty["messages_lost"] > 0
+    assert copied["messages_duplicated"] > 0 and copied["messages_reordered"] > 0
+    assert 0.95 < clean["taught_share_of_window"] <= 1.0
+    with xr.open_dataset(out / "faults.nc", engine="h5netcdf") as ds:
+        assert list(ds["burst"].values) == ["none", "0.2:10:1", "none"]
+        assert list(ds["reorder"].values) == [0.0, 0.0, 0.2]
+    assert (out / "faults_normalized_control_error_after_cut_vs_burst.png").exists()
+
+
+def test_zip_needs_as_many_values(tmp_path):
+    with pytest.raises(NeuroedgeError, match="--loss 2, --duplicate 3"):
+        faults("linear", loss=[0, 0.1], duplicate=[0, 0.1, 0.2], combine="zip", seeds=1,
+               out=tmp_path)
+
+
+def test_a_burst_setting_that_cannot_be_is_refused_before_anything_runs(tmp_path, capsys):
+    code = main(["faults", "linear", "--burst", "0.5:1.5", "--out", str(tmp_path / "f")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "link.burst_length" in err
+    assert not (tmp_path / "f").exists()

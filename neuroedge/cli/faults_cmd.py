@@ -1,4 +1,4 @@
-"""``neuroedge faults``: a scenario over a grid of link faults and seeds (issue 8).
+"""``neuroedge faults``: a scenario over a grid of link faults and seeds.
 
 :func:`register` adds the command to a typer app; ``cli/main.py`` wires it in.
 """
@@ -39,6 +39,17 @@ def faults_cmd(
     silence: str = typer.Option(
         "0", "--silence", help="fractions of the edge's neurons silenced (never to spike "
         "again) at time T: F1,F2,...[@T] (s; default mid-run), e.g. 0,0.1,0.3,0.5@5"),
+    burst: list[str] = typer.Option(
+        [], "--burst", help="burst loss F:L[:H] (Gilbert-Elliott: share F of the time in "
+        "bursts, mean length L in steps, loss H inside one, default 1; --loss is then the loss "
+        "outside); repeat for several settings; 'none' for none"),
+    duplicate: str = typer.Option("0", "--duplicate",
+                                  help="probabilities that a message arrives twice, e.g. 0,0.1"),
+    reorder: str = typer.Option(
+        "0", "--reorder", help="probabilities that a message is held back link.reorder_steps "
+        "steps (default 3; --set link.reorder_steps=N) and overtaken, e.g. 0,0.1"),
+    zip_: bool = typer.Option(False, "--zip", help="setting i takes the i-th value of every "
+                              "option of several values (instead of every combination)"),
     seeds: int = typer.Option(10, "--seeds", help="number of seeds (network.seed 0 .. K-1)"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
     jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
@@ -53,6 +64,7 @@ def faults_cmd(
     from neuroedge.studies.faults import (
         faults,
         median_table,
+        parse_burst,
         parse_outage,
         parse_silence,
         write_faults,
@@ -67,16 +79,21 @@ def faults_cmd(
 
         raise NeuroedgeError(f"--latency expects integers >= 0 (control steps), got {latency!r}")
     windows = [parse_outage(o) for o in outage] or [None]
+    bursts = [parse_burst(b) for b in burst] or [None]
+    dup, reo = _floats(duplicate, "--duplicate"), _floats(reorder, "--reorder")
     fractions, silence_at = parse_silence(silence)
     out = out or Path("results") / f"faults-{scn.name}"
     rows = faults(base, loss=_floats(loss, "--loss"), latency_steps=[int(v) for v in lat],
-                  outage=windows, silence=fractions, silence_at=silence_at, seeds=seeds,
-                  overrides=overrides, jobs=jobs, backend=backend, out=out)
+                  outage=windows, silence=fractions, silence_at=silence_at, burst=bursts,
+                  duplicate=dup, reorder=reo, combine="zip" if zip_ else "product",
+                  seeds=seeds, overrides=overrides, jobs=jobs, backend=backend, out=out)
     write_faults(rows, out, scn.name, parameters={
         "scenario_toml_json": json.dumps(scn.raw, default=float), "overrides": overrides,
         "loss": _floats(loss, "--loss"), "latency_steps": [int(v) for v in lat],
         "outage": ["none" if w is None else list(w) for w in windows], "silence": fractions,
-        "silence_at": silence_at, "seeds": seeds})
+        "silence_at": silence_at, "burst": ["none" if b is None else list(b) for b in bursts],
+        "duplicate": dup, "reorder": reo, "combine": "zip" if zip_ else "product",
+        "seeds": seeds})
     figs = fault_figures(rows, out, scn.name)
     metric = ("normalized_control_error_after_cut"
               if any("normalized_control_error_after_cut" in r for r in rows)
@@ -84,14 +101,17 @@ def faults_cmd(
     table = Table(title=f"{scn.name}: {len(rows)} runs", header_style="bold")
     table.add_column("setting", no_wrap=True)
     for col in (f"median {metric}", "worst", "median final pos. err. (m)", "median lost",
-                "runs not ok"):
+                "runs not ok", "runs taught < 1/2 window"):
         table.add_column(col, justify="right")
+    short = {}  # runs taught at fewer than half the steps before the cut
+    for r in rows:
+        short[r["label"]] = short.get(r["label"], 0) + (r.get("taught_share_of_window", 1) < 0.5)
     fpe = {lab: med for lab, med, _, _ in median_table(rows, "final_position_error_m")}
     lost = {lab: med for lab, med, _, _ in median_table(rows, "messages_lost")}
     for lab, med, worst, bad in median_table(rows, metric):
         f = fpe.get(lab, math.nan)
         table.add_row(lab, f"{med:.4f}", f"{worst:.4f}", "-" if math.isnan(f) else f"{f:.3f}",
-                      f"{lost.get(lab, math.nan):.0f}", str(bad))
+                      f"{lost.get(lab, math.nan):.0f}", str(bad), str(short.get(lab, 0)))
     console.print(table)
     errors: dict[tuple, list] = {}  # runs that could not run: once per setting and message
     for r in rows:

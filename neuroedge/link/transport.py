@@ -3,8 +3,9 @@
 The fault model (:class:`~neuroedge.link.LinkFaults`, applied by
 :class:`~neuroedge.link.faults.FaultProcess`) acts through a :class:`FaultChannel` per direction
 on the edge's side of every transport, with its own random stream, so the in-process transport
-and the network transport in lock-step lose, delay, duplicate and reorder the same datagrams. ``latency_steps`` delays cloud -> edge datagrams; edge -> cloud datagrams arrive
-within the step they are sent (the round trip of a check is ``latency_steps``).
+and the network transport in lock-step lose, delay, duplicate and reorder the same datagrams.
+``latency_steps`` delays cloud -> edge datagrams; edge -> cloud datagrams arrive within the
+step they are sent (the round trip of a check is ``latency_steps``), unless reordered.
 """
 
 from __future__ import annotations

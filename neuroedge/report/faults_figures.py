@@ -14,7 +14,17 @@ METRICS = {
     "min_obstacle_distance_plant": "closest approach to an obstacle (m)",
 }
 AXES = {"loss": "loss probability", "latency_steps": "latency (control steps)",
-        "outage": "outage window", "silence": "fraction of the neurons silenced"}
+        "outage": "outage window", "silence": "fraction of the neurons silenced",
+        "burst": "burst loss (share of the time : mean length : loss inside)",
+        "duplicate": "duplication probability", "reorder": "reordering probability"}
+#: an axis's value in a row that has none (a grid without that axis, or rows written before
+#: it existed)
+DEFAULTS = {"silence": 0.0, "burst": None, "duplicate": 0.0, "reorder": 0.0}
+
+
+def _name(v):
+    """A window or burst setting as a category (``none``, ``1:2``, ``0.1:20:1``)."""
+    return "none" if v is None else ":".join(f"{x:g}" for x in v)
 
 
 def fault_figures(rows: list[dict], out: str | Path, scenario: str) -> list[Path]:
@@ -39,8 +49,8 @@ def fault_figures(rows: list[dict], out: str | Path, scenario: str) -> list[Path
 
     out = Path(out)
     written = []
-    key = {"outage": lambda v: "none" if v is None else f"{v[0]:g}:{v[1]:g}"}
-    rows = [dict(r, silence=r.get("silence", 0.0)) for r in rows]  # rows written before it
+    key = {"outage": _name, "burst": _name}
+    rows = [{**DEFAULTS, **r} for r in rows]
     for axis, alabel in AXES.items():
         values = sorted({key.get(axis, lambda v: v)(r[axis]) for r in rows},
                         key=lambda v: (isinstance(v, str), v))

@@ -1,8 +1,10 @@
-"""Fault grids: a scenario under link loss, latency and outages, over seeds (issue 8).
+"""Fault grids: a scenario under link faults (loss, burst loss, latency, outages,
+duplication, reordering) and silenced neurons, over seeds.
 
-:func:`faults` runs the cartesian product of the fault settings given, each setting over the
-seeds, through :func:`neuroedge.studies.sweep.sweep` (its parallel backends, its per-run
-files, its resume), and gathers one row per run: the fault settings, the seed, the errors,
+:func:`faults` runs the cartesian product of the fault settings given (or, ``combine="zip"``,
+the settings formed by the i-th value of every axis), each setting over the seeds, through
+:func:`neuroedge.studies.sweep.sweep` (its parallel backends, its per-run files, its resume),
+and gathers one row per run: the fault settings, the seed, the errors,
 the link's counters and the run's verdict. :func:`write_faults` writes ``faults.json`` (the
 rows) and ``faults.nc`` (the same, with dimensions ``(setting, seed)``).
 """
@@ -26,18 +28,28 @@ from neuroedge.sim.link_setup import check_link_errors
 from neuroedge.sim.runner import silence_time
 from neuroedge.studies.sweep import parse_seeds, run_file_name, sweep
 
-__all__ = ["FAULT_AXES", "ROW_KEYS", "faults", "parse_outage", "parse_silence", "setting_label",
-           "write_faults"]
+__all__ = ["FAULT_AXES", "ROW_KEYS", "faults", "parse_burst", "parse_outage", "parse_silence",
+           "setting_label", "write_faults"]
 
-#: The fault axes: name -> the scenario key each sets.
+#: The fault axes: name -> the scenario key each sets (``burst`` sets three).
 FAULT_AXES = {"loss": "link.loss", "latency_steps": "link.latency_steps",
-              "outage": "link.outages", "silence": "network.silence"}
+              "outage": "link.outages", "silence": "network.silence",
+              "burst": ("link.burst_fraction", "link.burst_length", "link.burst_loss"),
+              "duplicate": "link.duplicate", "reorder": "link.reorder"}
+#: The axes a grid has only when it is given values other than this (its labels, rows and
+#: files then name them).
+OPTIONAL_AXES = {"burst": None, "duplicate": 0.0, "reorder": 0.0}
+#: The options of ``neuroedge faults`` that set each axis.
+OPTIONS = {"loss": "--loss", "latency_steps": "--latency", "outage": "--outage",
+           "silence": "--silence", "burst": "--burst", "duplicate": "--duplicate",
+           "reorder": "--reorder"}
 #: What each row reports (where the run has it).
 ROW_KEYS = ("normalized_control_error", "normalized_control_error_after_cut",
             "final_position_error_m", "min_obstacle_distance_plant", "keepout_radius",
             "taught_fraction", "messages_lost", "link_retries", "link_lost_events",
-            "u_held_steps", "rehearsal_samples_delivered", "neurons_silenced",
-            "silenced_at_s", "spikes", "verdict")
+            "u_held_steps", "rehearsal_samples_delivered", "messages_duplicated",
+            "messages_reordered", "neurons_silenced", "silenced_at_s", "spikes",
+            "taught_share_of_window", "verdict")
 
 
 def parse_outage(text: str) -> tuple[float, float] | None:
@@ -62,6 +74,36 @@ def parse_outage(text: str) -> tuple[float, float] | None:
     if not sep or not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
         raise NeuroedgeError(f"--outage {s!r}: expected T0:T1 with T1 > T0 (seconds)")
     return t0, t1
+
+
+def parse_burst(text: str) -> tuple[float, float, float] | None:
+    """``F:L[:H]`` as a burst setting (the share F of the time in bursts, their mean length
+    L in control steps, the loss H inside one, default 1), ``none`` as no bursts.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    tuple of float or None
+    """
+    s = str(text).strip()
+    if s.lower() in ("none", "-", ""):
+        return None
+    parts = s.split(":")
+    try:
+        vals = [float(v) for v in parts]
+    except ValueError:
+        vals = []
+    if len(vals) == 2:
+        vals.append(1.0)
+    if (len(vals) != 3 or not all(math.isfinite(v) for v in vals) or not 0 < vals[0] < 1
+            or vals[1] < 1 or not 0 <= vals[2] <= 1):
+        raise NeuroedgeError(f"--burst {s!r}: expected F:L or F:L:H with F in (0, 1) the "
+                             "share of the time in bursts, L >= 1 their mean length (steps), "
+                             "H in [0, 1] the loss inside one (default 1), e.g. 0.1:20")
+    return vals[0], vals[1], vals[2]
 
 
 def parse_silence(text: str) -> tuple[list[float], float | None]:
@@ -108,8 +150,8 @@ def setting_label(setting: dict, silence_at: float | None = None) -> str:
     def fmt(v):
         if v is None:
             return "none"
-        if isinstance(v, tuple):
-            return f"{v[0]:g}:{v[1]:g}"
+        if isinstance(v, tuple | list):
+            return ":".join(f"{x:g}" for x in v)
         return f"{v:g}"
 
     def at(k, v):
@@ -122,14 +164,43 @@ def _overrides(setting: dict) -> dict:
     for k, v in setting.items():
         if k == "outage":
             out[FAULT_AXES[k]] = [] if v is None else [list(v)]
+        elif k == "burst":
+            out.update(zip(FAULT_AXES[k], (0.0, 10.0, 1.0) if v is None else v, strict=True))
         else:
             out[FAULT_AXES[k]] = v
     return out
 
 
+def _settings(axes: dict, combine: str) -> list[dict]:
+    """The grid's settings: the cartesian product of the axes, or (``zip``) the i-th value
+    of every axis (an axis of one value in every setting)."""
+    if combine == "product":
+        return [dict(zip(axes, c, strict=True)) for c in itertools.product(*axes.values())]
+    if combine != "zip":
+        raise NeuroedgeError(f"faults: combine must be 'product' or 'zip', not {combine!r}")
+    n = {len(v) for v in axes.values() if len(v) > 1}
+    if len(n) > 1:
+        raise NeuroedgeError("faults: with zip, every axis of several values needs the same "
+                             "number of them, got " + ", ".join(
+                                 f"{OPTIONS[k]} {len(v)}" for k, v in axes.items() if len(v) > 1))
+    size = n.pop() if n else 1
+    return [{k: (v[i] if len(v) > 1 else v[0]) for k, v in axes.items()} for i in range(size)]
+
+
+def _window_share(scn: Scenario, s: dict) -> float | None:
+    """The share of the teaching window (the steps before the cut) the edge was taught."""
+    cut = scn.schedule.cut_step(scn.dt)
+    n = int(round(scn.duration / scn.dt))
+    if not cut or cut >= n or s.get("taught_fraction") is None:
+        return None
+    return float(s["taught_fraction"]) * n / cut
+
+
 def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
            latency_steps: Sequence[int] = (0,), outage: Sequence = (None,),
            silence: Sequence[float] = (0.0,), silence_at: float | None = None,
+           burst: Sequence = (None,), duplicate: Sequence[float] = (0.0,),
+           reorder: Sequence[float] = (0.0,), combine: str = "product",
            seeds: int | Sequence[int] = 10, overrides: dict | None = None, jobs: int = 1,
            backend: str = "loky", out: str | Path | None = None, progress=None) -> list[dict]:
     """Run ``scenario`` under every combination of the fault settings, over the seeds.
@@ -148,6 +219,15 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
         spike again) at ``silence_at``.
     silence_at : float, optional
         ``network.silence_at`` (s) for every run (None: mid-run).
+    burst : sequence of (f, L, h) or None
+        Burst loss settings: the share ``f`` of the time in bursts, their mean length ``L``
+        (control steps), the loss ``h`` inside one (``link.burst_*``; None: no bursts);
+        ``loss`` is then the loss outside them.
+    duplicate, reorder : sequence of float
+        ``link.duplicate`` and ``link.reorder`` values.
+    combine : str
+        ``product``: every combination of the axes; ``zip``: setting i takes the i-th value
+        of every axis of several values (they must have as many).
     seeds : int or sequence of int
         ``network.seed`` values (an integer K: 0 .. K-1).
     overrides : dict, optional
@@ -162,11 +242,23 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
     Returns
     -------
     list of dict
-        One row per run.
+        One row per run; ``taught_share_of_window`` is the share of the steps before the cut
+        at which the edge was taught.
     """
-    owned = {"link.loss": "--loss", "link.latency_steps": "--latency",
-             "link.outages": "--outage", "network.silence": "--silence",
-             "network.seed": "--seeds"}
+    axes = {"loss": list(loss), "latency_steps": [int(v) for v in latency_steps],
+            "outage": list(outage), "silence": [float(v) for v in silence],
+            "burst": [None if v is None else tuple(float(x) for x in v) for v in burst],
+            "duplicate": [float(v) for v in duplicate], "reorder": [float(v) for v in reorder]}
+    for name, vals in axes.items():
+        if not vals:
+            raise NeuroedgeError(f"faults: no values for {name}")
+    for name, default in OPTIONAL_AXES.items():
+        if axes[name] == [default]:
+            del axes[name]  # not part of this grid: the scenario's own value
+    owned = {"network.seed": "--seeds"}
+    for name in axes:
+        keys = FAULT_AXES[name]
+        owned.update({k: OPTIONS[name] for k in ((keys,) if isinstance(keys, str) else keys)})
     if silence_at is not None:
         owned["network.silence_at"] = "--silence F@T"
     check_owned(overrides or {}, owned, "faults")
@@ -176,12 +268,7 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
     if overrides:
         scn = scn.with_overrides(overrides)
     seed_list = parse_seeds(seeds)
-    axes = {"loss": list(loss), "latency_steps": [int(v) for v in latency_steps],
-            "outage": list(outage), "silence": [float(v) for v in silence]}
-    for name, vals in axes.items():
-        if not vals:
-            raise NeuroedgeError(f"faults: no values for {name}")
-    settings = [dict(zip(axes, combo, strict=True)) for combo in itertools.product(*axes.values())]
+    settings = _settings(axes, combine)
     for st in settings:  # every setting validated before anything runs
         try:
             check_link_errors(scn.with_overrides(_overrides(st)))
@@ -206,12 +293,14 @@ def faults(scenario: Scenario | str | Path, *, loss: Sequence[float] = (0.0,),
                 rec = json.loads((sub / "runs" / run_file_name(scn.network.N, seed)).read_text())
                 s = rec["summary"]
                 row = {"setting": i, "label": setting_label(st, t_silence),
-                       "loss": st["loss"], "latency_steps": st["latency_steps"],
-                       "outage": None if st["outage"] is None else list(st["outage"]),
-                       "silence": st["silence"], "seed": int(seed)}
+                       **{k: list(v) if isinstance(v, tuple) else v for k, v in st.items()},
+                       "seed": int(seed)}
                 if rec.get("error"):
                     row["error"] = rec["error"]
                     row["verdict"] = "error"
+                share = _window_share(scn, s)
+                if share is not None:
+                    s = {**s, "taught_share_of_window": share}
                 row.update({k: s[k] for k in ROW_KEYS if k in s and s[k] is not None})
                 rows.append(row)
     return rows
@@ -262,13 +351,22 @@ def write_faults(rows: list[dict], out: str | Path, scenario: str,
                 "latency_steps": ("setting", [first[s]["latency_steps"] for s in settings]),
                 "outage": ("setting", ["none" if first[s]["outage"] is None
                                        else json.dumps(first[s]["outage"]) for s in settings]),
-                "silence": ("setting", [first[s].get("silence", 0.0) for s in settings])})
+                "silence": ("setting", [first[s].get("silence", 0.0) for s in settings]),
+                **{k: ("setting", [_coord(first[s][k]) for s in settings])
+                   for k in OPTIONAL_AXES if k in first[settings[0]]}})
     ds.attrs["scenario"] = scenario
     for k, v in (parameters or {}).items():
         ds.attrs[k] = v if isinstance(v, str) else json.dumps(v, default=float)
     atomic_write(out / "faults.nc", lambda p: ds.to_netcdf(p, engine="h5netcdf"))
     write_json(out / "faults.json", {"scenario": scenario, **(parameters or {}), "rows": rows})
     return out
+
+
+def _coord(v):
+    """A setting's value as a coordinate (a burst as ``F:L:H``, none as ``none``)."""
+    if v is None:
+        return "none"
+    return ":".join(f"{x:g}" for x in v) if isinstance(v, list | tuple) else v
 
 
 def median_table(rows: list[dict], metric: str) -> list[tuple[str, float, float, int]]:
