@@ -445,3 +445,26 @@ def test_a_burst_setting_that_cannot_be_is_refused_before_anything_runs(tmp_path
     err = capsys.readouterr().err.strip()
     assert code == 2 and "\n" not in err and "link.burst_length" in err
     assert not (tmp_path / "f").exists()
+
+
+def test_against_clean_counts_seed_by_seed():
+    """Hand-made rows: the fault-free setting is found by its values, each run is compared
+    with the fault-free run of its own seed, runs taught at under half the window apart."""
+    from neuroedge.studies.faults import against_clean
+
+    m = "normalized_control_error_after_cut"
+    clean = {"loss": 0.0, "latency_steps": 0, "outage": None, "silence": 0.0}
+    rows = [{"setting": 0, "label": "clean", "seed": sd, **clean, m: e,
+             "taught_share_of_window": 1.0, "verdict": "ok"} for sd, e in ((0, 0.1), (1, 0.2))]
+    rows += [{"setting": 1, "label": "burst", "seed": 0, **clean, "burst": [0.3, 50, 1], m: 0.19,
+              "taught_share_of_window": 0.9, "verdict": "ok"},
+             {"setting": 1, "label": "burst", "seed": 1, **clean, "burst": [0.3, 50, 1], m: 0.9,
+              "taught_share_of_window": 0.4, "verdict": "ok"}]
+    got = {v["label"]: v for v in against_clean(rows)}
+    assert got["clean"] == {"label": "clean", "runs": 2, "up": 2, "median_up": 0.15000000000000002,
+                            "median_clean": 0.15000000000000002, "within": 2, "short": 0,
+                            "short_not_ok": 0}
+    b = got["burst"]
+    assert (b["up"], b["within"], b["short"], b["short_not_ok"]) == (1, 1, 1, 0)
+    assert b["median_up"] == 0.19 and b["median_clean"] == 0.1
+    assert against_clean([r for r in rows if r["setting"] == 1]) == []

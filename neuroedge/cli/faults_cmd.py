@@ -15,9 +15,9 @@ from rich.table import Table
 
 from neuroedge.cli import SET_HELP
 
-console = Console()
+console = Console(emoji=False)  # a burst 0.6:100:1 is not an emoji
 if not console.is_terminal:  # files and pipes: room for the setting labels
-    console = Console(width=160)
+    console = Console(width=160, emoji=False)
 
 
 def _floats(text: str, what: str) -> list[float]:
@@ -62,6 +62,7 @@ def faults_cmd(
     from neuroedge.config.scenario import load_scenario, parse_set
     from neuroedge.report.faults_figures import fault_figures
     from neuroedge.studies.faults import (
+        against_clean,
         faults,
         median_table,
         parse_burst,
@@ -113,6 +114,18 @@ def faults_cmd(
         table.add_row(lab, f"{med:.4f}", f"{worst:.4f}", "-" if math.isnan(f) else f"{f:.3f}",
                       f"{lost.get(lab, math.nan):.0f}", str(bad), str(short.get(lab, 0)))
     console.print(table)
+    versus = against_clean(rows, metric)
+    if versus:
+        t2 = Table(title="against the fault-free setting, seed by seed", header_style="bold")
+        for col in ("setting", "runs taught >= 1/2 window", "their median", "fault-free median",
+                    "within 2x of fault-free", "runs taught < 1/2", "of which not ok"):
+            t2.add_column(col, justify="left" if col == "setting" else "right",
+                          no_wrap=col == "setting")
+        for v in versus:
+            t2.add_row(v["label"], f"{v['up']} / {v['runs']}", f"{v['median_up']:.4f}",
+                       f"{v['median_clean']:.4f}", f"{v['within']} / {v['up']}",
+                       str(v["short"]), str(v["short_not_ok"]))
+        console.print(t2)
     errors: dict[tuple, list] = {}  # runs that could not run: once per setting and message
     for r in rows:
         if r.get("error"):

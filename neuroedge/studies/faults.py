@@ -28,8 +28,8 @@ from neuroedge.sim.link_setup import check_link_errors
 from neuroedge.sim.runner import silence_time
 from neuroedge.studies.sweep import parse_seeds, run_file_name, sweep
 
-__all__ = ["FAULT_AXES", "ROW_KEYS", "faults", "parse_burst", "parse_outage", "parse_silence",
-           "setting_label", "write_faults"]
+__all__ = ["FAULT_AXES", "ROW_KEYS", "against_clean", "faults", "parse_burst", "parse_outage",
+           "parse_silence", "setting_label", "write_faults"]
 
 #: The fault axes: name -> the scenario key each sets (``burst`` sets three).
 FAULT_AXES = {"loss": "link.loss", "latency_steps": "link.latency_steps",
@@ -389,6 +389,53 @@ def median_table(rows: list[dict], metric: str) -> list[tuple[str, float, float,
         ok = v[np.isfinite(v)]
         out.append((rs[0]["label"], float(np.median(ok)) if ok.size else math.nan,
                     float(ok.max()) if ok.size else math.nan, bad))
+    return out
+
+
+#: every axis's fault-free value
+CLEAN = {"loss": 0.0, "latency_steps": 0, "outage": None, "silence": 0.0, **OPTIONAL_AXES}
+
+
+def against_clean(rows: list[dict], metric: str = "normalized_control_error_after_cut",
+                  factor: float = 2.0) -> list[dict]:
+    """Each setting against the grid's fault-free one, seed by seed, where the edge was
+    taught at least half of the steps before the cut ("up"), and apart where it was not.
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`faults`; one setting must be fault-free (every axis at its clean value).
+    metric : str
+    factor : float
+        The tolerance: a run is within it if its ``metric`` is at most ``factor`` times the
+        fault-free run's of the same seed.
+
+    Returns
+    -------
+    list of dict
+        Per setting: ``label``; ``runs``; ``up`` (runs taught at least half the window);
+        ``median_up`` (median ``metric`` over them) and ``median_clean`` (the fault-free
+        median over the same seeds); ``within`` (how many of them are within ``factor``);
+        ``short`` (the other runs) and ``short_not_ok`` (how many of those have a verdict
+        other than ``ok``). Empty if the grid has no fault-free setting.
+    """
+    clean = {r["seed"]: r for r in rows
+             if all(r.get(k, v) == v for k, v in CLEAN.items()) and metric in r}
+    if not clean:
+        return []
+    out = []
+    for s in sorted({r["setting"] for r in rows}):
+        rs = [r for r in rows if r["setting"] == s and r["seed"] in clean and metric in r]
+        up = [r for r in rs if r.get("taught_share_of_window", 1.0) >= 0.5]
+        short = [r for r in rs if r not in up]
+        out.append({
+            "label": next(r["label"] for r in rows if r["setting"] == s), "runs": len(rs),
+            "up": len(up),
+            "median_up": float(np.median([r[metric] for r in up])) if up else math.nan,
+            "median_clean": float(np.median([clean[r["seed"]][metric] for r in up]))
+            if up else math.nan,
+            "within": sum(r[metric] <= factor * clean[r["seed"]][metric] for r in up),
+            "short": len(short), "short_not_ok": sum(r.get("verdict") != "ok" for r in short)})
     return out
 
 
