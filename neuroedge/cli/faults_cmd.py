@@ -64,7 +64,6 @@ def faults_cmd(
     from neuroedge.studies.faults import (
         against_clean,
         faults,
-        median_table,
         parse_burst,
         parse_outage,
         parse_silence,
@@ -99,33 +98,10 @@ def faults_cmd(
     metric = ("normalized_control_error_after_cut"
               if any("normalized_control_error_after_cut" in r for r in rows)
               else "normalized_control_error")
-    table = Table(title=f"{scn.name}: {len(rows)} runs", header_style="bold")
-    table.add_column("setting", no_wrap=True)
-    for col in (f"median {metric}", "worst", "median final pos. err. (m)", "median lost",
-                "runs not ok", "runs taught < 1/2 window"):
-        table.add_column(col, justify="right")
-    short = {}  # runs taught at fewer than half the steps before the cut
-    for r in rows:
-        short[r["label"]] = short.get(r["label"], 0) + (r.get("taught_share_of_window", 1) < 0.5)
-    fpe = {lab: med for lab, med, _, _ in median_table(rows, "final_position_error_m")}
-    lost = {lab: med for lab, med, _, _ in median_table(rows, "messages_lost")}
-    for lab, med, worst, bad in median_table(rows, metric):
-        f = fpe.get(lab, math.nan)
-        table.add_row(lab, f"{med:.4f}", f"{worst:.4f}", "-" if math.isnan(f) else f"{f:.3f}",
-                      f"{lost.get(lab, math.nan):.0f}", str(bad), str(short.get(lab, 0)))
-    console.print(table)
+    console.print(_settings_table(rows, metric, scn.name))
     versus = against_clean(rows, metric)
     if versus:
-        t2 = Table(title="against the fault-free setting, seed by seed", header_style="bold")
-        for col in ("setting", "runs taught >= 1/2 window", "their median", "fault-free median",
-                    "within 2x of fault-free", "runs taught < 1/2", "of which not ok"):
-            t2.add_column(col, justify="left" if col == "setting" else "right",
-                          no_wrap=col == "setting")
-        for v in versus:
-            t2.add_row(v["label"], f"{v['up']} / {v['runs']}", f"{v['median_up']:.4f}",
-                       f"{v['median_clean']:.4f}", f"{v['within']} / {v['up']}",
-                       str(v["short"]), str(v["short_not_ok"]))
-        console.print(t2)
+        console.print(_versus_table(versus))
     errors: dict[tuple, list] = {}  # runs that could not run: once per setting and message
     for r in rows:
         if r.get("error"):
@@ -135,6 +111,49 @@ def faults_cmd(
                       f"{', '.join(str(s) for s in seeds_hit)}): {msg}[/yellow]",
                       highlight=False)
     console.print(f"wrote {out / 'faults.json'}, {out / 'faults.nc'} and {len(figs)} figures")
+
+
+def _settings_table(rows: list[dict], metric: str, name: str) -> Table:
+    """Per setting: the medians and worst values over seeds, the runs not ok, the runs taught
+    at under half the window and, on an obstacle scenario, the least keep-out clearance."""
+    from neuroedge.studies.faults import median_table
+
+    table = Table(title=f"{name}: {len(rows)} runs", header_style="bold")
+    table.add_column("setting", no_wrap=True)
+    clear = any("min_obstacle_clearance_plant" in r for r in rows)  # an obstacle scenario
+    for col in (f"median {metric}", "worst", "median final pos. err. (m)", "median lost",
+                "runs not ok", "runs taught < 1/2 window",
+                *(["least keep-out clearance (m)"] if clear else [])):
+        table.add_column(col, justify="right")
+    short: dict[str, int] = {}  # runs taught at fewer than half the steps before the cut
+    least: dict[str, float] = {}
+    for r in rows:
+        short[r["label"]] = short.get(r["label"], 0) + (r.get("taught_share_of_window", 1) < 0.5)
+        if "min_obstacle_clearance_plant" in r:
+            least[r["label"]] = min(least.get(r["label"], math.inf),
+                                    r["min_obstacle_clearance_plant"])
+    fpe = {lab: med for lab, med, _, _ in median_table(rows, "final_position_error_m")}
+    lost = {lab: med for lab, med, _, _ in median_table(rows, "messages_lost")}
+    for lab, med, worst, bad in median_table(rows, metric):
+        f = fpe.get(lab, math.nan)
+        table.add_row(lab, f"{med:.4f}", f"{worst:.4f}", "-" if math.isnan(f) else f"{f:.3f}",
+                      f"{lost.get(lab, math.nan):.0f}", str(bad), str(short.get(lab, 0)),
+                      *([f"{least.get(lab, math.nan):.3f}"] if clear else []))
+    return table
+
+
+def _versus_table(versus: list[dict]) -> Table:
+    """The rows of :func:`neuroedge.studies.faults.against_clean` as a table."""
+    t = Table(title="against the fault-free setting, seed by seed", header_style="bold")
+    for col in ("setting", "runs taught >= 1/2 window", "their median", "fault-free median",
+                "within 2x of fault-free", "runs taught < 1/2", "of which not ok"):
+        t.add_column(col, justify="left" if col == "setting" else "right",
+                     no_wrap=col == "setting")
+    for v in versus:
+        t.add_row(v["label"], f"{v['up']} / {v['runs']}", f"{v['median_up']:.4f}",
+                  f"{v['median_clean']:.4f}", f"{v['within']} / {v['up']}", str(v["short"]),
+                  str(v["short_not_ok"]))
+    return t
 
 
 def register(app: typer.Typer) -> None:

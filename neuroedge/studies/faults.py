@@ -46,6 +46,7 @@ OPTIONS = {"loss": "--loss", "latency_steps": "--latency", "outage": "--outage",
 #: What each row reports (where the run has it).
 ROW_KEYS = ("normalized_control_error", "normalized_control_error_after_cut",
             "final_position_error_m", "min_obstacle_distance_plant", "keepout_radius",
+            "min_obstacle_clearance_plant",
             "taught_fraction", "messages_lost", "link_retries", "link_lost_events",
             "u_held_steps", "rehearsal_samples_delivered", "messages_duplicated",
             "messages_reordered", "neurons_silenced", "silenced_at_s", "spikes",
