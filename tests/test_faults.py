@@ -468,3 +468,38 @@ def test_against_clean_counts_seed_by_seed():
     assert (b["up"], b["within"], b["short"], b["short_not_ok"]) == (1, 1, 1, 0)
     assert b["median_up"] == 0.19 and b["median_clean"] == 0.1
     assert against_clean([r for r in rows if r["setting"] == 1]) == []
+
+
+def test_the_zenoh_link_meets_the_same_faults(monkeypatch):
+    """The network transport in lock-step applies the one fault model as the in-process one:
+    with bursts, copies and hold-backs the runs are the same, copy for copy."""
+    pytest.importorskip("zenoh")
+    import threading
+
+    import neuroedge as ne
+    from neuroedge.cli.link_cmd import free_port
+    from neuroedge.config.scenario import load_scenario
+    from neuroedge.link.zenoh_transport import serve
+    from neuroedge.sim.link_setup import cloud_endpoint, zenoh_link_factory
+
+    monkeypatch.setenv("NEUROEDGE_LINK_KEY", "00112233445566778899aabbccddeeff")
+    scn = load_scenario("linear-autonomy", {
+        "simulation.duration": 2.0, "link.schedule": "teach:1.5", "network.k_anneal": [0.75, 1.5],
+        "link.burst_fraction": 0.1, "link.burst_length": 10.0, "link.duplicate": 0.1,
+        "link.reorder": 0.1, "link.latency_steps": 2})
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = threading.Thread(target=serve, args=(cloud_endpoint(scn), ep),
+                          kwargs={"idle_s": 20}, daemon=True)
+    th.start()
+    rz = ne.run(scn, link=zenoh_link_factory(ep))
+    th.join(10)
+    assert not th.is_alive()
+    ri = ne.run(scn)
+    np.testing.assert_array_equal(rz.records.u_hat, ri.records.u_hat)
+    np.testing.assert_array_equal(rz.records.taught, ri.records.taught)
+    for k in ("normalized_control_error_after_cut", "messages_down", "messages_up",
+              "messages_lost", "messages_duplicated", "messages_reordered", "messages_rejected",
+              "messages_rejected_cloud"):
+        assert rz.summary[k] == ri.summary[k], k
+    assert ri.summary["messages_duplicated"] > 0 and ri.summary["messages_lost"] > 0
+    assert ri.summary["messages_rejected"]["replay"] > 0
