@@ -57,7 +57,8 @@ def faults_cmd(
     out: Path | None = typer.Option(None, "--out", help="output folder (default "
                                     "results/faults-NAME); rerun to resume"),
 ) -> None:
-    """Run SCENARIO under every combination of the faults, over seeds; print medians; write
+    """Run SCENARIO under every combination of the faults (with --zip: the settings side by
+    side), over seeds; print medians and each setting against the fault-free one; write
     faults.json, faults.nc and a figure of each metric against each fault."""
     from neuroedge.config.scenario import load_scenario, parse_set
     from neuroedge.report.faults_figures import fault_figures
