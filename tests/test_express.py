@@ -193,14 +193,15 @@ def test_express_rare_branches(what):
     assert seen > 0
 
 
-@pytest.mark.parametrize("faults, most", [
-    (LinkFaults(loss=0.1, latency_steps=2), 5),
-    (LinkFaults(burst_fraction=0.1, burst_length=20, latency_steps=2), 5),
-    # a copy or a held-back datagram in flight: those steps datagram by datagram
-    (LinkFaults(duplicate=0.05, reorder=0.05, latency_steps=2), 2500)])
-def test_express_takes_the_steady_stream(faults, most):
+@pytest.mark.parametrize("faults, steps", [
+    (LinkFaults(loss=0.1, latency_steps=2), range(6)),
+    (LinkFaults(burst_fraction=0.1, burst_length=20, latency_steps=2), range(6)),
+    # copies and hold-backs: datagram by datagram throughout
+    (LinkFaults(duplicate=0.05, reorder=0.05, latency_steps=2), [5000])])
+def test_express_takes_the_steady_stream(faults, steps):
     """The express path is taken (the test above would pass if it never were): a long
-    stream is one block (bursts included), not 5,000 datagram steps."""
+    stream is one block (bursts included), not 5,000 datagram steps; with copies and
+    hold-backs it is not taken at all."""
     ref, fast = _pair(0, faults, LinkParams(), np.inf, 6000)
     for link in (ref, fast):
         link.open(-5)
@@ -211,7 +212,7 @@ def test_express_takes_the_steady_stream(faults, most):
     u, ok = fast.stream(0, 5000, 0.0, DT)
     np.testing.assert_array_equal(u, u_ref)
     np.testing.assert_array_equal(ok, ok_ref)
-    assert len(calls) <= most  # the steps until the SUBSCRIBE's ACK arrives (and above)
+    assert len(calls) in steps  # the steps until the SUBSCRIBE's ACK arrives (or all)
     assert snapshot(ref) == snapshot(fast)
 
 

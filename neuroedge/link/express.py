@@ -37,9 +37,11 @@ exchange:
 * the edge's link-lost timeout, or the cloud's silent-edge stop;
 * the end of the cloud's reference, or of its queue;
 * the edge's re-request after a gap in the download;
-* another kind in flight;
-* a datagram that the fault model duplicates or holds back (reordering), and the steps
-  until it and its copy have arrived.
+* another kind in flight.
+
+With duplication or reordering on (``link.duplicate``, ``link.reorder``) the link goes
+datagram by datagram throughout: a copy or a hold-back would end a block every few steps, and
+such short blocks cost more than the datagrams they replace.
 
 A download block also ends after the step that completes the table.
 """
@@ -86,7 +88,8 @@ def _steady(link, s: int, flow) -> bool:
     """Whether step ``s`` (not yet pumped) starts the steady exchange of ``flow``."""
     e, tr = link.edge, link.transport
     if (link.tap is not None or not _plain(tr, InProcessTransport, ("send_up", "pump"))
-            or link._pumped == s or tr.up.q):
+            or link._pumped == s or tr.up.q or not (tr.up.process.in_order
+                                                     and tr.down.process.in_order)):
         return False
     c = tr.cloud
     if not (_plain(tr.up, FaultChannel, _CHANNEL) and _plain(tr.down, FaultChannel, _CHANNEL)
@@ -287,24 +290,20 @@ def _block(link, a: int, n1: int, flow) -> int:
             return a
         arr0[j], seq0[j], t0[j] = s_arr, seq, t
         p0[j] = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER_BYTES)
-    if k0 and (seq0[0] <= e.codec.window.highest or np.any(np.diff(seq0) <= 0)
-               or arr0[-1] > a + d):  # a duplicate, or one held back past the block's first
+    if k0 and (seq0[0] <= e.codec.window.highest or np.any(np.diff(seq0) <= 0)):
         return a
 
     # the block as if nothing ended it, then cut at the first step that is not steady
     pd, pu = down.process, up.process
     mark_down, mark_up = pd.mark(), pu.mark()
     S = np.arange(a, b)
-    lost_c, extra_c, twice_c = pd.block(S)
+    lost_c = pd.block(S)[0]
     Hs = np.arange(max(a, e.last_tx + e.H + 1), b, e.H + 1)
-    lost_h, extra_h, twice_h = pu.block(Hs)
-    # a datagram duplicated or reordered (and delivered): datagram by datagram from its step
-    b_all, b = b, min(b, _first(~lost_c & ((extra_c > 0) | twice_c), S, b),
-            _first(~lost_h & ((extra_h > 0) | twice_h), Hs, b))
+    lost_h = pu.block(Hs)[0]
 
     # the edge's view: every datagram that reaches it (in flight first, then the block's)
     keep = ~lost_c
-    p_all = flow.payloads(c, a, b_all)  # the cloud's payload of every step of the block
+    p_all = flow.payloads(c, a, b)  # the cloud's payload of every step of the block
     if not lost_c.any():
         arr, t_msg, p_new = S + d, S * c.dt, p_all
     else:

@@ -172,8 +172,10 @@ class FaultProcess:
         self.hold = int(faults.reorder_steps)
         self.width = (int(self.bursty) + int(self.loss > 0 or self.bursty)
                       + int(self.duplicate > 0) + int(self.reorder > 0))
+        #: every datagram delivered once, in order (no copies, no hold-backs)
+        self.in_order = self.duplicate == 0 and self.reorder == 0
         #: only random loss and outages: the per-datagram path needs no arrays
-        self.plain = not (self.bursty or self.duplicate > 0 or self.reorder > 0)
+        self.plain = self.in_order and not self.bursty
         p, r = faults.transitions()
         self._f, self._lam = float(faults.burst_fraction), 1.0 - p - r
         self.bad = False  # the burst state at the last datagram
