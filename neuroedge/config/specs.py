@@ -31,7 +31,7 @@ SAFE_MODES = ("zero", "hold")
 
 def _schedule(v):
     if not isinstance(v, str):
-        raise ValueError("must be a string: seed, always, cut:T, teach:T or handover:T")
+        raise ValueError("must be a string: seed, always, gated, cut:T, teach:T or handover:T")
     Schedule.parse(v)
     return v
 
@@ -147,8 +147,10 @@ class LinkSpec:
     :class:`~neuroedge.link.LinkFaults`)."""
 
     schedule: Annotated[str, BeforeValidator(_schedule)] = param(
-        "seed", "``seed``, ``always``, ``cut:T``, ``teach:T`` or ``handover:T`` "
-        "(:class:`~neuroedge.link.Schedule`).")
+        "seed", "``seed``, ``always``, ``gated``, ``cut:T``, ``teach:T`` or ``handover:T`` "
+        "(:class:`~neuroedge.link.Schedule`). ``gated``: the teacher's u and the feedback at "
+        "every step, the threshold check gating the learning only (no communication saved: "
+        "it contradicts the seed's claim; the reading under which its figures reproduce).")
     first_steps: Integer = param(50, "Steps taught at the start (seed schedule).", ge=1)
     check_every: Integer = param(50, "Steps between two threshold checks.", ge=1)
     check: Literal[tuple(CHECKS)] = param(

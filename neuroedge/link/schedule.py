@@ -18,7 +18,7 @@ CHECKS = {
 }
 
 
-KINDS = ("seed", "always", "cut", "teach", "handover")
+KINDS = ("seed", "always", "cut", "teach", "handover", "gated")
 
 
 def _check_counts(first_steps, check_every, check, check_sum) -> None:
@@ -45,6 +45,11 @@ class Schedule:
     then no link at all. ``handover:T``: taught at every step; from ``first_steps`` on, every
     ``check_every`` steps the edge asks for a readiness check and hands over (teaching off, the
     link still up) at the first check that passes; in any case the link is cut at ``T``.
+    ``gated``: the cloud's ``u`` and the feedback ``k D^T e`` at every step (the link streams
+    the whole run), while the seed's threshold check (first ``first_steps`` steps, then every
+    ``check_every`` steps) switches only the learning of eq. (10) on and off. It saves no
+    communication at all: it contradicts the seed's claim that the edge talks to the cloud only
+    to check, and is kept because it is the reading under which the seed's figures reproduce.
 
     ``check`` is how a periodic check of the ``seed`` and ``cut:T`` schedules decides (see
     :data:`CHECKS`): ``"seed"`` compares the error of the one step checked with ``e_th`` (the
@@ -57,7 +62,7 @@ class Schedule:
 
     Parameters
     ----------
-    kind : {"seed", "always", "cut", "teach", "handover"}
+    kind : {"seed", "always", "cut", "teach", "handover", "gated"}
     cut_time : float
         ``T`` of the cut schedules (s); inf otherwise.
     first_steps : int
@@ -90,8 +95,8 @@ class Schedule:
     @classmethod
     def parse(cls, text: str, first_steps: int = 50, check_every: int = 50,
               check: str = "predictive", check_sum: float = 10.0) -> Schedule:
-        """A schedule from its text (``seed``, ``always``, ``cut:T``, ``teach:T``, ``handover:T``),
-        or a one-line error.
+        """A schedule from its text (``seed``, ``always``, ``gated``, ``cut:T``, ``teach:T``,
+        ``handover:T``), or a one-line error.
 
         Parameters
         ----------
@@ -109,7 +114,7 @@ class Schedule:
         """
         s = str(text).strip()
         _check_counts(first_steps, check_every, check, check_sum)
-        if s in ("seed", "always"):
+        if s in ("seed", "always", "gated"):
             return cls(s, math.inf, first_steps, check_every, check, float(check_sum))
         kind, _, arg = s.partition(":")
         if kind in ("cut", "teach", "handover") and arg:
@@ -121,12 +126,14 @@ class Schedule:
                 raise NeuroedgeError(f"link schedule {s!r}: T in '{kind}:T' must be a time >= 0")
             return cls(kind, T, first_steps, check_every, check, float(check_sum))
         raise NeuroedgeError(
-            f"unknown link schedule {s!r}; expected 'seed', 'always', 'cut:T', 'teach:T' or "
-            "'handover:T'"
+            f"unknown link schedule {s!r}; expected 'seed', 'always', 'gated', 'cut:T', 'teach:T' "
+            "or 'handover:T'"
         )
 
     @property
     def teaches_every_step(self) -> bool:
+        """Whether the cloud's u reaches the edge at every step until any cut (``gated``
+        streams it every step but is run by its own loop: its checks gate the learning)."""
         return self.kind in ("always", "teach", "handover")
 
     def __str__(self) -> str:

@@ -96,13 +96,16 @@ def closed_loop(
     cut = schedule.cut_step(dt)
     L = link.latency_steps
 
-    def run_block(n0: int, n1: int, teach: bool, link_on: bool = True) -> None:
+    def run_block(n0: int, n1: int, teach: bool, link_on: bool = True,
+                  eta: float | None = None) -> None:
         """Step [n0, n1) with the teacher on or off. ``link_on=False``: the u of these steps
-        has already been received (or nothing is to be sent), so the link is not asked."""
+        has already been received (or nothing is to be sent), so the link is not asked.
+        ``eta``: the learning rate of these steps (None: the network's; 0 under a ``gated``
+        schedule's closed gate)."""
         if link_on:
             ask_link(n0, n1, teach)
         if fast:
-            run_compiled(n0, n1)
+            run_compiled(n0, n1, eta)
             after_compiled(n0, n1, teach)
             return
         for n in range(n0, n1):
@@ -118,7 +121,7 @@ def closed_loop(
                     rec.obs[n, :nx] = rec.x[n]
                     sensing.features(n * dt, rec.x[n], rec.obs[n, nx:])
             net.run(n, n + 1, lti=False, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
-                    taught=rec.taught, k_step=rec.k, rec=kv)
+                    taught=rec.taught, k_step=rec.k, rec=kv, eta=eta)
             u_in = rec.u_applied[n] if (u_probe is None or not rec.taught[n]) else (
                 rec.u_applied[n] + u_probe[n])
             if sensing is not None:
@@ -140,10 +143,10 @@ def closed_loop(
         elif cut is None or n0 < cut:
             link.discard(n0, min(n1, cut if cut is not None else n1), dt)
 
-    def run_compiled(n0: int, n1: int) -> None:
+    def run_compiled(n0: int, n1: int, eta: float | None = None) -> None:
         """Network and plant over [n0, n1) in the kernel (``fast``)."""
         net.run(n0, n1, lti=True, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher, taught=rec.taught,
-                k_step=rec.k, rec=kv)
+                k_step=rec.k, rec=kv, eta=eta)
 
     def after_compiled(n0: int, n1: int, teach: bool) -> None:
         rec.u_plant[n0:n1] = rec.u_applied[n0:n1]
@@ -339,9 +342,36 @@ def closed_loop(
         if end < n_steps:
             run_auto(end, n_steps)
 
+    def run_gated() -> None:
+        """``gated``: the teacher and the feedback at every step; the seed's checks (the first
+        ``first_steps`` steps, then every ``check_every`` steps) gate the learning only."""
+        link.subscribe(0, 0.0)
+        n1 = min(schedule.first_steps, n_steps)
+        run_block(0, n1, True)
+        n, learning = n1, True
+        while n < n_steps:
+            n1 = min(n + schedule.check_every, n_steps)
+            above, u = check_while_taught(n)
+            if above is None:  # no u arrived: the gate stays as it was; step n untaught
+                run_block(n, n + 1, False, link_on=False)
+            else:
+                learning = above
+                rec.u_teacher[n] = u
+                rec.taught[n] = 1
+                run_block(n, n + 1, True, link_on=False, eta=None if learning else 0.0)
+            n += 1
+            if n < n1:
+                run_block(n, n1, True, eta=None if learning else 0.0)
+            n = n1
+            if progress is not None:
+                progress(n, n_steps)
+
     def run_schedule() -> None:
         if schedule.kind == "handover":
             run_handover()
+            return
+        if schedule.kind == "gated":
+            run_gated()
             return
         n = 0
         teaching = False

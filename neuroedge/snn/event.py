@@ -215,7 +215,7 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
     inputs : kernel.Inputs
         Teacher, taught flags, gain, learning rate, optional command input.
     plant : kernel.Plant
-        ``lti``, ``Ad``, ``Bd``.
+        ``lti``, ``Ad``, ``Bd``, ``hold_end``.
     rec : kernel.Rec
         Per-step records (written in place).
     """
@@ -354,4 +354,4 @@ def run_events(n0, n1, net, state, inputs, plant, rec):
             _learn(W, accm, psi)
         if rec_omega_row.shape[0] > 0:
             _omega_row0(D, W, O0, rec_omega_row[n])
-        _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)
+        _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp, plant.hold_end)

@@ -19,6 +19,7 @@ from numba import njit
 SPIKE_ONE = 0  # at most one spike per sub-step: the neuron furthest above threshold
 SPIKE_ALL = 1  # every neuron above threshold fires (the seed's literal scheme)
 SPIKE_GREEDY = 2  # fire the furthest above threshold, reset, repeat until none is above
+SPIKE_CAPPED = 3  # greedy, but each neuron fires at most once per sub-step
 
 BASIS_RATE = 0  # psi = tanh(M^T r + theta)       (seed, below eq. 7)
 BASIS_STATE = 1  # psi = tanh(W_x^T (x / x_s) + theta)   (SPEC "Edge autonomy")
@@ -42,7 +43,7 @@ class Net(NamedTuple):
     incr : float
         What one spike adds to ``r_i``.
     spike_rule : int
-        ``SPIKE_ONE``, ``SPIKE_ALL`` or ``SPIKE_GREEDY``.
+        ``SPIKE_ONE``, ``SPIKE_ALL``, ``SPIKE_GREEDY`` or ``SPIKE_CAPPED``.
     max_greedy : int
         Guard on spikes per sub-step (greedy rule).
     basis_mode : int
@@ -151,11 +152,18 @@ class Plant(NamedTuple):
         Exact zero-order-hold state matrix.
     Bd : ndarray (nx, m)
         Exact zero-order-hold input matrix.
+    hold_end : bool
+        False (causal): the plant holds the output read at the start of step ``n``, before
+        the network has seen the teacher's ``u[n]``. True: it holds the output at the end of
+        step ``n`` (``u`` computed, the network stepped toward it, then ``u_hat`` applied):
+        the naive simulation order, not causal for a real edge (``u_applied[n]`` is then the
+        end-of-step output).
     """
 
     lti: bool
     Ad: np.ndarray
     Bd: np.ndarray
+    hold_end: bool
 
 
 class Rec(NamedTuple):
@@ -168,7 +176,8 @@ class Rec(NamedTuple):
     u_hat : ndarray (n_steps, m)
         Output at the end of step ``n``.
     u_applied : ndarray (n_steps, m)
-        Output at the start of step ``n``, held on the plant.
+        Output held on the plant over step ``n``: the one at its start (at its end when
+        :attr:`Plant.hold_end`).
     spikes : ndarray (n_steps, N) int16 or (0, N)
         Spikes per neuron and step (zero rows: not recorded; ``counters`` still count).
     omega_row : ndarray (n_steps, Nb) or (0, Nb)
@@ -210,15 +219,18 @@ def _tanh(x):
 
 
 @njit(cache=True, inline="always")
-def _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp):
+def _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp, hold_end):
     """The end of control step ``n``, shared by both integrators: eq. (1) ``u_hat = u_s D r``
     into ``rec_uhat[n]`` (``uhat``: ``D r``, kept up to date through the step's leak and
-    spikes), then (LTI plants) the exact zero-order-hold step ``x[n+1] = Ad x[n] + Bd u_app[n]``
-    on the output read at the start of the step."""
+    spikes); with ``hold_end`` it also becomes the held output ``rec_uapp[n]``; then (LTI
+    plants) the exact zero-order-hold step ``x[n+1] = Ad x[n] + Bd u_app[n]`` on the held
+    output (read at the start of the step unless ``hold_end``)."""
     m = uhat.shape[0]
     nx = rec_x.shape[1]
     for j in range(m):
         rec_uhat[n, j] = u_scale * uhat[j]
+        if hold_end:
+            rec_uapp[n, j] = rec_uhat[n, j]
     if lti:
         for q in range(nx):
             s_ = 0.0
@@ -358,6 +370,8 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
       (zero-order hold) on the plant over the step (``rec_uapp[n]``, causal: the network has
       seen the teacher up to step n - 1), and at the end of the step (``rec_uhat[n]``: the
       network's reproduction of the u of step n, what the seed's error figures compare).
+      With ``plant.hold_end`` the plant holds the end-of-step output instead (the naive,
+      non-causal simulation order: ``rec_uapp[n] = rec_uhat[n]``).
     * (2)  ``dr/dt = -lam r + s``: exact exponential decay over a sub-step; a spike of neuron i
       adds ``incr`` to ``r_i`` (``incr = 1``: delta spikes; ``incr = dt``: the seed authors'
       0/1 spike held over a control step).
@@ -383,6 +397,9 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     neuron furthest above threshold, applies its fast reset, and repeats until no neuron is
     above threshold (at most ``max_greedy`` spikes per sub-step): every spike still lowers the
     coding cost, and the output is not rate-limited to one spike per sub-step.
+    ``SPIKE_CAPPED`` is the greedy rule with each neuron firing at most once per sub-step: a
+    sub-step moves ``u_hat`` by at most ``incr * sum_i |D_i|``, a slew-rate ceiling that
+    grows with N.
 
     The plant: if ``lti`` is true, ``x[n+1] = Ad x[n] + Bd u_app[n]`` (exact ZOH); otherwise the
     caller steps the plant and writes ``rec_x[n]`` before calling with ``n1 = n0 + 1``.
@@ -401,7 +418,7 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     inputs : Inputs
         Teacher, taught flags, gain, learning rate, optional command input.
     plant : Plant
-        ``lti``, ``Ad``, ``Bd``.
+        ``lti``, ``Ad``, ``Bd``, ``hold_end``.
     rec : Rec
         Per-step records (written in place).
     """
@@ -414,13 +431,14 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
     u_teacher, taught, k_step, eta, c_in = (
         inputs.u_teacher, inputs.taught, inputs.k_step, inputs.eta, inputs.c_in)
     has_c = c_in.shape[0] > 0
-    lti, Ad, Bd = plant.lti, plant.Ad, plant.Bd
+    lti, Ad, Bd, hold_end = plant.lti, plant.Ad, plant.Bd, plant.hold_end
     rec_x, rec_uhat, rec_uapp, rec_spikes, rec_omega_row = (
         rec.x, rec.u_hat, rec.u_applied, rec.spikes, rec.omega_row)
     N = D.shape[1]
     m = D.shape[0]
     Nb = W.shape[1]
     nx = rec_x.shape[1]
+    spent = np.zeros(N, dtype=np.int64)  # capped rule: the neurons fired in this sub-step
     dec = np.exp(-lam * h)
     # exact integral of exp(-lam s) over one sub-step (-> h as lam -> 0)
     phi = h if lam * h < 1e-12 else -np.expm1(-lam * h) / lam
@@ -538,6 +556,10 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
                 elif fired < max_greedy:
                     for l in range(N):  # greedy: the reset is felt before the next choice
                         z[l] = V[l] - T[l]
+                    if spike_rule == SPIKE_CAPPED:  # ... by the neurons yet to fire only
+                        spent[fired - 1] = i
+                        for q in range(fired):
+                            z[spent[q]] = 0.0
                 else:
                     break
 
@@ -547,4 +569,4 @@ def run_steps(n0, n1, net, state, inputs, plant, rec):
             _learn(W, gm, psi)
         if rec_omega_row.shape[0] > 0:
             _omega_row0(D, W, O0, rec_omega_row[n])
-        _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp)
+        _end_of_step(n, uhat, u_scale, rec_uhat, lti, Ad, Bd, rec_x, rec_uapp, hold_end)

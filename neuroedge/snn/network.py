@@ -17,7 +17,9 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.snn import event as EV
 from neuroedge.snn import kernel as K
 
-SPIKE_RULES = {"one": K.SPIKE_ONE, "all": K.SPIKE_ALL, "greedy": K.SPIKE_GREEDY}
+SPIKE_RULES = {"one": K.SPIKE_ONE, "all": K.SPIKE_ALL, "greedy": K.SPIKE_GREEDY,
+               "capped": K.SPIKE_CAPPED}
+PLANT_READS = ("start", "end")
 MAX_GREEDY_SPIKES = 10_000  # per sub-step; with mu > 0 every spike lowers V, so this is a guard
 BASIS_INPUTS = {"rate": K.BASIS_RATE, "state": K.BASIS_STATE}
 DECODERS = ("gaussian", "fixed-norm")
@@ -82,9 +84,17 @@ class NetworkParams:
         "one", "``one`` (default): at most one spike per sub-step, the neuron furthest above "
         "threshold (Boerlin et al. 2013). ``greedy``: the neuron furthest above threshold "
         "fires, its reset is applied, and the choice repeats until none is above threshold "
-        "(no rate limit; each spike still lowers the cost). ``all``: every neuron above "
-        "threshold fires at once (overshoots and \"ping-pongs\" when several share a "
-        "direction).")
+        "(no rate limit; each spike still lowers the cost). ``capped``: the greedy rule, but "
+        "each neuron fires at most once per sub-step, so a sub-step moves ``u_hat`` by at most "
+        "``spike_increment * sum_i |D_i|`` (a slew-rate ceiling that grows with N). ``all``: "
+        "every neuron above threshold fires at once (overshoots and \"ping-pongs\" when "
+        "several share a direction).")
+    plant_reads: Literal[PLANT_READS] = param(
+        "start", "When the plant reads ``u_hat`` for control step n. ``start`` (default, "
+        "causal): the output at the start of the step, before the network has seen the "
+        "teacher's u of that step. ``end``: the output at the end of the step (u computed, the "
+        "network stepped toward it, then ``u_hat`` applied): the naive simulation order, not "
+        "causal for a real edge, since the edge would need the cloud's u before it could act.")
     spike_increment: Annotated[float | Literal["dt"], BeforeValidator(_increment)] = param(
         "dt", "What one spike adds to ``r_i``: a number (1: delta spikes) or ``\"dt\"``, the "
         "control step (the seed authors' 0/1 spike held over a step). Thresholds follow: eq. "
@@ -428,6 +438,6 @@ class EdgeNetwork:
         step(
             n0, n1, self.kernel_net(), self.kernel_state(),
             K.Inputs(u_teacher, taught, k_step, float(p.eta if eta is None else eta), c),
-            K.Plant(bool(lti), Ad, Bd),
+            K.Plant(bool(lti), Ad, Bd, p.plant_reads == "end"),
             K.Rec(rec["x"], rec["u_hat"], rec["u_applied"], rec["spikes"], rec["omega_row"]),
         )
