@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import SET_HELP
+from neuroedge.cli import READING_HELP, SET_HELP
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import check_output_dir, write_json
 from neuroedge.sim.monitor import EXIT_DIVERGED
@@ -129,6 +129,7 @@ def run_cmd(
     link: str | None = typer.Option(None, "--link",
                                      help="schedule: seed, always, cut:T, teach:T or handover:T"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
+    reading: str = typer.Option("text", "--reading", help=READING_HELP),
     scenario_file: Path | None = typer.Option(
         None, "--scenario", help="scenario TOML file (takes the place of SCENARIO)"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
@@ -171,7 +172,11 @@ def run_cmd(
     if scenario is not None and scenario_file is not None:
         raise NeuroedgeError(f"give a SCENARIO name or --scenario FILE, not both (got "
                              f"{scenario!r} and {str(scenario_file)!r})")
-    scn = load_scenario(scenario_file if scenario_file is not None else scenario, overrides)
+    from neuroedge.config.readings import reading_overrides
+
+    name = scenario_file if scenario_file is not None else scenario
+    overrides = {**reading_overrides(reading, load_scenario(name)), **overrides}
+    scn = load_scenario(name, overrides)
     flag = "--no-plasticity" if no_plasticity else ("--eta" if eta is not None else None)
     if flag and scn.network_config == "auto":  # the cloud's choice replaced it, bit for bit
         raise NeuroedgeError(f"{flag} sets network.eta, which the cloud chooses under "

@@ -16,7 +16,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import SET_HELP
+from neuroedge.cli import READING_HELP, SET_HELP
 from neuroedge.errors import NeuroedgeError
 
 console = Console()
@@ -62,6 +62,7 @@ def sweep_cmd(
                                           "or one integer"),
     seeds: int = typer.Option(..., "--seeds", help="number of seeds (0 .. SEEDS-1)"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
+    reading: str = typer.Option("text", "--reading", help=READING_HELP),
     jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
     backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
     out: Path | None = typer.Option(
@@ -81,7 +82,10 @@ def sweep_cmd(
     grid = parse_grid(N)
     parse_seeds(seeds)
     check_backend(backend)
+    from neuroedge.config.readings import reading_overrides
+
     scn = load_scenario(scenario)
+    overrides = {**reading_overrides(reading, scn), **overrides}
     out = check_output_dir(out or Path("results") / f"sweep-{scn.name}")
     # redrawn as runs finish, not by a refresh thread: a process with no other thread can fork
     # its sweep workers (studies.sweep.backends.can_fork), which then need not import again

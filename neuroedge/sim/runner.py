@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroedge.config.readings import reading_overrides
 from neuroedge.config.scenario import Scenario, from_dict, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link import InProcessLink
@@ -188,6 +189,7 @@ def run(
     compare_free: bool = True,
     free_summary: dict | None = None,
     cloud_reference=None,
+    reading="text",
 ) -> RunResult:
     """Run one scenario: the cloud teaches the edge network, which drives the plant.
 
@@ -225,6 +227,10 @@ def run(
         ``RunResult.cloud_reference``: used instead of computing it when this run's cloud is
         the same (checked by digest, :class:`~neuroedge.link.cloud.CloudService`), computed
         otherwise. The summary is the same either way.
+    reading : str or dict
+        ``"text"`` (default: the scenario as written) or ``"figures"`` (the reading that
+        reproduces the seed's figures), or a dict axis -> value
+        (:mod:`neuroedge.config.readings`): an overlay applied under ``overrides``.
 
     Returns
     -------
@@ -239,6 +245,7 @@ def run(
         if own is not None and key is not None:  # it was validated, recorded and ignored
             raise NeuroedgeError(f"overrides set {key}, but the run's {section} is your own "
                                  f"({section}=): the scenario's [{section}] is not used")
+    overrides = {**reading_overrides(reading, scn), **(overrides or {})}
     if overrides:
         scn = scn.with_overrides(overrides)
     dt, n_steps = scn.dt, scn.n_steps
