@@ -133,7 +133,32 @@ def test_the_front_page_says_when_and_from_which_code(report):
 def test_the_video_and_the_sweeps_are_written(report):
     assert (report / "rendezvous-moving" / "seed" / "animation.gif").stat().st_size > 10_000
     for label in ("seed", "always"):
-        assert Path(report / f"sweep-{label}" / "sweep.nc").is_file()
+        assert Path(report / "workbench" / f"sweep-{label}" / "sweep.nc").is_file()
+    assert Path(report / "figures" / "workbench" / "sweep-seed" / "sweep.nc").is_file()
+
+
+@pytest.mark.xdist_group("reproduce")  # one worker runs the report once
+def test_both_readings_side_by_side_and_every_double_difference_has_a_class(report):
+    from neuroedge.studies.reproduce import CLASSES
+
+    claims = json.loads((report / "claims.json").read_text())
+    for c in claims:
+        assert c["figures_verdict"] in ("reproduced", "differs", "not reproducible as stated")
+        if c["verdict"] != "reproduced" and c["figures_verdict"] != "reproduced":
+            assert c["cause_class"] in CLASSES.values(), c["claim"]
+            assert c["cause_class_reason"]
+        else:
+            assert c["cause_class"] is None
+    by = {c["claim"]: c for c in claims}
+    red = by["Fig. 5b: normalized tracking error falls 96 % from N = 5 to 30"]
+    # a claim about N: the median over at least 5 seeds, with its range, under both readings
+    for sp in (red["spread"], red["figures_spread"]):
+        assert sp["n_seeds"] >= 5 and sp["min"] <= sp["median"] <= sp["max"]
+    # the figures reading streams u every step: the report says what that means
+    md = (report / "report.md").read_text()
+    assert "communication" in md.split("\n\n")[1]
+    assert "4,382 / 3,434 - 1 = 27.6 %" in md and "1.03e5 pJ" in md
+    assert by["workbench N = 30: spikes"]["figures_link_duty_cycle"] == 1.0
 
 
 def test_the_free_twin_is_run_once_and_gives_the_same_summary():

@@ -384,15 +384,56 @@ def reproduce_cmd(
     console.print(f"neuroedge reproduce{' --quick' if quick else ''}: expected duration "
                   f"{'under a minute' if quick else 'about 2 minutes'} on 2 cores")
     res = reproduce(out, quick=quick, jobs=jobs, progress=console.print)
-    table = Table(title="the seed's claims beside ours")
-    for col in ("claim", "seed", "ours", "verdict"):
+    table = Table(title="the seed's claims beside ours, under the text and the figures reading")
+    for col in ("claim", "seed", "text", "verdict", "figures", "verdict"):
         table.add_column(col)
     from neuroedge.report.report import fmt
 
     for c in res["claims"]:
-        table.add_row(c["claim"], fmt(c["seed_value"]), fmt(c["measured_value"]), c["verdict"])
+        table.add_row(c["claim"], fmt(c["seed_value"]), fmt(c["measured_value"]), c["verdict"],
+                      fmt(c.get("figures_measured_value")), str(c.get("figures_verdict")))
     console.print(table)
     console.print(f"wrote {out}/report.html, {out}/report.md, {out}/claims.json")
+
+
+@app.command("readings")
+def readings_cmd(
+    out: Path = typer.Option(Path("results/readings"), "--out",
+                             help="output folder; rerun to resume"),
+    jobs: int = typer.Option(1, "--jobs", help="worker processes (-1: one per CPU)"),
+    seeds: int = typer.Option(5, "--seeds", help="seeds of every claim about N (>= 5)"),
+    wide: bool = typer.Option(False, "--wide", help="the wide grid (144 readings) instead of "
+                              "the 16 of the three axes behind the figures and the decoder"),
+    rendezvous: bool = typer.Option(True, "--rendezvous/--no-rendezvous",
+                                    help="also run the three rendezvous scenarios under 6 "
+                                    "readings (spikes, energy increase with an obstacle)"),
+) -> None:
+    """The reading search: the seed's 16 workbench claims under every reading of the axes it
+    leaves open; readings.json, readings.nc, best.json and rendezvous.json."""
+    from neuroedge.report.report import fmt
+    from neuroedge.studies.readings import GRID, N_WORKBENCH_CLAIMS, WIDE, search
+
+    res = search(out, WIDE if wide else GRID, seeds=seeds, jobs=jobs, rendezvous=rendezvous,
+                 progress=console.print)
+    table = Table(title=f"readings by workbench claims reproduced (of {N_WORKBENCH_CLAIMS})")
+    for col in ("reading", "control", "applied", "mse", "state"):
+        table.add_column(col)
+    recs = sorted(res["workbench"], key=lambda r: -r["scores"]["control"]["reproduced"])
+    for r in recs[:20]:
+        table.add_row(r["label"], *(str(r["scores"][m]["reproduced"])
+                                    for m in ("control", "applied", "mse", "state")))
+    console.print(table)
+    if res["rendezvous"]:
+        rt = Table(title="rendezvous (seed 0): spikes and energy increase with an obstacle")
+        cols = list(res["rendezvous"][0])
+        for col in cols:
+            rt.add_column(col)
+        for row in res["rendezvous"]:
+            rt.add_row(*(fmt(row[c]) for c in cols))
+        console.print(rt)
+    for m, b in res["best"].items():
+        console.print(f"best for {m}: {b['label']} ({b['reproduced']}/{N_WORKBENCH_CLAIMS})")
+    console.print(f"wrote {out}/readings.json, {out}/readings.nc, {out}/best.json")
 
 
 @app.command("animate")

@@ -129,3 +129,53 @@ def fig6_weights_over_N(runs: dict, path: Path) -> Path:
     axes[-1, 0].set_xlabel("time (s)")
     axes[0, 0].set_title("Fig. 6: slow weights of neuron 0 (grey: no learning)")
     return _save(fig, Path(path))
+
+
+#: the seed's Fig. 5b: the error falls by 96 % from N = 5 to N = 30, flat beyond
+SEED_REDUCTION = -0.96
+SEED_BOUNDARY = 30
+
+
+def fig5b_with_seed(ds, path: Path, metric: str = "normalized_control_error") -> Path:
+    """Seed Fig. 5b with the seed's numbers drawn on it: the median error against N (with the
+    range over seeds), the level the seed's -96 % puts N = 30 at (from our median at the
+    smallest N) and its region boundary N = 30.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep (dimensions ``N``, ``seed``) with ``metric``.
+    path : Path
+        The PNG to write.
+    metric : str
+        The error drawn.
+
+    Returns
+    -------
+    Path
+    """
+    import numpy as np
+
+    Ns = ds.N.values
+    v = ds[metric].values  # (N, seed)
+    med = np.nanmedian(v, axis=1)
+    fig, ax = plt.subplots(figsize=(6.5, 4.0))
+    ax.fill_between(Ns, np.nanmin(v, axis=1), np.nanmax(v, axis=1), color="tab:red",
+                    alpha=0.2, label=f"range over {v.shape[1]} seeds")
+    ax.plot(Ns, med, "o-", color="tab:red", label="ours, median")
+    n0 = Ns.min()
+    target = med[0] * (1 + SEED_REDUCTION)
+    ax.plot([n0, SEED_BOUNDARY], [med[0], target], "k--", lw=1.2,
+            label=f"the seed: {100 * SEED_REDUCTION:.0f} % from N = {n0} to {SEED_BOUNDARY}")
+    ax.plot([SEED_BOUNDARY, Ns.max()], [target, target], "k:", lw=1.2,
+            label="the seed: flat beyond N = 30")
+    ax.axvline(SEED_BOUNDARY, color="0.5", lw=0.8, ls=":")
+    if np.nanmin(v) > 0 and np.nanmax(v) > 5 * np.nanmin(v):
+        ax.set_yscale("log")
+    ax.set_xlabel("N (neurons)")
+    ax.set_ylabel(metric.replace("_", " "))
+    ax.set_title(f"{ds.attrs.get('scenario', '')} Fig. 5b, schedule "
+                 f"{ds.attrs.get('link_schedule', '')}", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return _save(fig, path)

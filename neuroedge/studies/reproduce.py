@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroedge.config.readings import reading_overrides
 from neuroedge.config.scenario import load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import write_json
@@ -185,13 +186,16 @@ def claim(claim: str, seed_value, measured, tol: Tolerance, cause: str, **extra)
             "tolerance": tolerance_text(tol), "verdict": verdict, "cause": cause, **extra}
 
 
-def _context(s: dict, s_eta0: dict) -> dict:
-    """What every row also shows: the link duty cycle, both errors, the run with eta = 0."""
-    return {"link_duty_cycle": s["link_duty_cycle"],
-            "normalized_control_error": s["normalized_control_error"],
-            "normalized_control_error_applied": s["normalized_control_error_applied"],
-            "normalized_control_error_eta0": s_eta0["normalized_control_error"],
-            "spikes_eta0": s_eta0["spikes"], "energy_pJ_eta0": s_eta0["energy_pJ"]}
+def _context(s: dict, s_eta0: dict | None) -> dict:
+    """What every row also shows: the link duty cycle, both errors, the run with eta = 0
+    (when it was run)."""
+    out = {"link_duty_cycle": s["link_duty_cycle"],
+           "normalized_control_error": s["normalized_control_error"],
+           "normalized_control_error_applied": s["normalized_control_error_applied"]}
+    if s_eta0 is not None:
+        out.update({"normalized_control_error_eta0": s_eta0["normalized_control_error"],
+                    "spikes_eta0": s_eta0["spikes"], "energy_pJ_eta0": s_eta0["energy_pJ"]})
+    return out
 
 
 def first_time_within(t: np.ndarray, y: np.ndarray, frac: float = 0.05) -> float:
@@ -323,19 +327,26 @@ def _same_run(a, b) -> bool:
     return strip(a.raw) == strip(b.raw)
 
 
+def _plan_overrides(name: str, label: str) -> dict:
+    """The overrides of a rendezvous plan: a label of :data:`RENDEZVOUS_PLANS` (the text
+    reading) or ``"figures"`` (the figures reading, its own schedule), with the seed's check."""
+    if label == "figures":
+        return {**reading_overrides("figures", load_scenario(name)), **SEED_CHECK}
+    return {**SEED_CHECK, **RENDEZVOUS_PLANS[label]}
+
+
 def _rendezvous_job(name: str, label: str, out: Path, free_summary: dict | None,
                     cloud_reference=None):
-    """One run of :data:`RENDEZVOUS_PLANS`: ``(summary, dataset or None, cloud reference or
-    None)``, written to ``out / name / label`` (eta = 0: not written; it hands on its cloud
-    reference, which the other two plans of its scenario have the same)."""
-    ov = {**SEED_CHECK, **RENDEZVOUS_PLANS[label]}
-    r = run(name, overrides=ov, compare_free=label != "seed-eta0", free_summary=free_summary,
-            cloud_reference=cloud_reference)
-    if label == "seed":
+    """One run of :data:`RENDEZVOUS_PLANS` (or ``"figures"``): ``(summary, dataset or None,
+    cloud reference or None)``, written to ``out / name / label`` (eta = 0: not written; it
+    hands on its cloud reference, which the other plans of its scenario have the same)."""
+    r = run(name, overrides=_plan_overrides(name, label), compare_free=label != "seed-eta0",
+            free_summary=free_summary, cloud_reference=cloud_reference)
+    if label in ("seed", "figures"):
         write_run(r, out / name / label)
     elif label == "always":
         r.write(out / name / label)
-    return (r.summary, (r.dataset if label == "seed" else None),
+    return (r.summary, (r.dataset if label in ("seed", "figures") else None),
             r.cloud_reference if label == "seed-eta0" else None)
 
 
@@ -387,15 +398,21 @@ class RendezvousRuns:
         The report's folder.
     pool : executor
         From :func:`_executor`.
+    figures : bool
+        Also run each scenario under the figures reading (its own schedule, label
+        ``"figures"``; the cloud's reference is the text reading's, the cloud being the same).
     """
 
-    def __init__(self, out: Path, pool):
+    def __init__(self, out: Path, pool, figures: bool = False):
         self.out, self.pool = Path(out), pool
         self.free_name, self.obstacle_names = RENDEZVOUS[0], RENDEZVOUS[1:]
+        self.labels = ("seed", "always") + (("figures",) if figures else ())
         # what the moving obstacle's runs need first (its video is the last job)
         moving, static = self.obstacle_names[::-1]
         first = [(moving, "seed-eta0"), (self.free_name, "seed"), (self.free_name, "always"),
                  (static, "seed-eta0"), (self.free_name, "seed-eta0")]
+        if figures:
+            first.insert(3, (self.free_name, "figures"))
         self.futures = {key: pool.submit(_rendezvous_job, *key, self.out, None)
                         for key in first}
 
@@ -414,12 +431,13 @@ class RendezvousRuns:
         None
         """
         for n in reversed(self.obstacle_names):  # the moving obstacle first: it is animated
-            for label in ("seed", "always"):
+            for label in self.labels:
                 if (n, label) in self.futures:
                     continue
-                ov = {**SEED_CHECK, **RENDEZVOUS_PLANS[label]}
-                twin = _same_run(free_scenario(load_scenario(n).with_overrides(ov)),
-                                 load_scenario(self.free_name).with_overrides(ov))
+                twin = _same_run(
+                    free_scenario(load_scenario(n).with_overrides(_plan_overrides(n, label))),
+                    load_scenario(self.free_name).with_overrides(
+                        _plan_overrides(self.free_name, label)))
                 needs = [self.futures[(n, "seed-eta0")]] + (
                     [self.futures[(self.free_name, label)]] if twin else [])
                 if not wait and not all(f.done() for f in needs):
@@ -436,12 +454,17 @@ class RendezvousRuns:
         -------
         dict
             ``rv[name][schedule] = (summary, summary_eta0, dataset)`` for ``schedule =
-            "seed"``, ``(summary, None, None)`` for ``"always"``.
+            "seed"``, ``(summary, None, None)`` for ``"always"``; with ``figures``,
+            ``rv_figures[name]["seed"] = (summary, None, dataset)`` under ``"figures"``:
+            ``{"text": rv, "figures": rv_figures or None}``.
         """
         done = {key: f.result() for key, f in self.futures.items()}
-        return {n: {"seed": (done[(n, "seed")][0], done[(n, "seed-eta0")][0],
-                             done[(n, "seed")][1]),
-                    "always": (done[(n, "always")][0], None, None)} for n in RENDEZVOUS}
+        rv = {n: {"seed": (done[(n, "seed")][0], done[(n, "seed-eta0")][0],
+                           done[(n, "seed")][1]),
+                  "always": (done[(n, "always")][0], None, None)} for n in RENDEZVOUS}
+        fig = ({n: {"seed": (done[(n, "figures")][0], None, done[(n, "figures")][1]),
+                    "always": None} for n in RENDEZVOUS} if "figures" in self.labels else None)
+        return {"text": rv, "figures": fig}
 
 
 def _animation_job(run_dir: Path, frames: int) -> Path:
@@ -500,12 +523,102 @@ def _stop(pool) -> None:
         p.terminate()
 
 
-def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
-    """:func:`reproduce` with its executor."""
+#: the quick N-sweep's sizes, and the seeds of every claim about N (the quick run's too)
+QUICK_GRID = (5, 10, 15, 20, 30, 40, 50)
+WB_SEEDS = 5
+#: the workbench sweeps of the text reading: its own schedule, the teacher always, eta = 0
+WB_PLANS = {"seed": {}, "always": {"link.schedule": "always"},
+            "seed-eta0": {"network.eta": 0.0}}
+#: the workbench sizes run in full (Fig. 3, 4: 5, 15, 30; Fig. 6: 10, 50)
+WB_FULL_N = (5, 10, 15, 30, 50)
+
+
+def workbench_runs(reading="text", *, grid=QUICK_GRID, seeds: int = WB_SEEDS,
+                   out: Path | None = None, sweep_jobs: int = 1, plans=("seed",),
+                   between=None) -> dict:
+    """The workbench runs behind the 16 workbench claims, under one reading.
+
+    Parameters
+    ----------
+    reading : str or dict
+        See :mod:`neuroedge.config.readings`.
+    grid : sequence of int
+        The N-sweep's sizes.
+    seeds : int
+        Seeds of every claim about N (the full runs at N = 5, 10, 15, 30, 50 and the sweep).
+    out : Path, optional
+        Where to write the N = 30 runs (with figures) and the sweeps; None: nothing written.
+    sweep_jobs : int
+        Workers of the sweeps.
+    plans : sequence of str
+        Keys of :data:`WB_PLANS` to sweep (``seed``: the reading's own schedule).
+    between : callable, optional
+        Called after each sweep (the caller's chance to submit more work).
+
+    Returns
+    -------
+    dict
+        ``runs`` (``N -> [dataset per seed]``), ``wr`` (``seed``/``always`` -> (summary,
+        summary with eta = 0), N = 30, seed 0; ``always`` only when swept), ``sweeps``
+        (plan -> xarray dataset), ``reading``.
+    """
+    from neuroedge.studies.sweep import sweep
+
+    base = {**reading_overrides(reading, load_scenario("linear")), **SEED_CHECK}
+    runs = {N: [run("linear", overrides={**base, "network.N": N, "network.seed": k}).dataset
+                for k in range(seeds)] for N in WB_FULL_N}
+    wr = {}
+    for label in ("seed", "always"):
+        if label not in plans:
+            continue
+        ov = {**base, "network.N": 30, **WB_PLANS[label]}
+        r = run("linear", overrides=ov)
+        r0 = run("linear", overrides={**ov, "network.eta": 0.0})
+        if out is not None:
+            write_run(r, Path(out) / f"N30-{label}")
+        wr[label] = (r.summary, r0.summary)
+    sweeps = {}
+    for label in plans:
+        d = None if out is None else Path(out) / f"sweep-{label}"
+        sweeps[label] = sweep("linear", list(grid), seeds, overrides={**base, **WB_PLANS[label]},
+                              jobs=sweep_jobs, out=d)
+        if between is not None:
+            between()
+    return {"runs": runs, "wr": wr, "sweeps": sweeps, "reading": reading}
+
+
+def _workbench_figures(wb: dict, d: Path, reading: str) -> dict:
+    """The workbench's figures of one reading (caption -> path), seed 0, drawn into ``d``."""
     from neuroedge.report import paper_figures as pf
     from neuroedge.report import sweep_figures as sf
+
+    d.mkdir(parents=True, exist_ok=True)
+    r0 = {N: v[0] for N, v in wb["runs"].items()}
+    sw = wb["sweeps"]["seed"]
+    sched = wb["wr"]["seed"][0]["link_schedule"]
+    tag = f"{reading} reading, schedule {sched}"
+    figs = {
+        f"Fig. 3 (workbench states, N = 5, 15, 30, seed 0, {tag}): below each state, its "
+        "deviation from the cloud per N": pf.fig3_states_over_N(
+            {N: r0[N] for N in WORKBENCH_N_FIG34}, d / "fig3_states_N.png"),
+        f"Fig. 4 (workbench control, N = 5, 15, 30, seed 0, {tag}): the lower panel shows "
+        "u - u_hat per N": pf.fig4_control_over_N(
+            {N: r0[N] for N in WORKBENCH_N_FIG34}, d / "fig4_control_N.png"),
+        f"Fig. 6 (slow weights, N = 10 and 50, seed 0, {tag})": pf.fig6_weights_over_N(
+            {N: r0[N] for N in WORKBENCH_N_FIG6}, d / "fig6_weights_N.png"),
+        f"Fig. 5a (workbench raster and energy, N = 30, {tag})":
+            d / "N30-seed" / "fig5a_raster_energy.png",
+        f"Fig. 5b (normalized error and MSE against N, {tag}; the seed's -96 % drawn)":
+            pf.fig5b_with_seed(sw, d / "fig5b_error_vs_N.png"),
+        f"Fig. 5c (energy against N, {tag})": sf.fig_energy_vs_N(
+            sw, d / "fig5c_energy_vs_N.png"),
+    }
+    return figs
+
+
+def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
+    """:func:`reproduce` with its executor."""
     from neuroedge.report.report import write_report
-    from neuroedge.studies.sweep import sweep
 
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
@@ -515,62 +628,31 @@ def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
     def step(name):
         progress(f"[{time.perf_counter() - t_all:6.1f} s] {name}")
 
-    # -- workbench ----------------------------------------------------------------------------
-    step("workbench: N = 5, 15, 30 (Fig. 3, 4), N = 10, 50 (Fig. 6), N = 30 runs")
-    t0 = time.perf_counter()
-    wb = out / "workbench"
-    # (the first run compiles the kernel, if no cache exists, before the workers load it)
-    fig34 = {N: run("linear", overrides={"network.N": N, **SEED_CHECK}).dataset
-             for N in WORKBENCH_N_FIG34}
-
     # -- rendezvous, in the workers (the longest part) --------------------------------------------
     where = f"in {jobs} worker processes" if jobs > 1 else "here"
-    step(f"rendezvous: 3 scenarios x (seed schedule, eta = 0, always), {where}")
-    rendezvous = RendezvousRuns(out, pool)
-    fig6 = {N: run("linear", overrides={"network.N": N, **SEED_CHECK}).dataset
-            for N in WORKBENCH_N_FIG6}
-    wb.mkdir(parents=True, exist_ok=True)
-    cap3 = ("Fig. 3 (workbench states, N = 5, 15, 30, seed schedule): the plant curves lie on "
-            "top of each other; below each state, its deviation from the cloud per N")
-    figures[cap3] = pf.fig3_states_over_N(fig34, wb / "fig3_states_N.png")
-    figures["Fig. 4 (workbench control, N = 5, 15, 30, seed schedule): the u_hat curves "
-            "overlap; the lower panel shows u - u_hat per N"] = pf.fig4_control_over_N(
-        fig34, wb / "fig4_control_N.png")
-    figures["Fig. 6 (slow weights, N = 10 and 50)"] = pf.fig6_weights_over_N(
-        fig6, wb / "fig6_weights_N.png")
-    wr = {}
-    for label, ov in {"seed": {}, "always": {"link.schedule": "always"}}.items():
-        r = run("linear", overrides={"network.N": 30, **SEED_CHECK, **ov})
-        r0 = run("linear", overrides={"network.N": 30, "network.eta": 0.0, **SEED_CHECK, **ov})
-        write_run(r, wb / f"N30-{label}")
-        wr[label] = (r.summary, r0.summary)
-    figures["Fig. 5a (workbench raster and energy, N = 30, seed schedule)"] = (
-        wb / "N30-seed" / "fig5a_raster_energy.png")
-    timings["workbench"] = time.perf_counter() - t0
-    rendezvous.submit_obstacle_runs(wait=False)  # those ready; the others after each sweep
+    # (the first run compiles the kernel, if no cache exists, before the workers load it)
+    run("linear", overrides={"simulation.duration": 0.02})
+    step("rendezvous: 3 scenarios x (seed schedule, eta = 0, always) and the figures reading, "
+         f"{where}")
+    rendezvous = RendezvousRuns(out, pool, figures=True)
 
-    # -- N-sweep --------------------------------------------------------------------------------
-    grid = [5, 10, 15, 20, 30, 40, 50] if quick else list(range(5, 101, 5))
-    n_seeds = 3 if quick else 10
+    # -- workbench and its N-sweeps, both readings, here --------------------------------------
+    grid = list(QUICK_GRID) if quick else list(range(5, 101, 5))
+    n_seeds = WB_SEEDS if quick else 10
     # the workers are busy with the rendezvous: the sweeps' short runs go in this process
     sweep_jobs = 1 if jobs > 1 else jobs
-    step(f"N-sweeps of the workbench (seed schedule and teacher always): {len(grid)} sizes x "
-         f"{n_seeds} seeds, here")
     t0 = time.perf_counter()
-    sweeps = {}
-    plans = {"seed": {}, "always": {"link.schedule": "always"}, "seed-eta0": {"network.eta": 0.0}}
-    for label, ov in plans.items():
-        d = out / f"sweep-{label}"
-        sweeps[label] = sweep("linear", grid, n_seeds, overrides={**SEED_CHECK, **ov},
-                              jobs=sweep_jobs, out=d)
-        rendezvous.submit_obstacle_runs(wait=False)
-        if label == "seed-eta0":
-            continue  # its numbers go into the claims rows
-        figures[f"Fig. 5b (normalized error and MSE against N, {label} schedule)"] = (
-            sf.fig_error_vs_N(sweeps[label], d / "fig5b_error_vs_N.png"))
-        figures[f"Fig. 5c (energy against N, {label} schedule)"] = sf.fig_energy_vs_N(
-            sweeps[label], d / "fig5c_energy_vs_N.png")
-    timings["sweep"] = time.perf_counter() - t0
+    wbs = {}
+    for reading in ("text", "figures"):
+        step(f"workbench, {reading} reading: N = 5, 10, 15, 30, 50 runs and N-sweeps "
+             f"({len(grid)} sizes x {n_seeds} seeds), here")
+        d = out / "workbench" if reading == "text" else out / "figures" / "workbench"
+        wbs[reading] = workbench_runs(
+            reading, grid=grid, seeds=n_seeds, out=d, sweep_jobs=sweep_jobs,
+            plans=WB_PLANS if reading == "text" else ("seed",),
+            between=lambda: rendezvous.submit_obstacle_runs(wait=False))
+        figures.update(_workbench_figures(wbs[reading], d, reading))
+    timings["workbench"] = time.perf_counter() - t0
 
     # -- the video, in a worker once its run is written -------------------------------------------
     rendezvous.submit_obstacle_runs()
@@ -597,13 +679,19 @@ def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
     timings["animation"] = time.perf_counter() - t_gif
 
     # -- claims ---------------------------------------------------------------------------------
+    for name in RENDEZVOUS:
+        figures[f"{name}: control inputs and error convergence, figures reading"] = (
+            out / name / "figures" / "fig_control_window.png")
     step("claims table and report")
     K_c = assemble(load_scenario("linear")).policy.K
-    claims = build_claims(wr, sweeps, rv, quick=quick, wb_ds={**fig34, **fig6}, K_c=K_c)
+    claims = side_by_side(build_claims(wbs["text"], rv["text"], K_c=K_c),
+                          build_claims(wbs["figures"], rv["figures"], K_c=K_c))
     timings["total"] = time.perf_counter() - t_all
     from neuroedge.studies.speed import provenance
 
     meta = {"quick": quick, "jobs": jobs, "sweep_grid": grid, "sweep_seeds": n_seeds,
+            "readings": {r: reading_overrides(r, load_scenario("linear"))
+                         for r in ("text", "figures")},
             "provenance": provenance(),
             "timings_s": timings}
     write_json(out / "claims.json", claims)
@@ -612,24 +700,43 @@ def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
     return {"claims": claims, "figures": figures, "meta": meta}
 
 
-def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool, wb_ds: dict | None = None,
-                 K_c=None) -> list[dict]:
-    """One record per quantitative claim of the seed (section 4), each with its tolerance.
+def _spread(values) -> dict | None:
+    """Median, range and count of a claim's per-seed values (None: fewer than two)."""
+    v = np.asarray([x for x in np.ravel(values) if np.isfinite(x)], dtype=float)
+    if v.size < 2:
+        return None
+    return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max()),
+            "n_seeds": int(v.size)}
+
+
+def _per_seed(fn, *runs_by_N) -> list:
+    """``fn(ds_a, ds_b, ...)`` for each seed (the datasets of the same seed at each N)."""
+    return [fn(*dss) for dss in zip(*runs_by_N, strict=True)]
+
+
+def _weight_changes(ds) -> np.ndarray:
+    """Steps at which the first row of Omega_s changed (an update of eq. 10 took place)."""
+    w = ds.omega_s_row0.values
+    prev = np.vstack([np.zeros((1, w.shape[1])), w[:-1]])
+    return np.abs(w - prev).max(axis=1) > 0
+
+
+def workbench_claims(wb: dict, K_c=None, metric: str = "normalized_control_error") -> list:
+    """The seed's 16 workbench claims (section 4.1, Table 1, Fig. 3-6), each with its
+    tolerance; every claim about N as the median over the seeds of ``wb``, with its range.
 
     Parameters
     ----------
-    wr : dict
-        Workbench N = 30: ``{"seed": (summary, summary_eta0), "always": (...)}``.
-    sweeps : dict
-        The N-sweeps ``"seed"``, ``"always"``, ``"seed-eta0"`` (xarray datasets).
-    rv : dict
-        ``rv[name]["seed"] = (summary, summary_eta0, dataset)`` of the three rendezvous, and
-        ``rv[name]["always"][0]`` the summary with the teacher at every step.
-    quick : bool
-    wb_ds : dict, optional
-        Workbench datasets by N (5, 10, 15, 30, 50: Fig. 3, 4, 6).
+    wb : dict
+        From :func:`workbench_runs`: ``wr`` (N = 30 summaries), ``sweeps`` (``seed``, and
+        optionally ``always`` and ``seed-eta0``), ``runs`` (``N -> [dataset per seed]`` for
+        N = 5, 10, 15, 30, 50).
     K_c : array, optional
         The workbench's LQR gain as the cloud computed it.
+    metric : str
+        What the seed's "normalized tracking error" of Fig. 5b measures: a summary key of
+        the sweep (``normalized_control_error``: end of step; ``..._applied``: the u the plant
+        held; ``control_mse``; ``state_deviation_rel``).
 
     Returns
     -------
@@ -637,12 +744,21 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool, wb_ds: dict | No
     """
     from neuroedge.report.sweep_figures import reduction, region_boundary
 
-    sw, swa, sw0 = sweeps["seed"], sweeps["always"], sweeps["seed-eta0"]
-    wb_ds = wb_ds or {}
+    sweeps, runs = wb["sweeps"], wb["runs"]
+    sw = sweeps["seed"]
+    swa, sw0 = sweeps.get("always"), sweeps.get("seed-eta0")
     C = []
-    s, s0 = wr["seed"]
-    a, a0 = wr["always"]
-    ctx = _context(s, s0)
+    s, s0 = wr_seed = wb["wr"]["seed"]
+    a_pair = wb["wr"].get("always")
+    ctx = _context(*wr_seed)
+    name = metric.replace("_", " ")
+
+    def med(d, key, n):
+        return float(d[key].sel(N=n).median())
+
+    def seeds_at(key, n):
+        return sw[key].sel(N=n).values
+
     if K_c is not None:
         k = np.ravel(K_c)
         C.append(claim(
@@ -651,153 +767,241 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool, wb_ds: dict | No
             "seed's printed 4 decimals. Table 1's Q = 1e-6 I6, R = I3 cannot belong to a "
             "2-state, 1-input plant (copied from Table 2); Q = I2, R = 1 gives the printed K_c.",
             **ctx))
+    n30 = 30 if 30 in sw.N.values else int(sw.N.values[np.argmin(abs(sw.N.values - 30))])
+    always_spikes = f"; with the teacher at every step: {a_pair[0]['spikes']} spikes" if (
+        a_pair) else ""
     C.append(claim(
         "workbench N = 30: spikes", 1444, s["spikes"], ("rel", 0.10),
-        "Spike count depends on the decoder draw and on the spike convention (a spike adds dt "
-        f"to r here); with the teacher at every step: {a['spikes']} spikes.", **ctx))
+        "Seed 0. Spike count depends on the decoder draw and on the spike convention "
+        f"(what a spike adds to r){always_spikes}.", spread=_spread(seeds_at("spikes", n30)),
+        **ctx))
     C.append(claim(
         "workbench N = 30: spikes as % of N x steps", 4.81, 100 * s["spike_fraction"],
         ("rel", 0.10),
         "Same count over 30 x 1,000 potential spikes; per 1 ms sub-step the fraction is "
-        f"{100 * s['spike_fraction_substeps']:.3f} %.", **ctx))
+        f"{100 * s['spike_fraction_substeps']:.3f} %.",
+        spread=_spread(100 * seeds_at("spike_fraction", n30)), **ctx))
     C.append(claim(
         "workbench N = 30: energy (pJ, 23.6 pJ/spike)", 3.4078e4, s["energy_pJ"],
         ("rel", 0.10),
         f"23.6 pJ x spikes. Loihi op level (synaptic ops and updates, neuron updates): "
         f"{s['energy_loihi_ops_pJ']:.3g} pJ; conventional fp32: "
         f"{s['energy_conventional_pJ']:.3g} pJ; link radio at "
-        f"{s['radio_J_per_bit'] * 1e9:.0f} nJ/bit: {s['energy_radio_pJ']:.3g} pJ.", **ctx))
+        f"{s['radio_J_per_bit'] * 1e9:.0f} nJ/bit: {s['energy_radio_pJ']:.3g} pJ.",
+        spread=_spread(seeds_at("energy_pJ", n30)), **ctx))
+    always_err = ""
+    if a_pair:
+        a, a0 = a_pair
+        always_err = (
+            f" With the teacher at every step the error is {a['normalized_control_error']:.4f}"
+            f" (causal {a['normalized_control_error_applied']:.4f}; "
+            f"{a0['normalized_control_error']:.4f} with eta = 0: the error feedback, not the "
+            "plasticity, tracks u).")
     C.append(claim(
         "workbench N = 30: the SNN reproduces u (Fig. 4), seed schedule",
         "small (Fig. 4): below 0.15", s["normalized_control_error"], ("max", 0.15),
-        f"Under the seed's schedule the edge needs the cloud at "
-        f"{100 * s['link_duty_cycle']:.0f} % of the steps and the plant deviates up to "
-        f"{s['state_deviation_max']:.2f} from the cloud's path: the learned weights do not "
-        "carry the network between checks (causal error of the u the plant held: "
-        f"{s['normalized_control_error_applied']:.3f}). With the teacher at every step the "
-        f"error is {a['normalized_control_error']:.4f} (causal "
-        f"{a['normalized_control_error_applied']:.4f}; {a0['normalized_control_error']:.4f} "
-        "with eta = 0: the error feedback, not the plasticity, tracks u).", **ctx))
-    # Fig. 3 and 4: N = 5, 15, 30
-    if all(N in wb_ds for N in (5, 15, 30)):
-        d5, d15, d30 = wb_ds[5], wb_ds[15], wb_ds[30]
-        dev = {N: np.abs(wb_ds[N].x.values - wb_ds[N].x_ref.values).max(axis=0)
-               for N in (5, 15, 30)}
-        ratio = dev[5] / np.maximum(dev[30], 1e-300)
+        f"The edge needs the cloud at {100 * s['link_duty_cycle']:.0f} % of the steps and the "
+        f"plant deviates up to {s['state_deviation_max']:.2f} from the cloud's path (causal "
+        f"error of the u the plant held: {s['normalized_control_error_applied']:.3f})."
+        + always_err, spread=_spread(seeds_at("normalized_control_error", n30)), **ctx))
+    # Fig. 3 and 4: N = 5, 15, 30, per seed
+    if all(N in runs for N in (5, 15, 30)):
+        r5, r30 = runs[5], runs[30]
+
+        def dev(ds):
+            return np.abs(ds.x.values - ds.x_ref.values).max(axis=0)
+
+        ratios = np.array(_per_seed(lambda a, b: dev(a) / np.maximum(dev(b), 1e-300), r5, r30))
+        med_ratio = np.median(ratios, axis=0)
         C.append(claim(
             "Fig. 3: deviation from the cloud's states 5 x larger at N = 5 than at N = 30 "
-            "(x1 and x2)", 5.0, list(ratio), ("range", 2.5, 7.5),
-            "Ratio of the largest |x - x_ref| over the run, per state, N = 5 over N = 30, seed "
-            f"schedule (largest deviations: N = 5 {dev[5].round(3).tolist()}, N = 15 "
-            f"{dev[15].round(3).tolist()}, N = 30 {dev[30].round(3).tolist()}). The seed's "
-            "inset's region is not given; the whole run is used.", **ctx))
-        tp = turning_point(d30)
+            "(x1 and x2)", 5.0, list(med_ratio), ("range", 2.5, 7.5),
+            "Ratio of the largest |x - x_ref| over the run, per state, N = 5 over N = 30, "
+            f"median over {len(ratios)} seeds (x1 range {ratios[:, 0].min():.2f}-"
+            f"{ratios[:, 0].max():.2f}, x2 {ratios[:, 1].min():.2f}-{ratios[:, 1].max():.2f}). "
+            "The seed's inset's region is not given; the whole run is used.",
+            spread=_spread(ratios[:, 0]), **ctx))
+        tp = turning_point(r30[0])
         w = (tp - 0.5, tp + 0.5)
-        f5, f15, f30 = (fluctuation_domain(d, *w) for d in (d5, d15, d30))
-        note = (f"Peak-to-peak of u - u_hat within 0.5 s of u's turning point ({tp:.2f} s): "
-                f"N = 5 {f5:.3g}, N = 15 {f15:.3g}, N = 30 {f30:.3g}. The seed's two ratios "
-                "contradict its claim that accuracy grows with N: they make N = 15 fluctuate "
-                "3.5 x less than N = 30.")
+        f = {N: np.array([fluctuation_domain(d, *w) for d in runs[N]]) for N in (5, 15, 30)}
+        q15 = f[5] / np.where(f[15] > 0, f[15], np.nan)
+        q30 = f[5] / np.where(f[30] > 0, f[30], np.nan)
+        note = (f"Peak-to-peak of u - u_hat within 0.5 s of u's turning point ({tp:.2f} s), "
+                f"median over seeds: N = 5 {np.median(f[5]):.3g}, N = 15 "
+                f"{np.median(f[15]):.3g}, N = 30 {np.median(f[30]):.3g}. The seed's two "
+                "ratios contradict its claim that accuracy grows with N: they make N = 15 "
+                "fluctuate 3.5 x less than N = 30.")
         C.append(claim("Fig. 4: fluctuation domain at N = 5 is 10.5 x that at N = 15", 10.5,
-                       f5 / f15 if f15 > 0 else float("nan"), ("rel", 0.5), note, **ctx))
+                       float(np.nanmedian(q15)), ("rel", 0.5), note, spread=_spread(q15),
+                       **ctx))
         C.append(claim("Fig. 4: fluctuation domain at N = 5 is ~3 x that at N = 30", 3.0,
-                       f5 / f30 if f30 > 0 else float("nan"), ("rel", 0.5), note, **ctx))
-        early, late = fluctuation_domain(d5, 0.5, 4.0), fluctuation_domain(d5, 8.0, 10.0)
+                       float(np.nanmedian(q30)), ("rel", 0.5), note, spread=_spread(q30),
+                       **ctx))
+        el = np.array([fluctuation_domain(d, 0.5, 4.0) / max(fluctuation_domain(d, 8.0, 10.0),
+                                                             1e-300) for d in r5])
         C.append(claim(
             "Fig. 4: N = 5 fluctuates more in 0.5-4 s than after 8 s", "larger (ratio > 1)",
-            early / late if late > 0 else float("nan"), ("min", 1.0),
-            f"Peak-to-peak of u - u_hat, N = 5: {early:.3g} in 0.5-4 s, {late:.3g} in 8-10 s.",
-            **ctx))
-    # Fig. 6: slow weights, N = 10 and 50
-    if 10 in wb_ds and 50 in wb_ds:
-        d10, d50 = wb_ds[10], wb_ds[50]
-        t = d10.time.values
-        c10 = first_time_within(t, d10.omega_s_row0.values)
-        c50 = first_time_within(t, d50.omega_s_row0.values)
-        taught10 = d10.taught.values.astype(bool)
-        after = np.flatnonzero(taught10 & (t >= 0.5 + 1e-9))
-        re10 = float(t[after[0]]) if after.size else float("nan")
+            float(np.median(el)), ("min", 1.0),
+            "Peak-to-peak of u - u_hat at N = 5 in 0.5-4 s over that in 8-10 s, median over "
+            "seeds.", spread=_spread(el), **ctx))
+    # Fig. 6: slow weights, N = 10 and 50, per seed
+    if 10 in runs and 50 in runs:
+        t = runs[10][0].time.values
+        c10 = np.array([first_time_within(t, d.omega_s_row0.values) for d in runs[10]])
+        c50 = np.array([first_time_within(t, d.omega_s_row0.values) for d in runs[50]])
+
+        def again(d):
+            ch = np.flatnonzero(_weight_changes(d) & (t >= 0.5 + 1e-9))
+            return float(t[ch[0]]) if ch.size else float("nan")
+
+        re10 = np.array([again(d) for d in runs[10]])
+        learn10 = np.mean([_weight_changes(d).mean() for d in runs[10]])
+        learn50 = np.mean([_weight_changes(d).mean() for d in runs[50]])
         conv_note = ("First time after which every weight of row 1 of Omega_s stays within 5 % "
-                     "(of the largest final weight) of its final value; seed schedule. "
-                     f"N = 10: {c10:.2f} s, N = 50: {c50:.2f} s; taught fraction N = 10 "
-                     f"{taught10.mean():.2f}, N = 50 {d50.taught.values.mean():.2f}.")
-        C.append(claim("Fig. 6: N = 10 weights converge in about 0.5 s", 0.5, c10,
-                       ("abs", 0.25), conv_note, **ctx))
-        C.append(claim("Fig. 6: N = 50 weights converge in under 0.1 s", 0.1, c50,
-                       ("max", 0.1), conv_note, **ctx))
+                     "(of the largest final weight) of its final value, median over seeds: "
+                     f"N = 10 {np.nanmedian(c10):.2f} s, N = 50 {np.nanmedian(c50):.2f} s; "
+                     f"fraction of steps with a weight update N = 10 {learn10:.2f}, N = 50 "
+                     f"{learn50:.2f}.")
+        C.append(claim("Fig. 6: N = 10 weights converge in about 0.5 s", 0.5,
+                       float(np.nanmedian(c10)), ("abs", 0.25), conv_note,
+                       spread=_spread(c10), **ctx))
+        C.append(claim("Fig. 6: N = 50 weights converge in under 0.1 s", 0.1,
+                       float(np.nanmedian(c50)), ("max", 0.1), conv_note,
+                       spread=_spread(c50), **ctx))
         C.append(claim(
             "Fig. 6: N = 10 weights updated again near t = 1.8 s (a threshold crossing)", 1.8,
-            re10, ("abs", 0.3),
-            "The first taught step after the first 50 steps (0.5 s) for N = 10 (each taught step "
-            "is a weight update).", **ctx))
-    # N-sweep
+            float(np.nanmedian(re10)) if np.isfinite(re10).any() else float("nan"),
+            ("abs", 0.3),
+            "The first step after the first 50 steps (0.5 s) at which row 1 of Omega_s "
+            "changes, N = 10, median over the seeds that have one "
+            f"({int(np.isfinite(re10).sum())} of {len(re10)}). A check falls every 50 steps "
+            "(0.5 s): the nearest to 1.8 s are 1.5 s and 2.0 s.", spread=_spread(re10), **ctx))
+    # N-sweep (Fig. 5b, 5c)
     n_lo = int(sw.N.values.min())
-    n_to = 30 if 30 in sw.N.values else int(sw.N.values[np.argmin(abs(sw.N.values - 30))])
-    red = reduction(sw, "normalized_control_error", n_lo, n_to)
-    red_mse = reduction(sw, "control_mse", n_lo, n_to)
-    red_a = reduction(swa, "normalized_control_error", n_lo, n_to)
-    red_a_mse = reduction(swa, "control_mse", n_lo, n_to)
-
-    def med(d, key, n):
-        return float(d[key].sel(N=n).median())
+    red = reduction(sw, metric, n_lo, n30)
+    per_seed_red = (sw[metric].sel(N=n30) / sw[metric].sel(N=n_lo) - 1).values * 100
 
     def sweep_ctx(n):
         out = {"link_duty_cycle": med(sw, "link_duty_cycle", n),
                "normalized_control_error": med(sw, "normalized_control_error", n),
-               "normalized_control_error_eta0": med(sw0, "normalized_control_error", n),
-               "spikes_eta0": med(sw0, "spikes", n), "energy_pJ_eta0": med(sw0, "energy_pJ", n)}
-        if "normalized_control_error_applied" in sw:
-            out["normalized_control_error_applied"] = med(
-                sw, "normalized_control_error_applied", n)
+               "normalized_control_error_applied": med(
+                   sw, "normalized_control_error_applied", n)}
+        if sw0 is not None:
+            out.update({"normalized_control_error_eta0": med(sw0, "normalized_control_error", n),
+                        "spikes_eta0": med(sw0, "spikes", n),
+                        "energy_pJ_eta0": med(sw0, "energy_pJ", n)})
         return out
 
+    others = ", ".join(f"{k.replace('_', ' ')} {100 * reduction(sw, k, n_lo, n30):.0f} %"
+                       for k in FIG5B_METRICS if k != metric and k in sw)
+    more = ""
+    if swa is not None:
+        more += (" With the teacher every step: "
+                 f"{100 * reduction(swa, metric, n_lo, n30):.0f} %.")
+    if sw0 is not None:
+        more += f" With eta = 0: {100 * reduction(sw0, metric, n_lo, n30):.0f} %."
     C.append(claim(
         "Fig. 5b: normalized tracking error falls 96 % from N = 5 to 30", -96.0, 100 * red,
         ("abs", 5.0),
-        f"Median over seeds, seed schedule (MSE: {100 * red_mse:.0f} %): the error is set by "
-        "the steps without the teacher, where the learned weights do not carry the network, "
-        f"whatever N. With the teacher every step: {100 * red_a:.0f} % ({100 * red_a_mse:.0f} "
-        "% in MSE). The seed's -96 % also depends on which error it means. Context columns: "
-        f"N = {n_to}; with eta = 0 the N = {n_lo} -> {n_to} change is "
-        f"{100 * reduction(sw0, 'normalized_control_error', n_lo, n_to):.0f} %.",
-        **sweep_ctx(n_to)))
-    nb, nb_a = region_boundary(sw), region_boundary(swa)
+        f"Change of the median over {sw.sizes['seed']} seeds of the {name} from N = {n_lo} to "
+        f"{n30} (per-seed changes {np.nanmin(per_seed_red):.0f} % to "
+        f"{np.nanmax(per_seed_red):.0f} %); the same runs measured otherwise: {others}."
+        + more, spread=_spread(per_seed_red), **sweep_ctx(n30)))
+    nb = region_boundary(sw, metric)
+    per_seed_nb = [region_boundary(sw.isel(seed=[i]), metric) for i in range(sw.sizes["seed"])]
     C.append(claim(
         "Fig. 5b: error plateaus beyond N = 30 (region 1 / region 2 boundary)", 30, nb,
         ("abs", 10),
         "Boundary: the smallest N from which every median error is within 10 % of the plateau "
-        f"(median over the largest third of N); seed schedule {nb}, teacher always {nb_a}, "
-        f"eta = 0 {region_boundary(sw0)}. Context columns: N = {n_to}.", **sweep_ctx(n_to)))
+        f"(median over the largest third of N) of the {name}"
+        + (f"; teacher always {region_boundary(swa, metric)}" if swa is not None else "")
+        + (f", eta = 0 {region_boundary(sw0, metric)}" if sw0 is not None else "") + ".",
+        spread=_spread(per_seed_nb), **sweep_ctx(n30)))
     n_hi = 50 if 50 in sw.N.values else int(sw.N.values.max())
-    e_ratio = med(sw, "energy_pJ", n_to) / med(sw, "energy_pJ", n_hi)
-    e_ratio_a = med(swa, "energy_pJ", n_to) / med(swa, "energy_pJ", n_hi)
+    e_ratio = med(sw, "energy_pJ", n30) / med(sw, "energy_pJ", n_hi)
     C.append(claim(
-        f"Fig. 5c: energy falls from N = {n_hi} to {n_to}", "lower (ratio < 1)", e_ratio,
+        f"Fig. 5c: energy falls from N = {n_hi} to {n30}", "lower (ratio < 1)", e_ratio,
         ("max", 1.0),
-        f"Median energy at N = {n_to} over that at N = {n_hi}, seed schedule; teacher always: "
-        f"{e_ratio_a:.3f}. Spikes follow |u|'s variation over the decoder step, so fewer "
-        "neurons (each with the same |D_i| scale) do not need fewer spikes.", **sweep_ctx(n_to)))
-    acc = med(sw, "normalized_control_error", n_to) / med(sw, "normalized_control_error", n_hi)
-    acc_a = (med(swa, "normalized_control_error", n_to)
-             / med(swa, "normalized_control_error", n_hi))
+        f"Median energy at N = {n30} over that at N = {n_hi}"
+        + (f"; teacher always: {med(swa, 'energy_pJ', n30) / med(swa, 'energy_pJ', n_hi):.3f}"
+           if swa is not None else "")
+        + ". Spikes follow |u|'s variation over the decoder step, so fewer neurons (each "
+        "with the same |D_i| scale) do not need fewer spikes.",
+        spread=_spread(sw["energy_pJ"].sel(N=n30).values / sw["energy_pJ"].sel(N=n_hi).values),
+        **sweep_ctx(n30)))
+    acc = med(sw, metric, n30) / med(sw, metric, n_hi)
     C.append(claim(
-        f"Fig. 5b/c: from N = {n_hi} to {n_to} the accuracy does not change significantly",
+        f"Fig. 5b/c: from N = {n_hi} to {n30} the accuracy does not change significantly",
         "error ratio ~1", acc, ("range", 0.9, 1.1),
-        f"Median error at N = {n_to} over that at N = {n_hi}, seed schedule; teacher always: "
-        f"{acc_a:.3f}.", **sweep_ctx(n_to)))
+        f"Median {name} at N = {n30} over that at N = {n_hi}"
+        + (f"; teacher always: {med(swa, metric, n30) / med(swa, metric, n_hi):.3f}"
+           if swa is not None else "") + ".",
+        spread=_spread(sw[metric].sel(N=n30).values / sw[metric].sel(N=n_hi).values),
+        **sweep_ctx(n30)))
+    return C
+
+
+#: what the seed's "normalized tracking error" of Fig. 5b may measure (summary keys)
+FIG5B_METRICS = ("normalized_control_error", "normalized_control_error_applied",
+                 "control_mse", "state_deviation_rel")
+
+
+def build_claims(wb: dict, rv: dict | None, K_c=None,
+                 metric: str = "normalized_control_error") -> list[dict]:
+    """One record per quantitative claim of the seed (section 4), each with its tolerance.
+
+    Parameters
+    ----------
+    wb : dict
+        The workbench runs (:func:`workbench_runs`).
+    rv : dict or None
+        ``rv[name]["seed"] = (summary, summary_eta0 or None, dataset)`` of the three
+        rendezvous, and ``rv[name]["always"][0]`` the summary with the teacher at every step
+        (or None); None: no rendezvous claims.
+    K_c : array, optional
+        The workbench's LQR gain as the cloud computed it.
+    metric : str
+        See :func:`workbench_claims`.
+
+    Returns
+    -------
+    list of dict
+    """
+    C = [{**c, "group": "workbench"} for c in workbench_claims(wb, K_c, metric)]
+    if rv is not None:
+        C += [{**c, "group": "rendezvous"} for c in rendezvous_claims(rv)]
+    return C
+
+
+def rendezvous_claims(rv: dict) -> list[dict]:
+    """The claims of the seed's sections 4.2-4.4 (rendezvous, with a static and a moving
+    obstacle).
+
+    Parameters
+    ----------
+    rv : dict
+        See :func:`build_claims`.
+
+    Returns
+    -------
+    list of dict
+    """
+    C = []
     # rendezvous
     free_s = rv["rendezvous"]["seed"][0]
     windows = {}
     inter_spikes = {}
     for name in RENDEZVOUS:
         s, s0, ds = rv[name]["seed"]
-        a = rv[name]["always"][0]
+        a = (rv[name].get("always") or (None,))[0]
         ctx = _context(s, s0)
         t = ds.time.values
         C.append(claim(
             f"{name}: spikes", SEED_SPIKES[name], s["spikes"], ("rel", 0.10),
-            f"Seed schedule, N = 50, 36,000 steps; with the teacher every step {a['spikes']}."
-            " Spike counts follow |u|'s total variation over the decoder step |D_i| dt.", **ctx))
+            f"Schedule {s['link_schedule']}, N = 50, 36,000 steps, seed 0"
+            + (f"; with the teacher every step {a['spikes']}" if a else "")
+            + ". Spike counts follow |u|'s total variation over the decoder step |D_i| dt.",
+            **ctx))
         C.append(claim(
             f"{name}: spikes as % of 1.8 M potential", SEED_FRACTION[name],
             100 * s["spike_fraction"], ("rel", 0.10),
@@ -937,3 +1141,152 @@ def build_claims(wr: dict, sweeps: dict, rv: dict, quick: bool, wb_ds: dict | No
         f"{100 * ratio_conv:.4f} %; Loihi's op-level estimate ({s['energy_loihi_ops_pJ']:.3g} "
         "pJ) counts what the 23.6 pJ/spike omits.", **_context(s, s0)))
     return C
+
+
+#: the three classes of the cause of a claim that differs under both readings
+CLASSES = {"contradiction": "the paper contradicts itself",
+           "method": "the method cannot",
+           "choice": "our choice"}
+#: claim (its start) -> (class, why); the arithmetic or the measurement is in the row's cause
+_DECODER = ("the spike count is set by the decoder's scale and by what a spike adds to r, both "
+            "left open by the seed (a 'covariance' of 10 or 1/1000; a 0/1 spike or a delta): "
+            "we keep the seed's numbers read as variances with a spike adding dt, and no reading "
+            "of the search gives the seed's count together with its other figures")
+_GEOMETRY = ("the seed gives no obstacle geometry: ours was placed to give the seed's "
+             "interaction windows (reproduced), and the per-step spikes inside the window follow "
+             "|u|'s variation over the decoder step for that geometry")
+CAUSES: dict[str, tuple[str, str]] = {
+    "workbench N = 30: spikes": ("choice", _DECODER),
+    "workbench N = 30: energy": ("choice", _DECODER + "; 1,444 x 23.6 pJ = 3.41e4 pJ is "
+                                 "consistent"),
+    "workbench N = 30: the SNN reproduces u": (
+        "method", "under the text reading the untaught network holds u_hat between checks: the "
+        "learned weights do not carry it (measured: the row's error with the duty cycle)"),
+    "Fig. 3:": ("choice", "the seed's inset (its region) is not given: we take the largest "
+                "deviation over the whole run, which the first transient sets"),
+    "Fig. 4: fluctuation domain at N = 5 is 10.5 x": (
+        "contradiction", "10.5 x at N = 15 and ~3 x at N = 30 make N = 15 fluctuate 10.5 / 3 = "
+        "3.5 x less than N = 30, against the seed's claim that accuracy grows with N"),
+    "Fig. 4: fluctuation domain at N = 5 is ~3 x": (
+        "contradiction", "with its 10.5 x at N = 15 this puts N = 15 ahead of N = 30"),
+    "Fig. 6: N = 10 weights converge": (
+        "method", "the first 50 steps (0.5 s) are taught at every N, and the weights move while "
+        "they are (measured: the row's settling times)"),
+    "Fig. 6: N = 50 weights converge in under 0.1 s": (
+        "method", "the first 50 steps (0.5 s) are taught at every N: the weights keep moving "
+        "until 0.5 s unless the error is zero (measured settling time in the row)"),
+    "Fig. 6: N = 10 weights updated again near t = 1.8 s": (
+        "contradiction", "checks fall every 50 steps of 0.01 s, at 0.5, 1.0, 1.5, 2.0 s: an "
+        "update cannot start near 1.8 s"),
+    "Fig. 5b: normalized tracking error falls 96 %": (
+        "method", "under the text reading the untaught network holds u_hat between checks "
+        "whatever N (measured: the row's change from N = 5 to 30)"),
+    "Fig. 5b: error plateaus": (
+        "method", "with an error flat in N the plateau starts at the smallest N (measured)"),
+    "Fig. 5c: energy falls": ("choice", _DECODER),
+    "Fig. 5b/c: from N = 50": (
+        "method", "the measured error ratio in the row: the error still falls from 30 to 50"),
+    "rendezvous: spikes": ("choice", _DECODER),
+    "rendezvous-static: spikes": ("choice", _DECODER),
+    "rendezvous-moving: spikes": ("choice", _DECODER),
+    "rendezvous: energy (pJ)": ("choice", _DECODER),
+    "rendezvous-moving: energy (pJ)": ("choice", _DECODER),
+    "rendezvous-static: energy (pJ)": (
+        "contradiction", "4,382 spikes x 23.6 pJ = 1.03e5 pJ, but Fig. 15c says 8.1e4 pJ, the "
+        "obstacle-free total of Fig. 11c"),
+    "rendezvous-static: cumulative energy 8.1e4": (
+        "contradiction", "4,382 spikes x 23.6 pJ = 1.03e5 pJ, not 8.1e4 pJ"),
+    "rendezvous-static: energy increase": (
+        "contradiction", "+27.2 % is neither 4,382 / 3,434 - 1 = 27.6 % nor 8.1e4 / 8.1e4 - 1 "
+        "= 0 % from its printed energies; and we measure no increase under any reading run "
+        "(the spikes follow |u|'s variation, which the avoidance changes little)"),
+    "rendezvous-moving: energy increase": (
+        "method", "the spikes follow |u|'s variation over the decoder step, which the "
+        "avoidance manoeuvre changes little: no reading run gives an increase (measured in "
+        "the row and by the reading search)"),
+    "rendezvous: error converges": (
+        "choice", "with the greedy (and capped) rule at 1 ms sub-steps the network follows u "
+        "from the first step: it needs no convergence time"),
+    "rendezvous-static: error converges": (
+        "choice", "with the greedy (and capped) rule at 1 ms sub-steps the network follows u "
+        "from the first step: it needs no convergence time"),
+    "rendezvous: energy reaches its total by t = 150 s": (
+        "method", "the spikes follow |u|'s variation over the decoder step and keep coming "
+        "while the small u of the final approach varies (measured share at 150 s in the row)"),
+    "rendezvous: u converges to near zero at t = 200 s": (
+        "choice", "the cloud's LQR on the standard Hill equations (the seed's printed matrix is "
+        "non-standard): its u settles earlier (measured in the row)"),
+    "rendezvous-static: u1 falls": ("choice", _GEOMETRY),
+    "rendezvous-static: u2 falls": ("choice", _GEOMETRY),
+    "rendezvous-static: per-step energy": ("choice", _GEOMETRY),
+    "rendezvous-moving: per-step energy": ("choice", _GEOMETRY),
+    "rendezvous-moving: 126 spikes": ("choice", _GEOMETRY),
+    "rendezvous-moving: 17 more": ("choice", _GEOMETRY),
+    "rendezvous-moving: +401.2 pJ": ("choice", _GEOMETRY + "; 17 x 23.6 pJ = 401.2 pJ is "
+                                     "consistent"),
+    "rendezvous-moving: the manoeuvre lasts": ("choice", _GEOMETRY),
+    "rendezvous-static: interaction window": ("choice", _GEOMETRY),
+    "rendezvous-moving: interaction window": ("choice", _GEOMETRY),
+    "rendezvous-moving: cumulative energy": ("choice", _GEOMETRY),
+    "rendezvous-moving: error converges": (
+        "choice", "with the greedy (and capped) rule the network follows u from the first step"),
+    "11.1e4 pJ is 0.3 %": (
+        "contradiction", "the seed's 0.3 % is 4,704 / 1.8e6 = 0.26 % of the possible spikes, a "
+        "spike-capacity ratio, presented as a share of conventional computing's energy"),
+    "workbench K_c": ("choice", "Q = I2, R = 1 (Table 1's Q and R are misprinted)"),
+    "Fig. 4: N = 5 fluctuates more": (
+        "method", "measured ratio in the row"),
+}
+
+
+def classify(name: str) -> tuple[str, str] | None:
+    """The class of a claim's difference (:data:`CLASSES`) and why, or None.
+
+    Parameters
+    ----------
+    name : str
+        The claim.
+
+    Returns
+    -------
+    (str, str) or None
+    """
+    for start, v in CAUSES.items():
+        if name.startswith(start):
+            return v
+    return None
+
+
+def side_by_side(text: list[dict], figures: list[dict]) -> list[dict]:
+    """Each claim under the text reading, with the same claim under the figures reading
+    beside it (``figures_*`` keys), and the class of the cause when it differs under both.
+
+    Parameters
+    ----------
+    text, figures : list of dict
+        :func:`build_claims` under each reading.
+
+    Returns
+    -------
+    list of dict
+        The text reading's rows (in its order) with ``figures_measured_value``,
+        ``figures_verdict``, ``figures_spread``, ``figures_cause`` (None where the figures
+        reading did not measure the claim) and ``cause_class``, ``cause_class_reason``.
+    """
+    fig = {c["claim"]: c for c in figures}
+    out = []
+    for c in text:
+        f = fig.get(c["claim"])
+        row = {**c, "reading": "text",
+               "figures_measured_value": f["measured_value"] if f else None,
+               "figures_verdict": f["verdict"] if f else None,
+               "figures_spread": f.get("spread") if f else None,
+               "figures_cause": f["cause"] if f else None,
+               "figures_link_duty_cycle": f.get("link_duty_cycle") if f else None,
+               "cause_class": None, "cause_class_reason": None}
+        if c["verdict"] != "reproduced" and (f is None or f["verdict"] != "reproduced"):
+            k = classify(c["claim"])
+            if k is not None:
+                row["cause_class"], row["cause_class_reason"] = CLASSES[k[0]], k[1]
+        out.append(row)
+    return out
