@@ -402,8 +402,10 @@ def readings_cmd(
                              help="output folder; rerun to resume"),
     jobs: int = typer.Option(1, "--jobs", help="worker processes (-1: one per CPU)"),
     seeds: int = typer.Option(5, "--seeds", help="seeds of every claim about N (>= 5)"),
-    wide: bool = typer.Option(False, "--wide", help="the wide grid (144 readings) instead of "
-                              "the 16 of the three axes behind the figures and the decoder"),
+    wide: bool = typer.Option(False, "--wide", help="after the 16 readings of the three axes "
+                              "behind the figures and the decoder, score those one axis away "
+                              "from the best (delta spikes, one spike per sub-step, the "
+                              "seed's literal scheme, k / 10, the teacher always)"),
     rendezvous: bool = typer.Option(True, "--rendezvous/--no-rendezvous",
                                     help="also run the three rendezvous scenarios under 6 "
                                     "readings (spikes, energy increase with an obstacle)"),
@@ -411,10 +413,10 @@ def readings_cmd(
     """The reading search: the seed's 16 workbench claims under every reading of the axes it
     leaves open; readings.json, readings.nc, best.json and rendezvous.json."""
     from neuroedge.report.report import fmt
-    from neuroedge.studies.readings import GRID, N_WORKBENCH_CLAIMS, WIDE, search
+    from neuroedge.studies.readings import GRID, N_WORKBENCH_CLAIMS, search
 
-    res = search(out, WIDE if wide else GRID, seeds=seeds, jobs=jobs, rendezvous=rendezvous,
-                 progress=console.print)
+    res = search(out, GRID, seeds=seeds, jobs=jobs, rendezvous=rendezvous,
+                 progress=console.print, wide=wide)
     table = Table(title=f"readings by workbench claims reproduced (of {N_WORKBENCH_CLAIMS})")
     for col in ("reading", "control", "applied", "mse", "state"):
         table.add_column(col)

@@ -49,10 +49,6 @@ assert set(METRICS.values()) == set(FIG5B_METRICS)
 #: the default grid: the three axes behind the figures and the decoder's reading (16)
 GRID = {"spike_rule": ("scenario", "capped"), "schedule": ("scenario", "gated"),
         "plant_reads": ("start", "end"), "decoder": ("variance", "std")}
-#: the wide grid: also delta spikes, one spike per sub-step, the teacher always, k / 10 (144)
-WIDE = {"spike_rule": ("scenario", "capped", "one"), "schedule": ("scenario", "gated", "always"),
-        "plant_reads": ("start", "end"), "decoder": ("variance", "std"),
-        "spike_increment": ("scenario", "1"), "k": ("printed", "tenth")}
 #: the workbench claims a reading is scored on (their count)
 N_WORKBENCH_CLAIMS = 16
 
@@ -99,7 +95,14 @@ def score_reading(reading: dict, seeds: int = WB_SEEDS, grid=QUICK_GRID) -> dict
         "claims": {claim: (verdict, measured value)}}``, ``seconds``.
     """
     t0 = time.perf_counter()
-    wb = workbench_runs(reading, grid=grid, seeds=seeds, plans=("seed",))
+    base = {"reading": reading, "label": label(reading),
+            "overrides": reading_overrides(reading, load_scenario("linear"))}
+    try:
+        wb = workbench_runs(reading, grid=grid, seeds=seeds, plans=("seed",))
+    except Exception as exc:  # noqa: BLE001 - a reading whose runs fail scores nothing
+        return {**base, "error": f"{type(exc).__name__}: {exc}",
+                "scores": {m: {"reproduced": 0, "distance": 1.0, "claims": {}}
+                           for m in METRICS}, "seconds": time.perf_counter() - t0}
     scores = {}
     for name, key in METRICS.items():
         C = workbench_claims(wb, K_C_SEED, key)
@@ -109,9 +112,7 @@ def score_reading(reading: dict, seeds: int = WB_SEEDS, grid=QUICK_GRID) -> dict
                                                 (c.get("spread") or {}).get("min"),
                                                 (c.get("spread") or {}).get("max"))
                                    for c in C}}
-    return {"reading": reading, "label": label(reading),
-            "overrides": reading_overrides(reading, load_scenario("linear")),
-            "scores": scores, "seconds": time.perf_counter() - t0}
+    return {**base, "scores": scores, "seconds": time.perf_counter() - t0}
 
 
 def distance(claims: list[dict]) -> float:
@@ -151,7 +152,12 @@ def _rendezvous_job(name: str, reading: dict) -> dict:
 
 def rendezvous_readings() -> list[dict]:
     """The readings the rendezvous is run under: text, figures, and figures with each of its
-    axes put back to the scenario's value."""
+    axes put back to the scenario's value.
+
+    Returns
+    -------
+    list of dict
+    """
     fig = READINGS["figures"]
     out = [{}, dict(fig)]
     for axis in fig:
@@ -160,7 +166,7 @@ def rendezvous_readings() -> list[dict]:
 
 
 def search(out: Path, grid: dict | None = None, seeds: int = WB_SEEDS, jobs: int = 1,
-           rendezvous: bool = True, progress=print) -> dict:
+           rendezvous: bool = True, progress=print, wide: bool = False) -> dict:
     """Run the reading search; write ``out/readings.json`` (resumable), ``out/readings.nc``
     and ``out/rendezvous.json``.
 
@@ -178,6 +184,8 @@ def search(out: Path, grid: dict | None = None, seeds: int = WB_SEEDS, jobs: int
         Also run the three rendezvous scenarios under :func:`rendezvous_readings`.
     progress : callable
         ``progress(line)``.
+    wide : bool
+        Then widen: score the readings one axis away from the grid's best (:func:`widen`).
 
     Returns
     -------
@@ -233,6 +241,22 @@ def search(out: Path, grid: dict | None = None, seeds: int = WB_SEEDS, jobs: int
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
+    if wide:
+        extra = widen([done[label(r)] for r in todo], grid or GRID)
+        new = [r for r in extra if label(r) not in done]
+        progress(f"widening around the best reading: {len(new)} readings, one axis changed")
+        pool = _executor(jobs)
+        try:
+            for f in as_completed([pool.submit(score_reading, r, seeds) for r in new]):
+                rec = {**f.result(), "seeds": seeds}
+                done[rec["label"]] = rec
+                write_json(store, list(done.values()))
+                progress(f"  {rec['label']}: " + ", ".join(
+                    f"{m} {v['reproduced']}/{N_WORKBENCH_CLAIMS}"
+                    for m, v in rec["scores"].items()))
+        finally:
+            pool.shutdown()
+        todo = todo + extra
     wanted = {label(r) for r in todo}
     records = [done[k] for k in sorted(done) if k in wanted]
     ds = to_dataset(records)
@@ -240,6 +264,32 @@ def search(out: Path, grid: dict | None = None, seeds: int = WB_SEEDS, jobs: int
     best = best_readings(records)
     write_json(out / "best.json", best)
     return {"workbench": records, "best": best, "rendezvous": rv, "dataset": ds}
+
+
+def widen(records: list[dict], grid: dict) -> list[dict]:
+    """The readings one axis away from the best of ``records`` (control error), over every
+    value of :data:`AXES` the grid did not try: a coordinate step beyond the grid.
+
+    Parameters
+    ----------
+    records : list of dict
+        The grid's scored readings.
+    grid : dict
+        The grid they come from.
+
+    Returns
+    -------
+    list of dict
+    """
+    best = best_readings(records)["control"]["reading"]
+    out = []
+    for axis, values in AXES.items():
+        for v in values:
+            if v in grid.get(axis, (next(iter(values)),)):
+                continue
+            r = {**best, axis: v}
+            out.append({a: r[a] for a in AXES if a in r})
+    return out
 
 
 def best_readings(records: list[dict]) -> dict:
@@ -317,7 +367,8 @@ def to_dataset(records: list[dict]):
 
     labels = [r["label"] for r in records]
     metrics = list(METRICS)
-    claims = list(records[0]["scores"][metrics[0]]["claims"]) if records else []
+    claims = next((list(r["scores"][metrics[0]]["claims"]) for r in records
+                   if r["scores"][metrics[0]]["claims"]), [])
     n_rep = np.array([[r["scores"][m]["reproduced"] for m in metrics] for r in records])
     dist = np.array([[r["scores"][m]["distance"] for m in metrics] for r in records])
     ok = np.array([[[r["scores"][m]["claims"].get(c, ("",))[0] == "reproduced" for c in claims]
@@ -346,16 +397,28 @@ def to_dataset(records: list[dict]):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m neuroedge.studies.readings``: the same as ``neuroedge readings``."""
+    """``python -m neuroedge.studies.readings``: the same search as ``neuroedge readings``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: the command line's).
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
     ap = argparse.ArgumentParser(prog="python -m neuroedge.studies.readings",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("results/readings"))
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--seeds", type=int, default=WB_SEEDS)
-    ap.add_argument("--wide", action="store_true", help="the wide grid (144 readings)")
+    ap.add_argument("--wide", action="store_true",
+                    help="then score the readings one axis away from the grid's best")
     ap.add_argument("--no-rendezvous", action="store_true")
     a = ap.parse_args(argv)
-    res = search(a.out, WIDE if a.wide else GRID, a.seeds, a.jobs, not a.no_rendezvous)
+    res = search(a.out, GRID, a.seeds, a.jobs, not a.no_rendezvous, wide=a.wide)
     for m, b in res["best"].items():
         print(f"best for {m}: {b['label']} ({b['reproduced']}/{N_WORKBENCH_CLAIMS})")
     return 0

@@ -3,7 +3,10 @@
 The seed's experiments live here, in one place, like a "from papers" example: the linear
 workbench (section 4.1, Fig. 3-6), the N-sweep (Fig. 5b, 5c), the three rendezvous scenarios
 (sections 4.2-4.4, Fig. 8-19) and the moving-obstacle video. Every claim the seed makes with a
-number is set beside the number we measure, with a verdict and the cause of any difference.
+number is set beside the number we measure, with a verdict and the cause of any difference,
+under two readings of the seed side by side: ``text`` (the seed as written) and ``figures``
+(the reading that reproduces its figures, found by :mod:`neuroedge.studies.readings`); a claim
+that differs under both has its cause in one of three classes (:data:`CLASSES`).
 """
 
 from __future__ import annotations
@@ -475,7 +478,9 @@ def _animation_job(run_dir: Path, frames: int) -> Path:
 
 
 def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> dict:
-    """Run everything and write ``out/report.md``, ``out/report.html``, ``out/claims.json``.
+    """Run everything under the text and the figures reading (:mod:`neuroedge.config.readings`)
+    and write ``out/report.md``, ``out/report.html``, ``out/claims.json`` (each claim under
+    both readings side by side).
 
     With ``jobs > 1`` the rendezvous runs and the video go to ``jobs`` worker processes while
     this process runs the workbench, the N-sweeps and the capability sections.
@@ -485,8 +490,9 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 2, progress=print) -> 
     out : Path
         Output folder (created); the runs, sweeps and figures go into subfolders.
     quick : bool
-        A smaller N-sweep (7 sizes x 3 seeds instead of 20 x 10) and a 40-frame video
-        instead of 150 frames.
+        A smaller N-sweep (7 sizes x 5 seeds instead of 20 x 10; the text reading's context
+        sweeps, teacher always and eta = 0, with 3 seeds) and a 40-frame video instead of 150
+        frames. Every claim about N is the median over the seeds, under both readings.
     jobs : int
         Worker processes for the rendezvous runs and the video (1: everything in this
         process; -1: one per CPU).
@@ -535,7 +541,7 @@ WB_FULL_N = (5, 10, 15, 30, 50)
 
 def workbench_runs(reading="text", *, grid=QUICK_GRID, seeds: int = WB_SEEDS,
                    out: Path | None = None, sweep_jobs: int = 1, plans=("seed",),
-                   between=None) -> dict:
+                   between=None, context_seeds: int | None = None) -> dict:
     """The workbench runs behind the 16 workbench claims, under one reading.
 
     Parameters
@@ -554,6 +560,9 @@ def workbench_runs(reading="text", *, grid=QUICK_GRID, seeds: int = WB_SEEDS,
         Keys of :data:`WB_PLANS` to sweep (``seed``: the reading's own schedule).
     between : callable, optional
         Called after each sweep (the caller's chance to submit more work).
+    context_seeds : int, optional
+        Seeds of the sweeps other than ``seed`` (they give the context of the claims, not
+        their verdicts); None: ``seeds``.
 
     Returns
     -------
@@ -580,7 +589,8 @@ def workbench_runs(reading="text", *, grid=QUICK_GRID, seeds: int = WB_SEEDS,
     sweeps = {}
     for label in plans:
         d = None if out is None else Path(out) / f"sweep-{label}"
-        sweeps[label] = sweep("linear", list(grid), seeds, overrides={**base, **WB_PLANS[label]},
+        k = seeds if label == "seed" or context_seeds is None else context_seeds
+        sweeps[label] = sweep("linear", list(grid), k, overrides={**base, **WB_PLANS[label]},
                               jobs=sweep_jobs, out=d)
         if between is not None:
             between()
@@ -650,7 +660,8 @@ def _reproduce(out: Path, quick: bool, jobs: int, progress, pool) -> dict:
         wbs[reading] = workbench_runs(
             reading, grid=grid, seeds=n_seeds, out=d, sweep_jobs=sweep_jobs,
             plans=WB_PLANS if reading == "text" else ("seed",),
-            between=lambda: rendezvous.submit_obstacle_runs(wait=False))
+            between=lambda: rendezvous.submit_obstacle_runs(wait=False),
+            context_seeds=3 if quick else None)
         figures.update(_workbench_figures(wbs[reading], d, reading))
     timings["workbench"] = time.perf_counter() - t0
 
@@ -1198,18 +1209,21 @@ CAUSES: dict[str, tuple[str, str]] = {
         "contradiction", "4,382 spikes x 23.6 pJ = 1.03e5 pJ, not 8.1e4 pJ"),
     "rendezvous-static: energy increase": (
         "contradiction", "+27.2 % is neither 4,382 / 3,434 - 1 = 27.6 % nor 8.1e4 / 8.1e4 - 1 "
-        "= 0 % from its printed energies; and we measure no increase under any reading run "
-        "(the spikes follow |u|'s variation, which the avoidance changes little)"),
+        "= 0 % from its printed energies. Measured (the row, and the reading search): with "
+        "the decoder's entries of variance 1/1000 the avoidance changes the spikes little; "
+        "read as a std (|D_i| 30 x smaller) the obstacle runs spike far more than the seed's"),
     "rendezvous-moving: energy increase": (
-        "method", "the spikes follow |u|'s variation over the decoder step, which the "
-        "avoidance manoeuvre changes little: no reading run gives an increase (measured in "
-        "the row and by the reading search)"),
+        "choice", "the increase depends on the decoder's scale, which the seed leaves open "
+        "(measured in the row and by the reading search: about 0 % with the entries' variance "
+        "1/1000, several times the seed's 37 % with their std 1/1000)"),
     "rendezvous: error converges": (
-        "choice", "with the greedy (and capped) rule at 1 ms sub-steps the network follows u "
-        "from the first step: it needs no convergence time"),
+        "choice", "the convergence time is set by the spike rule and the network's step, which "
+        "the seed leaves open: the greedy rule at 1 ms sub-steps follows u from the first step, "
+        "the capped rule of the figures reading needs about a second (measured in the row)"),
     "rendezvous-static: error converges": (
-        "choice", "with the greedy (and capped) rule at 1 ms sub-steps the network follows u "
-        "from the first step: it needs no convergence time"),
+        "choice", "the convergence time is set by the spike rule and the network's step, which "
+        "the seed leaves open: the greedy rule at 1 ms sub-steps follows u from the first step, "
+        "the capped rule of the figures reading needs about a second (measured in the row)"),
     "rendezvous: energy reaches its total by t = 150 s": (
         "method", "the spikes follow |u|'s variation over the decoder step and keep coming "
         "while the small u of the final approach varies (measured share at 150 s in the row)"),
@@ -1229,7 +1243,9 @@ CAUSES: dict[str, tuple[str, str]] = {
     "rendezvous-moving: interaction window": ("choice", _GEOMETRY),
     "rendezvous-moving: cumulative energy": ("choice", _GEOMETRY),
     "rendezvous-moving: error converges": (
-        "choice", "with the greedy (and capped) rule the network follows u from the first step"),
+        "choice", "the convergence time is set by the spike rule and the network's step, which "
+        "the seed leaves open: the greedy rule at 1 ms sub-steps follows u from the first step, "
+        "the capped rule of the figures reading needs about a second (measured in the row)"),
     "11.1e4 pJ is 0.3 %": (
         "contradiction", "the seed's 0.3 % is 4,704 / 1.8e6 = 0.26 % of the possible spikes, a "
         "spike-capacity ratio, presented as a share of conventional computing's energy"),
