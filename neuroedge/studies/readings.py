@@ -340,12 +340,12 @@ def rendezvous_table(records: list[dict]) -> list[dict]:
         if set(runs) != set(RENDEZVOUS):
             continue
         row = {"reading": lab}
-        for n in RENDEZVOUS:
-            row[f"{n} spikes"] = runs[n]["spikes"]
-            row[f"{n} spikes / seed's"] = runs[n]["spikes"] / SEED_SPIKES[n]
+        for n, short in zip(RENDEZVOUS, ("free", "static", "moving"), strict=True):
+            row[f"{short} spikes (seed {SEED_SPIKES[n]})"] = runs[n]["spikes"]
         free = runs["rendezvous"]["energy_pJ"]
-        for n in SEED_INCREASE:
-            row[f"{n} energy increase (%)"] = 100 * (runs[n]["energy_pJ"] / free - 1)
+        for n, short in (("rendezvous-static", "static"), ("rendezvous-moving", "moving")):
+            row[f"{short} energy +% (seed {100 * SEED_INCREASE[n]:.1f})"] = 100 * (
+                runs[n]["energy_pJ"] / free - 1)
         row["duty cycle"] = runs["rendezvous"]["link_duty_cycle"]
         rows.append(row)
     return rows
