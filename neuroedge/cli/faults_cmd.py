@@ -13,7 +13,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import SET_HELP
+from neuroedge.cli import READING_HELP, SET_HELP
 
 console = Console()
 if not console.is_terminal:  # files and pipes: room for the setting labels
@@ -41,6 +41,7 @@ def faults_cmd(
         "again) at time T: F1,F2,...[@T] (s; default mid-run), e.g. 0,0.1,0.3,0.5@5"),
     seeds: int = typer.Option(10, "--seeds", help="number of seeds (network.seed 0 .. K-1)"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
+    reading: str = typer.Option("text", "--reading", help=READING_HELP),
     jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
     backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default "
@@ -48,6 +49,7 @@ def faults_cmd(
 ) -> None:
     """Run SCENARIO under every combination of the faults, over seeds; print medians; write
     faults.json, faults.nc and a figure of each metric against each fault."""
+    from neuroedge.config.readings import reading_overrides
     from neuroedge.config.scenario import load_scenario, parse_set
     from neuroedge.report.faults_figures import fault_figures
     from neuroedge.studies.faults import (
@@ -58,8 +60,8 @@ def faults_cmd(
         write_faults,
     )
 
-    overrides = parse_set(set_)
     base = load_scenario(scenario)
+    overrides = {**reading_overrides(reading, base), **parse_set(set_)}
     scn = base.with_overrides(overrides) if overrides else base
     lat = _floats(latency, "--latency")
     if any(v != int(v) or v < 0 for v in lat):

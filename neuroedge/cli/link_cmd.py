@@ -17,7 +17,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from neuroedge.cli import SET_HELP
+from neuroedge.cli import READING_HELP, SET_HELP
 
 console = Console()
 cloud_app = typer.Typer(help="The cloud side of the link, as its own process.",
@@ -26,10 +26,11 @@ edge_app = typer.Typer(help="The edge side of the link, as its own process.",
                        no_args_is_help=True)
 
 
-def _scenario(scenario: str, set_: list[str], key_file: Path | None):
+def _scenario(scenario: str, set_: list[str], key_file: Path | None, reading: str = "text"):
+    from neuroedge.config.readings import reading_overrides
     from neuroedge.config.scenario import load_scenario, parse_set
 
-    overrides = parse_set(set_)
+    overrides = {**reading_overrides(reading, load_scenario(scenario)), **parse_set(set_)}
     if key_file is not None:
         overrides["link.key_file"] = str(key_file)
     return load_scenario(scenario, overrides)
@@ -42,6 +43,7 @@ def cloud_serve(
     key_file: Path | None = typer.Option(None, "--key-file", help="the edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
+    reading: str = typer.Option("text", "--reading", help=READING_HELP),
     idle: float = typer.Option(60.0, "--idle", help="exit after this long without a frame (s)"),
     edges: int = typer.Option(1, "--edges", help="serve edges 0 .. EDGES-1 at once, edge i "
                               "with network.seed = i and its key in KEY_DIR/edge-i.key"),
@@ -68,9 +70,9 @@ def cloud_serve(
     if not idle > 0:
         raise NeuroedgeError(f"--idle must be > 0 seconds, got {idle:g}")
     if edges > 1 or key_dir is not None:
-        _serve_many(scenario, listen, set_, edges, key_dir, idle, report)
+        _serve_many(scenario, listen, set_, edges, key_dir, idle, report, reading)
         return
-    scn = _scenario(scenario, set_, key_file)
+    scn = _scenario(scenario, set_, key_file, reading)
     make = cloud_endpoint(scn)
     from neuroedge.link.zenoh_transport import open_session
 
@@ -89,7 +91,7 @@ def cloud_serve(
     print(f"cloud: done after {n} clock frames", flush=True)
 
 
-def _serve_many(scenario, listen, set_, edges, key_dir, idle, report) -> None:
+def _serve_many(scenario, listen, set_, edges, key_dir, idle, report, reading="text") -> None:
     from neuroedge.errors import NeuroedgeError
     from neuroedge.io import write_json
     from neuroedge.link.zenoh_transport import open_session, serve_many
@@ -100,7 +102,7 @@ def _serve_many(scenario, listen, set_, edges, key_dir, idle, report) -> None:
     makers = {}
     for i in range(edges):
         scn = _scenario(scenario, [*set_, f"network.seed={i}", f"link.edge_id={i}"],
-                        Path(key_dir) / f"edge-{i}.key")
+                        Path(key_dir) / f"edge-{i}.key", reading)
         makers[i] = cloud_endpoint(scn)
     session = open_session(listen=listen)
     print(f"cloud: serving {edges} edges of {scenario} on {listen}", flush=True)
@@ -127,6 +129,7 @@ def edge_run(
     key_file: Path | None = typer.Option(None, "--key-file", help="this edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
+    reading: str = typer.Option("text", "--reading", help=READING_HELP),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
     realtime: bool = typer.Option(False, "--realtime", help="real-time pacing: one control "
                                   "step per dt of wall clock (100 Hz at dt = 10 ms), never "
@@ -146,7 +149,7 @@ def edge_run(
     from neuroedge.sim.monitor import EXIT_DIVERGED
     from neuroedge.sim.runner import run
 
-    scn = _scenario(scenario, set_, key_file)
+    scn = _scenario(scenario, set_, key_file, reading)
     out = check_output_dir(out or Path("results") / scn.name)  # before the run, as run's
     try:
         res = run(scn, link=zenoh_link_factory(connect, realtime=realtime, scenario=scn))
