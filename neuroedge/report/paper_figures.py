@@ -136,7 +136,8 @@ SEED_REDUCTION = -0.96
 SEED_BOUNDARY = 30
 
 
-def fig5b_with_seed(ds, path: Path, metric: str = "normalized_control_error") -> Path:
+def fig5b_with_seed(ds, path: Path, metric: str = "normalized_control_error",
+                    title: str = "") -> Path:
     """Seed Fig. 5b with the seed's numbers drawn on it: the median error against N (with the
     range over seeds), the level the seed's -96 % puts N = 30 at (from our median at the
     smallest N) and its region boundary N = 30.
@@ -149,6 +150,8 @@ def fig5b_with_seed(ds, path: Path, metric: str = "normalized_control_error") ->
         The PNG to write.
     metric : str
         The error drawn.
+    title : str
+        What the sweep ran (the reading, the schedule).
 
     Returns
     -------
@@ -174,8 +177,8 @@ def fig5b_with_seed(ds, path: Path, metric: str = "normalized_control_error") ->
         ax.set_yscale("log")
     ax.set_xlabel("N (neurons)")
     ax.set_ylabel(metric.replace("_", " "))
-    ax.set_title(f"{ds.attrs.get('scenario', '')} Fig. 5b, schedule "
-                 f"{ds.attrs.get('link_schedule', '')}", fontsize=9)
+    ax.set_title(f"{ds.attrs.get('scenario', '')} Fig. 5b" + (f", {title}" if title else ""),
+                 fontsize=9)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     return _save(fig, path)

@@ -619,7 +619,9 @@ def _workbench_figures(wb: dict, d: Path, reading: str) -> dict:
         f"Fig. 5a (workbench raster and energy, N = 30, {tag})":
             d / "N30-seed" / "fig5a_raster_energy.png",
         f"Fig. 5b (normalized error and MSE against N, {tag}; the seed's -96 % drawn)":
-            pf.fig5b_with_seed(sw, d / "fig5b_error_vs_N.png"),
+            pf.fig5b_with_seed(sw, d / "fig5b_error_vs_N.png", title=tag),
+        f"Fig. 5b (normalized error and MSE against N, {tag}, with the region boundary)":
+            sf.fig_error_vs_N(sw, d / "fig5b_error_mse_vs_N.png"),
         f"Fig. 5c (energy against N, {tag})": sf.fig_energy_vs_N(
             sw, d / "fig5c_energy_vs_N.png"),
     }
