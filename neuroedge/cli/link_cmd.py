@@ -60,7 +60,7 @@ def cloud_serve(
     \f
     Parameters
     ----------
-    scenario, listen, key_file, set_, idle, edges, key_dir, report, realtime
+    scenario, listen, key_file, set_, reading, idle, edges, key_dir, report, realtime
         The command's arguments and options (``--help``).
     """
     from neuroedge.errors import NeuroedgeError
@@ -140,7 +140,7 @@ def edge_run(
     \f
     Parameters
     ----------
-    scenario, connect, key_file, set_, out, realtime
+    scenario, connect, key_file, set_, reading, out, realtime
         The command's arguments and options (``--help``).
     """
     from neuroedge.cli.main import interrupted, print_summary, print_verdict, write_finished
