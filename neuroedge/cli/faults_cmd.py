@@ -1,4 +1,4 @@
-"""``neuroedge faults``: a scenario over a grid of link faults and seeds (issue 8).
+"""``neuroedge faults``: a scenario over a grid of link faults and seeds.
 
 :func:`register` adds the command to a typer app; ``cli/main.py`` wires it in.
 """

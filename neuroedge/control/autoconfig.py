@@ -5,8 +5,8 @@ model of the plant (``A``, ``B``), its policy, the closed loop's bandwidth and t
 ``x`` and ``u`` its policy produces on its model (over the nominal run and the rehearsal
 box). The edge still sees only its measured state and the teacher's ``u``; the values are
 sent to it in one set-up message. Every rule is written out, with its reason, in
-``docs/autoconfig.md``; the constants were calibrated on the two hand-tuned scenarios of
-SPEC.md ("Edge autonomy": ``linear-autonomy``, ``rendezvous-autonomy``) and then tested,
+``docs/autoconfig.md``; the constants were calibrated on the two hand-tuned scenarios
+(``linear-autonomy``, ``rendezvous-autonomy``) and then tested,
 unchanged, on the plant zoo (:mod:`neuroedge.plants.zoo`).
 
 Symbols: ``K`` the policy's gain at the origin (``u ~ -K x``, by central differences),
@@ -29,7 +29,7 @@ from neuroedge.plants.lti import zoh
 LAM_OVER_BANDWIDTH = 8.0  # lam = 8 max(w_max, rho_KB), >= LAM_MIN
 LAM_MIN = 1.0  # 1/s
 K_OVER_LAM = 10.0  # feedback gain k = 10 lam
-KH_MAX = 0.2  # sub-step h such that k h <= 0.2 (feedback stable, SPEC "Stability")
+KH_MAX = 0.2  # sub-step h such that k h <= 0.2 (the explicit feedback stays stable)
 SUBSTEPS_MIN = 10
 U_STEPS = 5.0  # output scale u_s = max|u| / 5
 DECODER_NORM = 0.1  # a spike moves u_hat by 0.1 u_s: max|u| / 50

@@ -1,6 +1,6 @@
 """Peer baselines: other people's spiking controllers, run on neuroedge's scenarios.
 
-* :mod:`neuroedge.peers.nengo_pes`: Nengo's PES-learned controller (SPEC.md section 6), an
+* :mod:`neuroedge.peers.nengo_pes`: Nengo's PES-learned controller, an
   ensemble of LIF neurons encoding the plant's scaled state whose decoders are learned online
   from the cloud's teacher ``u``. Needs ``nengo`` (``pip install 'neuroedge[peers]'``).
 

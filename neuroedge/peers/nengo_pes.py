@@ -1,4 +1,4 @@
-"""Nengo's PES-learned controller on a neuroedge scenario (the peer of SPEC.md section 6).
+"""Nengo's PES-learned controller on a neuroedge scenario (a peer baseline).
 
 The network, built the way a Nengo user would build it with Nengo's own objects and defaults::
 

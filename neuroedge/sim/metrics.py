@@ -1,4 +1,4 @@
-"""What every run reports (SPEC.md section 4)."""
+"""What every run reports: the metrics of a run's summary."""
 
 from __future__ import annotations
 

@@ -496,9 +496,8 @@ def run(
 
 
 def check_run_arguments(*, overrides, link, progress, free_summary, cloud_reference) -> None:
-    """:func:`run`'s arguments of the wrong kind, as one-line errors (they were
-    AttributeErrors and TypeErrors from deep inside the run; the plant and the cloud model
-    are checked where they are assembled).
+    """:func:`run`'s arguments of the wrong kind, as one-line errors, before anything
+    runs (the plant and the cloud model are checked where they are assembled).
 
     Parameters
     ----------
@@ -578,8 +577,8 @@ def no_better_than_none(x: np.ndarray, x_ref: np.ndarray, Ad: np.ndarray, h0: in
     state, so their largest deviations are often that one). If no edge would have kept it as
     close (to within ``NO_EDGE_MARGIN * target``), the deviation target says nothing about the
     edge: a
-    slow plant, an input the plant hardly feels, or an edge that outputs nothing (it was
-    ``ok`` at control error 1.0 before this check).
+    slow plant, an input the plant hardly feels, or an edge that outputs nothing (its
+    control error would be 1.0).
 
     Parameters
     ----------

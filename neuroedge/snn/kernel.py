@@ -21,7 +21,7 @@ SPIKE_ALL = 1  # every neuron above threshold fires (the seed's literal scheme)
 SPIKE_GREEDY = 2  # fire the furthest above threshold, reset, repeat until none is above
 
 BASIS_RATE = 0  # psi = tanh(M^T r + theta)       (seed, below eq. 7)
-BASIS_STATE = 1  # psi = tanh(W_x^T (x / x_s) + theta)   (SPEC "Edge autonomy")
+BASIS_STATE = 1  # psi = tanh(W_x^T (x / x_s) + theta)   (the state basis)
 
 # counters[] slots
 C_SPIKES = 0

@@ -1,4 +1,4 @@
-"""Bad input, as a user meets it: each case of issue 11 with the one line it is rejected with
+"""Bad input, as a user meets it: each case with the one line it is rejected with
 (a front-page section, computed live in about a second).
 
 Each case calls the function the command line calls (the CLI prints the same message after

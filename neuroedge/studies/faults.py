@@ -1,4 +1,4 @@
-"""Fault grids: a scenario under link loss, latency and outages, over seeds (issue 8).
+"""Fault grids: a scenario under link loss, latency and outages, over seeds.
 
 :func:`faults` runs the cartesian product of the fault settings given, each setting over the
 seeds, through :func:`neuroedge.studies.sweep.sweep` (its parallel backends, its per-run

@@ -70,7 +70,7 @@ def provenance() -> dict:
 def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
     """Rows of the last ``make bench`` (its JSON files in ``results``): neuroedge against
     Nengo PES and Brian2 on the rendezvous, the workbench sweep and the rehearsal against
-    issue 13's targets. Empty when there are none (an installed package has no benchmarks).
+    their targets. Empty when there are none (an installed package has no benchmarks).
 
     Parameters
     ----------
@@ -121,7 +121,7 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
     if sw and "wall_s" in sw:
         total = sw["startup_s"] + sw["wall_s"]["jobs2_forked"]
         rows.append({"what": f"workbench sweep, {sw['runs']} runs, 2 jobs, with the "
-                             f"interpreter's start-up (issue 13: < {sw['target_s']} s)",
+                             f"interpreter's start-up (target: < {sw['target_s']} s)",
                      "value": f"{total:.2f} s ({'met' if total < sw['target_s'] else 'not met'}"
                               f"); the CLI from a fresh process "
                               f"{sw.get('cli_no_figures_s', float('nan')):.2f} s without its "
@@ -135,7 +135,7 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
                  / max(ig["event"]["cpu_live_network_s"], 1e-300))
         bound = ig.get("bound_any_integrator_x")
         rows.append({"what": "rendezvous-autonomy live run's network, event integrator against "
-                             "the 1 ms sub-stepped kernel, N = 50 (issue 13: >= 10x)",
+                             "the 1 ms sub-stepped kernel, N = 50 (target: >= 10x)",
                      "value": f"{ratio:.2f}x as fast (network CPU; "
                               f"{'met' if ratio >= 10 else 'not met'})"
                               + ("" if bound is None else
@@ -145,8 +145,8 @@ def last_bench(results: Path = BENCH_RESULTS) -> list[dict]:
                      "measured": when(integrators)})
     rh = load("bench_rehearsal.json")
     if rh and "total_cpu_s" in rh:
-        rows.append({"what": f"rendezvous-autonomy's rehearsal, 40 episodes of 60 s (issue "
-                             f"13: < {rh['target_cpu_s']} s CPU)",
+        rows.append({"what": f"rendezvous-autonomy's rehearsal, 40 episodes of 60 s (target: "
+                             f"< {rh['target_cpu_s']} s CPU)",
                      "value": f"{rh['total_cpu_s']:.3f} s CPU "
                               f"({'met' if rh['target_met'] else 'not met'})",
                      "measured": when(rh)})
