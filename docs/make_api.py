@@ -1,44 +1,309 @@
-"""Write docs/api/: one page per package of neuroedge, each module's docstrings through
-mkdocstrings. Run by ``make docs`` before ``mkdocs build`` (the pages are not committed, so a
-new module is in the reference at once).
+"""Write the generated pages of the documentation. ``make docs`` runs it before ``mkdocs build``.
 
-    .venv/bin/python docs/make_api.py
+    python docs/make_api.py            # write the pages
+    python docs/make_api.py --check    # exit 1 if a committed generated page is out of date
+
+It writes:
+
+* ``docs/api/``: the curated Python API (``neuroedge.__all__``, grouped) and one page per
+  package with its modules' docstrings (through mkdocstrings). Not committed: a new module is in
+  the reference at once.
+* ``docs/cli.md``: the command-line reference, from the command tree the ``neuroedge`` command
+  runs (every command, argument and option, with its type, choices, default and help).
+* ``docs/summary-keys.md``: every key of a run's ``summary.json`` with its meaning, from
+  ``docs/summary_keys.toml``.
+
+The last two are committed (so that they read on the repository's own pages too) and
+``tests/test_docs.py`` checks that they are what this script writes.
 """
+
+from __future__ import annotations
 
 import pkgutil
 import shutil
+import sys
+import tomllib
 from pathlib import Path
 
 import neuroedge
 
-OUT = Path(__file__).parent / "api"
-SKIP = ("neuroedge.cli",)  # the command line is documented by `neuroedge --help`
+DOCS = Path(__file__).resolve().parent
+API = DOCS / "api"
+SKIP = ("neuroedge.cli",)  # the command line has its own reference, cli.md
+
+#: the public API's groups, in the order a user meets them; every name of ``neuroedge.__all__``
+#: is in one of them (tests/test_docs.py)
+GROUPS = [
+    ("Running a scenario", ["run", "RunResult", "sweep"]),
+    ("Scenarios", ["load_scenario", "builtin_names", "Scenario"]),
+    ("Building a system yourself", ["assemble", "System"]),
+    ("Plants and the cloud's controller", ["LTIPlant", "lqr", "LQRController"]),
+    ("The edge network", ["NetworkParams", "EdgeNetwork"]),
+    ("The link", ["Schedule", "LinkFaults", "InProcessLink"]),
+    ("Errors", ["NeuroedgeError"]),
+]
+ERRORS_MODULE = "neuroedge.errors"
 
 
-def main() -> None:
-    """Write the pages."""
-    shutil.rmtree(OUT, ignore_errors=True)
-    OUT.mkdir()
+def canonical(name: str) -> str:
+    """The dotted path where a public name of ``neuroedge`` is defined.
+
+    Parameters
+    ----------
+    name : str
+        A name of ``neuroedge.__all__``.
+
+    Returns
+    -------
+    str
+        E.g. ``"neuroedge.sim.runner.run"`` for ``"run"``.
+    """
+    obj = getattr(neuroedge, name)
+    return f"{obj.__module__}.{obj.__qualname__}"
+
+
+def public_page() -> str:
+    """The curated API page: each group's names, each documented in full.
+
+    Returns
+    -------
+    str
+        Markdown for mkdocstrings.
+    """
+    out = ["# Python API", "",
+           "Everything below is importable from the package itself (`import neuroedge as ne`, "
+           "then `ne.run`, `ne.Scenario`, ...); it is the API the command line calls and the one "
+           "kept stable. The [modules](base.md) document the rest of the package.", ""]
+    for title, names in GROUPS:
+        out += [f"## {title}", ""]
+        for n in names:
+            out += [f"::: {canonical(n)}", "    options:", "      heading_level: 3",
+                    "      show_root_full_path: false", ""]
+        if title == "Errors":
+            out += ["Its subclasses, which a caller may catch one by one:", "",
+                    f"::: {ERRORS_MODULE}", "    options:", "      heading_level: 3",
+                    "      show_root_heading: false", "      members_order: source",
+                    "      filters: [\"!^_\", \"!^NeuroedgeError$\"]", ""]
+    return "\n".join(out)
+
+
+def module_groups() -> dict[str, list[tuple[str, bool]]]:
+    """The package's modules grouped by top-level package (``base``: the loose modules).
+
+    Returns
+    -------
+    dict
+        ``group -> [(module, is_package), ...]``.
+    """
     groups: dict[str, list[tuple[str, bool]]] = {}
     for info in sorted(pkgutil.walk_packages(neuroedge.__path__, "neuroedge."),
                        key=lambda i: i.name):
         parts = info.name.split(".")
         if info.name.startswith(SKIP) or any(p.startswith("_") for p in parts[2:]):
             continue
-        top = parts[1] if not info.ispkg or len(parts) > 2 else parts[1]
-        top = "base" if top.startswith("_") or top in ("errors", "io") else top
+        top = "base" if parts[1].startswith("_") or parts[1] in ("errors", "io") else parts[1]
         groups.setdefault(top, []).append((info.name, info.ispkg))
-    (OUT / "index.md").write_text("# neuroedge\n\n::: neuroedge\n    options:\n"
-                                  "      members: false\n")
-    for top, mods in sorted(groups.items()):
-        title = "errors, io, _checks" if top == "base" else f"neuroedge.{top}"
-        body = [f"# {title}", ""]
-        for m, ispkg in mods:
-            # a package's page shows its docstring; its members are on its modules' entries
-            opts = ["      members: false"] if ispkg else ["      show_submodules: false"]
-            body += [f"::: {m}", "    options:", *opts, ""]
-        (OUT / f"{top}.md").write_text("\n".join(body))
+    return groups
+
+
+def module_page(top: str, mods: list[tuple[str, bool]]) -> str:
+    """One package's page: each module's docstring and members, the public API left out
+    (it has its own page, and one object has one place).
+
+    Parameters
+    ----------
+    top : str
+        The group's name.
+    mods : list of (str, bool)
+        Its modules and whether each is a package.
+
+    Returns
+    -------
+    str
+    """
+    where = {canonical(n).rsplit(".", 1)[0]: [] for n in neuroedge.__all__}
+    for n in neuroedge.__all__:
+        mod, qual = canonical(n).rsplit(".", 1)
+        where[mod].append(qual)
+    title = "errors, io, _checks" if top == "base" else f"neuroedge.{top}"
+    body = [f"# {title}", ""]
+    if top == "base":
+        body += ["The modules every layer uses. The Python API is on [its own page](index.md).",
+                 ""]
+    for m, ispkg in mods:
+        if m == ERRORS_MODULE:  # on the public page, whole
+            body += [f"`{m}`: the errors, on [the Python API page](index.md#errors).", ""]
+            continue
+        # a package's page shows its docstring; its members are on its modules' entries
+        opts = ["      members: false"] if ispkg else ["      show_submodules: false"]
+        skip = where.get(m)
+        if skip and not ispkg:
+            names = "|".join(skip)
+            opts.append(f'      filters: ["!^_", "!^({names})$"]')
+        body += [f"::: {m}", "    options:", *opts, ""]
+    return "\n".join(body)
+
+
+# ---------------------------------------------------------------------------- the CLI reference
+
+def _type_text(p) -> str:
+    choices = getattr(p.type, "choices", None)
+    if choices:
+        return " \\| ".join(f"`{c}`" for c in choices)
+    name = getattr(p.type, "name", "") or ""
+    if p.is_flag if hasattr(p, "is_flag") else False:
+        return "flag"
+    return {"text": "text", "integer": "integer", "float": "number", "path": "path",
+            "boolean": "flag"}.get(name, name)
+
+
+def _default_text(p) -> str:
+    d = p.default
+    if callable(d) or d is None or d == () or d == []:
+        return ""
+    if isinstance(d, bool):
+        if getattr(p, "secondary_opts", None):  # --x/--no-x
+            return f"`{p.opts[0] if d else p.secondary_opts[0]}`"
+        return "" if d is False else "on"
+    return f"`{d}`"
+
+
+def _cell(text: str) -> str:
+    return " ".join((text or "").split()).replace("|", "\\|")
+
+
+def _commands(cmd, path: str):
+    """(path, command) of every command under ``cmd``, in the order help lists them."""
+    yield path, cmd
+    if hasattr(cmd, "list_commands"):
+        ctx = cmd.context_class(cmd, info_name=path.split()[-1])
+        for name in cmd.list_commands(ctx):
+            yield from _commands(cmd.get_command(ctx, name), f"{path} {name}")
+
+
+def command_tree():
+    """The ``neuroedge`` command as click sees it (typer builds it from ``neuroedge.cli``).
+
+    Returns
+    -------
+    click.Command
+    """
+    import typer
+
+    from neuroedge.cli.main import app
+
+    return typer.main.get_command(app)
+
+
+def cli_page() -> str:
+    """The command-line reference.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
+    out = ["# Command-line reference", "",
+           "Generated from the `neuroedge` command itself (`python docs/make_api.py`); "
+           "`neuroedge COMMAND --help` prints the same. Bad input is a one-line error and exit "
+           "code 2; a run whose verdict is `diverged` exits 3; Ctrl-C exits 130.", ""]
+    root = command_tree()
+    for path, cmd in _commands(root, "neuroedge"):
+        level = "#" * min(1 + len(path.split()), 4)
+        out += [f"{level} `{path}`", ""]
+        ctx = cmd.context_class(cmd, info_name=path.split()[-1])
+        pieces = " ".join(cmd.collect_usage_pieces(ctx))
+        out += ["```", f"{path} {pieces}".rstrip(), "```", ""]
+        if cmd.help:
+            out += [" ".join(para.split()) + "\n" for para in cmd.help.split("\n\n")]
+        args = [p for p in cmd.params if p.param_type_name == "argument"]
+        opts = [p for p in cmd.params if p.param_type_name == "option"]
+        if args:
+            out += ["| argument | type | help |", "|---|---|---|"]
+            out += [f"| `{p.human_readable_name}` | {_type_text(p)} | "
+                    f"{_cell(getattr(p, 'help', '') or '')}"
+                    f"{' (required)' if p.required else ''} |" for p in args]
+            out.append("")
+        if opts:
+            out += ["| option | type | default | help |", "|---|---|---|---|"]
+            for p in opts:
+                names = ", ".join(f"`{o}`" for o in (*p.opts, *p.secondary_opts))
+                rep = " (repeatable)" if getattr(p, "multiple", False) else ""
+                out.append(f"| {names} | {_type_text(p)} | {_default_text(p)} | "
+                           f"{_cell(p.help)}{rep} |")
+            out.append("")
+        if hasattr(cmd, "list_commands"):
+            subs = cmd.list_commands(ctx)
+            out += ["Commands: " + ", ".join(f"`{path} {s}`" for s in subs) + ".", ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+# --------------------------------------------------------------------- the summary keys
+
+def summary_keys() -> list[tuple[str, dict[str, str]]]:
+    """The documented summary keys, by group.
+
+    Returns
+    -------
+    list of (str, dict)
+        ``(title, {key: meaning})``, from ``docs/summary_keys.toml``.
+    """
+    data = tomllib.loads((DOCS / "summary_keys.toml").read_text())
+    return [(g["title"], g["keys"]) for g in data["group"]]
+
+
+def summary_page() -> str:
+    """The reference of the summary keys.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
+    out = ["# The summary keys", "",
+           "Every run writes `summary.json` (and `ne.run(...).summary` holds the same): one "
+           "value per key below. A key is present only when its part of the run exists (an "
+           "obstacle, a cut, a rehearsal, a shield, real-time pacing). An undefined number is "
+           "`null` and named in `nonfinite_metrics`. Generated from `docs/summary_keys.toml`; a "
+           "test checks that every key of real runs is here.", ""]
+    for title, keys in summary_keys():
+        out += [f"## {title}", "", "| key | meaning |", "|---|---|"]
+        out += [f"| `{k}` | {_cell(v)} |" for k, v in keys.items()]
+        out.append("")
+    return "\n".join(out).rstrip() + "\n"
+
+
+COMMITTED = {"cli.md": cli_page, "summary-keys.md": summary_page}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write the pages, or with ``--check`` compare the committed ones.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        ``["--check"]`` or nothing.
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
+    argv = sys.argv[1:] if argv is None else argv
+    if "--check" in argv:
+        stale = [n for n, make in COMMITTED.items() if (DOCS / n).read_text() != make()]
+        for n in stale:
+            print(f"docs/{n} is out of date: run python docs/make_api.py", file=sys.stderr)
+        return 1 if stale else 0
+    for n, make in COMMITTED.items():
+        (DOCS / n).write_text(make())
+    shutil.rmtree(API, ignore_errors=True)
+    API.mkdir()
+    (API / "index.md").write_text(public_page())
+    for top, mods in sorted(module_groups().items()):
+        (API / f"{top}.md").write_text(module_page(top, mods))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

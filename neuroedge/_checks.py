@@ -19,7 +19,7 @@ from pydantic import BeforeValidator, ConfigDict, Field, ValidationError
 from pydantic.dataclasses import dataclass as pydantic_dataclass
 from pydantic_core import PydanticUndefined
 
-from neuroedge.errors import NeuroedgeError
+from neuroedge.errors import NeuroedgeError, ScenarioError
 
 
 def as_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
@@ -306,7 +306,7 @@ def spec(section: str):
             try:
                 init(self, *args, **kwargs)
             except ValidationError as exc:
-                raise NeuroedgeError(explain(section, exc)) from None
+                raise ScenarioError(explain(section, exc)) from None
 
         cls.__init__ = __init__
         cls.section = section

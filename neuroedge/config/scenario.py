@@ -29,7 +29,7 @@ from neuroedge.config.specs import (
 from neuroedge.control.sensor import SensorParams
 from neuroedge.control.shield import ShieldParams
 from neuroedge.energy import EnergyModel
-from neuroedge.errors import NeuroedgeError
+from neuroedge.errors import ScenarioError
 from neuroedge.link import LinkFaults, LinkParams, Schedule
 from neuroedge.snn import NetworkParams
 
@@ -146,7 +146,7 @@ def _read_toml(text: str, where: str) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise NeuroedgeError(f"{where}: malformed TOML: {exc}") from None
+        raise ScenarioError(f"{where}: malformed TOML: {exc}") from None
 
 
 def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
@@ -163,29 +163,29 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     Scenario
     """
     if not isinstance(name_or_path, str | Path):
-        raise NeuroedgeError(f"a scenario is a built-in name or a TOML file's path, got "
+        raise ScenarioError(f"a scenario is a built-in name or a TOML file's path, got "
                              f"{type(name_or_path).__name__}")
     if overrides is not None and not isinstance(overrides, dict):
-        raise NeuroedgeError(f"overrides must be a dict of dotted keys, got "
+        raise ScenarioError(f"overrides must be a dict of dotted keys, got "
                              f"{type(overrides).__name__}")
     p = Path(name_or_path)
     names = builtin_names()
     if p.suffix == ".toml" or (str(name_or_path) not in names and p.exists()):
         if not p.exists():
-            raise NeuroedgeError(f"scenario file {str(p)!r} does not exist")
+            raise ScenarioError(f"scenario file {str(p)!r} does not exist")
         if p.is_dir():
-            raise NeuroedgeError(f"scenario {str(p)!r} is a folder, not a TOML file")
+            raise ScenarioError(f"scenario {str(p)!r} is a folder, not a TOML file")
         if not p.is_file():
-            raise NeuroedgeError(f"scenario {str(p)!r} is not a regular file (a TOML file is "
+            raise ScenarioError(f"scenario {str(p)!r} is not a regular file (a TOML file is "
                                  "expected)")
         try:
             text = p.read_text()
         except (OSError, UnicodeDecodeError) as exc:
-            raise NeuroedgeError(f"scenario file {str(p)!r} cannot be read: {exc}") from None
+            raise ScenarioError(f"scenario file {str(p)!r} cannot be read: {exc}") from None
         raw = _read_toml(text, str(p))
     else:
         if str(name_or_path) not in names:
-            raise NeuroedgeError(
+            raise ScenarioError(
                 f"unknown scenario {str(name_or_path)!r}; built-in: {', '.join(names)}"
             )
         f = resources.files("neuroedge.config") / "scenarios" / f"{name_or_path}.toml"
@@ -258,18 +258,18 @@ def parse_set(items: list[str]) -> dict[str, Any]:
 
     Raises
     ------
-    NeuroedgeError
+    ScenarioError
         An item without ``=``, or a key given twice with different values (which one was
         meant is not for the program to guess).
     """
     out = {}
     for item in items:
         if "=" not in item:
-            raise NeuroedgeError(f"--set expects KEY=VALUE, got {item!r}")
+            raise ScenarioError(f"--set expects KEY=VALUE, got {item!r}")
         k, v = item.split("=", 1)
         k, value = k.strip(), parse_value(v.strip())
         if k in out and out[k] != value:
-            raise NeuroedgeError(f"--set {k} is given twice, with {toml_value(out[k])} and "
+            raise ScenarioError(f"--set {k} is given twice, with {toml_value(out[k])} and "
                                  f"{toml_value(value)}: give it once")
         out[k] = value
     return out
@@ -318,13 +318,13 @@ def check_owned(overrides: dict, owned: dict[str, str], who: str) -> None:
 
     Raises
     ------
-    NeuroedgeError
+    ScenarioError
         The first owned key an override sets, directly or in a table.
     """
     for key, option in owned.items():
         given = set_spelling(overrides, key)
         if given is not None:
-            raise NeuroedgeError(f"--set {given} sets {key}, which {who} sets itself from "
+            raise ScenarioError(f"--set {given} sets {key}, which {who} sets itself from "
                                  f"{option}: give it there")
 
 
@@ -351,12 +351,12 @@ def apply_overrides(raw: dict, overrides: dict[str, Any]) -> dict:
     for key, value in overrides.items():
         parts = key.split(".")
         if parts[0] not in SECTIONS:
-            raise NeuroedgeError(f"unknown scenario key {key!r}")
+            raise ScenarioError(f"unknown scenario key {key!r}")
         d = raw
         for p in parts[:-1]:
             d = d.setdefault(p, {})
             if not isinstance(d, dict):
-                raise NeuroedgeError(f"scenario key {key!r}: {p!r} is not a section")
+                raise ScenarioError(f"scenario key {key!r}: {p!r} is not a section")
         if value is None:  # none: the key's default (a built-in scenario's k_anneal could
             d.pop(parts[-1], None)  # not be set back to the default "none")
             continue
@@ -380,7 +380,7 @@ def _merge(d: dict, key: str, value: Any) -> None:
 def _split(sec: str, table) -> list[dict]:
     """A table's keys, one dict per declared class of :data:`TABLES`; unknown keys rejected."""
     if not isinstance(table, dict):
-        raise NeuroedgeError(f"scenario section [{sec}] must be a table")
+        raise ScenarioError(f"scenario section [{sec}] must be a table")
     classes = TABLES[sec]
     parts: list[dict] = [{} for _ in classes]
     for key, value in table.items():
@@ -389,19 +389,19 @@ def _split(sec: str, table) -> list[dict]:
                 part[key] = value
                 break
         else:
-            raise NeuroedgeError(f"unknown scenario key '{sec}.{key}'")
+            raise ScenarioError(f"unknown scenario key '{sec}.{key}'")
     return parts
 
 
 def _check_run_length(faults: LinkFaults, dt: float, duration: float, n_steps: int) -> None:
     """Faults that cannot act within the run are mistakes: say so."""
     if faults.latency_steps >= n_steps:
-        raise NeuroedgeError(
+        raise ScenarioError(
             f"link.latency_steps = {faults.latency_steps} is not shorter than the run "
             f"({n_steps} steps): no u from the cloud would ever arrive")
     for t0, t1 in faults.outages:
         if t0 >= duration:
-            raise NeuroedgeError(
+            raise ScenarioError(
                 f"link.outages window [{t0:g}, {t1:g}] starts at or after the end of the run "
                 f"({duration:g} s)")
 
@@ -420,23 +420,23 @@ def from_dict(raw: dict) -> Scenario:
 
     Raises
     ------
-    NeuroedgeError
+    ScenarioError
         The first bad key or value, named ``section.key``.
     """
     if not isinstance(raw, dict):
-        raise NeuroedgeError("a scenario must be a table of tables")
+        raise ScenarioError("a scenario must be a table of tables")
     for key in raw:
         if key not in SECTIONS:
-            raise NeuroedgeError(f"unknown scenario key {key!r}")
+            raise ScenarioError(f"unknown scenario key {key!r}")
     for req in ("name", "plant", "controller", "simulation"):
         if req not in raw:
-            raise NeuroedgeError(f"scenario is missing [{req}]" if req != "name" else
+            raise ScenarioError(f"scenario is missing [{req}]" if req != "name" else
                                  "scenario is missing 'name'")
     # every key of [network] and [link] has a default: a scenario may leave either out
     raw = {**raw, **{sec: raw.get(sec, {}) for sec in ("network", "link")}}
     if not isinstance(raw["name"], str) or not _NAME.fullmatch(raw["name"]):
         # the name is a folder under results/: no path separator, no '..', no hidden file
-        raise NeuroedgeError(f"name must be a non-empty string of letters, digits, '.', '_' "
+        raise ScenarioError(f"name must be a non-empty string of letters, digits, '.', '_' "
                              f"and '-', not starting with '.', got {raw['name']!r}")
     (sim_t,) = _split("simulation", raw["simulation"])
     sim = SimulationSpec(**sim_t)
@@ -458,7 +458,7 @@ def from_dict(raw: dict) -> Scenario:
     _check_run_length(faults, sim.dt, sim.duration, n_steps)
     at = network.silence_at
     if network.silence > 0 and at is not None and not 0 <= at < sim.duration:
-        raise NeuroedgeError(f"network.silence_at ({at:g} s) is not within the run "
+        raise ScenarioError(f"network.silence_at ({at:g} s) is not within the run "
                              f"[0, {sim.duration:g}) s: no neuron would be silenced")
     (energy_t,) = _split("energy", raw.get("energy", {}))
     energy = EnergyModel(**energy_t)

@@ -108,7 +108,7 @@ from numba import njit
 from neuroedge._checks import as_matrix, as_positive, as_vector
 from neuroedge.control.lqr import LQRController, Policy
 from neuroedge.control.obstacles import ActivityLog, SphereObstacle, obstacle_list
-from neuroedge.errors import NeuroedgeError
+from neuroedge.errors import BuildError, NeuroedgeError
 
 SOLVERS = ("osqp", "clarabel", "closed-form")
 """Accepted values of ``solver`` in :class:`CBFSafetyFilter`."""
@@ -616,7 +616,11 @@ class CBFSafetyFilter(ActivityLog):
                 "update_data_vec", "update_data_mat", "solve", "info", "solution")) else None
             self._osqp_owner, self._osqp_inf = self._qp, self._qp.constant("OSQP_INFTY")
         else:
-            import clarabel
+            try:
+                import clarabel
+            except ImportError:
+                raise BuildError("controller.solver = 'clarabel' needs the clarabel extra: "
+                                 "pip install 'neuroedge[clarabel]'") from None
 
             self._clarabel = clarabel
             # Clarabel: A u + s = b, s >= 0  <=>  A u <= b.  Rows: -g_j u <= f_j, u <= umax,

@@ -24,7 +24,7 @@ import json
 import struct
 import time
 
-from neuroedge.errors import NeuroedgeError
+from neuroedge.errors import LinkError, NeuroedgeError
 from neuroedge.link.faults import LinkFaults
 from neuroedge.link.messages import LinkStats, MessageLog
 from neuroedge.link.transport import Transport, fault_channels
@@ -79,8 +79,8 @@ def open_session(listen: str | None = None, connect: str | None = None):
     try:
         import zenoh
     except ImportError:
-        raise NeuroedgeError("the zenoh transport needs eclipse-zenoh (a dependency of "
-                             "neuroedge): pip install 'eclipse-zenoh>=1.10,<2'") from None
+        raise LinkError("the zenoh transport needs the zenoh extra (eclipse-zenoh): "
+                        "pip install 'neuroedge[zenoh]'") from None
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -92,8 +92,8 @@ def open_session(listen: str | None = None, connect: str | None = None):
         return zenoh.open(conf)
     except Exception as exc:  # zenoh raises its own error type
         where = listen or connect
-        raise NeuroedgeError(f"cannot open a zenoh session on {where}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
+        raise LinkError(f"cannot open a zenoh session on {where}: "
+                        f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
 
 
 def keys(edge_id: int) -> tuple[str, str]:

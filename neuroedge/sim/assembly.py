@@ -34,7 +34,7 @@ from neuroedge.control.cbf import CBFSafetyFilter
 from neuroedge.control.obstacles import SphereObstacle
 from neuroedge.control.sensor import ObstacleSensor, SensorParams
 from neuroedge.control.shield import EdgeSensing, EdgeShield
-from neuroedge.errors import NeuroedgeError
+from neuroedge.errors import BuildError, NeuroedgeError
 from neuroedge.link.cloud import CloudService
 from neuroedge.plants import LTIPlant
 from neuroedge.plants.cw import CWPlant, mean_motion
@@ -148,7 +148,7 @@ def check_plant_object(plant) -> None:
     """
     missing = [a for a in PLANT_PROTOCOL if not hasattr(plant, a)]
     if missing:
-        raise NeuroedgeError(f"the plant ({type(plant).__name__}) has no {', '.join(missing)}: "
+        raise BuildError(f"the plant ({type(plant).__name__}) has no {', '.join(missing)}: "
                              f"a plant is an object with {', '.join(PLANT_PROTOCOL)}")
 
 
@@ -208,7 +208,7 @@ def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
     except NeuroedgeError as exc:  # a size follows the model, which may not be the TOML's
         if "shape" not in str(exc) and "entries" not in str(exc):
             raise
-        raise NeuroedgeError(f"{exc} (the cloud's model has {n} state(s) and {m} input(s))"
+        raise BuildError(f"{exc} (the cloud's model has {n} state(s) and {m} input(s))"
                              ) from None
     lqr = LQRController(plant.A, plant.B, Q, R)
     if kind == "lqr":
@@ -228,7 +228,7 @@ def build_controller(controller: dict, plant: LTIPlant, obstacles=()):
             lqr, list(obstacles), gain=ctl.gain, influence_radius=ctl.influence_radius,
             u_max=ctl.u_max)
     except NeuroedgeError as exc:
-        raise NeuroedgeError(f"controller: {exc}") from None
+        raise type(exc)(f"controller: {exc}") from None  # its kind kept
 
 
 def build_sensing(scn, model, obstacles, seed: int) -> EdgeSensing | None:
@@ -266,7 +266,7 @@ def build_sensing(scn, model, obstacles, seed: int) -> EdgeSensing | None:
         try:
             shield = EdgeShield(scn.shield, model.A, model.B, scn.dt)
         except NeuroedgeError as exc:
-            raise NeuroedgeError(f"shield: {exc}") from None
+            raise type(exc)(f"shield: {exc}") from None
     feats = (sp.feature_length_m, sp.feature_vel_mps) if sp.features else None
     return EdgeSensing(sensor, shield, feats)
 
@@ -422,7 +422,7 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
     if not np.all(np.isfinite(np.asarray(plant.state, dtype=float))):
         raise NeuroedgeError("the plant's initial state contains NaN or inf")
     if abs(float(plant.dt) - dt) > 1e-12:
-        raise NeuroedgeError(f"plant.dt ({plant.dt}) differs from simulation.dt ({dt})")
+        raise BuildError(f"plant.dt ({plant.dt}) differs from simulation.dt ({dt})")
     if cloud_model is None:
         if not hasattr(plant, "Ad"):
             raise NeuroedgeError(
@@ -434,7 +434,7 @@ def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,
             f"cloud_model.dt ({cloud_model.dt}) differs from simulation.dt ({dt}): the cloud's "
             "model must be discretised at the control step")
     if not (hasattr(cloud_model, "Ad") and hasattr(cloud_model, "Bd")):
-        raise NeuroedgeError(f"cloud_model must be an LTI model with Ad and Bd (an LTIPlant), "
+        raise BuildError(f"cloud_model must be an LTI model with Ad and Bd (an LTIPlant), "
                              f"got {type(cloud_model).__name__}")
     Bd = np.asarray(cloud_model.Bd)
     if Bd.shape != (int(plant.n_states), int(plant.n_inputs)):

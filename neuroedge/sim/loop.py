@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from neuroedge.errors import NeuroedgeError
+from neuroedge.errors import SimulationError
 from neuroedge.link.base import Link
 from neuroedge.link.schedule import Schedule
 from neuroedge.sim.monitor import Monitor, first_nonfinite
@@ -418,10 +418,10 @@ def stepped(plant, u: np.ndarray, nx: int) -> np.ndarray:
     """
     x = plant.step(u)
     if x is None:
-        raise NeuroedgeError(f"{type(plant).__name__}.step(u) returned None: it must return "
+        raise SimulationError(f"{type(plant).__name__}.step(u) returned None: it must return "
                              f"the plant's next state ({nx} values)")
     x = np.asarray(x, dtype=float)
     if x.shape != (nx,):
-        raise NeuroedgeError(f"{type(plant).__name__}.step(u) returned shape {x.shape}, "
+        raise SimulationError(f"{type(plant).__name__}.step(u) returned shape {x.shape}, "
                              f"expected ({nx},): the plant's next state")
     return x

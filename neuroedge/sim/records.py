@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from neuroedge.errors import NeuroedgeError
+from neuroedge.errors import SimulationError
 
 
 @dataclass
@@ -221,7 +221,7 @@ def check_memory(n: int, nx: int, m: int, N: int, Nb: int) -> None:
         return  # not worth reading /proc/meminfo for (twice a run)
     have = available_bytes()
     if have is not None and need > have:
-        raise NeuroedgeError(
+        raise SimulationError(
             f"the run needs about {_size(need)} of memory (network.N = {N}, Nb = {Nb}, "
             f"{n} steps), more than the {_size(have)} available: lower network.N or the "
             "duration")
