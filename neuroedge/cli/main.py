@@ -427,10 +427,19 @@ def scenarios_cmd(
         sys.stdout.write(schema_markdown() if markdown else schema_toml())
         return
 
+    import textwrap
+
     width = max(len(n) for n in builtin_names())  # the descriptions in one column
+    pad = " " * (width + 1)
     for name in builtin_names():
-        first = load_scenario(name).description.strip().splitlines()
-        console.print(f"{name:<{width}s} {first[0] if first else ''}")
+        # the whole description, re-wrapped beside its name (plain text: rich would take its
+        # "[plant]" for markup)
+        text = " ".join(load_scenario(name).description.split())
+        lines = textwrap.wrap(text, width=max(40, 100 - len(pad)), break_on_hyphens=False,
+                              break_long_words=False) or [""]
+        typer.echo(f"{name:<{width}s} {lines[0]}")
+        for line in lines[1:]:
+            typer.echo(pad + line)
 
 
 from neuroedge.cli.sweep_cmd import register as _register_sweep  # noqa: E402
