@@ -146,28 +146,6 @@ def module_page(top: str, mods: list[tuple[str, bool]]) -> str:
 
 # ---------------------------------------------------------------------------- the CLI reference
 
-def _type_text(p) -> str:
-    choices = getattr(p.type, "choices", None)
-    if choices:
-        return " \\| ".join(f"`{c}`" for c in choices)
-    name = getattr(p.type, "name", "") or ""
-    if p.is_flag if hasattr(p, "is_flag") else False:
-        return "flag"
-    return {"text": "text", "integer": "integer", "float": "number", "path": "path",
-            "boolean": "flag"}.get(name, name)
-
-
-def _default_text(p) -> str:
-    d = p.default
-    if callable(d) or d is None or d == () or d == []:
-        return ""
-    if isinstance(d, bool):
-        if getattr(p, "secondary_opts", None):  # --x/--no-x
-            return f"`{p.opts[0] if d else p.secondary_opts[0]}`"
-        return "" if d is False else "on"
-    return f"`{d}`"
-
-
 def _cell(text: str) -> str:
     return " ".join((text or "").split()).replace("|", "\\|")
 
@@ -175,7 +153,7 @@ def _cell(text: str) -> str:
 def _commands(cmd, path: str):
     """(path, command) of every command under ``cmd``, in the order help lists them."""
     yield path, cmd
-    if hasattr(cmd, "list_commands"):
+    if hasattr(cmd, "list_commands"):  # a group
         ctx = cmd.context_class(cmd, info_name=path.split()[-1])
         for name in cmd.list_commands(ctx):
             yield from _commands(cmd.get_command(ctx, name), f"{path} {name}")
@@ -208,30 +186,26 @@ def cli_page() -> str:
            "`neuroedge COMMAND --help` prints the same. Bad input is a one-line error and exit "
            "code 2; a run whose verdict is `diverged` exits 3; Ctrl-C exits 130.", ""]
     root = command_tree()
+    parents = {}
     for path, cmd in _commands(root, "neuroedge"):
         level = "#" * min(1 + len(path.split()), 4)
         out += [f"{level} `{path}`", ""]
-        ctx = cmd.context_class(cmd, info_name=path.split()[-1])
+        parent = parents.get(path.rsplit(" ", 1)[0]) if " " in path else None
+        ctx = cmd.context_class(cmd, info_name=path.split()[-1], parent=parent)
+        parents[path] = ctx
         pieces = " ".join(cmd.collect_usage_pieces(ctx))
         out += ["```", f"{path} {pieces}".rstrip(), "```", ""]
         if cmd.help:
             out += [" ".join(para.split()) + "\n" for para in cmd.help.split("\n\n")]
-        args = [p for p in cmd.params if p.param_type_name == "argument"]
-        opts = [p for p in cmd.params if p.param_type_name == "option"]
-        if args:
-            out += ["| argument | type | help |", "|---|---|---|"]
-            out += [f"| `{p.human_readable_name}` | {_type_text(p)} | "
-                    f"{_cell(getattr(p, 'help', '') or '')}"
-                    f"{' (required)' if p.required else ''} |" for p in args]
-            out.append("")
-        if opts:
-            out += ["| option | type | default | help |", "|---|---|---|---|"]
-            for p in opts:
-                names = ", ".join(f"`{o}`" for o in (*p.opts, *p.secondary_opts))
-                rep = " (repeatable)" if getattr(p, "multiple", False) else ""
-                out.append(f"| {names} | {_type_text(p)} | {_default_text(p)} | "
-                           f"{_cell(p.help)}{rep} |")
-            out.append("")
+        rows = [(p.param_type_name, p.get_help_record(ctx)) for p in cmd.params]
+        rows = [(kind, rec) for kind, rec in rows if rec]  # hidden ones have none
+        args = [rec for kind, rec in rows if kind == "argument"]
+        opts = [rec for kind, rec in rows if kind == "option"]
+        for title, recs in (("argument", args), ("option", opts)):
+            if recs:
+                out += [f"| {title} | meaning |", "|---|---|"]
+                out += [f"| `{_cell(name)}` | {_cell(text)} |" for name, text in recs]
+                out.append("")
         if hasattr(cmd, "list_commands"):
             subs = cmd.list_commands(ctx)
             out += ["Commands: " + ", ".join(f"`{path} {s}`" for s in subs) + ".", ""]
