@@ -34,3 +34,17 @@ def on_page_markdown(markdown, page, config, files):
     docs, which use them) becomes inline code; the API pages' docstrings are handled by
     ``docs/griffe_roles.py``, which links them."""
     return ROLE.sub(_code, markdown)
+
+
+RAW = re.compile(r":(?:func|class|meth|mod|data|attr|exc|obj|math):(?:`|<code>)")
+
+
+def on_post_build(config):
+    """Fail the build when a raw Sphinx role is left on a page (each should be a link or code)."""
+    site = Path(config["site_dir"])
+    raw = [f"{p.relative_to(site)}: {m.group()}" for p in site.rglob("*.html")
+           for m in RAW.finditer(p.read_text())]
+    if raw:
+        from mkdocs.exceptions import Abort
+
+        raise Abort(f"{len(raw)} raw Sphinx role(s) in the site, e.g. " + "; ".join(raw[:5]))
