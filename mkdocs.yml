@@ -24,6 +24,8 @@ theme:
     - toc.follow
 markdown_extensions:
   - admonition
+  - attr_list
+  - md_in_html
   - tables
   - toc:
       permalink: true

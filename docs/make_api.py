@@ -20,6 +20,7 @@ The last two are committed (so that they read on the repository's own pages too)
 from __future__ import annotations
 
 import pkgutil
+import re
 import shutil
 import sys
 import tomllib
@@ -195,8 +196,9 @@ def cli_page() -> str:
         parents[path] = ctx
         pieces = " ".join(cmd.collect_usage_pieces(ctx))
         out += ["```", f"{path} {pieces}".rstrip(), "```", ""]
-        if cmd.help:
-            out += [" ".join(para.split()) + "\n" for para in cmd.help.split("\n\n")]
+        if cmd.help:  # a numpydoc "Parameters" section is for the code: the table says it
+            text = re.split(r"\n\s*Parameters\s*\n\s*-{3,}", cmd.help)[0]
+            out += [" ".join(para.split()) + "\n" for para in text.split("\n\n")]
         rows = [(p.param_type_name, p.get_help_record(ctx)) for p in cmd.params]
         rows = [(kind, rec) for kind, rec in rows if rec]  # hidden ones have none
         args = [rec for kind, rec in rows if kind == "argument"]
