@@ -18,7 +18,6 @@ theme:
   name: material
   features:
     - navigation.sections
-    - navigation.indexes
     - navigation.top
     - content.code.copy
     - toc.follow
