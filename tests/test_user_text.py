@@ -1,7 +1,8 @@
 """User-facing text speaks to users: no history, no machine paths.
 
 The README, the documentation pages, the package's docstrings (modules, classes, functions,
-methods) and the command line's help are read by users, who have none of the project's own past:
+methods), the command line's help and the built-in scenarios' descriptions are read by users,
+who have none of the project's own past:
 no dates or times of day of our work, no numbered sessions or issues, no before/after stories,
 no paths of the machine the project was built on, no pointers to files users do not have.
 History goes to CHANGELOG.md; dated benchmark figures live in ``benchmarks/results/*.json``.
@@ -94,4 +95,12 @@ def test_cli_help_tells_no_history():
     texts = list(_help_texts(typer.main.get_command(app), "neuroedge"))
     assert len(texts) > 50
     bad = [f"{where}: {o}" for where, text in texts for o in offences(text)]
+    assert not bad, "\n".join(bad)
+
+
+def test_scenario_descriptions_tell_no_history():
+    import neuroedge as ne
+
+    bad = [f"{name}: {o}" for name in ne.builtin_names()
+           for o in offences(ne.load_scenario(name).description)]
     assert not bad, "\n".join(bad)
