@@ -151,3 +151,38 @@ def test_the_built_site_has_no_raw_role(tmp_path):
     assert not (site / "make_api.py").exists()
     links = sum(p.read_text().count("autorefs-internal") for p in pages)
     assert links > 300  # the roles became links
+
+
+def _first_run_blocks() -> tuple[list[str], str]:
+    """The README's first-run commands and its Python snippet, as a newcomer copies them."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## A first run", 1)[1].split("\n## ", 1)[0]
+    shell, python = re.findall(r"```\n(.*?)```", section, re.S)[0], re.findall(
+        r"```python\n(.*?)```", section, re.S)[0]
+    commands = [line.split("#")[0].strip() for line in shell.splitlines() if line.strip()]
+    return commands, python
+
+
+def test_the_readme_first_run_works_as_written(tmp_path, monkeypatch, capsys):
+    from neuroedge.cli.main import main
+
+    commands, python = _first_run_blocks()
+    assert commands and all(c.startswith("neuroedge ") for c in commands)
+    monkeypatch.chdir(tmp_path)
+    for c in commands:
+        assert main(c.split()[1:]) == 0, c
+    assert (tmp_path / "results" / "linear" / "summary.json").is_file()
+    exec(compile(python, "README.md", "exec"), {})  # noqa: S102 - the README's own code
+    out = capsys.readouterr().out
+    assert "degraded" in out  # what the README says the user gets
+    assert (tmp_path / "results" / "linear" / "result.nc").is_file()
+
+
+def test_the_readme_first_run_numbers_are_the_runs():
+    s = json.loads((ROOT / "tests" / "data" / "summaries_seed0.json").read_text())["linear"]
+    section = (ROOT / "README.md").read_text().split("## A first run", 1)[1].split("\n## ")[0]
+    text = " ".join(section.split())
+    assert f"normalized control error {s['normalized_control_error']:.3f}" in text
+    assert f"{s['spikes']:,} spikes" in text
+    assert f"link duty cycle {100 * s['link_duty_cycle']:.1f} %" in text
+    assert f"(`{s['verdict']}`" in text
