@@ -37,6 +37,7 @@ nav:
       - Install: install.md
       - Getting started: getting-started.md
       - "Tutorial: from the paper's workbench to an autonomous edge": tutorial.md
+      - Examples: examples.md
   - How-to guides:
       - Your own plant: howto-own-plant.md
       - A Gymnasium environment: howto-gym.md

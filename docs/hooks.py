@@ -1,6 +1,8 @@
-"""mkdocs hooks: the changelog page is the repository's CHANGELOG.md, read at build time (one
-file, not a copy in docs/)."""
+"""mkdocs hooks: pages built from the repository's own files at build time (one file, not a copy
+in docs/): the changelog from CHANGELOG.md, the examples gallery from examples/*.py; and a check
+that no raw Sphinx role is left in the site."""
 
+import ast
 import re
 from pathlib import Path
 
@@ -9,10 +11,36 @@ from mkdocs.structure.files import File
 ROOT = Path(__file__).resolve().parent.parent
 
 
+#: the gallery's order: from the paper's experiment to your own data
+EXAMPLES = ["workbench", "own_plant", "gym_plant", "sweep_n", "read_result"]
+
+
+def examples_page() -> str:
+    """The gallery: each script's docstring as its text, the rest as its code."""
+    out = ["# Examples", "",
+           "Short scripts, each run by the test suite (`tests/test_examples.py`). Run one from "
+           "the repository's root: `python examples/NAME.py`.", ""]
+    paths = sorted((ROOT / "examples").glob("*.py"),
+                   key=lambda p: (EXAMPLES.index(p.stem) if p.stem in EXAMPLES else 99, p.stem))
+    for path in paths:
+        src = path.read_text()
+        tree = ast.parse(src)
+        doc = ast.get_docstring(tree) or path.stem
+        first, _, rest = doc.partition("\n\n")  # the first paragraph names the example
+        first = " ".join(first.split())
+        title, colon, more = first.partition(": ")
+        rest = (more[0].upper() + more[1:] + "\n\n" if colon else "") + rest
+        body = src.split('"""', 2)[2].lstrip("\n") if src.lstrip().startswith('"""') else src
+        out += [f"## {title.rstrip('.')}", "", f"`examples/{path.name}`", "", rest.strip(), "",
+                "```python", body.rstrip(), "```", ""]
+    return "\n".join(out)
+
+
 def on_files(files, config):
-    """Add ``changelog.md`` from ``CHANGELOG.md``."""
+    """Add ``changelog.md`` from ``CHANGELOG.md`` and ``examples.md`` from ``examples/``."""
     text = (ROOT / "CHANGELOG.md").read_text()
     files.append(File.generated(config, "changelog.md", content=text))
+    files.append(File.generated(config, "examples.md", content=examples_page()))
     return files
 
 

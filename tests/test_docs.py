@@ -117,8 +117,8 @@ LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 @pytest.mark.parametrize("page", [ROOT / "README.md", *sorted(DOCS.glob("*.md"))],
                          ids=lambda p: p.name)
 def test_relative_links_point_at_files(page):
-    # pages the build writes: the changelog (a hook reads CHANGELOG.md) and the API pages
-    generated = {DOCS / "changelog.md", DOCS / "api" / "index.md",
+    # pages the build writes: the changelog and the examples (docs/hooks.py), the API pages
+    generated = {DOCS / "changelog.md", DOCS / "examples.md", DOCS / "api" / "index.md",
                  *(DOCS / "api" / f"{top}.md" for top in make_api.module_groups())}
     for target in LINK.findall(page.read_text()):
         if re.match(r"[a-z]+:", target):  # https:, mailto:
