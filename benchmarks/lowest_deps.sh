@@ -15,7 +15,12 @@ rm -rf "$VENV"
 # name==floor for every runtime dependency, read from pyproject.toml
 "$VENV/bin/python" - > "$VENV/floors.txt" <<'PY'
 import re, tomllib
-deps = tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]
+project = tomllib.load(open("pyproject.toml", "rb"))["project"]
+extras = project["optional-dependencies"]
+# the runtime dependencies, and the optional ones the suite needs (extras zenoh and clarabel,
+# python-control from dev) at their floors too
+deps = (project["dependencies"] + extras["zenoh"] + extras["clarabel"]
+        + [d for d in extras["dev"] if d.startswith("control")])
 for d in deps:
     m = re.fullmatch(r"\s*([A-Za-z0-9_.\-]+)(\[[^\]]*\])?\s*(.*)", d)
     floor = re.search(r">=\s*([0-9][^,\s]*)", m.group(3))
