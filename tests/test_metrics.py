@@ -114,10 +114,13 @@ README_TABLES_WITHOUT_CAUSAL: set[str] = set()
 
 
 def test_readme_tables_show_both_errors():
-    """Every README table with a column of the control error has the causal one beside it."""
+    """Every results table (README and the docs' results pages) with a column of the control
+    error has the causal one beside it."""
     from pathlib import Path
 
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    root = Path(__file__).parents[1]
+    readme = "\n".join(p.read_text() for p in [root / "README.md",
+                                                *sorted((root / "docs").glob("results-*.md"))])
     words = ("norm. error", "control error", "normalized error", "error after cut")
     headers = [ln for ln in readme.splitlines()
                if ln.startswith("| ") and any(w in ln.lower() for w in words)]
