@@ -57,10 +57,26 @@ def _code(m: re.Match) -> str:
     return f"`{shown}`"
 
 
+BENCH = "<!-- the last benchmark results -->"
+
+
+def bench_table() -> str:
+    """The last ``make bench`` results, as the report's speed section states them (from
+    ``benchmarks/results/*.json``, each with when and at which commit it measured)."""
+    from neuroedge.studies.speed import bench_rows
+
+    rows = ["| what | measured value | when, commit |", "|---|---|---|"]
+    rows += [f"| {r['what']} | {r['value']} | {r.get('measured', '')} |" for r in bench_rows()]
+    return "\n".join(rows)
+
+
 def on_page_markdown(markdown, page, config, files):
     """A Sphinx role in a page's own text (the scenario schema is generated from the keys'
     docs, which use them) becomes inline code; the API pages' docstrings are handled by
-    ``docs/griffe_roles.py``, which links them."""
+    ``docs/griffe_roles.py``, which links them. The speed page gets the last benchmark
+    results in place of its marker."""
+    if BENCH in markdown:
+        markdown = markdown.replace(BENCH, bench_table())
     return ROLE.sub(_code, markdown)
 
 
