@@ -96,3 +96,16 @@ except BuildError as exc:
     assert res.returncode == 0, res.stderr
     line = res.stdout.strip()
     assert "\n" not in line and "pip install 'neuroedge[clarabel]'" in line, line
+
+
+def test_run_over_zenoh_without_it_is_one_line(tmp_path):
+    code = f"""
+from neuroedge.cli.main import main
+print("rc", main(["run", "linear-autonomy", "--transport", "zenoh", "--no-figures",
+                  "--out", {str(tmp_path / "z")!r}]))
+"""
+    res = _python(code, "zenoh")
+    assert res.returncode == 0 and res.stdout.split()[-1] == "2", res.stdout + res.stderr
+    err = res.stderr.strip()
+    assert err == ("neuroedge: error: the zenoh transport needs the zenoh extra "
+                   "(eclipse-zenoh): pip install 'neuroedge[zenoh]'"), err

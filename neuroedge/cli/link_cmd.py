@@ -247,7 +247,9 @@ def start_cloud_process(scenario: str, ep: str, overrides: dict | None = None, e
         The child (its stdout a text pipe); the caller ends it.
     """
     from neuroedge.config.scenario import toml_value
+    from neuroedge.link.zenoh_transport import require_zenoh
 
+    require_zenoh()  # here, in one line, rather than as the child's failure to start
     sets = []
     for k, v in (overrides or {}).items():
         sets += ["--set", f"{k}={toml_value(v)}"]

@@ -64,6 +64,26 @@ def check_endpoint(endpoint: str) -> str:
     return endpoint
 
 
+def require_zenoh():
+    """The ``zenoh`` module, or a one-line error naming the extra that installs it.
+
+    Returns
+    -------
+    module
+
+    Raises
+    ------
+    LinkError
+        eclipse-zenoh is not installed.
+    """
+    try:
+        import zenoh
+    except ImportError:
+        raise LinkError("the zenoh transport needs the zenoh extra (eclipse-zenoh): "
+                        "pip install 'neuroedge[zenoh]'") from None
+    return zenoh
+
+
 def open_session(listen: str | None = None, connect: str | None = None):
     """A zenoh peer session listening on / connecting to explicit endpoints, no scouting.
 
@@ -76,11 +96,7 @@ def open_session(listen: str | None = None, connect: str | None = None):
     -------
     zenoh.Session
     """
-    try:
-        import zenoh
-    except ImportError:
-        raise LinkError("the zenoh transport needs the zenoh extra (eclipse-zenoh): "
-                        "pip install 'neuroedge[zenoh]'") from None
+    zenoh = require_zenoh()
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
