@@ -24,7 +24,7 @@ import json
 import struct
 import time
 
-from neuroedge.errors import NeuroedgeError
+from neuroedge.errors import LinkError, NeuroedgeError
 from neuroedge.link.faults import LinkFaults
 from neuroedge.link.messages import LinkStats, MessageLog
 from neuroedge.link.transport import Transport, fault_channels
@@ -64,6 +64,26 @@ def check_endpoint(endpoint: str) -> str:
     return endpoint
 
 
+def require_zenoh():
+    """The ``zenoh`` module, or a one-line error naming the extra that installs it.
+
+    Returns
+    -------
+    module
+
+    Raises
+    ------
+    LinkError
+        eclipse-zenoh is not installed.
+    """
+    try:
+        import zenoh
+    except ImportError:
+        raise LinkError("the zenoh transport needs the zenoh extra (eclipse-zenoh): "
+                        "pip install 'neuroedge[zenoh]'") from None
+    return zenoh
+
+
 def open_session(listen: str | None = None, connect: str | None = None):
     """A zenoh peer session listening on / connecting to explicit endpoints, no scouting.
 
@@ -76,11 +96,7 @@ def open_session(listen: str | None = None, connect: str | None = None):
     -------
     zenoh.Session
     """
-    try:
-        import zenoh
-    except ImportError:
-        raise NeuroedgeError("the zenoh transport needs eclipse-zenoh (a dependency of "
-                             "neuroedge): pip install 'eclipse-zenoh>=1.10,<2'") from None
+    zenoh = require_zenoh()
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -92,8 +108,8 @@ def open_session(listen: str | None = None, connect: str | None = None):
         return zenoh.open(conf)
     except Exception as exc:  # zenoh raises its own error type
         where = listen or connect
-        raise NeuroedgeError(f"cannot open a zenoh session on {where}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
+        raise LinkError(f"cannot open a zenoh session on {where}: "
+                        f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
 
 
 def keys(edge_id: int) -> tuple[str, str]:
