@@ -12,11 +12,18 @@
 * Radio: the bytes that crossed the link times 8 times ``radio_J_per_bit`` (a documented
   parameter: tens of nJ/bit for a low-power short-range radio, a few uJ/bit for a spacecraft
   S-band transmitter of a few watts at 1-2 Mbit/s).
+* A conventional edge (no network: the cloud sends its policy's parameters once and the edge
+  computes the policy in fp32): :class:`OpCount` per control step, :func:`lqr_ops` for
+  ``u = -K x``, :func:`cbf_sphere_ops` for the one-sphere CBF filter in closed form, priced
+  with the same Horowitz figures by :func:`conventional_edge_energy`. Horowitz gives no figure
+  for a division or a square root: each is counted as :data:`DIV_MULTS` (resp.
+  :data:`SQRT_MULTS`) fp32 multiplies (a Newton-Raphson reciprocal or square root from a table
+  seed takes two iterations of a few multiply-adds); a compare is counted as an fp32 add.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, dataclass, fields
 
 from neuroedge._checks import Number, param, spec
 
@@ -110,3 +117,131 @@ def energy_report(
         "energy_radio_J": radio_J,
         "radio_J_per_bit": model.radio_J_per_bit,
     }
+
+
+#: a division counted as this many fp32 multiplies (Horowitz 2014 gives no figure)
+DIV_MULTS = 5
+#: a square root counted as this many fp32 multiplies (Horowitz 2014 gives no figure)
+SQRT_MULTS = 5
+
+
+@dataclass(frozen=True)
+class OpCount:
+    """fp32 operations of one control step of a conventional edge.
+
+    Parameters
+    ----------
+    mac, mult, add, div, sqrt, compare : int
+        Multiply-accumulates, multiplies, adds (subtractions), divisions, square roots and
+        compares.
+    """
+
+    mac: int = 0
+    mult: int = 0
+    add: int = 0
+    div: int = 0
+    sqrt: int = 0
+    compare: int = 0
+
+    def __add__(self, other: OpCount) -> OpCount:
+        return OpCount(**{f.name: getattr(self, f.name) + getattr(other, f.name)
+                          for f in fields(self)})
+
+    def energy_pJ(self, model: EnergyModel) -> float:
+        """The energy of these operations (pJ): MACs at ``fp32_mac``, multiplies at
+        ``fp32_mult``, adds and compares at ``fp32_add``, a division (square root) at
+        :data:`DIV_MULTS` (:data:`SQRT_MULTS`) multiplies.
+
+        Parameters
+        ----------
+        model : EnergyModel
+
+        Returns
+        -------
+        float
+        """
+        mults = self.mult + DIV_MULTS * self.div + SQRT_MULTS * self.sqrt
+        return (self.mac * model.fp32_mac + mults * model.fp32_mult
+                + (self.add + self.compare) * model.fp32_add)
+
+    def as_dict(self) -> dict:
+        """The counts as a plain dictionary.
+
+        Returns
+        -------
+        dict
+        """
+        return asdict(self)
+
+
+def lqr_ops(m: int, nx: int) -> OpCount:
+    """One step of ``u = -K x`` (the sign folded into the stored gain): ``m nx`` MACs.
+
+    Parameters
+    ----------
+    m, nx : int
+        Inputs and states.
+
+    Returns
+    -------
+    OpCount
+    """
+    return OpCount(mac=m * nx)
+
+
+def cbf_sphere_ops(m: int, nx: int, moving: bool) -> OpCount:
+    """One step of the one-sphere CBF filter in closed form, without a box (the arithmetic of
+    :func:`neuroedge.control.cbf._filter_one`), with the model rows ``A_p``, ``A_p A`` and
+    ``A_p B`` counted dense, constants (``R^2``, ``alpha1 + alpha2``, ``alpha1 alpha2``)
+    computed once at configuration.
+
+    Parameters
+    ----------
+    m, nx : int
+        Inputs and states.
+    moving : bool
+        The sphere moves (its centre ``c0 + v t`` and ``w = A_p x - v`` cost 3 MACs and 3 adds).
+
+    Returns
+    -------
+    OpCount
+        ``u_nom = -K x`` (``m nx`` MAC); ``A_p x`` and ``A_p A x`` (``6 nx`` MAC); the centre
+        (3 MAC if moving); ``d = p - c`` (3 add) and ``w`` (3 add if moving); ``d.d``, ``d.w``,
+        ``w.w``, ``d.(A_p A x)`` (12 MAC); ``g = 2 (A_p B)^T d`` (``3 m`` MAC, ``m`` mult);
+        ``h = d.d - R^2`` (1 add), ``h_dot = 2 d.w`` (1 mult); ``f = 2 (w.w + d.A_pA x) +
+        (a1 + a2) h_dot + a1 a2 h`` (1 add, 1 mult, 2 MAC); ``|g|`` (``m`` MAC, 1 sqrt, 1 compare
+        against zero); ``1 / |g|`` (1 div), ``g / |g|`` (``m`` mult), ``lo = -f / |g|``
+        (1 mult); ``g.u_nom`` (``m`` MAC), ``lo - g.u_nom`` (1 add) and its compare with 0;
+        ``u = u_nom + lambda g`` (``m`` MAC).
+    """
+    mv = 1 if moving else 0
+    return OpCount(mac=m * nx + 6 * nx + 3 * mv + 12 + 3 * m + 2 + m + m + m,
+                   mult=m + 1 + 1 + m + 1, add=3 + 3 * mv + 1 + 1 + 1, div=1, sqrt=1,
+                   compare=2)
+
+
+def conventional_edge_energy(model: EnergyModel, ops: OpCount, steps: int,
+                             bytes_total: int) -> dict:
+    """Energy of a conventional edge: ``ops`` every control step, and the radio of its bytes.
+
+    Parameters
+    ----------
+    model : EnergyModel
+    ops : OpCount
+        Operations of one control step.
+    steps : int
+        Control steps computed on the edge.
+    bytes_total : int
+        Bytes that crossed the link, both ways.
+
+    Returns
+    -------
+    dict
+        ``energy_per_step_pJ``, ``energy_compute_pJ``, ``energy_radio_pJ``, ``energy_radio_J``,
+        ``ops_per_step``.
+    """
+    per_step = ops.energy_pJ(model)
+    radio_J = bytes_total * 8 * model.radio_J_per_bit
+    return {"energy_per_step_pJ": per_step, "energy_compute_pJ": per_step * steps,
+            "energy_radio_pJ": radio_J * 1e12, "energy_radio_J": radio_J,
+            "ops_per_step": ops.as_dict()}
