@@ -445,6 +445,9 @@ _register_faults(app)
 from neuroedge.cli.link_cmd import register as _register_link  # noqa: E402
 
 _register_link(app)
+from neuroedge.cli.compare_cmd import register as _register_compare  # noqa: E402
+
+_register_compare(app)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -441,15 +441,26 @@ def findings(rows: list[dict]) -> list[str]:
                f"{snn['energy_radio_pJ'] / conv['energy_radio_pJ']:.3g}x.")
     held = [r["alternative"] for r in rows if r["verdict"] == "ok"]
     out.append("holds the plant (verdict ok): " + (", ".join(held) if held else "none") + ".")
+    s_tot = total(snn, snn["energy_spikes_pJ"])
+    cheaper = ("the conventional edge is cheaper on the edge, counted in full (compute + "
+               f"radio): {s_tot / ce:.3g}x less than the spiking edge even counting its spikes "
+               "alone" if ce < s_tot else
+               f"the spiking edge (spikes only) is cheaper in full: {ce / s_tot:.3g}x")
+    if snn["energy_spikes_pJ"] < conv["energy_compute_pJ"]:
+        cheaper += (" (the spikes alone cost less than the fp32 operations, but the radio the "
+                    "spiking edge needs outweighs it)")
     if conv["verdict"] == "ok" and snn["verdict"] == "ok":
-        out.append("the network buys nothing measurable here over the conventional edge: both "
-                   "hold the plant and the conventional edge is cheaper and closer to the "
-                   "cloud (its error is fp32 rounding).")
+        out.append(f"both edges hold the plant; {cheaper}; the conventional edge follows the "
+                   "cloud to fp32 rounding: the network buys nothing measurable here.")
     elif conv["verdict"] == "ok":
         out.append(f"the conventional edge holds the plant and the spiking edge does not "
-                   f"({snn['verdict']}): the network buys nothing here.")
+                   f"({snn['verdict']}); {cheaper}: the network buys nothing here.")
     elif snn["verdict"] == "ok":
-        out.append("the spiking edge holds the plant and the conventional edge does not.")
+        out.append(f"the spiking edge holds the plant and the conventional edge does not "
+                   f"({conv['verdict']}); {cheaper}.")
+    else:
+        out.append(f"neither edge holds the plant (conventional {conv['verdict']}, spiking "
+                   f"{snn['verdict']}); {cheaper}.")
     return out
 
 
@@ -473,6 +484,13 @@ def compare(scenarios=DEFAULT_SCENARIOS, seed: int = 0, overrides: dict | None =
     scenarios = list(scenarios)
     if not scenarios:
         raise NeuroedgeError("compare: give at least one scenario")
+    for name in scenarios:  # every scenario is checked before anything runs
+        scn = name if isinstance(name, Scenario) else load_scenario(name)
+        if overrides:
+            scn = scn.with_overrides(overrides)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ConventionalEdge(assemble(scn).policy, scn.dt)
     out = []
     for i, name in enumerate(scenarios):
         if progress is not None:

@@ -100,6 +100,8 @@ def _load_builtin_sections() -> None:
 #: studies whose import registers a front-page section (add yours here)
 BUILTIN_SECTION_MODULES: list[str] = ["neuroedge.studies.keepout",
                                       "neuroedge.studies.zoo",
+                                      "neuroedge.studies.compare",
+                                      "neuroedge.studies.suite",
                                       "neuroedge.studies.integrators",
                                       "neuroedge.studies.badinput",
                                       "neuroedge.studies.verdicts",
