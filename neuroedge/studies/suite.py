@@ -84,10 +84,31 @@ class TrackingPolicy:
         self.amplitude, self.kind = float(amplitude), kind
 
     def r(self, t: float) -> float:
-        """The reference at ``t``."""
+        """The reference at ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        float
+        """
         return self.amplitude * (1.0 if self.kind == "step" else math.sin(SINE_RAD_S * t))
 
     def __call__(self, x, t: float = 0.0) -> np.ndarray:
+        """``u`` at the measured state ``x`` and time ``t``.
+
+        Parameters
+        ----------
+        x : array_like (nx,)
+        t : float
+
+        Returns
+        -------
+        ndarray (m,)
+        """
         r = self.r(t)
         return -self.K @ (np.asarray(x, dtype=float) - r * self.e0) + r * self.ff
 
@@ -115,6 +136,17 @@ class TrackingEdge:
         self.ops = lqr_ops(m, nx) + OpCount(mac=m + int(self.sine_macs), mult=2 if sine else 0)
 
     def __call__(self, x, t: float = 0.0) -> np.ndarray:
+        """``u`` at ``x`` and ``t``, computed in fp32 (returned as float64).
+
+        Parameters
+        ----------
+        x : array_like (nx,)
+        t : float
+
+        Returns
+        -------
+        ndarray (m,)
+        """
         x32 = np.asarray(x, dtype=F32)
         if self.p.kind == "step":
             r = F32(self.p.amplitude)
