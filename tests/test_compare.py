@@ -111,3 +111,26 @@ def test_compare_workbench_rows():
     snn = rows["spiking edge"]
     assert snn["energy_loihi_pJ"] > snn["energy_spikes_pJ"] > 0
     assert len(r["findings"]) >= 3
+
+
+def test_cli_compare_and_suite_write_their_json_and_refuse_bad_input(tmp_path, capsys):
+    import json
+
+    from neuroedge.cli.main import main
+
+    out = tmp_path / "c"
+    assert main(["compare", "linear-autonomy", "--set", "simulation.duration=4",
+                 "--out", str(out)]) == 0
+    d = json.loads((out / "compare.json").read_text())
+    assert d["scenarios"][0]["overrides"] == {"simulation.duration": 4}
+    assert [r["alternative"] for r in d["scenarios"][0]["rows"]] == [
+        "cloud alone, link up", "cloud alone, link cut at 3 s", "conventional edge (fp32 LQR)",
+        "spiking edge"]
+    assert main(["compare", "no-such", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()
+    assert main(["suite", "--seeds", "1", "--plant", "vanderpol", "--condition", "nominal",
+                 "--out", str(tmp_path / "s")]) == 0
+    s = json.loads((tmp_path / "s" / "suite.json").read_text())
+    assert len(s["records"]) == 1 and s["table"][0]["conventional"] == {"ok": 1}
+    assert main(["suite", "--condition", "windy", "--out", str(tmp_path / "y")]) == 2
+    assert "unknown suite condition" in capsys.readouterr().err
