@@ -141,6 +141,7 @@ def print_suite_table(rows: list[dict], title: str) -> None:
     table = Table(title=title, show_header=True, header_style="bold")
     for col in ("plant", "condition", "spiking edge", "conventional edge", "ready",
                 "max dev / |x0| (median)", "final |x| / |x0| spiking", "conventional", "cloud",
+                "cloud holds",
                 "reason (spiking, most common)"):
         table.add_column(col, justify="left" if col in ("plant", "condition", "spiking edge",
                                                         "conventional edge",
@@ -151,7 +152,7 @@ def print_suite_table(rows: list[dict], title: str) -> None:
                       _verdicts(r["conventional"], r["seeds"]), f"{r['ready']}/{r['seeds']}",
                       _f(r["deviation_rel_median"]), _f(r["final_rel_median"]),
                       _f(r["conv_final_rel_median"]), _f(r["cloud_final_rel"]),
-                      r["reason"][:90])
+                      "yes" if r["cloud_holds"] else "no", r["reason"][:90])
     console.print(table)
 
 

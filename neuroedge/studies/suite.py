@@ -235,23 +235,31 @@ def run_cell(name: str, condition: str, seed: int = 0, energy: EnergyModel | Non
     edge = TrackingEdge(policy) if isinstance(policy, TrackingPolicy) else ConventionalEdge(
         policy, DT)
     x_ref, u_ref = fly(policy, model, x0, n, DT)
+    target, cloud_holds = None, True
+    x0n = float(np.linalg.norm(x_ref[0])) or 1.0
     if not c["exact"]:  # judged against the cloud's own policy on this plant, as the
         # spiking edge is (unless that diverged: then against the model's path, as it is then)
         xt, ut = fly(policy, plant, x0, n, DT)
         if len(ut) == n:
-            x_ref, u_ref = xt, ut
+            target, u_ref = xt, ut
+        # the project's divergence rule applied to the cloud's own policy on this plant
+        cloud_holds = len(ut) == n and bool(
+            np.linalg.norm(xt - x_ref, axis=1).max()
+            <= _auto_scenario().safety.divergence_factor * x0n)
     xc, uc = fly(edge, plant, x0, n, DT)
     scn_safety = _auto_scenario()
-    j = judge_row(scn_safety, xc, uc, x_ref, u_ref, ho)
+    j = judge_row(scn_safety, xc, uc, x_ref, u_ref, ho, target_ref=target)
     e = conventional_edge_energy(energy, edge.ops, len(uc),
                                  SETUP_BYTES + message_bytes(edge.config.size))
-    x0n = float(np.linalg.norm(x_ref[0])) or float(np.linalg.norm(x_ref).max())
-    out.update({"conv_verdict": j["verdict"], "conv_verdict_reasons": j["verdict_reasons"],
+    ref = x_ref if target is None else target
+    xn = float(np.linalg.norm(x_ref[0])) or float(np.linalg.norm(x_ref, axis=1).max())
+    out.update({"cloud_holds": cloud_holds, "conv_verdict": j["verdict"],
+                "conv_verdict_reasons": j["verdict_reasons"],
                 "conv_error_after_cut": j["normalized_control_error_after_cut"],
-                "conv_final_rel": float(np.linalg.norm(xc[-1]) / x0n),
+                "conv_final_rel": float(np.linalg.norm(xc[-1]) / xn),
                 "conv_energy_compute_pJ": e["energy_compute_pJ"],
                 "conv_energy_radio_pJ": e["energy_radio_pJ"], "conv_messages": 3,
-                "cloud_final_rel": float(np.linalg.norm(x_ref[-1]) / x0n)})
+                "cloud_final_rel": float(np.linalg.norm(ref[-1]) / xn)})
     # --- the spiking edge
     try:
         with warnings.catch_warnings():
@@ -271,7 +279,7 @@ def run_cell(name: str, condition: str, seed: int = 0, energy: EnergyModel | Non
         "error_after_cut": s.get("normalized_control_error_after_cut"),
         "deviation_rel_after_handover": s.get("state_deviation_rel_max_vs_cloud_on_plant",
                                               s.get("state_deviation_rel_max_after_handover")),
-        "final_rel": float(np.linalg.norm(xe[-1]) / x0n),
+        "final_rel": float(np.linalg.norm(xe[-1]) / xn),
         "ended_at_s": s.get("ended_at_s"), "spikes": s.get("spikes"),
         "energy_spikes_pJ": s.get("energy_pJ"), "energy_loihi_pJ": s.get("energy_loihi_ops_pJ"),
         "energy_radio_pJ": s.get("energy_radio_pJ"),
@@ -362,6 +370,7 @@ def suite_table(records: list[dict]) -> list[dict]:
             "final_rel_median": _med(r.get("final_rel") for r in rs),
             "conv_final_rel_median": _med(r.get("conv_final_rel") for r in rs),
             "cloud_final_rel": rs[0]["cloud_final_rel"],
+            "cloud_holds": all(r.get("cloud_holds", True) for r in rs),
             "error_after_cut_median": _med(r.get("error_after_cut") for r in rs),
             "spikes_median": _med(r.get("spikes") for r in rs),
             "ready": sum(r.get("ready_at_s") is not None for r in rs),
