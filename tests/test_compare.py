@@ -134,3 +134,20 @@ def test_cli_compare_and_suite_write_their_json_and_refuse_bad_input(tmp_path, c
     assert len(s["records"]) == 1 and s["table"][0]["conventional"] == {"ok": 1}
     assert main(["suite", "--condition", "windy", "--out", str(tmp_path / "y")]) == 2
     assert "unknown suite condition" in capsys.readouterr().err
+
+
+def test_front_page_sections_of_compare_and_suite(tmp_path):
+    from neuroedge.studies.compare import compare_section
+    from neuroedge.studies.frontpage import SECTIONS, _load_builtin_sections
+    from neuroedge.studies.suite import suite_section
+
+    _load_builtin_sections()
+    assert SECTIONS["compare"][1] is compare_section
+    assert SECTIONS["suite"][1] is suite_section
+    sec = compare_section(tmp_path, quick=True)
+    assert not sec.failed and all(p.exists() for p in sec.figures.values())
+    assert {r["scenario"] for r in sec.rows} == {"linear", "linear-autonomy"}
+    assert "**linear-autonomy**" in sec.text
+    sec = suite_section(tmp_path, quick=True)
+    assert not sec.failed and len(sec.rows) == 6
+    assert {r["condition"] for r in sec.rows} == {"nominal"}

@@ -565,8 +565,11 @@ def compare_section(out, quick: bool) -> Section:
     -------
     Section
     """
+    from neuroedge.report.compare_figures import fig_compare
+
     names = ("linear", "linear-autonomy") if quick else DEFAULT_SCENARIOS
     res = compare(names)
+    fig = fig_compare(res["scenarios"], out / "compare.png")
     rows = [{k: (_fmt(v) if isinstance(v, float) else v) for k, v in r.items()}
             for r in compare_table(res)]
     text = ("The cloud alone (every step over the link), a conventional edge (the cloud sends "
@@ -578,4 +581,5 @@ def compare_section(out, quick: bool) -> Section:
                 for sc in res["scenarios"]))
     return Section(title="The alternatives side by side: cloud alone, conventional edge, "
                          "spiking edge", text=text, columns=list(TABLE_COLUMNS), rows=rows,
+                   figures={"energy on the edge, compute and radio": fig},
                    command="neuroedge compare " + " ".join(names))
