@@ -151,3 +151,13 @@ def test_front_page_sections_of_compare_and_suite(tmp_path):
     sec = suite_section(tmp_path, quick=True)
     assert not sec.failed and len(sec.rows) == 6
     assert {r["condition"] for r in sec.rows} == {"nominal"}
+
+
+def test_zoo_records_carry_the_conventional_edge_beside_the_spiking_one():
+    from neuroedge.studies.zoo import run_plant, zoo_table
+
+    rec = run_plant("pendulum", 0)  # nonlinear: judged against the cloud's policy on the plant
+    assert rec["conv_verdict"] == "ok" and rec["cloud_holds"]
+    assert rec["conv_error_after_cut"] < 1e-5  # fp32 rounding of the cloud's own policy
+    assert rec["conv_messages"] == 3
+    assert zoo_table([rec])[0]["conventional"] == {"ok": 1}

@@ -36,7 +36,7 @@ def print_zoo_table(rows: list[dict], title: str) -> None:
     for col in ("plant", "verdict", "ready", "ready_at_s", "handover_at_s",
                 "err after cut", "err after cut (causal)", "max dev after handover / |x0| (worst)",
                 "max dev after cut / |x0| (worst)", "spikes", "msgs down", "msgs up",
-                "duty", "teaching", "cloud"):
+                "duty", "teaching", "cloud", "conventional edge"):
         table.add_column(col, justify="left" if col in ("plant", "verdict") else "right")
     for r in rows:
         verdicts = ", ".join(f"{k} {v}/{r['seeds']}" for k, v in r["verdicts"].items())
@@ -49,7 +49,8 @@ def print_zoo_table(rows: list[dict], title: str) -> None:
             _f(r["deviation_rel_after_cut_max"], "{:.2%}"),
             _f(r["spikes_median"], "{:,.0f}"), _f(r["messages_down_median"], "{:,.0f}"),
             _f(r["messages_up_median"], "{:,.0f}"), _f(r["duty_median"], "{:.1%}"),
-            r["teaching_design"], r["cloud"])
+            r["teaching_design"], r["cloud"],
+            ", ".join(f"{k} {v}/{r['seeds']}" for k, v in r.get("conventional", {}).items()))
     console.print(table)
 
 

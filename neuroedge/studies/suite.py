@@ -208,6 +208,65 @@ def cell(name: str, condition: str, seed: int = 0) -> dict:
             "duration": z.duration, "handover": z.handover, "n_steps": n}
 
 
+def conventional_beside(policy, plant, model, x0, n_steps: int, handover_step: int,
+                        exact: bool, energy: EnergyModel | None = None) -> dict:
+    """The conventional edge flown on a copy of ``plant``, judged as the spiking edge is: its
+    divergence against the cloud's path on its model, its target (from ``handover_step``)
+    against the cloud's own policy on the plant when the plant is not the model.
+
+    Parameters
+    ----------
+    policy : LQRController or TrackingPolicy
+        The cloud's policy.
+    plant : Plant
+        The plant the spiking edge will drive (copied, not stepped).
+    model : LTIPlant
+        The cloud's model.
+    x0 : ndarray
+    n_steps, handover_step : int
+    exact : bool
+        The plant is the cloud's model.
+    energy : EnergyModel, optional
+
+    Returns
+    -------
+    dict
+        ``conv_*`` (verdict, reasons, error after the cut, final ``|x| / |x0|``, energy,
+        messages), ``cloud_holds`` (the cloud's own policy keeps the plant within the
+        divergence band), ``cloud_final_rel`` and ``state_norm`` (the ``|x0|`` of the relative
+        figures; the largest ``|x|`` of the cloud's path when ``x0 = 0``).
+    """
+    energy = energy or EnergyModel()
+    n = n_steps
+    edge = TrackingEdge(policy) if isinstance(policy, TrackingPolicy) else ConventionalEdge(
+        policy, DT)
+    x_ref, u_ref = fly(policy, model, x0, n, DT)
+    target, cloud_holds = None, True
+    x0n = float(np.linalg.norm(x_ref[0])) or 1.0
+    scn = _auto_scenario()
+    if not exact:  # judged against the cloud's own policy on this plant, as the spiking edge
+        # is (unless that diverged: then against the model's path, as it is then)
+        xt, ut = fly(policy, plant, x0, n, DT)
+        if len(ut) == n:
+            target, u_ref = xt, ut
+        # the project's divergence rule applied to the cloud's own policy on this plant
+        cloud_holds = len(ut) == n and bool(
+            np.linalg.norm(xt - x_ref, axis=1).max() <= scn.safety.divergence_factor * x0n)
+    xc, uc = fly(edge, plant, x0, n, DT)
+    j = judge_row(scn, xc, uc, x_ref, u_ref, handover_step, target_ref=target)
+    e = conventional_edge_energy(energy, edge.ops, len(uc),
+                                 SETUP_BYTES + message_bytes(edge.config.size))
+    ref = x_ref if target is None else target
+    xn = float(np.linalg.norm(x_ref[0])) or float(np.linalg.norm(x_ref, axis=1).max())
+    return {"cloud_holds": cloud_holds, "conv_verdict": j["verdict"],
+            "conv_verdict_reasons": j["verdict_reasons"],
+            "conv_error_after_cut": j["normalized_control_error_after_cut"],
+            "conv_final_rel": float(np.linalg.norm(xc[-1]) / xn),
+            "conv_energy_compute_pJ": e["energy_compute_pJ"],
+            "conv_energy_radio_pJ": e["energy_radio_pJ"], "conv_messages": 3,
+            "cloud_final_rel": float(np.linalg.norm(ref[-1]) / xn), "state_norm": xn}
+
+
 def run_cell(name: str, condition: str, seed: int = 0, energy: EnergyModel | None = None
              ) -> dict:
     """One cell: the spiking edge under ``auto`` and the conventional edge on the same plant.
@@ -227,39 +286,13 @@ def run_cell(name: str, condition: str, seed: int = 0, energy: EnergyModel | Non
     """
     c = cell(name, condition, seed)
     plant, model, policy, x0, n = c["plant"], c["model"], c["policy"], c["x0"], c["n_steps"]
-    energy = energy or EnergyModel()
     ho = int(round(c["handover"] / DT))
     out = {"plant": name, "condition": condition, "seed": seed, "duration": c["duration"],
            "handover_deadline": c["handover"]}
     # --- the conventional edge, on a copy of the plant as the spiking edge gets it
-    edge = TrackingEdge(policy) if isinstance(policy, TrackingPolicy) else ConventionalEdge(
-        policy, DT)
-    x_ref, u_ref = fly(policy, model, x0, n, DT)
-    target, cloud_holds = None, True
-    x0n = float(np.linalg.norm(x_ref[0])) or 1.0
-    if not c["exact"]:  # judged against the cloud's own policy on this plant, as the
-        # spiking edge is (unless that diverged: then against the model's path, as it is then)
-        xt, ut = fly(policy, plant, x0, n, DT)
-        if len(ut) == n:
-            target, u_ref = xt, ut
-        # the project's divergence rule applied to the cloud's own policy on this plant
-        cloud_holds = len(ut) == n and bool(
-            np.linalg.norm(xt - x_ref, axis=1).max()
-            <= _auto_scenario().safety.divergence_factor * x0n)
-    xc, uc = fly(edge, plant, x0, n, DT)
-    scn_safety = _auto_scenario()
-    j = judge_row(scn_safety, xc, uc, x_ref, u_ref, ho, target_ref=target)
-    e = conventional_edge_energy(energy, edge.ops, len(uc),
-                                 SETUP_BYTES + message_bytes(edge.config.size))
-    ref = x_ref if target is None else target
-    xn = float(np.linalg.norm(x_ref[0])) or float(np.linalg.norm(x_ref, axis=1).max())
-    out.update({"cloud_holds": cloud_holds, "conv_verdict": j["verdict"],
-                "conv_verdict_reasons": j["verdict_reasons"],
-                "conv_error_after_cut": j["normalized_control_error_after_cut"],
-                "conv_final_rel": float(np.linalg.norm(xc[-1]) / xn),
-                "conv_energy_compute_pJ": e["energy_compute_pJ"],
-                "conv_energy_radio_pJ": e["energy_radio_pJ"], "conv_messages": 3,
-                "cloud_final_rel": float(np.linalg.norm(ref[-1]) / xn)})
+    conv = conventional_beside(policy, plant, model, x0, n, ho, c["exact"], energy)
+    xn = conv.pop("state_norm")
+    out.update(conv)
     # --- the spiking edge
     try:
         with warnings.catch_warnings():
@@ -462,5 +495,6 @@ def _fmt3(v):
     return "-" if v is None else f"{v:.3g}"
 
 
-__all__ = ["CONDITIONS", "TrackingEdge", "TrackingPolicy", "cell", "run_cell",
+__all__ = ["CONDITIONS", "TrackingEdge", "TrackingPolicy", "cell", "conventional_beside",
+           "run_cell",
            "share_ok", "suite_section", "suite_study", "suite_table"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -35,8 +36,12 @@ def run_plant(name: str, seed: int, overrides: dict | None = None) -> dict:
     dict
         The plant, the seed and the :data:`COLUMNS` of its summary.
     """
+    from neuroedge.control.lqr import LQRController
+    from neuroedge.studies.suite import conventional_beside
+
     z = plant_zoo.get(name)
     K = lqr(z.cloud_model.A, z.cloud_model.B, z.Q, z.R)
+    twin = copy.deepcopy(z.plant)  # the conventional edge's plant, as the spiking edge gets it
     # an LTI plant is its own exact model; a nonlinear one comes with its linearisation
     model = None if hasattr(z.plant, "Ad") else z.cloud_model
     res = run("auto", plant=z.plant, controller=lambda x, t: -K @ x, cloud_model=model,
@@ -50,6 +55,12 @@ def run_plant(name: str, seed: int, overrides: dict | None = None) -> dict:
     for c in COLUMNS:
         out[c] = s.get(c)
     out["verdict_reasons"] = list(s.get("verdict_reasons") or [])
+    # the conventional edge (the cloud's K in fp32) on the same plant, judged the same way
+    conv = conventional_beside(LQRController(z.cloud_model.A, z.cloud_model.B, z.Q, z.R),
+                               twin, z.cloud_model, np.asarray(twin.state, dtype=float),
+                               scn.n_steps, cut if cut is not None else 0, model is None)
+    conv.pop("state_norm")
+    out.update(conv)
     out["teaching_design"] = s["teaching_design"]
     out["cloud"] = s["network_config"]["cloud"]
     if out["state_deviation_rel_max_after_handover"] is None:
@@ -92,6 +103,14 @@ def zoo_study(seeds: int = 10, names=None, progress=None,
             out.append(run_plant(name, s, overrides))
     if progress is not None:
         progress(total, total, "done")
+    return out
+
+
+def _tally(vals) -> dict:
+    out = {}
+    for v in vals:
+        if v is not None:
+            out[v] = out.get(v, 0) + 1
     return out
 
 
@@ -144,6 +163,7 @@ def zoo_table(records: list[dict]) -> list[dict]:
             "messages_up_median": _med([r["messages_up"] for r in rs]),
             "duty_median": _med([r["link_duty_cycle"] for r in rs]),
             "teaching_design": rs[0]["teaching_design"], "cloud": rs[0]["cloud"],
+            "conventional": _tally(r.get("conv_verdict") for r in rs),
         })
     return rows
 
@@ -177,9 +197,10 @@ def zoo_section(out, quick: bool) -> Section:
                if not_ok else "Every plant ok in every seed."))
     cols = ["plant", "verdicts", "ready", "handover_at_s_median",
             "deviation_rel_after_handover_max", "spikes_median", "messages_down_median",
-            "duty_median"]
+            "duty_median", "conventional"]
     table = [{**{c: r[c] for c in cols}, "verdicts": ", ".join(
-        f"{k} {v}/{r['seeds']}" for k, v in r["verdicts"].items())} for r in rows]
+        f"{k} {v}/{r['seeds']}" for k, v in r["verdicts"].items()), "conventional": ", ".join(
+        f"{k} {v}/{r['seeds']}" for k, v in r["conventional"].items())} for r in rows]
     return Section(title="Plants nobody tuned the edge for (network.config = auto)", text=text,
                    columns=cols, rows=table, figures={"worst deviation after the handover":
                                                       fig},
