@@ -51,6 +51,8 @@ nav:
       - An edge that rides through a lost link: results-autonomy.md
       - Plants nobody tuned it for: results-own-plants.md
       - The link under faults: results-link.md
+      - "Why not run K on the edge? The alternatives side by side": compare.md
+      - A suite of plant classes: suite.md
       - Speed: speed.md
   - Explanation:
       - The method: method.md
