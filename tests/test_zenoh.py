@@ -19,6 +19,7 @@ from neuroedge import NeuroedgeError
 from neuroedge.cli.link_cmd import free_port, start_cloud_process
 from neuroedge.cli.main import main
 from neuroedge.config.scenario import load_scenario
+from neuroedge.link.wire import Codec, Dims, Kind
 from neuroedge.link.zenoh_transport import check_endpoint, open_session, serve
 from neuroedge.sim.link_setup import cloud_endpoint, zenoh_link_factory
 
@@ -76,9 +77,12 @@ def test_the_cloud_in_another_peer_reports_what_it_rejected(key_env):
 
     sent = []
 
+    forged, _ = Codec(bytes(32), "edge", Dims(nx=2, m=1)).seal(Kind.HEARTBEAT_UP, 0, 0, 0.0)
+
     def tap(step, got):
         if 50 <= step <= 150 and step % 10 == 0:  # a few: the third peer's route may be late
-            pub.put(b"D" + bytes(40))  # not a datagram of this link
+            pub.put(b"D" + bytes(40))  # not a datagram of this link: a frame rejected
+            pub.put(forged)  # a datagram of this link's format under another key
             sent.append(step)
         return []
 
@@ -87,8 +91,11 @@ def test_the_cloud_in_another_peer_reports_what_it_rejected(key_env):
     finally:
         attacker.close()
     th.join(10)
-    assert 1 <= sum(rz.summary["messages_rejected_cloud"].values()) <= len(sent)
-    assert rz.summary["messages_rejected_cloud"].keys() == ne.run(
+    s = rz.summary
+    assert 1 <= s["messages_rejected_cloud"]["bad_mac"] <= len(sent)
+    assert sum(s["messages_rejected_cloud"].values()) == s["messages_rejected_cloud"]["bad_mac"]
+    assert 1 <= s["link_frames_rejected_cloud"]["malformed"] <= len(sent)
+    assert s["messages_rejected_cloud"].keys() == ne.run(
         scn).summary["messages_rejected_cloud"].keys()
 
 
@@ -305,22 +312,23 @@ def test_the_readiness_record_is_the_same_over_zenoh(key_env):
     assert rz["link_transport"] == f"zenoh {ep}" and ri["link_transport"] == "in-process"
 
 
-def test_two_keys_say_so_in_the_verdict(key_env, tmp_path):
-    """Cloud and edge with different keys: the edge ran to the end 'untaught: the edge never
-    received the teacher', the real cause only in messages_rejected_cloud."""
+def test_two_keys_say_so(key_env, tmp_path):
+    """Cloud and edge with different keys: every frame of the edge fails the cloud's tag, so
+    no epoch opens; the edge says a cloud listens but does not answer, and names the key."""
     other = tmp_path / "other.key"
-    other.write_text("ff" * 16)
+    other.write_text("ff" * 32)
     cloud = load_scenario("linear-autonomy", {"simulation.duration": 2.0,
                                               "link.key_file": str(other)})
     edge = load_scenario("linear-autonomy", {"simulation.duration": 2.0})
     ep = f"tcp/127.0.0.1:{free_port()}"
-    th = _cloud_thread(cloud, ep)
-    s = ne.run(edge, link=zenoh_link_factory(ep)).summary
-    th.join(25)
-    assert s["verdict"] == "degraded"
-    assert re.search(r"untaught: the edge never received the teacher \(\d+ datagram\(s\) "
-                     r"rejected by the cloud as not authentic, bad_mac: do the two sides hold "
-                     r"the same key\?\)", " | ".join(s["verdict_reasons"])), s["verdict_reasons"]
+    th = threading.Thread(target=serve, args=(cloud_endpoint(cloud), ep),
+                          kwargs={"idle_s": 3}, daemon=True)
+    th.start()
+    with pytest.raises(NeuroedgeError, match="a cloud is listening on the zenoh link but did "
+                       "not answer within 2 s: do the two sides hold the same key"):
+        ne.run(edge, link=zenoh_link_factory(ep, find_s=2.0))
+    th.join(10)
+    assert not th.is_alive()
 
 
 def test_sigterm_on_a_zenoh_run_ends_its_cloud_child_too(tmp_path):
@@ -351,3 +359,68 @@ def test_sigterm_on_a_zenoh_run_ends_its_cloud_child_too(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_every_sample_on_the_wire_is_a_sealed_datagram(key_env, monkeypatch):
+    """Every payload either side publishes, frames of the transport included, is a datagram of
+    the documented format whose tag verifies under the frame key or the epoch's key: nothing
+    unauthenticated can start, pace or end either side."""
+    import hashlib
+    import hmac
+    import struct
+
+    from neuroedge.link import zenoh_transport as zt
+    from neuroedge.link.wire import _HEADER, Frame
+
+    published = []
+
+    class Recorder:
+        def __init__(self, pub):
+            self.pub = pub
+
+        def put(self, data):
+            published.append(bytes(data))
+            self.pub.put(data)
+
+        def __getattr__(self, name):
+            return getattr(self.pub, name)
+
+    real_open = zt.open_session
+
+    def recording_open(*a, **kw):
+        sess = real_open(*a, **kw)
+
+        class Wrapped:
+            def declare_publisher(self, key):
+                return Recorder(sess.declare_publisher(key))
+
+            def __getattr__(self, name):
+                return getattr(sess, name)
+
+        return Wrapped()
+
+    monkeypatch.setattr(zt, "open_session", recording_open)
+    scn = load_scenario("linear-autonomy", {"simulation.duration": 1.0,
+                                            "link.schedule": "teach:0.5",
+                                            "network.k_anneal": [0.25, 0.5]})
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = _cloud_thread(scn, ep)
+    res = ne.run(scn, link=zenoh_link_factory(ep))
+    th.join(10)
+    assert not th.is_alive() and res.summary["taught_fraction"] > 0
+    key = bytes.fromhex(KEY)
+    attach = [d for d in published if d[3] == Frame.ATTACH]
+    epochs = {(int(struct.unpack_from("<d", d, 32)[0]), _HEADER.unpack_from(d)[4])
+              for d in attach}
+    keys_ = [zt.frame_key(key)] + [zt.epoch_key(key, e, n) for e, n in epochs]
+    kinds = {int(k) for k in Kind} | {int(k) for k in Frame}
+    seen = set()
+    for d in published:
+        magic, ver, kind, edge, *_, n = _HEADER.unpack_from(d)
+        assert (magic, ver, edge) == (b"NE", 2, 0) and kind in kinds
+        assert len(d) == 48 + 8 * n
+        assert any(hmac.compare_digest(hmac.new(k, d[:-16], hashlib.sha256).digest()[:16],
+                                       d[-16:]) for k in keys_), kind
+        seen.add(kind)
+    assert {Frame.PROBE, Frame.ATTACH, Frame.CLOCK, Frame.DONE, Frame.BYE, Kind.HELLO,
+            Kind.WELCOME, Kind.CONTROL} <= seen

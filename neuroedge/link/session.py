@@ -28,6 +28,9 @@ class EdgeLink(Link):
 
     def __init__(self, transport: Transport, endpoint: EdgeEndpoint, latency_steps: int = 0):
         self.transport, self.edge = transport, endpoint
+        bind = getattr(transport, "bind", None)
+        if bind is not None:  # a network transport seals the endpoint's datagrams its way
+            bind(endpoint)
         self.stats, self.log = transport.stats, transport.log
         self.latency_steps = int(latency_steps)
         self.n_inputs = endpoint.dims.m
@@ -248,6 +251,9 @@ class EdgeLink(Link):
         if said is not None:
             out["messages_rejected_cloud"] = dict(said["rejected"])
             out["messages_other_session_cloud"] = int(said["other_session"])
+        frames = getattr(self.transport, "frame_summary", None)
+        if frames is not None:
+            out.update(frames())
         return out
 
     def close(self):

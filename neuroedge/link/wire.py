@@ -7,10 +7,10 @@ highest seq seen, not the request acknowledged)::
     step i32 | t f64 | n u16 | payload n x f64 | tag 16 bytes
 
 ``tag`` is the first 16 bytes of HMAC-SHA256(key, everything before it). A receiver checks, in
-this order, and counts the first failure by reason: length and header fields it can read
-without the key (``malformed``), the tag (``bad_mac``), kind, direction, edge id and exact
-payload length (``malformed``), session and sequence number against a sliding replay window
-(``replay``; an authentic datagram of another session is dropped and counted apart, not as a
+this order, and counts the first failure by reason: what it can read without the key, the
+length, magic, version, kind, direction, edge id and exact payload length (``malformed``: a
+datagram that cannot be valid costs no MAC), the tag (``bad_mac``), session and sequence
+number against a sliding replay window (``replay``; an authentic datagram of another session is dropped and counted apart, not as a
 rejection), the message time against its own clock (``stale``), the payload's finiteness
 and declared bounds (``out_of_bounds``). A rejected datagram changes nothing but the counter.
 """
@@ -70,9 +70,30 @@ class Kind(IntEnum):
 BLOB_KINDS = (Kind.READOUT, Kind.CONFIG, Kind.READY)  # any length up to MAX_PAYLOAD
 
 
+class Frame(IntEnum):
+    """The network transport's own datagrams (docs/protocol.md, "The zenoh transport"): the
+    same header and tag as a :class:`Kind`, their own sequence numbers and replay window.
+    Below 16 up (edge -> cloud), the others down."""
+
+    PROBE = 12  # find the cloud and open a transport epoch (session = the edge's epoch)
+    CLOCK = 13  # the edge's clock reached the header's step
+    BYE = 14  # the edge is done
+    ATTACH = 28  # answer to a PROBE: session = the epoch's nonce, ack = the PROBE's seq
+    DONE = 29  # the cloud is done with the header's step: next event, counters
+
+
+#: DONE's payload: the cloud's next unprompted step, then its counters of rejected input:
+#: protocol datagrams by reason and of another session, then transport frames the same way
+DONE_FIELDS = ("next", *REASONS, "other_session", *(f"frame_{r}" for r in REASONS),
+               "frame_other_session")
+
+
 UP_KINDS = tuple(k for k in Kind if k < 16)
 DOWN_KINDS = tuple(k for k in Kind if k >= 16)
+UP_FRAMES = tuple(k for k in Frame if k < 16)
+DOWN_FRAMES = tuple(k for k in Frame if k >= 16)
 _KIND_OF = {int(k): k for k in Kind}
+_FRAME_OF = {int(k): k for k in Frame}
 _MAX_BYTES = OVERHEAD_BYTES + 8 * MAX_PAYLOAD
 _LITTLE = sys.byteorder == "little"
 _INFS = (math.inf, -math.inf)
@@ -198,6 +219,80 @@ class Dims:
                         and np.all(first >= 0) and np.all(count >= 1)
                         and np.all(first + count <= total))
         return True
+
+
+class FrameDims:
+    """Payload lengths and bounds of the transport's frames (:class:`Frame`), with the
+    interface of :class:`Dims` (a :class:`Codec` of frames checks them the same way)."""
+
+    def payload_len(self, kind: int, n: int) -> bool:
+        """Whether ``n`` floats is a valid payload length of frame ``kind``.
+
+        Parameters
+        ----------
+        kind : int
+        n : int
+
+        Returns
+        -------
+        bool
+        """
+        if kind == Frame.DONE:
+            return n == len(DONE_FIELDS)
+        if kind == Frame.ATTACH:
+            return n >= 2  # the edge's epoch, the text's length, the text
+        return n == 0
+
+    def in_bounds(self, kind: int, p: np.ndarray) -> bool:
+        """Whether the payload ``p`` of frame ``kind`` holds what it must: whole, finite
+        numbers (DONE), an epoch and a text length that fit (ATTACH).
+
+        Parameters
+        ----------
+        kind : int
+        p : ndarray
+
+        Returns
+        -------
+        bool
+        """
+        if kind == Frame.DONE:
+            return all(-2.0 ** 53 <= v <= 2.0 ** 53 and v == int(v) for v in p.tolist())
+        if kind == Frame.ATTACH:
+            epoch, nb = float(p[0]), float(p[1])
+            return (0 <= epoch < 2.0 ** 32 and epoch == int(epoch) and 0 <= nb
+                    <= 8 * (p.size - 2) and nb == int(nb))
+        return True
+
+
+def pack_text(text: bytes) -> np.ndarray:
+    """Bytes as float64 payload words (a :class:`Frame` ATTACH's text), padded with zeros.
+
+    Parameters
+    ----------
+    text : bytes
+
+    Returns
+    -------
+    ndarray
+    """
+    pad = -len(text) % 8
+    return np.frombuffer(bytes(text) + bytes(pad), dtype="<f8")
+
+
+def unpack_text(words: np.ndarray, nbytes: int) -> bytes:
+    """The first ``nbytes`` bytes of the payload words (:func:`pack_text` reversed).
+
+    Parameters
+    ----------
+    words : ndarray
+    nbytes : int
+
+    Returns
+    -------
+    bytes
+    """
+    return np.ascontiguousarray(words, dtype="<f8").tobytes()[:int(nbytes)]
 
 
 def _within(values: list, bound: float) -> bool:
@@ -393,24 +488,40 @@ class Codec:
     """
 
     def __init__(self, key: bytes, side: str, dims: Dims, edge_id: int = 0,
-                 max_age: float = 1.0, skew: float = 0.0, window: int = 64):
-        if not isinstance(key, bytes | bytearray) or len(key) < 16:
-            raise NeuroedgeError("the link key must be at least 16 bytes")
+                 max_age: float = 1.0, skew: float = 0.0, window: int = 64,
+                 frames: bool = False):
         if side not in ("edge", "cloud"):
             raise NeuroedgeError(f"side must be 'edge' or 'cloud', got {side!r}")
-        self.key = bytes(key)
-        mac = hmac.new(self.key, digestmod=hashlib.sha256)  # keyed once, copied per use
-        # OpenSSL's HMAC object itself when it backs the module (the same copy, update and
-        # digest, without hmac.HMAC's Python wrapper around each call)
-        self._mac = getattr(mac, "_hmac", None) or mac
+        self.rekey(key)
         self.side, self.dims, self.edge_id = side, dims, int(edge_id)
         self.max_age, self.skew = float(max_age), float(skew)
-        self.accepts = DOWN_KINDS if side == "edge" else UP_KINDS
+        if frames:  # the transport's own frames (Frame), not the protocol's kinds
+            self.accepts = DOWN_FRAMES if side == "edge" else UP_FRAMES
+            self._kind_of = _FRAME_OF
+        else:
+            self.accepts = DOWN_KINDS if side == "edge" else UP_KINDS
+            self._kind_of = _KIND_OF
         self._accepts = frozenset(int(k) for k in self.accepts)
         self.window = ReplayWindow(window)
         self.seq = 0  # last sequence number sent
         self.rejected = dict.fromkeys(REASONS, 0)
         self.other_session = 0  # authentic datagrams of another session, dropped
+
+    def rekey(self, key: bytes) -> None:
+        """Seal and verify with ``key`` from now on (a new transport epoch's key).
+
+        Parameters
+        ----------
+        key : bytes
+            At least 16 bytes.
+        """
+        if not isinstance(key, bytes | bytearray) or len(key) < 16:
+            raise NeuroedgeError("the link key must be at least 16 bytes")
+        self.key = bytes(key)
+        mac = hmac.new(self.key, digestmod=hashlib.sha256)  # keyed once, copied per use
+        # OpenSSL's HMAC object itself when it backs the module (the same copy, update and
+        # digest, without hmac.HMAC's Python wrapper around each call)
+        self._mac = getattr(mac, "_hmac", None) or mac
 
     def __repr__(self) -> str:  # never show the key
         return f"Codec(side={self.side!r}, edge={self.edge_id})"
@@ -507,6 +618,37 @@ class Codec:
             return False
         return self._tag_ok(data)
 
+    @property
+    def frames(self) -> bool:
+        """Whether this codec handles the transport's frames (:class:`Frame`)."""
+        return self._kind_of is _FRAME_OF
+
+    def screen(self, data: bytes) -> tuple | None:
+        """The checks of a datagram that need no state: first those that need no key either
+        (length, magic, version, kind, edge id, payload length: a frame that cannot be valid
+        costs no MAC), then the tag. The header's fields, or None (counted by reason).
+
+        Parameters
+        ----------
+        data : bytes
+
+        Returns
+        -------
+        tuple or None
+        """
+        n_data = len(data)
+        if n_data < OVERHEAD_BYTES or n_data > _MAX_BYTES:
+            return self.reject("malformed")
+        head = _HEADER.unpack_from(data)
+        magic, ver, kind, edge, n = head[0], head[1], head[2], head[3], head[9]
+        if (magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n
+                or kind not in self._accepts or edge != self.edge_id
+                or not self.dims.payload_len(kind, n)):
+            return self.reject("malformed")
+        if not self._tag_ok(data):
+            return self.reject("bad_mac")
+        return head
+
     def _tag_ok(self, data: bytes) -> bool:
         """Whether the datagram's last 16 bytes are the tag of the rest."""
         mac = self._mac.copy()
@@ -529,17 +671,10 @@ class Codec:
             if not isinstance(data, bytes | bytearray | memoryview):
                 return self.reject("malformed")
             data = bytes(data)  # an immutable copy: the payload view must not change later
-        n_data = len(data)
-        if n_data < OVERHEAD_BYTES or n_data > _MAX_BYTES:
-            return self.reject("malformed")
-        magic, ver, kind, edge, sess, seq, ack, step, t, n = _HEADER.unpack_from(data)
-        if magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n:
-            return self.reject("malformed")
-        if not self._tag_ok(data):
-            return self.reject("bad_mac")
-        if kind not in self._accepts or edge != self.edge_id or not self.dims.payload_len(
-                kind, n):
-            return self.reject("malformed")
+        head = self.screen(data)
+        if head is None:
+            return None
+        _, _, kind, edge, sess, seq, ack, step, t, n = head
         if kind == _HELLO:  # opens a session: any session field, seq still fresh
             if not self.window.fresh(seq):
                 return self.reject("replay")
@@ -555,7 +690,7 @@ class Codec:
             return self.reject("replay")
         if not math.isfinite(t) or now - t > self.max_age or t - now > self.skew:
             return self.reject("stale")
-        kind = _KIND_OF[kind]
+        kind = self._kind_of[kind]
         p = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER_BYTES)
         if not self.dims.in_bounds(kind, p):
             return self.reject("out_of_bounds")

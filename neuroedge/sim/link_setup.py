@@ -415,7 +415,8 @@ def fingerprint_mismatch(cloud: dict, edge: dict) -> str | None:
 
 
 def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float = 5.0,
-                       realtime: bool = False, tap=None, scenario: Scenario | None = None):
+                       realtime: bool = False, tap=None, scenario: Scenario | None = None,
+                       find_s: float | None = None, session=None):
     """``link(cloud, faults, seed)`` for :func:`neuroedge.run`: the edge's protocol over the
     zenoh transport to a cloud at ``connect``.
 
@@ -436,6 +437,10 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
     scenario : Scenario, optional
         The edge's scenario: a cloud that says it serves another one (``cloud serve``) is
         refused, a one-line error before the run.
+    find_s : float, optional
+        How long the edge looks for its cloud at the start (default ``max(2 timeout_s, 1)``).
+    session : zenoh.Session, optional
+        An open zenoh session, the caller's to close (after the results are written).
 
     Returns
     -------
@@ -452,7 +457,7 @@ def zenoh_link_factory(connect: str, key: bytes | None = None, timeout_s: float 
             raise NeuroedgeError("the edge needs its key: --key-file FILE or the environment "
                                  "variable NEUROEDGE_LINK_KEY")
         tr = ZenohTransport(connect, faults, seed, cloud.dt, setup.params.edge_id, timeout_s,
-                            realtime=realtime)
+                            realtime=realtime, key=k, find_s=find_s, session=session)
         said = tr.cloud_scenario
         why = (None if scenario is None or said is None
                else fingerprint_mismatch(said, scenario_fingerprint(scenario)))
