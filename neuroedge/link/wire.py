@@ -11,8 +11,9 @@ this order, and counts the first failure by reason: what it can read without the
 length, magic, version, kind, direction, edge id and exact payload length (``malformed``: a
 datagram that cannot be valid costs no MAC), the tag (``bad_mac``), session and sequence
 number against a sliding replay window (``replay``; an authentic datagram of another
-session is dropped and counted apart, not as a rejection), the message time against its own clock (``stale``), the payload's finiteness
-and declared bounds (``out_of_bounds``). A rejected datagram changes nothing but the counter.
+session is dropped and counted apart, not as a rejection), the message time against its own
+clock (``stale``), the payload's finiteness and declared bounds (``out_of_bounds``). A
+rejected datagram changes nothing but the counter.
 """
 
 from __future__ import annotations
