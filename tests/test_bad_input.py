@@ -211,21 +211,16 @@ def test_a_link_key_file_that_is_not_hex_says_so(tmp_path):
 
     f = tmp_path / "edge.key"
     want = "^" + re.escape(f"link key file '{f}' is not hex")
-    for text in ("zz", "0123456789abcdef0123456789abcdef0"):  # not hex; 33 digits
+    for text in ("zz", "0123456789abcdef0123456789abcdef0", "a raw key, not hex, 29 bytes"):
         f.write_text(text + "\n")
+        f.chmod(0o600)
         with pytest.raises(NeuroedgeError, match=want):
             load_key(f)
     f.write_text("zz")
     with pytest.raises(NeuroedgeError, match="edge.key' is not hex"):
         ne.run("linear", overrides={"simulation.duration": 0.2, "link.key_file": str(f)})
-    # hex, and raw bytes of at least 16, are keys as before
-    f.write_text("00" * 16)
-    assert load_key(f) == bytes(16)
-    f.write_bytes(b"a raw key, not hex, 29 bytes")
-    assert load_key(f) == b"a raw key, not hex, 29 bytes"
-    f.write_text("abcd")
-    with pytest.raises(NeuroedgeError, match="the key must be at least 16 bytes, got 2"):
-        load_key(f)
+    f.write_text("00" * 32)  # hex of 32 bytes is a key
+    assert load_key(f) == bytes(32)
 
 
 def test_scenario_dev_null_and_folder(tmp_path, capsys):

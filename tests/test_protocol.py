@@ -7,6 +7,7 @@ change nothing the edge does: the attack test compares u_hat with the same run u
 
 from __future__ import annotations
 
+import re
 import struct
 
 import numpy as np
@@ -127,27 +128,78 @@ def test_arbitrary_bytes_never_pass_and_never_raise(data):
     assert sum(rx.rejected.values()) == 1
 
 
+def _key_file(path, text):
+    path.write_text(text)
+    path.chmod(0o600)
+    return path
+
+
 def test_key_from_file_or_environment(tmp_path, monkeypatch):
-    f = tmp_path / "edge.key"
-    f.write_text(KEY.hex() + "\n")
+    f = _key_file(tmp_path / "edge.key", KEY.hex() + "\n")
     assert load_key(f) == KEY
     monkeypatch.setenv(KEY_ENV, KEY.hex())
     assert load_key() == KEY
     monkeypatch.delenv(KEY_ENV)
     assert load_key() is None
-    (tmp_path / "empty.key").write_text("\n")
     with pytest.raises(NeuroedgeError, match="empty"):
-        load_key(tmp_path / "empty.key")
+        load_key(_key_file(tmp_path / "empty.key", "\n"))
     with pytest.raises(NeuroedgeError, match="does not exist"):
         load_key(tmp_path / "missing.key")
-    (tmp_path / "short.key").write_text("abcd")
-    with pytest.raises(NeuroedgeError, match="at least 16 bytes"):
-        load_key(tmp_path / "short.key")
+    with pytest.raises(NeuroedgeError, match="holds a key of 2 bytes, too short: it must hold "
+                       "the key as hex digits only, at least 32 bytes"):
+        load_key(_key_file(tmp_path / "short.key", "abcd"))
     assert KEY.hex() not in repr(Codec(KEY, "edge", DIMS))
 
 
+@pytest.mark.parametrize("text, why", [
+    ("short-passphrase", "is not hex"), ("z" * 40, "is not hex"),
+    ("00" * 16, "holds a key of 16 bytes, too short"),
+    ("0" * 65, "its 65 hex digits do not pair"), ("00 " * 32, "is not hex"),
+    (bytes(range(256)), "is not hex")])
+def test_a_key_must_be_hex_of_at_least_32_bytes(tmp_path, monkeypatch, text, why):
+    """16 ASCII characters or 40 x "z" were taken as a raw key: a key is now hex of at least
+    32 bytes, in a file or the environment, and the error never shows the text."""
+    f = tmp_path / "edge.key"
+    f.write_bytes(text if isinstance(text, bytes) else text.encode())
+    f.chmod(0o600)
+    with pytest.raises(NeuroedgeError, match=re.escape(why)) as err:
+        load_key(f)
+    assert "at least 32 bytes (64 digits)" in str(err.value)
+    if isinstance(text, str) and len(text) > 4:
+        assert text.strip() not in str(err.value)
+        monkeypatch.setenv(KEY_ENV, text)
+        with pytest.raises(NeuroedgeError, match="environment variable NEUROEDGE_LINK_KEY"):
+            load_key()
+
+
+def test_a_key_file_readable_by_others_or_a_directory_is_refused(tmp_path):
+    f = tmp_path / "edge.key"
+    f.write_text(KEY.hex())
+    f.chmod(0o644)
+    with pytest.raises(NeuroedgeError, match=r"is readable by every user \(mode 644\): "
+                       "chmod 600 it"):
+        load_key(f)
+    with pytest.raises(NeuroedgeError, match="is a directory, not a key file"):
+        load_key(tmp_path)
+
+
+def test_keygen_writes_a_fresh_key_of_mode_600_and_never_overwrites(tmp_path, capsys):
+    from neuroedge.cli.main import main
+
+    f = tmp_path / "edge.key"
+    assert main(["keygen", str(f)]) == 0
+    out = capsys.readouterr()
+    assert f.stat().st_mode & 0o777 == 0o600
+    key = load_key(f)
+    assert len(key) == 32 and key.hex() not in out.out + out.err
+    assert main(["keygen", str(f)]) == 2  # exists: never overwritten
+    assert load_key(f) == key
+    assert main(["keygen", str(tmp_path / "g.key")]) == 0
+    assert load_key(tmp_path / "g.key") != key  # random
+
+
 def test_scenario_key_file_errors_name_the_file(tmp_path):
-    (tmp_path / "empty.key").write_text("")
+    _key_file(tmp_path / "empty.key", "")
     with pytest.raises(NeuroedgeError, match="empty"):
         ne.run("linear", overrides={"simulation.duration": 0.2,
                                     "link.key_file": str(tmp_path / "empty.key")})

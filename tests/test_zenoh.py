@@ -24,7 +24,7 @@ from neuroedge.link.zenoh_transport import check_endpoint, open_session, serve
 from neuroedge.sim.link_setup import cloud_endpoint, zenoh_link_factory
 
 pytest.importorskip("zenoh")
-KEY = "00112233445566778899aabbccddeeff"
+KEY = "00112233445566778899aabbccddeeff" * 2
 
 
 @pytest.fixture
@@ -317,6 +317,7 @@ def test_two_keys_say_so(key_env, tmp_path):
     no epoch opens; the edge says a cloud listens but does not answer, and names the key."""
     other = tmp_path / "other.key"
     other.write_text("ff" * 32)
+    other.chmod(0o600)
     cloud = load_scenario("linear-autonomy", {"simulation.duration": 2.0,
                                               "link.key_file": str(other)})
     edge = load_scenario("linear-autonomy", {"simulation.duration": 2.0})
@@ -424,3 +425,39 @@ def test_every_sample_on_the_wire_is_a_sealed_datagram(key_env, monkeypatch):
         seen.add(kind)
     assert {Frame.PROBE, Frame.ATTACH, Frame.CLOCK, Frame.DONE, Frame.BYE, Kind.HELLO,
             Kind.WELCOME, Kind.CONTROL} <= seen
+
+
+def test_no_key_material_in_any_output_file_or_process_list(tmp_path, capsys):
+    """The key (hex, and its bytes) appears in no line either process prints, no file of the
+    run, and no command line of the processes (it travels in a 0600 file)."""
+    kf = tmp_path / "edge.key"
+    assert main(["keygen", str(kf)]) == 0
+    key_hex = kf.read_text().strip()
+    key = bytes.fromhex(key_hex)
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    ov = {"simulation.duration": 1.0, "link.schedule": "teach:0.5",
+          "network.k_anneal": [0.25, 0.5]}
+    child = start_cloud_process("linear-autonomy", ep, ov,
+                                extra=["--key-file", str(kf), "--report",
+                                       str(tmp_path / "cloud.json")])
+    try:
+        cmdline = open(f"/proc/{child.pid}/cmdline", "rb").read()
+        assert main(["edge", "run", "linear-autonomy", "--connect", ep, "--key-file", str(kf),
+                     "--set", "simulation.duration=1.0", "--set", "link.schedule='teach:0.5'",
+                     "--set", "network.k_anneal=[0.25, 0.5]", "--out", str(tmp_path / "e")]) == 0
+        child.wait(timeout=20)
+        cloud_out = child.stdout.read()
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait(timeout=5)
+    printed = capsys.readouterr()
+    texts = [printed.out, printed.err, cloud_out, cmdline.decode(errors="replace")]
+    for f in (tmp_path / "e").iterdir():
+        texts.append(f.read_bytes().decode("latin-1"))
+    texts.append((tmp_path / "cloud.json").read_text())
+    for t in texts:
+        assert key_hex not in t and key_hex.upper() not in t
+        assert key.decode("latin-1") not in t
+    assert "done after" in cloud_out and json.loads((tmp_path / "cloud.json").read_text())[
+        "steps"] > 0

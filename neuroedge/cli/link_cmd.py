@@ -48,7 +48,8 @@ def cloud_serve(
     key_dir: Path | None = typer.Option(None, "--key-dir", help="folder of the edges' keys "
                                         "(with --edges)"),
     report: Path | None = typer.Option(None, "--report", help="write the cloud's counters "
-                                       "(frames, datagrams, CPU time) to this JSON file"),
+                                       "(frames, datagrams, rejections by reason; CPU time "
+                                       "with --edges) to this JSON file"),
     realtime: bool = typer.Option(False, "--realtime", help="the edge paces in real time "
                                   "(edge run --realtime): also log the wall-clock interval "
                                   "between its clock frames and the cloud's time per frame"),
@@ -62,6 +63,7 @@ def cloud_serve(
         The command's arguments and options (``--help``).
     """
     from neuroedge.errors import NeuroedgeError
+    from neuroedge.io import write_json
     from neuroedge.link.zenoh_transport import serve
     from neuroedge.sim.link_setup import cloud_endpoint, scenario_fingerprint
 
@@ -77,16 +79,33 @@ def cloud_serve(
     session = open_session(listen=listen)
     print(f"cloud: serving {scn.name} on {listen}", flush=True)
     try:
-        n = serve(make, listen, scn.link.edge_id, session=session, idle_s=idle,
-                  log=(lambda msg: print(f"cloud: {msg}", flush=True)) if realtime else None,
-                  realtime=realtime, scenario=scenario_fingerprint(scn))
+        out = serve(make, listen, scn.link.edge_id, session=session, idle_s=idle,
+                    log=(lambda msg: print(f"cloud: {msg}", flush=True)) if realtime else None,
+                    realtime=realtime, scenario=scenario_fingerprint(scn))
     except KeyboardInterrupt:
         from neuroedge.cli.main import interrupted
 
         interrupted("the cloud stopped serving (it writes nothing; the edge sees the link lost)")
     finally:
-        session.close()
-    print(f"cloud: done after {n} clock frames", flush=True)
+        _close(session)
+    if report is not None:
+        write_json(report, out)
+    rejected = sum(out["messages_rejected"].values()) + sum(out["frames_rejected"].values())
+    print(f"cloud: done after {out['steps']} clock frames, {out['epochs']} epoch(s), "
+          f"{rejected} frame(s) rejected", flush=True)
+
+
+def _close(session) -> None:
+    """Close a zenoh session; a failure is one warning line on stderr, never an error."""
+    import warnings
+
+    from neuroedge.link.zenoh_transport import close_session
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        close_session(session)
+    for w in caught:
+        print(f"neuroedge: warning: {w.message}", file=sys.stderr, flush=True)
 
 
 def _serve_many(scenario, listen, set_, edges, key_dir, idle, report) -> None:
@@ -113,7 +132,7 @@ def _serve_many(scenario, listen, set_, edges, key_dir, idle, report) -> None:
         interrupted("the cloud stopped serving (nothing written: --report is written at the "
                     "end)")
     finally:
-        session.close()
+        _close(session)
     if report is not None:
         write_json(report, out)
     print(f"cloud: done: {out['datagrams']} datagrams in, {sum(out['sent'].values())} out, "
@@ -132,27 +151,40 @@ def edge_run(
                                   "step per dt of wall clock (100 Hz at dt = 10 ms), never "
                                   "waiting for a slow cloud; records the wall-clock latency "
                                   "of u and the steps that overran"),
+    wait_cloud: float = typer.Option(10.0, "--wait-cloud", help="how long to look for the "
+                                     "cloud at the start (s); a cloud that comes back later "
+                                     "in the run is found again whenever it answers"),
 ) -> None:
     """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json.
     \f
     Parameters
     ----------
-    scenario, connect, key_file, set_, out, realtime
+    scenario, connect, key_file, set_, out, realtime, wait_cloud
         The command's arguments and options (``--help``).
     """
     from neuroedge.cli.main import interrupted, print_summary, print_verdict, write_finished
+    from neuroedge.errors import NeuroedgeError
     from neuroedge.io import check_output_dir
+    from neuroedge.link.zenoh_transport import check_endpoint, open_session
     from neuroedge.sim.link_setup import zenoh_link_factory
     from neuroedge.sim.monitor import EXIT_DIVERGED
     from neuroedge.sim.runner import run
 
+    if not wait_cloud > 0:
+        raise NeuroedgeError(f"--wait-cloud must be > 0 seconds, got {wait_cloud:g}")
     scn = _scenario(scenario, set_, key_file)
     out = check_output_dir(out or Path("results") / scn.name)  # before the run, as run's
-    try:
-        res = run(scn, link=zenoh_link_factory(connect, realtime=realtime, scenario=scn))
-    except KeyboardInterrupt:
-        interrupted("nothing was written (the edge's run had not finished)")
-    write_finished(lambda: res.write(out), out)
+    session = open_session(connect=check_endpoint(connect))
+    try:  # the session is closed after the results are written: a failure to close is a warning
+        console.print(f"edge: looking for the cloud on {connect} for up to {wait_cloud:g} s")
+        try:
+            res = run(scn, link=zenoh_link_factory(connect, realtime=realtime, scenario=scn,
+                                                   find_s=wait_cloud, session=session))
+        except KeyboardInterrupt:
+            interrupted("nothing was written (the edge's run had not finished)")
+        write_finished(lambda: res.write(out), out)
+    finally:
+        _close(session)
     print_summary(res.summary, f"{scn.name} over zenoh ({connect})")
     print_verdict(res.summary)
     console.print(f"wrote {out / 'result.nc'}, {out / 'summary.json'}")
@@ -287,4 +319,19 @@ def register(app: typer.Typer) -> None:
     """
     app.add_typer(cloud_app, name="cloud")
     app.add_typer(edge_app, name="edge")
+    app.command("keygen")(keygen)
+
+
+def keygen(path: Path = typer.Argument(..., help="the key file to write (never overwritten)")
+           ) -> None:
+    """Write a fresh random link key (32 bytes, hex) to PATH, readable by its owner only
+    (mode 0600); give the same file to `cloud serve` and `edge run` (--key-file).
+    \f
+    Parameters
+    ----------
+    path : Path
+    """
+    from neuroedge.link.wire import write_key
+
+    console.print(f"wrote a new link key to {write_key(path)} (mode 0600)")
 

@@ -45,7 +45,6 @@ MAX_PAYLOAD = 0xFFFF  # floats (n is a u16)
 MAX_RANGES = 128  # ranges in one rehearsal request
 REASONS = ("malformed", "bad_mac", "replay", "stale", "out_of_bounds")
 KEY_ENV = "NEUROEDGE_LINK_KEY"
-_HEX_TEXT = re.compile(rb"[0-9A-Fa-f\s]+")  # a key file meant as hex (only digits and spaces)
 
 
 class Kind(IntEnum):
@@ -346,12 +345,38 @@ class Message(NamedTuple):
     payload: np.ndarray
 
 
+KEY_BYTES = 32  # the shortest key a file or the environment may hold
+_HEX_ONLY = re.compile(r"[0-9A-Fa-f]+")
+
+
+def _key_text(raw: bytes, where: str) -> bytes:
+    """The key that ``raw`` (a file's or the environment's text) holds as hex, else a
+    one-line error that says what is accepted and what was found (never the text itself)."""
+    try:
+        text = raw.decode("ascii").strip()
+    except UnicodeDecodeError:
+        text = None
+    if text == "":
+        raise NeuroedgeError(f"{where} is empty")
+    need = (f"it must hold the key as hex digits only, at least {KEY_BYTES} bytes "
+            f"({2 * KEY_BYTES} digits), as `neuroedge keygen` writes it")
+    if text is None or not _HEX_ONLY.fullmatch(text):
+        raise NeuroedgeError(f"{where} is not hex: {need}")
+    if len(text) % 2:
+        raise NeuroedgeError(f"{where} is not hex: its {len(text)} hex digits do not pair into "
+                             f"whole bytes; {need}")
+    if len(text) < 2 * KEY_BYTES:
+        raise NeuroedgeError(f"{where} holds a key of {len(text) // 2} bytes, too short: {need}")
+    return bytes.fromhex(text)
+
+
 def load_key(key_file: str | Path | None = None, env: str | None = KEY_ENV) -> bytes | None:
     """The per-edge key: from ``key_file`` if given, else from the environment variable ``env``.
 
-    The file (or variable) holds the key as hex (at least 32 hex digits) or, in a file, as at
-    least 16 raw bytes. Returns None when neither is set. A file that is not hex and too short
-    for raw bytes, or only hex digits that do not pair into bytes, is an error ("is not hex").
+    Either holds the key as hex digits only (surrounding white space ignored), at least
+    :data:`KEY_BYTES` bytes (``neuroedge keygen`` writes such a file). A key file must not be
+    readable by other users (mode 0600). Returns None when neither is set; anything else is a
+    one-line error that never shows the key.
 
     Parameters
     ----------
@@ -365,32 +390,50 @@ def load_key(key_file: str | Path | None = None, env: str | None = KEY_ENV) -> b
     """
     if key_file is not None:
         p = Path(key_file)
-        if not p.is_file():
-            raise NeuroedgeError(f"link key file {str(p)!r} does not exist")
-        raw = p.read_bytes().strip()
         where = f"link key file {str(p)!r}"
-    elif env and os.environ.get(env) is not None:
-        raw = os.environ[env].strip().encode()
-        where = f"environment variable {env}"
-    else:
-        return None
-    if not raw:
-        raise NeuroedgeError(f"{where} is empty")
+        if p.is_dir():
+            raise NeuroedgeError(f"{where} is a directory, not a key file")
+        if not p.is_file():
+            raise NeuroedgeError(f"{where} does not exist")
+        mode = p.stat().st_mode
+        if os.name == "posix" and mode & 0o004:
+            raise NeuroedgeError(f"{where} is readable by every user (mode {mode & 0o777:o}): "
+                                 f"chmod 600 it")
+        return _key_text(p.read_bytes(), where)
+    if env and os.environ.get(env) is not None:
+        return _key_text(os.environ[env].encode("utf-8", "replace"),
+                         f"environment variable {env}")
+    return None
+
+
+def write_key(path: str | Path) -> Path:
+    """Write a fresh random key of :data:`KEY_BYTES` bytes, as hex, to a new file of mode
+    0600 (``neuroedge keygen``); an existing file is an error (a key is never overwritten).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Path
+    """
+    import secrets
+
+    p = Path(path)
+    if p.is_dir():
+        raise NeuroedgeError(f"{str(p)!r} is a directory: give the key file's name")
+    if not p.parent.is_dir():
+        raise NeuroedgeError(f"the folder of {str(p)!r} does not exist")
     try:
-        key = bytes.fromhex(raw.decode("ascii"))
-    except (UnicodeDecodeError, ValueError):
-        if key_file is None:
-            raise NeuroedgeError(f"{where} must hold the key as hex digits") from None
-        if len(raw) < 16:  # too short for raw bytes: a key meant as hex, mistyped
-            raise NeuroedgeError(f"{where} is not hex (and its {len(raw)} bytes are too few "
-                                 "for a raw key of at least 16 bytes)") from None
-        if _HEX_TEXT.fullmatch(raw):  # hex digits that do not pair up: a digit too many or few
-            raise NeuroedgeError(f"{where} is not hex: its hex digits do not pair into whole "
-                                 "bytes (a digit missing or one too many?)") from None
-        key = raw
-    if len(key) < 16:
-        raise NeuroedgeError(f"{where}: the key must be at least 16 bytes, got {len(key)}")
-    return key
+        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:
+        raise NeuroedgeError(f"{str(p)!r} exists: a key is never overwritten (remove it "
+                             "first)") from None
+    with os.fdopen(fd, "w") as f:
+        f.write(secrets.token_hex(KEY_BYTES) + "\n")
+    os.chmod(p, 0o600)  # whatever the umask
+    return p
 
 
 class ReplayWindow:
