@@ -182,13 +182,15 @@ def check_endpoint(endpoint: str) -> str:
     return endpoint
 
 
-def open_session(listen: str | None = None, connect: str | None = None):
+def open_session(listen: str | None = None, connect: str | None = None, mode: str = "peer"):
     """A zenoh peer session listening on / connecting to explicit endpoints, no scouting.
 
     Parameters
     ----------
     listen, connect : str, optional
         Endpoints (``tcp/127.0.0.1:7447``).
+    mode : {"peer", "router"}
+        A router forwards between the peers connected to it (:mod:`neuroedge.link.wiretap`).
 
     Returns
     -------
@@ -200,7 +202,7 @@ def open_session(listen: str | None = None, connect: str | None = None):
         raise NeuroedgeError("the zenoh transport needs eclipse-zenoh (a dependency of "
                              "neuroedge): pip install 'eclipse-zenoh>=1.10,<2'") from None
     conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("listen/endpoints",
                       f'["{check_endpoint(listen)}"]' if listen else "[]")
@@ -357,7 +359,7 @@ class ZenohTransport(Transport):
                 self.bind(self.endpoint)
             try:
                 said = json.loads(unpack_text(p[2:], int(p[1]))) if p[1] else None
-            except (ValueError, UnicodeDecodeError):
+            except (ValueError, UnicodeDecodeError, RecursionError):
                 said = None  # the cloud's own text (authentic), not readable: not used
             if isinstance(said, dict):
                 self.cloud_scenario = said.get("scenario")
@@ -604,7 +606,8 @@ class _EdgeServer:
         self.screen = _Screen(self.cloud.codec.window.size)
         self.datagrams: list[bytes] = []  # taken since the last CLOCK
         self.step = -(1 << 62)
-        self.steps = self.frames_in = self.taken = self.epochs = self.n_datagrams = 0
+        self.steps = self.frames_in = self.taken = self.dropped = self.epochs = 0
+        self.n_datagrams = 0
         self.done = False
         self.realtime = realtime
         self.arrivals: list[float] = []  # real time: wall time of each clock frame
@@ -640,46 +643,51 @@ class _EdgeServer:
         counted rejection."""
         self.frames_in += 1
         kind = data[3] if len(data) > 3 else -1
+        if self._take(kind, data):
+            self.taken += 1
+        else:
+            self.dropped += 1
+
+    def _take(self, kind: int, data: bytes) -> bool:
         if kind in _UP_KINDS:
-            if self.screen.take(self.cloud.codec, data):
-                self.taken += 1
-                self.n_datagrams += 1
-                self.datagrams.append(data)  # handled at the step of the CLOCK that follows
-            return
+            if not self.screen.take(self.cloud.codec, data):
+                return False
+            self.n_datagrams += 1
+            self.datagrams.append(data)  # handled at the step of the CLOCK that follows
+            return True
         if kind not in _UP_FRAMES:
             self.frames.reject("malformed")
-            return
+            return False
         head = self.frames.screen(data)
         if head is None:
-            return
+            return False
         sess, seq, step, t = head[4], head[5], head[7], head[8]
         if kind == _PROBE:
-            self._probe(sess, seq)
-            return
+            return self._probe(sess, seq)
         if self.epoch is not None and sess == self.epoch[1]:
             if not self.frames.window.fresh(seq):
                 self.frames.reject("replay")
-                return
+                return False
         elif sess in self.pending.values():  # the edge answers the nonce offered: a new epoch
             self._open_epoch(next(e for e, n in self.pending.items() if n == sess), sess)
         else:
             self.frames.other_session += 1  # another epoch's frame, or a replay of one
-            return
+            return False
         if not math.isfinite(t) or (kind == _CLOCK and step < self.step):
-            self.frames.reject("stale")  # the edge's clock never goes back within an epoch
-            return
+            # the edge's clock never goes back within an epoch
+            self.frames.reject("stale")
+            return False
         self.frames.window.accept(seq)
-        self.taken += 1
         if kind == _BYE:
             self.done = True
         else:
             self._clock(step)
+        return True
 
-    def _probe(self, epoch: int, seq: int) -> None:
+    def _probe(self, epoch: int, seq: int) -> bool:
         if epoch in self.retired or epoch == 0:
             self.frames.reject("replay")  # an edge process that is gone
-            return
-        self.taken += 1
+            return False
         if self.epoch is not None and epoch == self.epoch[0]:
             nonce = self.epoch[1]  # the edge in force probing again: the same nonce
         else:
@@ -691,6 +699,7 @@ class _EdgeServer:
         payload = np.concatenate(([float(epoch), float(self.text_len)], self.text))
         data, _ = self.frames.seal(_ATTACH, nonce, 0, 0.0, payload, ack=seq)
         self.pub.put(data)
+        return True
 
     def _clock(self, t: int) -> None:
         t0 = time.monotonic()
@@ -731,7 +740,8 @@ class _EdgeServer:
         dict
         """
         return {"steps": self.steps, "epochs": self.epochs, "frames_in": self.frames_in,
-                "frames_taken": self.taken, "sent": self.cloud.codec.seq,
+                "frames_taken": self.taken, "frames_dropped": self.dropped,
+                "sent": self.cloud.codec.seq,
                 "messages_rejected": self.counters(),
                 "frames_rejected": dict(self.frames.rejected,
                                         other_session=self.frames.other_session)}
