@@ -461,3 +461,39 @@ def test_no_key_material_in_any_output_file_or_process_list(tmp_path, capsys):
         assert key.decode("latin-1") not in t
     assert "done after" in cloud_out and json.loads((tmp_path / "cloud.json").read_text())[
         "steps"] > 0
+
+
+def test_a_session_that_fails_to_close_keeps_the_run_and_its_exit_code(key_env, tmp_path,
+                                                                      monkeypatch, capsys):
+    """zenoh's close timing out (under a flood) was an exception inside run(): rc 1, no
+    summary.json, no result.nc. The edge writes its results first, and a failure to close is a
+    one-line warning."""
+    from neuroedge.link import zenoh_transport as zt
+
+    real_open = zt.open_session
+
+    class Stuck:
+        def __init__(self, sess):
+            self.sess = sess
+
+        def close(self):
+            self.sess.close()
+            raise RuntimeError("close operation timed out")
+
+        def __getattr__(self, name):
+            return getattr(self.sess, name)
+
+    ov = {"simulation.duration": 0.5, "link.schedule": "teach:0.3",
+          "network.k_anneal": [0.1, 0.3]}
+    scn = load_scenario("linear-autonomy", ov)
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    th = _cloud_thread(scn, ep)
+    monkeypatch.setattr(zt, "open_session", lambda *a, **kw: Stuck(real_open(*a, **kw)))
+    rc = main(["edge", "run", "linear-autonomy", "--connect", ep, "--set",
+               "simulation.duration=0.5", "--set", "link.schedule='teach:0.3'", "--set",
+               "network.k_anneal=[0.1, 0.3]", "--out", str(tmp_path / "e")])
+    th.join(10)
+    err = capsys.readouterr().err
+    assert rc == 0
+    assert (tmp_path / "e" / "summary.json").is_file() and (tmp_path / "e" / "result.nc").is_file()
+    assert "warning: the zenoh session did not close cleanly: close operation timed out" in err
