@@ -497,3 +497,118 @@ def test_a_session_that_fails_to_close_keeps_the_run_and_its_exit_code(key_env, 
     assert rc == 0
     assert (tmp_path / "e" / "summary.json").is_file() and (tmp_path / "e" / "result.nc").is_file()
     assert "warning: the zenoh session did not close cleanly: close operation timed out" in err
+
+
+def test_an_edge_killed_and_restarted_rejoins_its_running_cloud_at_once(tmp_path, children):
+    """A restarted edge's sequence numbers start again at 1, and the cloud rejected them as
+    replays (252 datagrams, the rendezvous not learned). Now the new edge process opens a new
+    transport epoch: the cloud serves it at once with a fresh session, and the run completes
+    as a run with nobody killed does."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    kf = tmp_path / "edge.key"
+    assert main(["keygen", str(kf)]) == 0
+    ov = {"simulation.duration": 3.0, "link.schedule": "teach:1.5",
+          "network.k_anneal": [0.75, 1.5]}
+    sets = ["--set", "simulation.duration=3.0", "--set", "link.schedule='teach:1.5'",
+            "--set", "network.k_anneal=[0.75, 1.5]"]
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    children.append(start_cloud_process("linear-autonomy", ep, ov, extra=[
+        "--key-file", str(kf), "--report", str(tmp_path / "cloud.json")]))
+    edge = [sys.executable, "-c", "from neuroedge.cli.main import entry; entry()", "edge",
+            "run", "linear-autonomy", "--connect", ep, "--key-file", str(kf), *sets]
+    first = subprocess.Popen([*edge, "--realtime", "--out", str(tmp_path / "first")],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    children.append(first)
+    line = first.stdout.readline()
+    assert "looking for the cloud" in line, line
+    time.sleep(1.5)  # in real time: mid-way through the teaching window
+    assert first.poll() is None
+    os.kill(first.pid, signal.SIGKILL)
+    first.wait(timeout=10)
+    again = subprocess.run([*edge, "--out", str(tmp_path / "again")], capture_output=True,
+                           text=True, timeout=120)
+    assert again.returncode == 0, again.stdout + again.stderr
+    children[0].wait(timeout=20)  # the cloud ends on the restarted edge's goodbye
+    s = json.loads((tmp_path / "again" / "summary.json").read_text())
+    clean = ne.run(load_scenario("linear-autonomy", ov)).summary
+    for k in ("normalized_control_error_after_cut", "taught_fraction", "messages_down",
+              "verdict"):
+        assert s[k] == clean[k], k
+    assert sum(s["messages_rejected_cloud"].values()) == 0 and s["link_handshakes"] == 1
+    report = json.loads((tmp_path / "cloud.json").read_text())
+    assert report["epochs"] == 2 and not (tmp_path / "first" / "summary.json").exists()
+
+
+class _FakeZenoh:
+    """A zenoh session stand-in: publishers collect what is put."""
+
+    def __init__(self):
+        self.out = []
+
+    def declare_publisher(self, key):
+        return type("P", (), {"put": lambda _, data: self.out.append(bytes(data))})()
+
+    def declare_subscriber(self, key):
+        return None
+
+
+def test_epochs_a_replayed_probe_or_hello_of_an_old_epoch_opens_nothing(key_env):
+    """The cloud's side of the epochs, frame by frame: a new edge process's PROBE and CLOCK
+    open a new epoch with a fresh session; the old process's PROBE is refused, its CLOCK is
+    of no epoch in force, and its HELLO fails the new epoch's tag."""
+    import secrets
+
+    from neuroedge.link.protocol import EdgeEndpoint
+    from neuroedge.link.wire import _HEADER, Frame
+    from neuroedge.link.zenoh_transport import _EdgeServer, _frame_codec, epoch_key
+
+    scn = load_scenario("linear-autonomy")
+    key = bytes.fromhex(KEY)
+    fake = _FakeZenoh()
+    srv = _EdgeServer(fake, 0, cloud_endpoint(scn))
+
+    def edge_process():
+        codec = _frame_codec(key, "edge", 0)
+        return codec, secrets.randbits(32) or 1
+
+    def attach(codec, epoch):
+        probe, _ = codec.seal(Frame.PROBE, epoch, 0, 0.0)
+        srv.take(probe)
+        head = _HEADER.unpack_from(fake.out[-1])
+        assert head[2] == Frame.ATTACH and head[6] == _HEADER.unpack_from(probe)[5]
+        nonce = head[4]
+        clock, _ = codec.seal(Frame.CLOCK, nonce, -(1 << 31), 0.0)
+        srv.take(clock)
+        return probe, clock, nonce
+
+    c1, e1 = edge_process()
+    probe1, clock1, n1 = attach(c1, e1)
+    dims = srv.cloud.dims
+    hello_edge = EdgeEndpoint(epoch_key(key, e1, n1), dims, srv.cloud.params, scn.dt,
+                              lambda *a: None)
+    sent = []
+    hello_edge._send_cb = lambda data, *a: sent.append(data)
+    hello_edge.open(0)
+    srv.take(sent[-1])  # the first process's HELLO, taken in its epoch
+    clock, _ = c1.seal(Frame.CLOCK, n1, 0, 0.0)
+    srv.take(clock)
+    assert srv.cloud.peer and srv.epochs == 1
+    session1 = srv.cloud.session
+    # the edge process restarts: a new epoch, a fresh endpoint, at once
+    c2, e2 = edge_process()
+    _, _, n2 = attach(c2, e2)
+    assert srv.epochs == 2 and not srv.cloud.peer and n2 != n1
+    before = srv.frames.rejected["replay"]
+    srv.take(probe1)  # the old process's PROBE, replayed: refused
+    assert srv.frames.rejected["replay"] == before + 1
+    other = srv.frames.other_session
+    srv.take(clock1)  # its CLOCK: no epoch in force names that nonce
+    assert srv.frames.other_session == other + 1 and srv.epochs == 2
+    bad = srv.cloud.codec.rejected["bad_mac"]
+    srv.take(sent[-1])  # its HELLO: sealed with the old epoch's key
+    assert srv.cloud.codec.rejected["bad_mac"] == bad + 1 and not srv.cloud.peer
+    assert srv.cloud.session != session1
