@@ -68,6 +68,10 @@ _UP_FRAMES = frozenset((_PROBE, _CLOCK, _BYE))
 _DOWN_FRAMES = frozenset((_ATTACH, _DONE))
 _EPOCH = struct.Struct("<II")
 OPEN_STEP = -(1 << 31)  # the CLOCK that puts an epoch in force, before the edge's first step
+#: datagrams whose tag fails that the edge checks while it waits for one step's DONE; the
+#: datagrams beyond them in that wait are dropped unchecked (counted as ``flood``): the work
+#: a flood costs a step is bounded, the transport's own frames are always checked
+FLOOD_BUDGET = 256
 _NO_CLOUD = ("no cloud answered on the zenoh link (is `neuroedge cloud serve` running on that "
              "endpoint?)")
 
@@ -303,6 +307,9 @@ class ZenohTransport(Transport):
         self.frames_in = 0  # samples received on the down key
         self.frames_taken = 0  # of them: datagrams for the endpoint and valid frames
         self.frames_dropped = 0  # of them: rejected (counted by reason)
+        self.frames.rejected["flood"] = 0  # over a step's budget of failed tags, unchecked
+        self.flood_budget = FLOOD_BUDGET
+        self._failed = 0  # failed tags in this step's wait
         self._wait_for_cloud(max(2 * self.timeout_s, 1.0) if find_s is None else find_s)
 
     # -- the epoch -----------------------------------------------------------------------------
@@ -381,12 +388,18 @@ class ZenohTransport(Transport):
         self.frames_in += 1
         kind = data[3] if len(data) > 3 else -1
         if kind in _DOWN_KINDS:
-            if self.endpoint is not None and self._screen.take(self.endpoint.codec, data):
-                self.frames_taken += 1
-                out.append(data)
-                return None
             if self.endpoint is None:
                 self.frames.reject("malformed")  # no protocol before the endpoint exists
+            elif self._failed >= self.flood_budget:
+                self.frames.reject("flood")  # this step's budget of failed tags is spent
+            else:
+                codec = self.endpoint.codec
+                bad = codec.rejected["bad_mac"]
+                if self._screen.take(codec, data):
+                    self.frames_taken += 1
+                    out.append(data)
+                    return None
+                self._failed += codec.rejected["bad_mac"] - bad
         elif kind in _DOWN_FRAMES:
             msg = self.frames.check(data, 0.0, None if kind == _ATTACH else self.nonce)
             if msg is not None:
@@ -412,6 +425,7 @@ class ZenohTransport(Transport):
         out = []
         t_end = time.monotonic() + timeout
         nonce = self.nonce
+        self._failed = 0
         while True:
             left = t_end - time.monotonic()
             if left <= 0:
