@@ -21,7 +21,7 @@ from hypothesis import strategies as st  # noqa: E402
 import neuroedge as ne  # noqa: E402
 from neuroedge.cli.link_cmd import free_port  # noqa: E402
 from neuroedge.config.scenario import load_scenario  # noqa: E402
-from neuroedge.link.wire import _HEADER, MAGIC, VERSION, Frame, Kind  # noqa: E402
+from neuroedge.link.wire import _HEADER, DONE_FIELDS, MAGIC, VERSION, Frame, Kind  # noqa: E402
 from neuroedge.link.wiretap import Wiretap  # noqa: E402
 from neuroedge.link.zenoh_transport import open_session, serve  # noqa: E402
 from neuroedge.sim.link_setup import cloud_endpoint, zenoh_link_factory  # noqa: E402
@@ -52,7 +52,7 @@ def corpus(step: int) -> list[tuple[str, bytes]]:
            ("up", _forged(Kind.HELLO, step)), ("down", _forged(Kind.WELCOME, step)),
            ("down", _forged(Kind.CONTROL, step, 1)), ("up", _forged(Kind.SUBSCRIBE, step)),
            ("up", _forged(Frame.PROBE, session=1)), ("up", _forged(Frame.CLOCK, 2 ** 31 - 1)),
-           ("up", _forged(Frame.BYE)), ("down", _forged(Frame.DONE, step, 12)),
+           ("up", _forged(Frame.BYE)), ("down", _forged(Frame.DONE, step, len(DONE_FIELDS))),
            ("down", _forged(Frame.ATTACH, 0, 2)), ("up", _forged(99)), ("down", _forged(3))]
     return out
 

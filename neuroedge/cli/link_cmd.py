@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +17,7 @@ import typer
 from rich.console import Console
 
 from neuroedge.cli import SET_HELP
+from neuroedge.link.zenoh_transport import free_port  # noqa: F401 - re-exported
 
 console = Console()
 cloud_app = typer.Typer(help="The cloud side of the link, as its own process.",
@@ -192,18 +192,6 @@ def edge_run(
         raise typer.Exit(EXIT_DIVERGED)
 
 
-def free_port() -> int:
-    """A free TCP port on the loopback interface.
-
-    Returns
-    -------
-    int
-    """
-    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextlib.contextmanager
 def local_cloud(scenario: str, overrides: dict, key_file: str | None = None,
                 realtime: bool = False):
@@ -320,6 +308,63 @@ def register(app: typer.Typer) -> None:
     app.add_typer(cloud_app, name="cloud")
     app.add_typer(edge_app, name="edge")
     app.command("keygen")(keygen)
+    app.command("attack")(attack_cmd)
+
+
+def attack_cmd(
+    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    attacks: str = typer.Option(",".join(("forgery", "replay", "malformed", "flood",
+                                          "impersonation")), "--attacks",
+                                help="the attacks to run, separated by commas"),
+    rate: float = typer.Option(2000.0, "--rate", help="the flood's forged datagrams per "
+                               "second, each way"),
+    set_: list[str] = typer.Option([], "--set", help=SET_HELP),
+    out: Path | None = typer.Option(None, "--out", help="output folder (default "
+                                    "results/attack-NAME)"),
+) -> None:
+    """Attack SCENARIO's link over a live zenoh pair (lock-step), as an outsider would:
+    forged, replayed, malformed, flooded and impersonated samples from a router on the path,
+    against the same pair with nobody on it. Prints the table, writes attack.json.
+    \f
+    Parameters
+    ----------
+    scenario, attacks, rate, set_, out
+        The command's arguments and options (``--help``).
+    """
+    from rich.table import Table
+
+    from neuroedge.config.scenario import load_scenario, parse_set
+    from neuroedge.io import check_output_dir, write_json
+    from neuroedge.link.wire import KEY_ENV
+    from neuroedge.studies.attack import attack
+
+    scn = load_scenario(scenario, parse_set(set_))
+    out = check_output_dir(out or Path("results") / f"attack-{scn.name}")
+    if scn.link.key_file is None and os.environ.get(KEY_ENV) is None:
+        os.environ[KEY_ENV] = secrets.token_hex(32)  # both ends are in this process
+
+    def say(row):
+        console.print(f"{row['attack']}: {row.get('verdict')}, "
+                      f"{row.get('counted_total', 0)} counted, "
+                      f"{'holds' if row['holds'] else 'DOES NOT HOLD'}")
+
+    rows = attack(scn, [a.strip() for a in attacks.split(",") if a.strip()], rate=rate,
+                  progress=say)
+    wide = console if console.is_terminal else Console(width=160)
+    table = Table(title=f"attacks on {scn.name} over zenoh (lock-step)")
+    for col in ("attack", "sent up/down", "counted by reason", "verdict", "error after cut",
+                "min clearance (m)", "holds"):
+        table.add_column(col)
+    for r in rows:
+        reasons = ", ".join(f"{k} {v}" for k, v in sorted(r.get("counted", {}).items()))
+        err, clear = r.get("error_after_cut"), r.get("min_clearance_m")
+        table.add_row(r["attack"], f"{r['sent_up']}/{r['sent_down']}", reasons or "-",
+                      str(r.get("verdict", r.get("crashed"))),
+                      "-" if err is None else f"{err:.3g}",
+                      "-" if clear is None else f"{clear:.3g}", "yes" if r["holds"] else "NO")
+    wide.print(table)
+    write_json(out / "attack.json", {"scenario": scn.name, "rows": rows})
+    console.print(f"wrote {out / 'attack.json'}")
 
 
 def keygen(path: Path = typer.Argument(..., help="the key file to write (never overwritten)")

@@ -166,6 +166,21 @@ class _Screen:
         return True
 
 
+def free_port() -> int:
+    """A free TCP port on the loopback interface.
+
+    Returns
+    -------
+    int
+    """
+    import contextlib
+    import socket
+
+    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def check_endpoint(endpoint: str) -> str:
     """A zenoh endpoint ``tcp/HOST:PORT`` (or ``udp/...``), else a one-line error.
 

@@ -53,6 +53,7 @@ def _lqr_too_fast(tmp):
 
 def _key_not_hex(tmp):
     from neuroedge.link.wire import load_key
+    (Path(tmp) / "afile").chmod(0o600)  # its owner's only: the text is what is wrong
     return load_key(Path(tmp) / "afile")
 
 
