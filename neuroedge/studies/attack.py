@@ -55,7 +55,8 @@ def _forgeries(step: int, wire) -> list[tuple[str, bytes]]:
     sess = _HEADER.unpack_from(last)[4] if last else 1
     seq = _HEADER.unpack_from(last)[5] + 1 if last else 1
     return [("up", _forged(Frame.BYE)), ("up", _forged(Frame.CLOCK, step + 500)),
-            ("up", _forged(Frame.PROBE, session=7)), ("down", _forged(Frame.DONE, step, len(DONE_FIELDS))),
+            ("up", _forged(Frame.PROBE, session=7)),
+            ("down", _forged(Frame.DONE, step, len(DONE_FIELDS))),
             ("down", _forged(Frame.ATTACH, 0, 2)), ("down", _forged(Kind.CONTROL, step, 1,
                                                                      session=sess, seq=seq)),
             ("down", _forged(Kind.WELCOME, step)), ("up", _forged(Kind.HELLO, step)),
@@ -134,7 +135,8 @@ class _Impostor:
                 ("up", self.fup.seal(Frame.BYE, self.nonce, step, t)[0]),
                 ("down", self.fdown.seal(Frame.ATTACH, self.nonce, 0, t,
                                          np.concatenate(([self.epoch, 18.0], text)))[0]),
-                ("down", self.fdown.seal(Frame.DONE, self.nonce, step, t, np.zeros(len(DONE_FIELDS)))[0]),
+                ("down", self.fdown.seal(Frame.DONE, self.nonce, step, t,
+                                         np.zeros(len(DONE_FIELDS)))[0]),
                 ("down", self.down.seal(Kind.WELCOME, self.nonce, step, t)[0]),
                 ("down", self.down.seal(Kind.CONTROL, self.nonce, step, t,
                                         np.full(self.down.dims.m, 0.5))[0])]
