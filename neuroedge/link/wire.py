@@ -529,6 +529,9 @@ class Codec:
         A message from further in the future than this is stale too.
     window : int
         Replay window length.
+    frames : bool
+        A codec of the network transport's frames (:class:`Frame`, :class:`FrameDims`)
+        instead of the protocol's kinds.
     """
 
     def __init__(self, key: bytes, side: str, dims: Dims, edge_id: int = 0,
