@@ -159,7 +159,7 @@ def _counted(s: dict, cloud: dict) -> dict:
 
 def _one(scn: Scenario, attack: str | None, rate: float, window: int) -> dict:
     from neuroedge.link.wiretap import Wiretap
-    from neuroedge.link.zenoh_transport import free_port, open_session, serve
+    from neuroedge.link.zenoh_transport import close_session, free_port, open_session, serve
     from neuroedge.sim.link_setup import cloud_endpoint, zenoh_link_factory
     from neuroedge.sim.runner import run
 
@@ -202,7 +202,7 @@ def _one(scn: Scenario, attack: str | None, rate: float, window: int) -> dict:
         th.join(30)
         wire.settle(timeout_s=2.0)
         wire.close()
-        session.close()
+        close_session(session)  # a flood may make zenoh's close time out: a warning
     wall = time.perf_counter() - t0
     row = {"attack": attack or "none", "sent_up": wire.sent["up"],
            "sent_down": wire.sent["down"], "wall_s": wall,
