@@ -344,8 +344,11 @@ def attack_cmd(
         os.environ[KEY_ENV] = secrets.token_hex(32)  # both ends are in this process
 
     def say(row):
-        console.print(f"{row['attack']}: {row.get('verdict')}, "
-                      f"{row.get('counted_total', 0)} counted, "
+        err, clear = row.get("error_after_cut"), row.get("min_clearance_m")
+        console.print(f"{row['attack']}: {row.get('verdict', row.get('crashed'))}, "
+                      f"{row.get('counted_total', 0)} counted, error after the cut "
+                      f"{'-' if err is None else f'{err:.3g}'}, min clearance "
+                      f"{'-' if clear is None else f'{clear:.3g} m'}, "
                       f"{'holds' if row['holds'] else 'DOES NOT HOLD'}")
 
     rows = attack(scn, [a.strip() for a in attacks.split(",") if a.strip()], rate=rate,
