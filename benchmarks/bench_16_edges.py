@@ -36,6 +36,7 @@ def main() -> None:
         tmp = Path(tmp)
         for i in range(a.edges):
             (tmp / f"edge-{i}.key").write_text(secrets.token_hex(32))
+            (tmp / f"edge-{i}.key").chmod(0o600)  # a key file readable by others is refused
         ep = f"tcp/127.0.0.1:{free_port()}"
         report = tmp / "cloud.json"
         try:
