@@ -93,13 +93,13 @@ def _malformed(step: int, wire) -> list[tuple[str, bytes]]:
     return out
 
 
-def _flooder(wire, rate: float, stop: threading.Event) -> None:
+def _flooder(wire, rate: float, stop: threading.Event, m: int) -> None:
     from neuroedge.link.wire import Kind
 
     t0, sent = time.monotonic(), 0
     while not stop.is_set():
-        for _ in range(10):
-            wire.inject("down", _forged(Kind.CONTROL, sent % 1000, 1, session=1, seq=sent + 2))
+        for _ in range(10):  # of the right length: each costs the edge a MAC
+            wire.inject("down", _forged(Kind.CONTROL, sent % 1000, m, session=1, seq=sent + 2))
             wire.inject("up", _forged(Kind.HELLO, 0, seq=sent + 2))
         sent += 10
         ahead = t0 + sent / rate - time.monotonic()
@@ -180,10 +180,11 @@ def _one(scn: Scenario, attack: str | None, rate: float, window: int) -> dict:
     stop = threading.Event()
     make_frames = {"forgery": _forgeries, "replay": _replays, "malformed": _malformed}.get(
         attack)
+    dims = make(lambda *a: None).dims
     if attack == "impersonation":
-        make_frames = _Impostor(make(lambda *a: None).dims, scn.link.edge_id)
+        make_frames = _Impostor(dims, scn.link.edge_id)
     if attack == "flood":
-        threading.Thread(target=_flooder, args=(wire, rate, stop), daemon=True).start()
+        threading.Thread(target=_flooder, args=(wire, rate, stop, dims.m), daemon=True).start()
 
     def tap(step, got):
         if make_frames is not None and step < window:
