@@ -54,10 +54,11 @@ def _forgeries(step: int, wire) -> list[tuple[str, bytes]]:
     last = wire.last("down", Kind.CONTROL)
     sess = _HEADER.unpack_from(last)[4] if last else 1
     seq = _HEADER.unpack_from(last)[5] + 1 if last else 1
+    m = _HEADER.unpack_from(last)[9] if last else 1  # the length of u seen on the wire
     return [("up", _forged(Frame.BYE)), ("up", _forged(Frame.CLOCK, step + 500)),
             ("up", _forged(Frame.PROBE, session=7)),
             ("down", _forged(Frame.DONE, step, len(DONE_FIELDS))),
-            ("down", _forged(Frame.ATTACH, 0, 2)), ("down", _forged(Kind.CONTROL, step, 1,
+            ("down", _forged(Frame.ATTACH, 0, 2)), ("down", _forged(Kind.CONTROL, step, m,
                                                                      session=sess, seq=seq)),
             ("down", _forged(Kind.WELCOME, step)), ("up", _forged(Kind.HELLO, step)),
             ("up", _forged(Kind.UNSUBSCRIBE, step, session=sess, seq=seq))]
