@@ -7,12 +7,13 @@ highest seq seen, not the request acknowledged)::
     step i32 | t f64 | n u16 | payload n x f64 | tag 16 bytes
 
 ``tag`` is the first 16 bytes of HMAC-SHA256(key, everything before it). A receiver checks, in
-this order, and counts the first failure by reason: length and header fields it can read
-without the key (``malformed``), the tag (``bad_mac``), kind, direction, edge id and exact
-payload length (``malformed``), session and sequence number against a sliding replay window
-(``replay``; an authentic datagram of another session is dropped and counted apart, not as a
-rejection), the message time against its own clock (``stale``), the payload's finiteness
-and declared bounds (``out_of_bounds``). A rejected datagram changes nothing but the counter.
+this order, and counts the first failure by reason: what it can read without the key, the
+length, magic, version, kind, direction, edge id and exact payload length (``malformed``: a
+datagram that cannot be valid costs no MAC), the tag (``bad_mac``), session and sequence
+number against a sliding replay window (``replay``; an authentic datagram of another
+session is dropped and counted apart, not as a rejection), the message time against its own
+clock (``stale``), the payload's finiteness and declared bounds (``out_of_bounds``). A
+rejected datagram changes nothing but the counter.
 """
 
 from __future__ import annotations
@@ -44,7 +45,6 @@ MAX_PAYLOAD = 0xFFFF  # floats (n is a u16)
 MAX_RANGES = 128  # ranges in one rehearsal request
 REASONS = ("malformed", "bad_mac", "replay", "stale", "out_of_bounds")
 KEY_ENV = "NEUROEDGE_LINK_KEY"
-_HEX_TEXT = re.compile(rb"[0-9A-Fa-f\s]+")  # a key file meant as hex (only digits and spaces)
 
 
 class Kind(IntEnum):
@@ -70,9 +70,30 @@ class Kind(IntEnum):
 BLOB_KINDS = (Kind.READOUT, Kind.CONFIG, Kind.READY)  # any length up to MAX_PAYLOAD
 
 
+class Frame(IntEnum):
+    """The network transport's own datagrams (docs/protocol.md, "The zenoh transport"): the
+    same header and tag as a :class:`Kind`, their own sequence numbers and replay window.
+    Below 16 up (edge -> cloud), the others down."""
+
+    PROBE = 12  # find the cloud and open a transport epoch (session = the edge's epoch)
+    CLOCK = 13  # the edge's clock reached the header's step
+    BYE = 14  # the edge is done
+    ATTACH = 28  # answer to a PROBE: session = the epoch's nonce, ack = the PROBE's seq
+    DONE = 29  # the cloud is done with the header's step: next event, counters
+
+
+#: DONE's payload: the cloud's next unprompted step, then its counters of rejected input:
+#: protocol datagrams by reason and of another session, then transport frames the same way
+DONE_FIELDS = ("next", *REASONS, "other_session", *(f"frame_{r}" for r in REASONS),
+               "frame_other_session")
+
+
 UP_KINDS = tuple(k for k in Kind if k < 16)
 DOWN_KINDS = tuple(k for k in Kind if k >= 16)
+UP_FRAMES = tuple(k for k in Frame if k < 16)
+DOWN_FRAMES = tuple(k for k in Frame if k >= 16)
 _KIND_OF = {int(k): k for k in Kind}
+_FRAME_OF = {int(k): k for k in Frame}
 _MAX_BYTES = OVERHEAD_BYTES + 8 * MAX_PAYLOAD
 _LITTLE = sys.byteorder == "little"
 _INFS = (math.inf, -math.inf)
@@ -200,6 +221,80 @@ class Dims:
         return True
 
 
+class FrameDims:
+    """Payload lengths and bounds of the transport's frames (:class:`Frame`), with the
+    interface of :class:`Dims` (a :class:`Codec` of frames checks them the same way)."""
+
+    def payload_len(self, kind: int, n: int) -> bool:
+        """Whether ``n`` floats is a valid payload length of frame ``kind``.
+
+        Parameters
+        ----------
+        kind : int
+        n : int
+
+        Returns
+        -------
+        bool
+        """
+        if kind == Frame.DONE:
+            return n == len(DONE_FIELDS)
+        if kind == Frame.ATTACH:
+            return n >= 2  # the edge's epoch, the text's length, the text
+        return n == 0
+
+    def in_bounds(self, kind: int, p: np.ndarray) -> bool:
+        """Whether the payload ``p`` of frame ``kind`` holds what it must: whole, finite
+        numbers (DONE), an epoch and a text length that fit (ATTACH).
+
+        Parameters
+        ----------
+        kind : int
+        p : ndarray
+
+        Returns
+        -------
+        bool
+        """
+        if kind == Frame.DONE:
+            return all(-2.0 ** 53 <= v <= 2.0 ** 53 and v == int(v) for v in p.tolist())
+        if kind == Frame.ATTACH:
+            epoch, nb = float(p[0]), float(p[1])
+            return (0 <= epoch < 2.0 ** 32 and epoch == int(epoch) and 0 <= nb
+                    <= 8 * (p.size - 2) and nb == int(nb))
+        return True
+
+
+def pack_text(text: bytes) -> np.ndarray:
+    """Bytes as float64 payload words (a :class:`Frame` ATTACH's text), padded with zeros.
+
+    Parameters
+    ----------
+    text : bytes
+
+    Returns
+    -------
+    ndarray
+    """
+    pad = -len(text) % 8
+    return np.frombuffer(bytes(text) + bytes(pad), dtype="<f8")
+
+
+def unpack_text(words: np.ndarray, nbytes: int) -> bytes:
+    """The first ``nbytes`` bytes of the payload words (:func:`pack_text` reversed).
+
+    Parameters
+    ----------
+    words : ndarray
+    nbytes : int
+
+    Returns
+    -------
+    bytes
+    """
+    return np.ascontiguousarray(words, dtype="<f8").tobytes()[:int(nbytes)]
+
+
 def _within(values: list, bound: float) -> bool:
     """Whether every value is finite and within ``[-bound, bound]`` (NaN fails the comparison).
 
@@ -250,12 +345,38 @@ class Message(NamedTuple):
     payload: np.ndarray
 
 
+KEY_BYTES = 32  # the shortest key a file or the environment may hold
+_HEX_ONLY = re.compile(r"[0-9A-Fa-f]+")
+
+
+def _key_text(raw: bytes, where: str) -> bytes:
+    """The key that ``raw`` (a file's or the environment's text) holds as hex, else a
+    one-line error that says what is accepted and what was found (never the text itself)."""
+    try:
+        text = raw.decode("ascii").strip()
+    except UnicodeDecodeError:
+        text = None
+    if text == "":
+        raise NeuroedgeError(f"{where} is empty")
+    need = (f"it must hold the key as hex digits only, at least {KEY_BYTES} bytes "
+            f"({2 * KEY_BYTES} digits), as `neuroedge keygen` writes it")
+    if text is None or not _HEX_ONLY.fullmatch(text):
+        raise NeuroedgeError(f"{where} is not hex: {need}")
+    if len(text) % 2:
+        raise NeuroedgeError(f"{where} is not hex: its {len(text)} hex digits do not pair into "
+                             f"whole bytes; {need}")
+    if len(text) < 2 * KEY_BYTES:
+        raise NeuroedgeError(f"{where} holds a key of {len(text) // 2} bytes, too short: {need}")
+    return bytes.fromhex(text)
+
+
 def load_key(key_file: str | Path | None = None, env: str | None = KEY_ENV) -> bytes | None:
     """The per-edge key: from ``key_file`` if given, else from the environment variable ``env``.
 
-    The file (or variable) holds the key as hex (at least 32 hex digits) or, in a file, as at
-    least 16 raw bytes. Returns None when neither is set. A file that is not hex and too short
-    for raw bytes, or only hex digits that do not pair into bytes, is an error ("is not hex").
+    Either holds the key as hex digits only (surrounding white space ignored), at least
+    :data:`KEY_BYTES` bytes (``neuroedge keygen`` writes such a file). A key file must not be
+    readable by other users (mode 0600). Returns None when neither is set; anything else is a
+    one-line error that never shows the key.
 
     Parameters
     ----------
@@ -269,32 +390,50 @@ def load_key(key_file: str | Path | None = None, env: str | None = KEY_ENV) -> b
     """
     if key_file is not None:
         p = Path(key_file)
-        if not p.is_file():
-            raise NeuroedgeError(f"link key file {str(p)!r} does not exist")
-        raw = p.read_bytes().strip()
         where = f"link key file {str(p)!r}"
-    elif env and os.environ.get(env) is not None:
-        raw = os.environ[env].strip().encode()
-        where = f"environment variable {env}"
-    else:
-        return None
-    if not raw:
-        raise NeuroedgeError(f"{where} is empty")
+        if p.is_dir():
+            raise NeuroedgeError(f"{where} is a directory, not a key file")
+        if not p.is_file():
+            raise NeuroedgeError(f"{where} does not exist")
+        mode = p.stat().st_mode
+        if os.name == "posix" and mode & 0o004:
+            raise NeuroedgeError(f"{where} is readable by every user (mode {mode & 0o777:o}): "
+                                 f"chmod 600 it")
+        return _key_text(p.read_bytes(), where)
+    if env and os.environ.get(env) is not None:
+        return _key_text(os.environ[env].encode("utf-8", "replace"),
+                         f"environment variable {env}")
+    return None
+
+
+def write_key(path: str | Path) -> Path:
+    """Write a fresh random key of :data:`KEY_BYTES` bytes, as hex, to a new file of mode
+    0600 (``neuroedge keygen``); an existing file is an error (a key is never overwritten).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Path
+    """
+    import secrets
+
+    p = Path(path)
+    if p.is_dir():
+        raise NeuroedgeError(f"{str(p)!r} is a directory: give the key file's name")
+    if not p.parent.is_dir():
+        raise NeuroedgeError(f"the folder of {str(p)!r} does not exist")
     try:
-        key = bytes.fromhex(raw.decode("ascii"))
-    except (UnicodeDecodeError, ValueError):
-        if key_file is None:
-            raise NeuroedgeError(f"{where} must hold the key as hex digits") from None
-        if len(raw) < 16:  # too short for raw bytes: a key meant as hex, mistyped
-            raise NeuroedgeError(f"{where} is not hex (and its {len(raw)} bytes are too few "
-                                 "for a raw key of at least 16 bytes)") from None
-        if _HEX_TEXT.fullmatch(raw):  # hex digits that do not pair up: a digit too many or few
-            raise NeuroedgeError(f"{where} is not hex: its hex digits do not pair into whole "
-                                 "bytes (a digit missing or one too many?)") from None
-        key = raw
-    if len(key) < 16:
-        raise NeuroedgeError(f"{where}: the key must be at least 16 bytes, got {len(key)}")
-    return key
+        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:
+        raise NeuroedgeError(f"{str(p)!r} exists: a key is never overwritten (remove it "
+                             "first)") from None
+    with os.fdopen(fd, "w") as f:
+        f.write(secrets.token_hex(KEY_BYTES) + "\n")
+    os.chmod(p, 0o600)  # whatever the umask
+    return p
 
 
 class ReplayWindow:
@@ -390,27 +529,46 @@ class Codec:
         A message from further in the future than this is stale too.
     window : int
         Replay window length.
+    frames : bool
+        A codec of the network transport's frames (:class:`Frame`, :class:`FrameDims`)
+        instead of the protocol's kinds.
     """
 
     def __init__(self, key: bytes, side: str, dims: Dims, edge_id: int = 0,
-                 max_age: float = 1.0, skew: float = 0.0, window: int = 64):
-        if not isinstance(key, bytes | bytearray) or len(key) < 16:
-            raise NeuroedgeError("the link key must be at least 16 bytes")
+                 max_age: float = 1.0, skew: float = 0.0, window: int = 64,
+                 frames: bool = False):
         if side not in ("edge", "cloud"):
             raise NeuroedgeError(f"side must be 'edge' or 'cloud', got {side!r}")
-        self.key = bytes(key)
-        mac = hmac.new(self.key, digestmod=hashlib.sha256)  # keyed once, copied per use
-        # OpenSSL's HMAC object itself when it backs the module (the same copy, update and
-        # digest, without hmac.HMAC's Python wrapper around each call)
-        self._mac = getattr(mac, "_hmac", None) or mac
+        self.rekey(key)
         self.side, self.dims, self.edge_id = side, dims, int(edge_id)
         self.max_age, self.skew = float(max_age), float(skew)
-        self.accepts = DOWN_KINDS if side == "edge" else UP_KINDS
+        if frames:  # the transport's own frames (Frame), not the protocol's kinds
+            self.accepts = DOWN_FRAMES if side == "edge" else UP_FRAMES
+            self._kind_of = _FRAME_OF
+        else:
+            self.accepts = DOWN_KINDS if side == "edge" else UP_KINDS
+            self._kind_of = _KIND_OF
         self._accepts = frozenset(int(k) for k in self.accepts)
         self.window = ReplayWindow(window)
         self.seq = 0  # last sequence number sent
         self.rejected = dict.fromkeys(REASONS, 0)
         self.other_session = 0  # authentic datagrams of another session, dropped
+
+    def rekey(self, key: bytes) -> None:
+        """Seal and verify with ``key`` from now on (a new transport epoch's key).
+
+        Parameters
+        ----------
+        key : bytes
+            At least 16 bytes.
+        """
+        if not isinstance(key, bytes | bytearray) or len(key) < 16:
+            raise NeuroedgeError("the link key must be at least 16 bytes")
+        self.key = bytes(key)
+        mac = hmac.new(self.key, digestmod=hashlib.sha256)  # keyed once, copied per use
+        # OpenSSL's HMAC object itself when it backs the module (the same copy, update and
+        # digest, without hmac.HMAC's Python wrapper around each call)
+        self._mac = getattr(mac, "_hmac", None) or mac
 
     def __repr__(self) -> str:  # never show the key
         return f"Codec(side={self.side!r}, edge={self.edge_id})"
@@ -507,6 +665,37 @@ class Codec:
             return False
         return self._tag_ok(data)
 
+    @property
+    def frames(self) -> bool:
+        """Whether this codec handles the transport's frames (:class:`Frame`)."""
+        return self._kind_of is _FRAME_OF
+
+    def screen(self, data: bytes) -> tuple | None:
+        """The checks of a datagram that need no state: first those that need no key either
+        (length, magic, version, kind, edge id, payload length: a frame that cannot be valid
+        costs no MAC), then the tag. The header's fields, or None (counted by reason).
+
+        Parameters
+        ----------
+        data : bytes
+
+        Returns
+        -------
+        tuple or None
+        """
+        n_data = len(data)
+        if n_data < OVERHEAD_BYTES or n_data > _MAX_BYTES:
+            return self.reject("malformed")
+        head = _HEADER.unpack_from(data)
+        magic, ver, kind, edge, n = head[0], head[1], head[2], head[3], head[9]
+        if (magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n
+                or kind not in self._accepts or edge != self.edge_id
+                or not self.dims.payload_len(kind, n)):
+            return self.reject("malformed")
+        if not self._tag_ok(data):
+            return self.reject("bad_mac")
+        return head
+
     def _tag_ok(self, data: bytes) -> bool:
         """Whether the datagram's last 16 bytes are the tag of the rest."""
         mac = self._mac.copy()
@@ -529,17 +718,10 @@ class Codec:
             if not isinstance(data, bytes | bytearray | memoryview):
                 return self.reject("malformed")
             data = bytes(data)  # an immutable copy: the payload view must not change later
-        n_data = len(data)
-        if n_data < OVERHEAD_BYTES or n_data > _MAX_BYTES:
-            return self.reject("malformed")
-        magic, ver, kind, edge, sess, seq, ack, step, t, n = _HEADER.unpack_from(data)
-        if magic != MAGIC or ver != VERSION or n_data != OVERHEAD_BYTES + 8 * n:
-            return self.reject("malformed")
-        if not self._tag_ok(data):
-            return self.reject("bad_mac")
-        if kind not in self._accepts or edge != self.edge_id or not self.dims.payload_len(
-                kind, n):
-            return self.reject("malformed")
+        head = self.screen(data)
+        if head is None:
+            return None
+        _, _, kind, edge, sess, seq, ack, step, t, n = head
         if kind == _HELLO:  # opens a session: any session field, seq still fresh
             if not self.window.fresh(seq):
                 return self.reject("replay")
@@ -555,7 +737,7 @@ class Codec:
             return self.reject("replay")
         if not math.isfinite(t) or now - t > self.max_age or t - now > self.skew:
             return self.reject("stale")
-        kind = _KIND_OF[kind]
+        kind = self._kind_of[kind]
         p = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER_BYTES)
         if not self.dims.in_bounds(kind, p):
             return self.reject("out_of_bounds")
