@@ -12,7 +12,8 @@ import neuroedge as ne
 from neuroedge.cli.main import main
 from neuroedge.config.specs import SafetyParams
 from neuroedge.errors import NeuroedgeError
-from neuroedge.sim.monitor import EXIT_DIVERGED, Monitor, assess
+from neuroedge.sim.monitor import Monitor
+from neuroedge.sim.verdict import EXIT_DIVERGED, assess
 
 WORKBENCH_A, WORKBENCH_B = [[0.0, 1.0], [-2.0, 0.0]], [[0.0], [1.0]]
 X0 = [5.0, 2.0]
@@ -95,7 +96,8 @@ def test_plant_that_differs_from_the_cloud_diverges_and_the_run_ends():
     s = res.summary
     assert s["verdict"] == "diverged"
     assert s["ended_at_s"] < 10.0
-    assert s["state_deviation_max"] <= 10 * np.linalg.norm(X0) * 1.5  # ended near the bound
+    # ended near the band: 10 x the verdict scale of some state (the cloud's nominal range)
+    assert 10 * 0.9 <= s["state_deviation_scaled_max"] <= 10
     assert finite_numbers(s) == []
     assert_not_ok_when_far(res)
 
@@ -159,20 +161,21 @@ def test_ok_run_exits_0_and_says_ok(tmp_path, capsys):
 @pytest.mark.parametrize("finite, dev, target, safe, cut, ready, expected", [
     (False, 0.0, 0.0, False, True, True, "diverged"),
     (True, math.nan, 0.0, False, True, True, "diverged"),
-    (True, 10.1 * 5, 0.0, False, True, True, "diverged"),
+    (True, 10.1, 0.0, False, True, True, "diverged"),
     (True, 1e300, 0.01, False, False, None, "diverged"),
-    (True, 1.0, 0.1, False, True, False, "not-ready"),
-    (True, 1.0, 0.3, False, True, True, "degraded"),
-    (True, 1.0, 0.1, True, True, True, "degraded"),
-    (True, 1.0, 0.2, False, True, True, "ok"),
-    (True, 0.2, 0.2, False, False, None, "ok"),
+    (True, 1.0, 0.01, False, True, False, "not-ready"),
+    (True, 1.0, 0.06, False, True, True, "degraded"),
+    (True, 1.0, 0.01, True, True, True, "degraded"),
+    (True, 1.0, 0.04, False, True, True, "ok"),
+    (True, 0.04, 0.04, False, False, None, "ok"),
 ])
 def test_verdict_rules(finite, dev, target, safe, cut, ready, expected):
-    kw = dict(finite=finite, max_dev=dev, max_dev_target=target, x0_norm=5.0,
-              params=SafetyParams(), safe_mode_entered=safe, cut=cut, ready=ready)
+    # deviations in units of the verdict scale: the band 10, the target 0.05
+    kw = dict(finite=finite, dev_max=dev, dev_target=target, params=SafetyParams(),
+              safe_mode_entered=safe, cut=cut, ready=ready)
     v, reasons = assess(**kw)
     assert v == expected and bool(reasons) == (expected != "ok")  # every other names a reason
-    if expected == "degraded" and target > 0.05 * 5.0:
+    if expected == "degraded" and target > 0.05:
         assert any(r.startswith("off the cloud's path") and f"{target:.4g}" in r
                    for r in reasons)
     if safe:

@@ -44,7 +44,9 @@ def test_an_edge_no_better_than_none_is_not_ok_even_on_the_cloud_s_path():
     assert s["state_deviation_max_rel_x0"] < 1e-4 and s["taught_fraction"] == 0
     assert s["normalized_control_error_untaught"] == 1.0  # u_hat = 0: exactly 1
     assert s["verdict"] == "degraded"
-    assert any(r.startswith("no better than no edge") for r in s["verdict_reasons"])
+    # its output is 0: the rule on the output names it (before the path is compared)
+    assert any(r.startswith("negligible output") for r in s["verdict_reasons"])
+    assert s["edge_output_rel_cloud_alone"] == 0.0
     t = ne.run("linear", overrides={**_DEAF, "link.schedule": "always"}).summary
     assert t["verdict"] == "degraded" and len(t["verdict_reasons"]) == 1
     assert t["verdict_reasons"][0].startswith("not learned")
@@ -73,18 +75,26 @@ def test_no_better_than_none_against_a_closed_form():
     """x' = -x (Ad = e^-dt). The cloud's path e^-t is what no input gives: an edge on it is no
     better than none. Against a cloud's path at 0, an edge path e^-2t (rms deviation over
     [0, 2] s 0.36, no input 0.50, closed form) is better; e^-t is not."""
-    from neuroedge.sim.runner import no_better_than_none
+    from neuroedge.sim.verdict import free_response, no_better_than_none, scaled_deviation
 
     dt, n = 0.01, 200
     t = np.arange(n + 1) * dt
     Ad = np.array([[np.exp(-dt)]])
     x_none = np.exp(-t)[:, None]
-    assert no_better_than_none(x_none, x_none, Ad, 0, dt, 0.05) is not None
+    s = np.array([1.0])
+
+    def verdict(x, ref, h0=0):
+        z = free_response(Ad, x[h0], n + 1 - h0)  # no input from x[h0] on
+        return no_better_than_none(scaled_deviation(x[h0:], ref[h0:], s),
+                                   scaled_deviation(z, ref[h0:], s), h0, dt, 0.05)
+
+    np.testing.assert_allclose(free_response(Ad, [1.0], n + 1), x_none, rtol=1e-12)
+    assert verdict(x_none, x_none) is not None
     ref = np.zeros((n + 1, 1))
     x_edge = np.exp(-2.0 * t)[:, None]
-    assert no_better_than_none(x_edge, ref, Ad, 0, dt, 0.05) is None
-    assert no_better_than_none(x_none, ref, Ad, 0, dt, 0.05) is not None  # = no input
-    assert no_better_than_none(x_none, ref, Ad, n, dt, 0.05) is None  # nothing left to judge
+    assert verdict(x_edge, ref) is None
+    assert verdict(x_none, ref) is not None  # = no input
+    assert verdict(x_none, ref, n) is None  # nothing left to judge
 
 
 def test_every_verdict_but_ok_names_its_reasons():
@@ -93,15 +103,17 @@ def test_every_verdict_but_ok_names_its_reasons():
     s = ne.run("linear").summary
     assert s["verdict"] == "degraded"
     (why,) = s["verdict_reasons"]
-    dev, bound = s["state_deviation_max"], 0.05 * np.linalg.norm([5.0, 2.0])
-    assert why == f"off the cloud's path: max deviation {dev:.4g} > 0.05 |x0| = {bound:.4g}"
+    dev = s["state_deviation_scaled_judged"]  # per state, in units of its verdict scale
+    x = ne.run("linear").dataset
+    want = np.max(np.abs(x.x.values - x.x_ref.values) / s["verdict_scale"])
+    assert dev == pytest.approx(want, rel=1e-12)
+    assert why == f"off the cloud's path: max deviation {dev:.4g} x the verdict scale > 0.05"
     d = ne.run("linear", overrides={"plant.A": [[0.5, 1.0], [0.0, 0.5]], "link.schedule": "cut:0",
                                     "safety.monitor": False}).summary
     assert d["verdict"] == "diverged" and d["verdict_reasons"][0].startswith("diverged:")
     # the records end at the last good state, below the band; the state that crossed it is
     # reported beside them
-    band = 10.0 * np.linalg.norm([5.0, 2.0])
-    assert d["state_deviation_max"] <= band < d["stopped_deviation"]
+    assert d["state_deviation_scaled_max"] <= 10.0 < d["stopped_deviation"]
     assert d["stopped_at_s"] == pytest.approx(d["ended_at_s"] + 0.01)
     assert f"deviated {d['stopped_deviation']:.4g}" in d["verdict_reasons"][1]
     assert "stopped_at_s" not in s  # a run that reached its end
@@ -146,7 +158,7 @@ def test_the_front_page_verdict_section_runs_what_its_commands_say():
 @pytest.mark.parametrize("n", [1, 63, 64, 65, 1000])
 def test_the_free_response_is_the_loop_of_products(n):
     from neuroedge.plants.lti import zoh
-    from neuroedge.sim.runner import free_response
+    from neuroedge.sim.verdict import free_response
 
     A = np.array([[0.0, 1.0, 0.0], [-2.0, -0.1, 0.3], [0.0, 0.0, -0.5]])
     Ad, _ = zoh(A, np.zeros((3, 1)), 0.01)

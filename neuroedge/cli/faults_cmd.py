@@ -13,7 +13,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import SET_HELP
+from neuroedge.cli import SET_HELP, exit_for
+from neuroedge.sim.verdict import FAIL_ON_HELP, parse_fail_on
 
 console = Console()
 if not console.is_terminal:  # files and pipes: room for the setting labels
@@ -45,9 +46,11 @@ def faults_cmd(
     backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default "
                                     "results/faults-NAME); rerun to resume"),
+    fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
 ) -> None:
     """Run SCENARIO under every combination of the faults, over seeds; print medians; write
-    faults.json, faults.nc and a figure of each metric against each fault."""
+    faults.json, faults.nc and a figure of each metric against each fault. The exit code is
+    that of the worst verdict among the runs (docs/verdicts.md)."""
     from neuroedge.config.scenario import load_scenario, parse_set
     from neuroedge.report.faults_figures import fault_figures
     from neuroedge.studies.faults import (
@@ -58,6 +61,7 @@ def faults_cmd(
         write_faults,
     )
 
+    parse_fail_on(fail_on)
     overrides = parse_set(set_)
     base = load_scenario(scenario)
     scn = base.with_overrides(overrides) if overrides else base
@@ -102,6 +106,7 @@ def faults_cmd(
                       f"{', '.join(str(s) for s in seeds_hit)}): {msg}[/yellow]",
                       highlight=False)
     console.print(f"wrote {out / 'faults.json'}, {out / 'faults.nc'} and {len(figs)} figures")
+    exit_for([r.get("verdict", "") for r in rows], fail_on)
 
 
 def register(app: typer.Typer) -> None:

@@ -17,7 +17,8 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from neuroedge.cli import SET_HELP
+from neuroedge.cli import SET_HELP, exit_for
+from neuroedge.sim.verdict import FAIL_ON_HELP
 
 console = Console()
 cloud_app = typer.Typer(help="The cloud side of the link, as its own process.",
@@ -132,18 +133,19 @@ def edge_run(
                                   "step per dt of wall clock (100 Hz at dt = 10 ms), never "
                                   "waiting for a slow cloud; records the wall-clock latency "
                                   "of u and the steps that overran"),
+    fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
 ) -> None:
-    """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json.
+    """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json. The
+    exit code is the verdict's, as for ``neuroedge run``.
     \f
     Parameters
     ----------
-    scenario, connect, key_file, set_, out, realtime
+    scenario, connect, key_file, set_, out, realtime, fail_on
         The command's arguments and options (``--help``).
     """
     from neuroedge.cli.main import interrupted, print_summary, print_verdict, write_finished
     from neuroedge.io import check_output_dir
     from neuroedge.sim.link_setup import zenoh_link_factory
-    from neuroedge.sim.monitor import EXIT_DIVERGED
     from neuroedge.sim.runner import run
 
     scn = _scenario(scenario, set_, key_file)
@@ -156,8 +158,7 @@ def edge_run(
     print_summary(res.summary, f"{scn.name} over zenoh ({connect})")
     print_verdict(res.summary)
     console.print(f"wrote {out / 'result.nc'}, {out / 'summary.json'}")
-    if res.summary.get("verdict") == "diverged":
-        raise typer.Exit(EXIT_DIVERGED)
+    exit_for([res.summary.get("verdict")], fail_on)
 
 
 def free_port() -> int:

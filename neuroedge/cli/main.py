@@ -10,10 +10,10 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import SET_HELP
+from neuroedge.cli import SET_HELP, exit_for
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import check_output_dir, write_json
-from neuroedge.sim.monitor import EXIT_DIVERGED
+from neuroedge.sim.verdict import EXIT_BAD_INPUT, EXIT_INTERRUPTED, FAIL_ON_HELP
 
 app = typer.Typer(
     add_completion=False,
@@ -23,8 +23,6 @@ app = typer.Typer(
     help="Neuromorphic cloud-edge control: reproduce and extend the seed's experiments.",
 )
 console = Console()
-#: Exit code after Ctrl-C (128 + SIGINT), as a shell reports it.
-EXIT_INTERRUPTED = 130
 if not console.is_terminal:  # files and pipes: room for the wide tables
     console = Console(width=160)
 
@@ -138,12 +136,16 @@ def run_cmd(
     realtime: bool = typer.Option(False, "--realtime", help="with --transport zenoh: "
                                   "real-time pacing (one step per dt of wall clock) instead "
                                   "of lock-step"),
+    fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
 ) -> None:
     """Run one scenario; print a summary and its verdict; write result.nc, summary.json and
-    figures. Exit code 3 when the verdict is ``diverged`` (after writing the results)."""
+    figures. The exit code is the verdict's (after writing the results): 0 ok, 3 diverged,
+    4 keepout-entered; with --fail-on also 5 not-ready, 6 degraded (docs/verdicts.md)."""
     from neuroedge.config.scenario import load_scenario, parse_set, set_spelling
     from neuroedge.sim.runner import run
+    from neuroedge.sim.verdict import parse_fail_on
 
+    parse_fail_on(fail_on)  # before the run
     sets = parse_set(set_)
     options = []  # (the option, the scenario key it sets, its value)
     if N is not None:
@@ -223,8 +225,7 @@ def run_cmd(
     console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
                                                                      else ""))
     print_verdict(res.summary)
-    if res.summary.get("verdict") == "diverged":
-        raise typer.Exit(EXIT_DIVERGED)
+    exit_for([res.summary.get("verdict")], fail_on)
 
 
 def write_finished(write, out: Path) -> None:
@@ -458,7 +459,8 @@ def main(argv: list[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code: 0, 2 (bad input), 3 (diverged), 130 (interrupted).
+        The exit code: 0, 2 (bad input), 130 (interrupted), else the verdict's
+        (:data:`neuroedge.sim.verdict.EXIT_CODES`).
     """
     try:
         with warnings.catch_warnings():
@@ -466,15 +468,15 @@ def main(argv: list[str] | None = None) -> int:
             rc = app(args=argv, standalone_mode=False)  # click returns the code of typer.Exit
     except NeuroedgeError as exc:
         print(f"neuroedge: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except typer.Exit as exc:
         return exc.exit_code
     except typer.TyperException as exc:  # usage errors: unknown option, missing argument
         if type(exc).__name__ == "NoArgsIsHelpError":
             app(args=["--help"], standalone_mode=False)
-            return 2
+            return EXIT_BAD_INPUT
         print(f"neuroedge: error: {exc.format_message()}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except (typer.Abort, KeyboardInterrupt):
         print("neuroedge: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -16,8 +16,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import SET_HELP
+from neuroedge.cli import SET_HELP, exit_for
 from neuroedge.errors import NeuroedgeError
+from neuroedge.sim.verdict import FAIL_ON_HELP, parse_fail_on
 
 console = Console()
 
@@ -68,8 +69,10 @@ def sweep_cmd(
         None, "--out", help="output folder (default results/sweep-NAME); rerun to resume"),
     figures: bool = typer.Option(True, "--figures/--no-figures",
                                  help="write figures 5b and 5c"),
+    fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
 ) -> None:
-    """Run SCENARIO for every N and seed; print medians; write sweep.nc and figures 5b, 5c."""
+    """Run SCENARIO for every N and seed; print medians; write sweep.nc and figures 5b, 5c.
+    The exit code is that of the worst verdict among the runs (docs/verdicts.md)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     from neuroedge.config.scenario import load_scenario, parse_set
@@ -79,6 +82,7 @@ def sweep_cmd(
 
     overrides = parse_set(set_)
     grid = parse_grid(N)
+    parse_fail_on(fail_on)
     parse_seeds(seeds)
     check_backend(backend)
     scn = load_scenario(scenario)
@@ -155,10 +159,7 @@ def sweep_cmd(
         figs = " (no figures: no finite control error)"
     console.print(f"{ds.attrs['runs_computed']} runs computed, {ds.attrs['runs_resumed']} "
                   f"reused, {ds.attrs['wall_time_s']:.1f} s; wrote {out / 'sweep.nc'}{figs}")
-    if verdicts.get("diverged", 0) == n_runs:
-        from neuroedge.sim.monitor import EXIT_DIVERGED
-
-        raise typer.Exit(EXIT_DIVERGED)  # as `run` does for its one run
+    exit_for(verdicts, fail_on)  # the worst verdict's code, as `run` for its one run
 
 
 def verdict_counts(ds) -> dict[str, int]:

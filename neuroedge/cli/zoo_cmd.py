@@ -11,8 +11,10 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from neuroedge.cli import exit_for
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import check_output_dir, write_json
+from neuroedge.sim.verdict import FAIL_ON_HELP, parse_fail_on
 
 console = Console()
 if not console.is_terminal:
@@ -69,9 +71,11 @@ def register(app: typer.Typer) -> None:
         set_: list[str] = typer.Option(
             [], "--set", help="override a key of the auto scenario on every plant: KEY=VALUE "
             "(e.g. link.loss=0.3)"),
+        fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
     ) -> None:
         """The auto scenario (network.config = auto, handover:T) on every zoo plant: verdict,
-        readiness, error and deviation after the cut, spikes, messages, duty cycle."""
+        readiness, error and deviation after the cut, spikes, messages, duty cycle. The exit
+        code is that of the worst verdict among the runs (docs/verdicts.md)."""
         from rich.progress import Progress
 
         from neuroedge.config.scenario import parse_set
@@ -79,6 +83,7 @@ def register(app: typer.Typer) -> None:
 
         if seeds < 1:
             raise NeuroedgeError(f"--seeds must be >= 1, got {seeds}")
+        parse_fail_on(fail_on)
         out = check_output_dir(out)  # before anything runs
         overrides = parse_set(set_)
         with Progress(console=console, transient=True) as bar:
@@ -95,3 +100,4 @@ def register(app: typer.Typer) -> None:
                               f"{r['verdicts']}[/yellow]")
         write_json(out / "zoo.json", {"overrides": overrides, "records": records, "table": rows})
         console.print(f"wrote {out}/zoo.json")
+        exit_for([r["verdict"] for r in records], fail_on)

@@ -13,7 +13,7 @@ import math
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BeforeValidator
+from pydantic import AfterValidator, BeforeValidator
 
 from neuroedge._checks import Flag, Integer, Number, Numbers, param, spec
 from neuroedge.control.cbf import SOLVERS
@@ -76,6 +76,12 @@ def _weight_value(v):
             raise ValueError("must not be empty")
         return tuple(_finite(x) for x in v)
     return _finite(v)
+
+
+def _positive_all(v):
+    if v is not None and not all(x > 0 and math.isfinite(x) for x in v):
+        raise ValueError("entries must be finite and > 0")
+    return v
 
 
 def _nonempty(v):
@@ -422,8 +428,13 @@ class SafetyParams:
         "``|z| > growth_floor * |env|``.", gt=0)
     growth_floor: Number = param(0.1, "See ``growth_factor``.", gt=0)
     max_deviation_rel: Number = param(
-        0.05, "Target of the verdict ``ok``: maximum deviation from the cloud's path (after the "
-        "cut, or over the run) as a fraction of ``|x0|``.", gt=0)
+        0.05, "Target of the verdict ``ok``: maximum deviation of each state from the cloud's "
+        "path (after the handover or cut, or over the run) as a fraction of its verdict scale "
+        "(``safety.state_scale``).", gt=0)
     divergence_factor: Number = param(
-        10.0, "``diverged`` when the deviation exceeds this multiple of ``|x0|``; the run ends "
-        "there.", gt=0)
+        10.0, "``diverged`` when the deviation of some state exceeds this multiple of its "
+        "verdict scale; the run ends there.", gt=0)
+    state_scale: Annotated[Numbers | None, AfterValidator(_positive_all)] = param(
+        None, "The verdict's scale of each state (its units): deviations are judged per state "
+        "as ``|x_i - r_i| / s_i``. None: the cloud's nominal range of each state, floored at "
+        "a tenth of its reach (docs/verdicts.md).")

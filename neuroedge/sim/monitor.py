@@ -1,4 +1,4 @@
-"""The edge's divergence monitor, its safe mode, and the run's verdict (beyond the seed).
+"""The edge's divergence monitor and its safe mode (beyond the seed).
 
 The monitor runs on the edge and sees only what the edge sees: its measured state ``x`` in
 the network's units ``z = x / x_s``. While the edge is taught it records the envelope of the
@@ -17,20 +17,7 @@ On an event the edge asks the cloud back if the link is up (teaching resumes), e
 the scenario's safe mode: ``zero`` (u = 0; passively safe for the CW plant and any open-loop
 stable plant) or ``hold`` (the last u the edge applied is held).
 
-The verdict of a run (``summary["verdict"]``):
-
-* ``diverged``: the plant state became non-finite (the run ends at the last finite step) or
-  deviated from the cloud's path by more than ``divergence_factor * |x0|``;
-* ``not-ready``: the link was cut before the edge's readiness check passed, or (``handover:T``
-  with T past the run's end) the run ended before any passed;
-* ``degraded``: bounded, but outside the targets (the safe mode was entered, or the maximum
-  deviation after the cut, or over the run when there is no cut, exceeds
-  ``max_deviation_rel * |x0|``);
-* ``ok``: otherwise.
-
-:func:`assess` gives the reasons with the verdict (``summary["verdict_reasons"]``); the runner
-adds its own (:func:`neuroedge.sim.link_setup.link_problems`: untaught, the link lost at the
-end, an edge no better than none ...), each of which turns ``ok`` into ``degraded``.
+The run's verdict is :mod:`neuroedge.sim.verdict`'s (its rules: ``docs/verdicts.md``).
 """
 
 from __future__ import annotations
@@ -40,10 +27,6 @@ import math
 import numpy as np
 
 from neuroedge.config.specs import SafetyParams
-
-VERDICTS = ("ok", "degraded", "diverged", "not-ready")
-EXIT_DIVERGED = 3
-"""Exit code of ``neuroedge run`` for a run whose verdict is ``diverged`` (after writing)."""
 
 
 class Monitor:
@@ -205,58 +188,3 @@ def first_nonfinite(x: np.ndarray) -> int | None:
     """
     bad = ~np.all(np.isfinite(x), axis=1)
     return int(np.argmax(bad)) if bad.any() else None
-
-
-def assess(*, finite: bool, max_dev: float, max_dev_target: float, x0_norm: float,
-           params: SafetyParams, safe_mode_entered: bool, cut: bool,
-           ready: bool | None, ended_before_handover: bool = False) -> tuple[str, list[str]]:
-    """The run's verdict and the reasons for it (empty for ``ok``).
-
-    Parameters
-    ----------
-    finite : bool
-        The run reached its end (no non-finite or runaway state).
-    max_dev : float
-        Maximum deviation from the cloud's path over the run.
-    max_dev_target : float
-        The deviation the target applies to (after the cut or handover, else over the run).
-    x0_norm : float
-        ``|x0|``.
-    params : SafetyParams
-    safe_mode_entered : bool
-    cut : bool
-        The link was cut within the run.
-    ready : bool or None
-        The readiness check passed (None: no check).
-    ended_before_handover : bool
-        The run ended before its handover deadline (``handover:T`` with T past the end).
-
-    Returns
-    -------
-    verdict : str
-    reasons : list of str
-        One line each, with the numbers that decided it.
-    """
-    scale = x0_norm if x0_norm > 0 else 1.0
-    limit = params.divergence_factor * scale
-    if not finite or not math.isfinite(max_dev) or max_dev > limit:
-        why = ("the plant's state left the allowed band" if finite else
-               "the run was stopped: the plant's state became non-finite or left the allowed "
-               "band")
-        return "diverged", [f"diverged: {why} (deviation from the cloud's path > "
-                            f"{params.divergence_factor:g} |x0| = {limit:.4g})"]
-    reasons = []
-    unready = ready is False and (cut or ended_before_handover)
-    if unready:
-        reasons.append("not-ready: no readiness check passed before the cut" if cut else
-                       "not-ready: the run ended before any readiness check passed (the edge "
-                       "never drove the plant on its own)")
-    if safe_mode_entered:
-        reasons.append("safe mode: the monitor put the edge in its safe mode")
-    target = params.max_deviation_rel * scale
-    if max_dev_target > target:
-        reasons.append(f"off the cloud's path: max deviation {max_dev_target:.4g} > "
-                       f"{params.max_deviation_rel:g} |x0| = {target:.4g}")
-    if unready:
-        return "not-ready", reasons
-    return ("degraded", reasons) if reasons else ("ok", [])

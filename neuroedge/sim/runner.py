@@ -16,6 +16,7 @@ import numpy as np
 from neuroedge.config.scenario import Scenario, from_dict, load_scenario
 from neuroedge.errors import NeuroedgeError
 from neuroedge.link import InProcessLink
+from neuroedge.sim import verdict
 from neuroedge.sim.assembly import (
     assemble,
     obstacle_warnings,
@@ -31,15 +32,15 @@ from neuroedge.sim.link_setup import (
     link_setup,
     open_step,
 )
-from neuroedge.sim.loop import closed_loop, stepped
+from neuroedge.sim.loop import closed_loop
 from neuroedge.sim.metrics import normalized_error, summarize
-from neuroedge.sim.monitor import Monitor, assess
-from neuroedge.sim.records import Records, check_memory
+from neuroedge.sim.monitor import Monitor
+from neuroedge.sim.records import check_memory
 from neuroedge.sim.result import RunResult, dataset_builder
 from neuroedge.sim.teaching import probe_signal, rehearsal_table, rehearse
 from neuroedge.snn import EdgeNetwork
 
-__all__ = ["ConfigWarning", "PlantWarning", "free_scenario", "judge", "run", "silence_step",
+__all__ = ["ConfigWarning", "PlantWarning", "free_scenario", "run", "silence_step",
            "silence_time"]
 
 
@@ -308,22 +309,16 @@ def run(
     if tp.design == "rehearsal":  # the edge was taught in the rehearsal box too
         monitor.widen(tp.state_range if tp.state_range is not None else np.abs(x0) * 1.2)
     x0n = float(np.linalg.norm(x0))
-    bound = safety.divergence_factor * (x0n if x0n > 0 else 1.0)
-    x_cloud_plant = cloud_on_plant(plant, policy, n_steps, dt) if (
-        system.cloud_model is not plant) else None
-
+    # the verdict's references on the plant that runs (a copy of it, before the run) and its
+    # per-state scale (neuroedge.sim.verdict)
+    plant0 = verdict.copy_plant(plant) if system.cloud_model is not plant else None
+    x_cloud_plant = verdict.cloud_on_plant(plant0, policy, n_steps, dt, m) if (
+        plant0 is not None) else None
+    scale = verdict.verdict_scale(cloud.x_ref, cloud.u_ref, cloud.Ad, cloud.Bd,
+                                  policy, safety.state_scale)
     stopped = {}  # the state that ended the run: its step and deviation (the records end before)
-
-    def stop(xb, n0):
-        """The run has failed: a non-finite state, or too far from the cloud's path."""
-        with np.errstate(all="ignore"):
-            d = np.linalg.norm(xb - cloud.x_ref[n0:n0 + len(xb)], axis=1)
-        bad = ~np.isfinite(d) | (d > bound)
-        if not bad.any():
-            return None
-        j = int(np.argmax(bad))
-        stopped.update(step=n0 + j, deviation=float(d[j]))
-        return j
+    stop = verdict.stop_rule(x_cloud_plant if x_cloud_plant is not None else cloud.x_ref,
+                             scale, safety.divergence_factor, stopped)
 
     if tp.design == "probe" and cloud_mode != "measured":
         raise NeuroedgeError("teaching.design = 'probe' needs simulation.cloud = 'measured' "
@@ -405,15 +400,6 @@ def run(
             summary["cloud_on_plant_deviation_rel_max_from_model"] = float(np.max(
                 np.linalg.norm(x_cloud_plant[h0:n_run + 1] - x_ref[h0:], axis=1)) / x0n) \
                 if x0n > 0 else float("nan")
-    summary.update(judge(scn, summary, rec, monitor, ended_early, x0n,
-                         ready=None if check is None else rec.ready_at is not None))
-    if stopped and ended_early:  # the records end at the last good state: what ended it
-        summary["stopped_at_s"] = stopped["step"] * dt
-        summary["stopped_deviation"] = stopped["deviation"]  # inf or nan: non-finite
-        if summary["verdict"] == "diverged":
-            summary["verdict_reasons"].append(
-                f"the state at t = {stopped['step'] * dt:g} s deviated {stopped['deviation']:.4g}"
-                f" from the cloud's path (the records end one step before it)")
     summary["ready_at_s"] = None if rec.ready_at is None else rec.ready_at * dt
     summary["handover_at_s"] = None if rec.handover_at is None else rec.handover_at * dt
     summary["readiness"] = None if check is None else {
@@ -441,14 +427,6 @@ def run(
             summary.update(sensing.shield.summary(scn.energy))
         summary["sensor_detections"] = sensing.sensor.detections
         summary["obstacle_features"] = sensing.n_features > 0
-    # the run's verdict: entering a keep-out sphere is a failure whatever else went well
-    # (only "diverged" says more)
-    if summary.get("keepout_entered_plant") and summary["verdict"] != "diverged":
-        summary["verdict"] = "keepout-entered"
-        clear = summary.get("min_obstacle_clearance_plant")
-        summary["verdict_reasons"].insert(0, "keepout-entered: the plant entered a keep-out "
-                                          "sphere" + (f" (min clearance {clear:.3g} m)"
-                                                      if clear is not None else ""))
     summary.update(lk.summary())
     # which link carried the run (a zenoh run's files looked like an in-process run's)
     summary["link_transport"] = ("in-process" if link is None
@@ -460,33 +438,14 @@ def run(
         summary["warnings"] = said
     if user_plant is not None:
         _remember(user_plant)
-    # untaught, rehearsal incomplete, link lost at the end, off target, an edge no better
-    # than none: not "ok"
-    reasons = link_problems(scn, summary)
-    if n_run > 0 and not np.any(u_eval):
-        reasons.append("nothing to teach: the cloud's u is 0 at every step (a plant its input "
-                       "does not reach, or one at rest), so every control error is undefined")
-    e_taught = summary.get("normalized_control_error_taught")
-    if e_taught is not None and np.isfinite(e_taught) and e_taught >= 1.0:
-        # ||u - u_hat|| >= ||u|| with the teacher on: u_hat = 0 would have been as close
-        reasons.append(f"not learned: at the steps it was taught, the edge's output was no "
-                       f"closer to the cloud's u than no output at all (normalized control "
-                       f"error {e_taught:.4g} >= 1)")
-    cut = scn.schedule.cut_step(dt)
-    if summary["verdict"] == "ok" and not reasons and (
-            rec.handover_at is not None or (cut is not None and cut < n_steps)):
-        # the edge on its own after a cut or handover: did it control the plant at all? (with
-        # the teacher on, the rule above judges its output: a plant that hardly feels u
-        # follows the cloud's path whatever an edge taught at every step does)
-        h0 = rec.handover_at if rec.handover_at is not None else cut
-        why = no_better_than_none(rec.x, x_ref, system.cloud_model.Ad, min(h0, n_run), dt,
-                                  scn.safety.max_deviation_rel * (x0n if x0n > 0 else 1.0))
-        if why is not None:
-            reasons.append(why)
-    if reasons and summary["verdict"] == "ok":
-        summary["verdict"] = "degraded"
-    summary["verdict_reasons"] += reasons
-    _drop_nonfinite(summary)
+    # the verdict and every reason for it (untaught, off the path, the link lost at the end,
+    # an edge no better than none ...): neuroedge.sim.verdict
+    summary.update(verdict.judge(
+        scn, summary, rec, scale=scale, x_ref=x_ref, u_eval=u_eval, x_cloud_plant=x_cloud_plant,
+        plant0=plant0, Ad=system.cloud_model.Ad, monitor_events=monitor.events,
+        ended_early=ended_early, ready=None if check is None else rec.ready_at is not None,
+        stopped=stopped, link_reasons=link_problems(scn, summary)))
+    verdict.drop_nonfinite(summary)
     extra = None if obst_pos is None else {
         "obstacle_position": (("time", "obstacle", "axis"), obst_pos[:-1]),
         "obstacle_radius": (("obstacle",), np.array([o.radius for o in obstacles]))}
@@ -563,183 +522,6 @@ def as_run(scn: Scenario, plant, controller, cloud_model, x0) -> Scenario:
     if controller is not None:
         raw["controller"] = _own(controller)
     return dataclasses.replace(scn, raw=raw)
-
-
-#: how much closer to the cloud's path than no edge at all an edge must keep the plant, as a
-#: fraction of the deviation target, to show that it controls it
-NO_EDGE_MARGIN = 1e-3
-
-
-def no_better_than_none(x: np.ndarray, x_ref: np.ndarray, Ad: np.ndarray, h0: int,
-                        dt: float, target: float) -> str | None:
-    """Whether the plant's path shows the edge controlling it: the plant from ``x[h0]`` with no
-    input at all (``u = 0`` on the cloud's model, ``x+ = Ad x``) against the edge's path, both
-    measured from the cloud's path over ``[h0, n]`` (rms over the steps: both start at the same
-    state, so their largest deviations are often that one). If no edge would have kept it as
-    close (to within ``NO_EDGE_MARGIN * target``), the deviation target says nothing about the
-    edge: a
-    slow plant, an input the plant hardly feels, or an edge that outputs nothing (it was
-    ``ok`` at control error 1.0 before this check).
-
-    Parameters
-    ----------
-    x, x_ref : ndarray (n + 1, nx)
-        The plant's states and the cloud's, over the steps run.
-    Ad : ndarray (nx, nx)
-        The cloud's model.
-    h0 : int
-        First step the edge was on its own (the cut or the handover).
-    dt : float
-    target : float
-        The verdict's deviation target (absolute).
-
-    Returns
-    -------
-    str or None
-        The reason (None: the edge did better than none).
-    """
-    n = min(len(x), len(x_ref))
-    if h0 >= n - 1:
-        return None
-    with np.errstate(all="ignore"):
-        z = free_response(Ad, x[h0], n - h0)
-        d_none = _rms(np.linalg.norm(z - x_ref[h0:n], axis=1))
-    d_edge = _rms(np.linalg.norm(x[h0:n] - x_ref[h0:n], axis=1))
-    if not np.isfinite(d_none) or d_none > d_edge + NO_EDGE_MARGIN * target:
-        return None
-    return (f"no better than no edge: with no input from t = {h0 * dt:g} s on, the plant would "
-            f"have stayed as close to the cloud's path (rms deviation {d_none:.4g}; the edge's "
-            f"{d_edge:.4g}), so meeting the deviation target says nothing about the edge")
-
-
-def free_response(Ad: np.ndarray, z0: np.ndarray, n: int, chunk: int = 64) -> np.ndarray:
-    """``z[k] = Ad^k z0`` for ``k < n``, a chunk of steps per matrix product (the powers
-    ``Ad^0 .. Ad^(chunk-1)`` once, then one product per chunk): the loop of ``n`` products
-    ``z[k] = Ad @ z[k-1]`` to rounding (tested), at a 36,000-step run's length in a few ms.
-
-    Parameters
-    ----------
-    Ad : ndarray (nx, nx)
-    z0 : ndarray (nx,)
-    n : int
-    chunk : int
-
-    Returns
-    -------
-    ndarray (n, nx)
-        Non-finite where the response overflows.
-    """
-    nx = Ad.shape[0]
-    powers = np.empty((chunk, nx, nx))
-    powers[0] = np.eye(nx)
-    for i in range(1, chunk):
-        powers[i] = Ad @ powers[i - 1]
-    step = Ad @ powers[-1]  # Ad^chunk
-    z = np.empty((n, nx))
-    zj = np.asarray(z0, dtype=float)
-    for j in range(0, n, chunk):
-        k = min(chunk, n - j)
-        z[j:j + k] = powers[:k] @ zj
-        zj = step @ zj
-    return z
-
-
-def _rms(d: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(d**2)))
-
-
-def cloud_on_plant(plant, policy, n_steps: int, dt: float):
-    """The cloud's own policy driving a copy of ``plant`` from its current state (the
-    reference the verdict uses when the plant is not the cloud's model), or None when the
-    plant cannot be copied or the path is not finite.
-
-    Parameters
-    ----------
-    plant : Plant
-    policy : callable
-    n_steps : int
-    dt : float
-
-    Returns
-    -------
-    ndarray (n_steps + 1, nx) or None
-    """
-    try:
-        p = copy.deepcopy(plant)
-    except Exception:  # noqa: BLE001 - a plant holding a live resource (a Gym env, a device)
-        return None
-    x = np.empty((n_steps + 1, np.size(plant.state)))
-    x[0] = np.asarray(plant.state, dtype=float)
-    with np.errstate(all="ignore"):
-        for i in range(n_steps):
-            x[i + 1] = stepped(p, np.asarray(policy(x[i], i * dt), dtype=float).reshape(-1),
-                               x.shape[1])
-            if not np.all(np.isfinite(x[i + 1])):
-                return None
-    return x
-
-
-def _drop_nonfinite(summary: dict) -> None:
-    """No NaN or inf in a summary: such a metric becomes None and is named in
-    ``nonfinite_metrics``; a run whose maximum deviation or control MSE is not finite (they
-    overflow only when the run does) is ``diverged``."""
-    bad = sorted(k for k, v in summary.items()
-                 if isinstance(v, float | np.floating) and not math.isfinite(v))
-    for k in bad:
-        summary[k] = None
-    if bad:
-        summary["nonfinite_metrics"] = bad
-        if {"state_deviation_max", "control_mse"} & set(bad):
-            summary["verdict"] = "diverged"
-
-
-def judge(scn: Scenario, summary: dict, rec: Records, monitor: Monitor, ended_early: bool,
-          x0_norm: float, ready: bool | None) -> dict:
-    """The verdict of a run and what the monitor saw (see :mod:`neuroedge.sim.monitor`).
-
-    Parameters
-    ----------
-    scn : Scenario
-    summary : dict
-        The metrics of the (truncated) run.
-    rec : Records
-        The steps actually run.
-    monitor : Monitor
-    ended_early : bool
-        The run ended before its duration (non-finite state or divergence).
-    x0_norm : float
-        ``|x0|``.
-    ready : bool or None
-        Whether the readiness check passed before the cut (None: no check).
-
-    Returns
-    -------
-    dict
-        ``verdict``, ``verdict_reasons`` (what decided it; empty for ``ok``),
-        ``monitor_events``, ``safe_mode``, ``safe_mode_entered_at_s``, ``ended_at_s``.
-    """
-    max_dev = summary["state_deviation_max"]
-    target = summary.get("state_deviation_max_vs_cloud_on_plant", summary.get(
-        "state_deviation_max_after_handover",
-        summary.get("state_deviation_max_after_cut", max_dev)))
-    cut = scn.schedule.cut_step(scn.dt)
-    v, why = assess(finite=not ended_early, max_dev=max_dev, max_dev_target=target,
-                    x0_norm=x0_norm, params=scn.safety,
-                    safe_mode_entered=rec.safe_from is not None,
-                    cut=cut is not None and cut < scn.n_steps, ready=ready,
-                    ended_before_handover=(scn.schedule.kind == "handover"
-                                           and (cut is None or cut >= scn.n_steps)))
-    return {
-        "verdict": v,
-        "verdict_reasons": why,
-        "verdict_reference": ("the cloud's policy on the plant"
-                              if "state_deviation_max_vs_cloud_on_plant" in summary
-                              else "the cloud's closed loop on its model"),
-        "monitor_events": list(monitor.events),
-        "safe_mode": scn.safety.safe_mode,
-        "safe_mode_entered_at_s": None if rec.safe_from is None else rec.safe_from * scn.dt,
-        "ended_at_s": rec.n_run * scn.dt,
-    }
 
 
 def free_scenario(scn: Scenario) -> Scenario:

@@ -3,9 +3,8 @@
 
 Each case is one :func:`neuroedge.sim.run` of a built-in scenario with a few keys changed, the
 call ``neuroedge run SCENARIO --set KEY=VALUE ...`` makes. The cases are chosen to meet each rule
-of the verdict once (:func:`neuroedge.sim.monitor.assess`, :func:`neuroedge.sim.link_setup.
-link_problems`, :func:`neuroedge.sim.runner.no_better_than_none`, the taught-error rule of
-:func:`neuroedge.sim.runner.run`); the verdicts are whatever the runs give.
+of the verdict once (:func:`neuroedge.sim.verdict.judge`, its rules in ``docs/verdicts.md``);
+the verdicts are whatever the runs give.
 """
 
 from __future__ import annotations
