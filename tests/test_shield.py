@@ -180,7 +180,8 @@ def test_run_with_the_shield_keeps_the_seed_network_out():
     """The seed's network, blind after a cut at 20 s, enters the static keep-out sphere; with
     the edge shield on its output it does not (run summary, verdict, counted energy)."""
     ov = {"link.schedule": "cut:20", "simulation.duration": 100.0}
-    blind = ne.run("rendezvous-static", overrides=ov, compare_free=False).summary
+    blind = ne.run("rendezvous-static", overrides={**ov, "shield.enabled": False},
+                   compare_free=False).summary
     res = ne.run("rendezvous-static", overrides={**ov, "shield.enabled": True},
                  compare_free=False)
     s = res.summary
@@ -277,6 +278,9 @@ def test_a_keepout_sphere_around_the_start_or_the_target_is_warned_about():
         msgs = [str(w.message) for w in got if w.category is ConfigWarning]
         assert any(want in m for m in msgs), msgs
         assert any(want in m for m in s["warnings"])
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", ConfigWarning)
+    with warnings.catch_warnings(record=True) as got:  # the nominal sphere: not a word of it
+        warnings.simplefilter("always")
         ne.run("rendezvous-static", overrides={"simulation.duration": 0.5}, compare_free=False)
+    said = [str(w.message) for w in got if w.category is ConfigWarning]
+    assert not [m for m in said if "sphere" in m or "origin" in m], said
+    assert len(said) == 1 and "slowest time constant" in said[0]  # 0.5 s of a 44.7 s mode

@@ -44,6 +44,7 @@ REHEARSAL_EPISODES = 40
 REHEARSAL_TAUS = 1.5  # episode length: 1.5 tau_slow
 REHEARSAL_SAMPLES = 10.0  # samples per second: 10 w_max (10 per radian of the fastest mode)
 N_MIN = 50  # neurons: 50, or 10 per (state + input) dimension when larger
+GROWTH_MAX = 1e6  # a nominal run that grows beyond 1e6 |x0| is refused
 
 
 def policy_gain(policy, n: int, m: int, x_scale: np.ndarray) -> np.ndarray:
@@ -137,6 +138,13 @@ def autoconfigure(A, B, dt: float, policy, x0, *, duration: float, deadline: flo
     if not (np.all(np.isfinite(xs_nom)) and np.all(np.isfinite(us_nom))):
         raise NeuroedgeError("the cloud's closed loop on its model is not finite: "
                              "no configuration can be derived")
+    x0n = float(np.linalg.norm(x0))
+    grown = float(np.max(np.linalg.norm(xs_nom, axis=1)))
+    if x0n > 0 and grown > GROWTH_MAX * x0n:
+        raise NeuroedgeError(
+            f"the cloud's closed loop on its model grows from |x0| = {x0n:.4g} to {grown:.4g} "
+            f"(> {GROWTH_MAX:g} x): its policy does not hold its own model at dt = {dt:g}, "
+            "so no configuration can be derived")
     # -- state scale: the nominal range of each state
     xr = np.abs(xs_nom).max(axis=0)
     top = float(xr.max()) if xr.size else 1.0
@@ -176,6 +184,12 @@ def autoconfigure(A, B, dt: float, policy, x0, *, duration: float, deadline: flo
     # -- learning rate: gamma = eta E|psi|^2 N |D_i|^2 / (m lam), gamma T fixed
     psi2_live = nb * BASIS_GAIN_VAR * float(np.mean(np.sum(z * z, axis=1)))
     per_eta = psi2_live * N * DECODER_NORM ** 2 / (m * lam)
+    if not (per_eta > 0 and math.isfinite(per_eta)):
+        raise NeuroedgeError(
+            f"the states of the cloud's nominal run over its first {t_teach:.3g} s (the live "
+            f"teaching window) are negligible against their ranges {xr.tolist()}: the basis "
+            "is silent there, so no learning rate can be set (a plant whose state grows or "
+            "jumps by orders of magnitude over the run)")
     eta = LEARN_LIVE / t_teach / per_eta
     cap = 0.5 * (lam + k) / per_eta  # learning slower than the feedback it learns from
     eta = min(eta, cap)
@@ -203,6 +217,15 @@ def autoconfigure(A, B, dt: float, policy, x0, *, duration: float, deadline: flo
         "state_scale": [float(v) for v in x_scale], "output_scale": float(u_s),
         "seed": int(seed),
     }
+    bad = [f"network.{k} = {v!r}" for k, v in network.items()
+           if isinstance(v, float) and not math.isfinite(v)]
+    bad += [f"teaching.{k} = {v!r}" for k, v in teaching.items()
+            if isinstance(v, float) and not math.isfinite(v)]
+    if bad:
+        raise NeuroedgeError(
+            f"the configuration rules give {', '.join(bad)} for this plant (closed-loop "
+            f"bandwidth {w_max:.4g} rad/s, slowest time constant {tau_slow:.4g} s, dt = "
+            f"{dt:g} s): the plant's modes are out of reach of the rules at this step")
     derived = {
         "K": K.tolist(), "open_loop_unstable": bool(np.max(np.linalg.eigvals(A).real) > 1e-9),
         "closed_loop_eigenvalues": [[float(e.real), float(e.imag)]

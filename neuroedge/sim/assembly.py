@@ -357,12 +357,14 @@ def check_policy(policy) -> None:
 
 
 def check_sampled_lqr(policy, Ad: np.ndarray, Bd: np.ndarray, dt: float) -> None:
-    """An LQR cloud (:class:`LQRController` itself) must stabilise its model at the control
-    step: its gain is designed in continuous time and applied once per ``dt`` (zero-order
-    hold), and a gain too fast for ``dt`` makes the sampled loop ``Ad - Bd K`` unstable. Then
-    the cloud's own path grows, and every run against it would be judged against a diverging
-    teacher: a one-line error naming the spectral radius and the remedies. Other policies are
-    not checked (their loop is not a matrix).
+    """The cloud's policy must stabilise its model at the control step: a gain designed in
+    continuous time and applied once per ``dt`` (zero-order hold) can be too fast for ``dt``,
+    and the sampled loop ``Ad - Bd K`` is then unstable; the cloud's own path grows, and every
+    run against it would be judged against a diverging teacher. ``K`` is an LQR's own gain,
+    and for any other policy (a callable of yours too) its gain at the origin by central
+    differences (:func:`neuroedge.control.autoconfig.policy_gain`; a safety filter's nominal
+    policy: the filter acts near obstacles only). A one-line error names the spectral radius
+    and the remedies.
 
     Parameters
     ----------
@@ -374,22 +376,34 @@ def check_sampled_lqr(policy, Ad: np.ndarray, Bd: np.ndarray, dt: float) -> None
     Raises
     ------
     NeuroedgeError
-        The sampled LQR loop has spectral radius >= 1.
+        The sampled loop has spectral radius >= 1.
     """
+    from neuroedge.control.autoconfig import policy_gain
+
+    n, m = Bd.shape
+    while callable(getattr(policy, "nominal", None)):  # a safety filter: its nominal policy
+        policy = policy.nominal
     key = getattr(policy, "reference_key", None)
-    if not isinstance(policy, LQRController) or key is None or key() is None:
-        return
-    K = policy.K
-    if K.shape != (Bd.shape[1], Ad.shape[0]):
-        return  # a gain for another model: the reference's own checks name the mismatch
-    rho = float(np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))))
+    if isinstance(policy, LQRController):
+        if key is None or key() is None:
+            return
+        K, what = policy.K, "LQR"
+        if K.shape != (m, n):
+            return  # a gain for another model: the reference's own checks name the mismatch
+    else:
+        with np.errstate(all="ignore"):
+            K = policy_gain(policy, n, m, np.ones(n))
+        what = "policy (its gain at the origin, by central differences)"
+        if not np.all(np.isfinite(K)):
+            return  # a u that is not finite: the cloud's own check names it at its step
+    rho = float(np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K)))) if n else 0.0
     if not rho < 1.0:
         raise NeuroedgeError(
-            f"the cloud's LQR does not stabilise its model at simulation.dt = {dt:g}: the "
-            f"sampled loop Ad - Bd K has spectral radius {rho:.4g} >= 1 (the gain is designed "
-            f"in continuous time, and the plant or the gain, largest |K| "
-            f"{np.max(np.abs(K)):.4g}, is too fast for this step); use a smaller "
-            "simulation.dt or weigh u more (a larger controller.R)")
+            f"the cloud's {what} does not stabilise its model at simulation.dt = {dt:g}: the "
+            f"sampled loop Ad - Bd K has spectral radius {rho:.4g} >= 1 (a gain designed "
+            f"in continuous time, largest |K| {np.max(np.abs(K)):.4g}, too fast or too weak "
+            "for this step); use a smaller simulation.dt or another gain (for an LQR a larger "
+            "controller.R, or a gain designed for the sampled plant)")
 
 
 def assemble(scn: Scenario, *, plant=None, controller=None, cloud_model=None,

@@ -14,6 +14,7 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.link import Dims, LinkSetup
 from neuroedge.link.wire import load_key
 from neuroedge.sim.teaching import rehearsal_start_step
+from neuroedge.sim.verdict import scale_for
 from neuroedge.snn.network import BASIS_INPUTS, DECODERS, SPIKE_RULES
 
 __all__ = ["LinkWarning", "check_link_settings", "cloud_endpoint", "cloud_side", "decode_config",
@@ -313,8 +314,8 @@ def cloud_side(scn: Scenario, system):
     cloud = system.cloud
     x0n = float(np.linalg.norm(system.x0))
     check = ReadinessCheck(cloud.Ad, cloud.Bd, system.policy, scn.dt, scn.n_steps,
-                           scn.safety.max_deviation_rel * (x0n if x0n > 0 else 1.0), x0n,
-                           seed=system.network.seed)
+                           scn.safety.max_deviation_rel, x0n, seed=system.network.seed,
+                           scale=scale_for(scn, system))
     n_feat = 0 if system.sensing is None else system.sensing.n_features
     template = EdgeNetwork(system.network, system.n_inputs, system.plant.n_states + n_feat,
                            scn.dt)

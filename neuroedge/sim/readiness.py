@@ -9,7 +9,8 @@ these numbers and lets it drive its model of the plant on its own (no teacher, `
 learning) from ``x`` and from ``n_starts - 1`` other states of the same size (random directions
 in the network's units ``x / x_s``), up to the end of the run, beside its own closed loop from
 the same states. The edge is ready when every one of these simulated handovers stays finite and
-within ``max_deviation_rel * |x0|`` of the cloud's own path (the verdict's target). The answer
+within ``max_deviation_rel`` of the cloud's own path, per state in units of the verdict scale
+(the verdict's target, :mod:`neuroedge.sim.verdict`). The answer
 is one READY message. Compute is the cloud's, not the edge's: none of the simulated spikes
 count in the edge's energy.
 """
@@ -34,16 +35,20 @@ class ReadinessCheck:
     n_steps : int
         Length of the run in control steps (the simulated handovers run to its end).
     target : float
-        Allowed deviation from the cloud's path (absolute: ``max_deviation_rel * |x0|``).
+        Allowed deviation from the cloud's path: ``max_deviation_rel``, per state in units of
+        ``scale`` (absolute, on the norm of the state, when ``scale`` is None).
     x0_norm : float
         ``|x0|``.
     n_starts : int
         Simulated handovers per check (the current state and ``n_starts - 1`` others).
     seed : int
+    scale : ndarray (nx,), optional
+        The verdict scale of each state.
     """
 
     def __init__(self, Ad, Bd, policy, dt: float, n_steps: int, target: float,
-                 x0_norm: float, n_starts: int = 3, seed: int = 0):
+                 x0_norm: float, n_starts: int = 3, seed: int = 0, scale=None):
+        self.scale = None if scale is None else np.asarray(scale, dtype=float)
         self.Ad, self.Bd, self.policy = Ad, Bd, policy
         self.dt, self.n_steps, self.target = float(dt), int(n_steps), float(target)
         self.x0_norm = float(x0_norm) if x0_norm > 0 else 1.0
@@ -147,9 +152,11 @@ class ReadinessCheck:
                 for i in range(H):
                     u = np.asarray(self.policy(x_c[i], (n + i) * self.dt), dtype=float)
                     x_c[i + 1] = self.Ad @ x_c[i] + self.Bd @ u.reshape(-1)
-                d = np.linalg.norm(rec.x - x_c, axis=1)
+                d = (np.linalg.norm(rec.x - x_c, axis=1)
+                     if self.scale is None or self.scale.size != rec.x.shape[1]
+                     else np.max(np.abs(rec.x - x_c) / self.scale, axis=1))
             devs.append(float(np.max(d)) if np.all(np.isfinite(d)) else float("inf"))
-        allowed = self.target  # the verdict's own target, absolute
+        allowed = self.target  # the verdict's own target
         passed = all(d <= allowed for d in devs)
         self.history.append({
             "t": n * self.dt, "passed": bool(passed), "allowed": allowed,

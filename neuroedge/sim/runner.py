@@ -119,6 +119,54 @@ def stiff_feedback(params, dt: float) -> str | None:
             f"network.substeps >= {need} or a smaller network.k")
 
 
+#: a rehearsal beyond this many control steps, and ``REHEARSAL_RATIO`` x the run's, is warned
+REHEARSAL_WARN_STEPS = 1_000_000
+REHEARSAL_RATIO = 10.0
+
+
+def cost_warnings(scn: Scenario, system, tp) -> list[str]:
+    """Warnings before a run starts: a run short against its closed loop's slowest mode (the
+    plant hardly moves: its verdict says little about the edge), and a rehearsal that would
+    be huge, with an estimate of its cost against the run's.
+
+    Parameters
+    ----------
+    scn : Scenario
+    system : System
+    tp : TeachingParams
+        The teaching that runs (the cloud's under ``network.config = "auto"``).
+
+    Returns
+    -------
+    list of str
+    """
+    from neuroedge.control.autoconfig import policy_gain
+
+    out = []
+    c = system.cloud
+    n, m = np.shape(c.Bd)
+    with np.errstate(all="ignore"):
+        K = policy_gain(system.policy, n, m, np.ones(n))
+        mag = np.abs(np.linalg.eigvals(c.Ad - c.Bd @ K)) if n else np.zeros(0)
+    mag = mag[np.isfinite(mag) & (mag > 0) & (mag < 1)]
+    if mag.size:
+        tau = -scn.dt / math.log(float(mag.max()))  # the slowest mode of the sampled loop
+        if scn.duration < tau:
+            out.append(f"simulation.duration = {scn.duration:g} s is {scn.duration / tau:.2g} x "
+                       f"the closed loop's slowest time constant ({tau:.4g} s): the plant hardly "
+                       "moves in the run, so its verdict says little about the edge (run longer, "
+                       "or judge the edge over several time constants)")
+    if tp.design == "rehearsal":
+        steps = int(tp.episodes) * int(round(tp.episode_duration / scn.dt))
+        ratio = steps / max(scn.n_steps, 1)
+        if steps > REHEARSAL_WARN_STEPS and ratio > REHEARSAL_RATIO:
+            out.append(f"the rehearsal is {steps:,} control steps ({tp.episodes} episodes of "
+                       f"{tp.episode_duration:.4g} s), {ratio:,.0f} x the run's {scn.n_steps:,}: "
+                       f"expect it to take about {ratio:,.0f} x as long as the run itself "
+                       "(fewer teaching.episodes or a shorter teaching.episode_duration cut it)")
+    return out
+
+
 def reused_plant_warning(plant) -> str | None:
     """The warning for your ``plant`` object when it is still where an earlier run left it.
 
@@ -266,6 +314,8 @@ def run(
     net_params, tp, net_config, cloud_mode = (system.network, system.teaching,
                                               system.network_config, system.cloud_mode)
     sensing = system.sensing
+    for msg in cost_warnings(scn, system, tp):  # before the rehearsal's table is built
+        warn(msg, ConfigWarning)
     ts_rehearsal = None
     if tp.design == "rehearsal":  # the cloud's table, served over the link before t = 0
         ts_rehearsal, cloud.rehearsal_table = rehearsal_table(cloud, tp, x0, net_params.seed)
@@ -314,8 +364,7 @@ def run(
     plant0 = verdict.copy_plant(plant) if system.cloud_model is not plant else None
     x_cloud_plant = verdict.cloud_on_plant(plant0, policy, n_steps, dt, m) if (
         plant0 is not None) else None
-    scale = verdict.verdict_scale(cloud.x_ref, cloud.u_ref, cloud.Ad, cloud.Bd,
-                                  policy, safety.state_scale)
+    scale = verdict.scale_for(scn, system)
     stopped = {}  # the state that ended the run: its step and deviation (the records end before)
     stop = verdict.stop_rule(x_cloud_plant if x_cloud_plant is not None else cloud.x_ref,
                              scale, safety.divergence_factor, stopped)

@@ -240,6 +240,24 @@ def verdict_scale(x_ref: np.ndarray, u_ref: np.ndarray, Ad, Bd, policy,
     return np.where(s > 0, s, float(np.min(s[s > 0])))
 
 
+def scale_for(scn, system) -> np.ndarray:
+    """The verdict scale of a run (:func:`verdict_scale` of its cloud's reference and policy,
+    or ``safety.state_scale``): the verdict's, the stop rule's and the readiness check's.
+
+    Parameters
+    ----------
+    scn : Scenario
+    system : System
+        The run's wiring (:func:`neuroedge.sim.assembly.assemble`).
+
+    Returns
+    -------
+    ndarray (nx,)
+    """
+    c = system.cloud
+    return verdict_scale(c.x_ref, c.u_ref, c.Ad, c.Bd, system.policy, scn.safety.state_scale)
+
+
 def scaled_deviation(x: np.ndarray, ref: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """``max_i |x_i - ref_i| / s_i`` per step (inf where not finite).
 

@@ -177,6 +177,8 @@ def compare(scenario: str, cut: float, *, designs=("live", "rehearsal", "probe")
         jobs.append(("state-network", d, companion, ov))
     if shield is None:
         shield = bool(base.obstacles)
+    if base.obstacles:  # the scenarios' shield is on by default: the plain rows go without
+        jobs = [(c, d, name, {**ov, "shield.enabled": False}) for c, d, name, ov in jobs]
     if shield:
         jobs += [("state-network+shield", d, name, {**ov, "shield.enabled": True})
                  for c, d, name, ov in jobs if c == "state-network"]

@@ -215,8 +215,7 @@ def grid(scenarios=SCENARIOS, faults=FAULTS, seeds=10, *, shield: bool = True,
                 ov = {**fov, "network.seed": seed, "simulation.cloud": cloud,
                       "controller.solver": "closed-form"}
                 killed = ov.pop(CLOUD_KILLED, None)
-                if shield:
-                    ov["shield.enabled"] = True
+                ov["shield.enabled"] = bool(shield)  # the scenarios' default is on
                 s = run(name, overrides=ov, compare_free=False,
                         link=None if killed is None else cloud_killed_link(*killed)).summary
                 rec = {"scenario": name, "fault": label, "seed": seed, "shield": shield,
