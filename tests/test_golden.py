@@ -15,7 +15,7 @@ import neuroedge as ne
 
 GOLDEN = json.loads((Path(__file__).parent / "data" / "summaries_seed0.json").read_text())
 #: keys that measure time or machine speed, not what the run computed
-TIMING = {"wall_s", "wall_s_total", "rehearsal_wall_s", "qp_mean_solve_time_s"}
+TIMING = {"wall_s", "wall_s_total", "rehearsal_wall_s", "qp_mean_solve_time_s", "shield_wall_s"}
 
 
 def _same(a, b) -> bool:

@@ -119,6 +119,9 @@ def stiff_feedback(params, dt: float) -> str | None:
             f"network.substeps >= {need} or a smaller network.k")
 
 
+#: a run shorter than this share of its closed loop's slowest time constant is warned (the
+#: plant moves less than about a tenth of the way there)
+SHORT_RUN = 0.1
 #: a rehearsal beyond this many control steps, and ``REHEARSAL_RATIO`` x the run's, is warned
 REHEARSAL_WARN_STEPS = 1_000_000
 REHEARSAL_RATIO = 10.0
@@ -151,7 +154,7 @@ def cost_warnings(scn: Scenario, system, tp) -> list[str]:
     mag = mag[np.isfinite(mag) & (mag > 0) & (mag < 1)]
     if mag.size:
         tau = -scn.dt / math.log(float(mag.max()))  # the slowest mode of the sampled loop
-        if scn.duration < tau:
+        if scn.duration < SHORT_RUN * tau:
             out.append(f"simulation.duration = {scn.duration:g} s is {scn.duration / tau:.2g} x "
                        f"the closed loop's slowest time constant ({tau:.4g} s): the plant hardly "
                        "moves in the run, so its verdict says little about the edge (run longer, "
