@@ -231,6 +231,7 @@ def test_run_rejects_bad_inputs(kwargs, match):
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 @pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
 def test_plant_that_diverges_is_reported():
-    with pytest.raises(NeuroedgeError, match="NaN or inf"):
+    # u = 0 on a plant at +1000 /s: refused before it runs (the sampled loop's radius named)
+    with pytest.raises(NeuroedgeError, match="does not stabilise its model.*spectral radius"):
         ne.run("linear", controller=lambda x, t: np.zeros(1), overrides={
             "simulation.duration": 1.0, "plant.A": [[1e3, 0.0], [0.0, 1e3]]})

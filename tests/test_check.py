@@ -25,10 +25,12 @@ def test_seed_check_accumulates_the_predictive_one_does_not():
     """Seed 0 of the moving-obstacle rendezvous: under the seed's literal check the chaser
     ends more than 0.5 m from the target; the predictive check ends within 0.5 m at less
     than 4/3 of the link duty cycle."""
-    first = ne.run("rendezvous-moving", overrides={"link.check": "seed"}, compare_free=False)
+    off = {"shield.enabled": False}  # the check alone (the edge shield deflects the plan)
+    first = ne.run("rendezvous-moving", overrides={"link.check": "seed", **off},
+                   compare_free=False)
     lit = first.summary
     # the same cloud (its OSQP reference computed once; the digest checks it is the same)
-    pre = ne.run("rendezvous-moving", compare_free=False,
+    pre = ne.run("rendezvous-moving", overrides=off, compare_free=False,
                  cloud_reference=first.cloud_reference).summary
     assert lit["link_check"] == "seed" and pre["link_check"] == "predictive"
     assert lit["final_position_error_m"] > 0.5

@@ -165,7 +165,7 @@ def test_an_obstacle_scenario_computes_its_cloud_reference_once():
 
     from neuroedge.studies.reproduce import RENDEZVOUS_PLANS, RendezvousRuns
 
-    timing = {"wall_s", "wall_s_total", "qp_mean_solve_time_s"}
+    timing = {"wall_s", "wall_s_total", "qp_mean_solve_time_s", "shield_wall_s"}
     ov = {"simulation.duration": 25.0, "link.check": "seed"}  # the filter acts from 22.6 s
     eta0 = ne.run("rendezvous-static", overrides={**ov, **RENDEZVOUS_PLANS["seed-eta0"]},
                   compare_free=False)
