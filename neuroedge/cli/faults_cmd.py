@@ -13,7 +13,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import READING_HELP, SET_HELP
+from neuroedge.cli import READING_HELP, SET_HELP, exit_for
+from neuroedge.sim.verdict import FAIL_ON_HELP, parse_fail_on
 
 console = Console(emoji=False)  # a burst 0.6:100:1 is not an emoji
 if not console.is_terminal:  # files and pipes: room for the setting labels
@@ -57,10 +58,12 @@ def faults_cmd(
     backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default "
                                     "results/faults-NAME); rerun to resume"),
+    fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
 ) -> None:
     """Run SCENARIO under every combination of the faults (with --zip: the settings side by
     side), over seeds; print medians and each setting against the fault-free one; write
-    faults.json, faults.nc and a figure of each metric against each fault."""
+    faults.json, faults.nc and a figure of each metric against each fault. The exit code is
+    that of the worst verdict among the runs (docs/verdicts.md)."""
     from neuroedge.config.readings import reading_overrides
     from neuroedge.config.scenario import load_scenario, parse_set
     from neuroedge.report.faults_figures import fault_figures
@@ -73,6 +76,7 @@ def faults_cmd(
         write_faults,
     )
 
+    parse_fail_on(fail_on)
     base = load_scenario(scenario)
     overrides = {**reading_overrides(reading, base), **parse_set(set_)}
     scn = base.with_overrides(overrides) if overrides else base
@@ -114,6 +118,7 @@ def faults_cmd(
                       f"{', '.join(str(s) for s in seeds_hit)}): {msg}[/yellow]",
                       highlight=False)
     console.print(f"wrote {out / 'faults.json'}, {out / 'faults.nc'} and {len(figs)} figures")
+    exit_for([r.get("verdict", "") for r in rows], fail_on)
 
 
 def _settings_table(rows: list[dict], metric: str, name: str) -> Table:

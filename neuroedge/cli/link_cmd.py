@@ -16,8 +16,9 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from neuroedge.cli import READING_HELP, SET_HELP
+from neuroedge.cli import READING_HELP, SET_HELP, exit_for
 from neuroedge.link.zenoh_transport import free_port  # noqa: F401 - re-exported
+from neuroedge.sim.verdict import FAIL_ON_HELP
 
 console = Console()
 cloud_app = typer.Typer(help="The cloud side of the link, as its own process.",
@@ -157,12 +158,14 @@ def edge_run(
     wait_cloud: float = typer.Option(10.0, "--wait-cloud", help="how long to look for the "
                                      "cloud at the start (s); a cloud that comes back later "
                                      "in the run is found again whenever it answers"),
+    fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
 ) -> None:
-    """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json.
+    """Run SCENARIO's edge against a cloud on CONNECT; write result.nc and summary.json. The
+    exit code is the verdict's, as for ``neuroedge run``.
     \f
     Parameters
     ----------
-    scenario, connect, key_file, set_, reading, out, realtime, wait_cloud
+    scenario, connect, key_file, set_, reading, out, realtime, wait_cloud, fail_on
         The command's arguments and options (``--help``).
     """
     from neuroedge.cli.main import interrupted, print_summary, print_verdict, write_finished
@@ -170,7 +173,6 @@ def edge_run(
     from neuroedge.io import check_output_dir
     from neuroedge.link.zenoh_transport import check_endpoint, open_session
     from neuroedge.sim.link_setup import zenoh_link_factory
-    from neuroedge.sim.monitor import EXIT_DIVERGED
     from neuroedge.sim.runner import run
 
     if not wait_cloud > 0:
@@ -191,8 +193,7 @@ def edge_run(
     print_summary(res.summary, f"{scn.name} over zenoh ({connect})")
     print_verdict(res.summary)
     console.print(f"wrote {out / 'result.nc'}, {out / 'summary.json'}")
-    if res.summary.get("verdict") == "diverged":
-        raise typer.Exit(EXIT_DIVERGED)
+    exit_for([res.summary.get("verdict")], fail_on)
 
 
 @contextlib.contextmanager

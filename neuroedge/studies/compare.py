@@ -23,7 +23,7 @@ with measurements, per scenario:
   project computes for it (:func:`neuroedge.energy.energy_report`): spikes only (23.6 pJ per
   spike) and Loihi's op level (synaptic ops and updates, neuron updates).
 
-Every row is judged by the same rule (:func:`neuroedge.sim.monitor.assess`: the deviation from
+Every row is judged by the same rule (:func:`neuroedge.sim.verdict.assess`: the deviation from
 the cloud's path against ``safety.max_deviation_rel |x0|``, after the cut when there is one;
 entering a keep-out sphere is a failure whatever else went well).
 """
@@ -48,8 +48,8 @@ from neuroedge.errors import NeuroedgeError
 from neuroedge.link.wire import message_bytes
 from neuroedge.sim.assembly import assemble
 from neuroedge.sim.metrics import normalized_error, obstacle_metrics
-from neuroedge.sim.monitor import assess
 from neuroedge.sim.runner import run
+from neuroedge.sim.verdict import assess, scaled_deviation, verdict_scale
 from neuroedge.studies.frontpage import Section, register
 
 F32 = np.float32
@@ -239,7 +239,6 @@ def judge_row(scn: Scenario, x, u, x_ref, u_ref, cut: int | None, obstacles=(),
     x0n = float(np.linalg.norm(x_ref[0]))
     dev = np.linalg.norm(x - x_ref[:n_run + 1], axis=1)
     ref = x_ref if target_ref is None else target_ref
-    dev_t = np.linalg.norm(x - ref[:n_run + 1], axis=1)
     c = cut if cut is not None and cut < n_run else 0
     out = {
         "normalized_control_error": normalized_error(u_ref[:n_run], u),
@@ -253,9 +252,14 @@ def judge_row(scn: Scenario, x, u, x_ref, u_ref, cut: int | None, obstacles=(),
     }
     if x.shape[1] == 6:
         out["final_position_error_m"] = float(np.linalg.norm(x[-1, :3]))
-    v, why = assess(finite=finite, max_dev=float(dev.max()),
-                    max_dev_target=float(dev_t[c:].max()), x0_norm=x0n, params=scn.safety,
-                    safe_mode_entered=False, cut=cut is not None and cut < n, ready=None)
+    # the verdict's per-state scale: the cloud's nominal range of each state (or
+    # safety.state_scale), as the spiking edge's verdict without its reach floor
+    scale = verdict_scale(x_ref, u_ref, None, None, None, scn.safety.state_scale)
+    sdev = scaled_deviation(x, x_ref[:n_run + 1], scale)
+    sdev_t = scaled_deviation(x, ref[:n_run + 1], scale)
+    v, why = assess(finite=finite, dev_max=float(sdev.max()), dev_target=float(sdev_t[c:].max()),
+                    params=scn.safety, safe_mode_entered=False,
+                    cut=cut is not None and cut < n, ready=None)
     if obstacles:
         om, _ = obstacle_metrics(obstacles, scn.dt, x, x_ref[:n_run + 1])
         out["min_obstacle_clearance_m"] = om["min_obstacle_clearance_plant"]
