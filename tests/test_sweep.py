@@ -264,26 +264,28 @@ def test_stored_runs_of_another_sweep_are_redone(monkeypatch, tmp_path):
 # -------------------------------------------------------------------------------- backends
 
 
-def test_workers_are_forked_in_a_single_threaded_process_and_compute_the_same():
+def test_workers_are_forked_in_a_single_threaded_process_and_compute_the_same(tmp_path):
     """A single-threaded process forks its sweep workers (not loky's fresh interpreters), each
     with one BLAS thread per core it has, already loaded and later loaded libraries alike (a
     fork keeps the parent's count); the sweep is the in-process one. Run in a fresh process:
-    this one (an xdist worker) holds threads, and would use loky."""
+    this one (an xdist worker) holds threads, and would use loky. Each worker writes what it
+    saw to a file of its own: two workers printing to one shared stdout at once interleave
+    their lines."""
     import subprocess
     import sys
 
     code = f"""
-import json, threading
+import json, os, threading
 import neuroedge.studies.sweep.backends as B
 from neuroedge.studies.sweep import sweep, without_timing
-seen = []
 orig = B._worker_init
 def init(n):
     orig(n)
     import scipy.linalg  # loaded after the fork: its own OpenBLAS
     from threadpoolctl import threadpool_info
-    seen.append(0)
-    print("blas", n, sorted(i["num_threads"] for i in threadpool_info()), flush=True)
+    counts = sorted(i["num_threads"] for i in threadpool_info())
+    with open(os.path.join({str(tmp_path)!r}, f"blas-{{os.getpid()}}.json"), "w") as f:
+        json.dump([n, counts], f)
 B._worker_init = init
 forked = []
 run_forked = B._execute_forked
@@ -295,14 +297,12 @@ print("forked", len(forked), serial.identical(par), threading.active_count())
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env={**os.environ, "OPENBLAS_NUM_THREADS": "2"}).stdout
-    lines = out.strip().splitlines()
-    assert lines[-1] == "forked 1 True 1", out
+    assert out.strip().splitlines()[-1] == "forked 1 True 1", out
     per_worker = max(1, (os.cpu_count() or 1) // 2)
-    blas = [ln for ln in lines if ln.startswith("blas")]
-    assert len(blas) == 2, out
-    for ln in blas:
-        _, n, counts = ln.split(" ", 2)
-        assert int(n) == per_worker and set(json.loads(counts)) == {per_worker}, out
+    seen = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("blas-*.json"))]
+    assert len(seen) == 2, seen  # two workers, two processes
+    for n, counts in seen:
+        assert n == per_worker and set(counts) == {per_worker}, seen
 
 
 def test_a_forked_worker_that_dies_stops_the_sweep_with_an_error():
