@@ -13,7 +13,6 @@ from rich.table import Table
 from neuroedge.cli import SET_HELP
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import check_output_dir, write_json
-from neuroedge.sim.monitor import EXIT_DIVERGED
 
 app = typer.Typer(
     add_completion=False,
@@ -142,6 +141,7 @@ def run_cmd(
     """Run one scenario; print a summary and its verdict; write result.nc, summary.json and
     figures. Exit code 3 when the verdict is ``diverged`` (after writing the results)."""
     from neuroedge.config.scenario import load_scenario, parse_set, set_spelling
+    from neuroedge.sim.monitor import EXIT_DIVERGED
     from neuroedge.sim.runner import run
 
     sets = parse_set(set_)
