@@ -257,3 +257,47 @@ def test_version_and_the_scenario_list_line_up(capsys):
     width = max(len(n) for n in builtin_names())
     assert {ln[width] for ln in lines} == {" "} and {ln[width + 1] for ln in lines} != {" "}
     assert "SPEC.md" not in "".join(lines)  # a file users do not have
+
+
+def test_run_prints_its_summary_before_drawing_the_figures_and_plot_draws_them_later(
+        tmp_path, capsys):
+    """The summary and the verdict come as soon as the run is done (result.nc and
+    summary.json written), the figures after them; with --no-figures none is drawn, and
+    `neuroedge plot RUN_DIR` draws the same figures from result.nc alone."""
+    out = tmp_path / "out"
+    assert main(["run", "linear", *SHORT, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert text.index("spikes") < text.index("verdict") < text.index("drawing the figures")
+    drawn = {p.name: p.stat().st_size for p in out.glob("fig*.png")}
+    assert sorted(drawn) == sorted(FIGURES)
+    bare = tmp_path / "bare"
+    assert main(["run", "linear", *SHORT, "--no-figures", "--out", str(bare)]) == 0
+    assert "drawing" not in capsys.readouterr().out
+    assert sorted(p.name for p in bare.iterdir()) == ["result.nc", "summary.json"]
+    assert main(["plot", str(bare)]) == 0
+    assert "wrote 4 figures" in capsys.readouterr().out
+    for name in FIGURES:
+        data = (bare / name).read_bytes()
+        assert data.startswith(PNG_MAGIC) and len(data) > 5000
+    elsewhere = tmp_path / "figs"
+    assert main(["plot", str(bare), "--out", str(elsewhere)]) == 0
+    assert sorted(p.name for p in elsewhere.iterdir()) == sorted(FIGURES)
+
+
+def test_plot_of_a_folder_without_a_run_is_a_one_line_error(tmp_path, capsys):
+    assert main(["plot", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("neuroedge: error:") and "holds no result.nc" in err
+    (tmp_path / "result.nc").write_text("not netCDF")
+    assert main(["plot", str(tmp_path)]) == 2
+    assert "cannot be read as a run's result" in capsys.readouterr().err
+    assert not list(tmp_path.glob("fig*.png"))
+    light = tmp_path / "light"
+    assert main(["run", "linear", *SHORT, "--no-figures", "--out", str(light)]) == 0
+    import neuroedge as ne
+
+    ne.run("linear", overrides={"simulation.duration": 0.3}).write(light,
+                                                                   per_neuron_steps=False)
+    capsys.readouterr()
+    assert main(["plot", str(light)]) == 2
+    assert "without the per-neuron per-step arrays" in capsys.readouterr().err

@@ -119,3 +119,57 @@ def test_every_variable_of_a_result_is_labelled():
     assert [v for v in ds.variables if "long_name" not in ds[v].attrs] == []
     assert ds["time"].attrs["units"] == "s" and ds["energy_per_step_pJ"].attrs["units"] == "pJ"
     assert ds.attrs["neuroedge_version"] == ne.__version__
+
+
+@pytest.mark.parametrize("scenario", ["linear", "rendezvous-static"])
+def test_result_nc_reads_back_as_xarray_writes_it_without_importing_xarray(scenario, tmp_path):
+    """result.nc is written through h5netcdf, not xarray: xarray.open_dataset reads back the
+    dataset in memory (every variable, coordinate and attribute, identical), and the file is
+    the one xarray's own to_netcdf writes (each HDF5 object's type, dtype, compression,
+    chunks and attribute names), obstacles' extra variables included."""
+    import subprocess
+    import sys
+
+    from neuroedge.sim.result import COMPRESSION
+
+    code = (f"import sys, neuroedge as ne\nr = ne.run({scenario!r}, overrides="
+            "{'simulation.duration': 2.0})\n"
+            f"r.write({str(tmp_path / 'sub')!r})\nprint('xarray' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out[-1] == "False"
+    res = ne.run(scenario, overrides={"simulation.duration": 2.0})
+    res.write(tmp_path / "ours")
+    res.write(tmp_path / "light", per_neuron_steps=False)
+    ds = res.dataset
+    ds.to_netcdf(tmp_path / "theirs.nc", engine="h5netcdf", encoding={
+        v: dict(COMPRESSION) for v in ds.data_vars if ds[v].ndim > 0})
+    with (xr.open_dataset(tmp_path / "ours" / "result.nc", engine="h5netcdf") as a,
+          xr.open_dataset(tmp_path / "theirs.nc", engine="h5netcdf") as b):
+        assert a.identical(b) and a.identical(ds)
+        assert a["taught"].dtype == ds["taught"].dtype
+        if scenario == "rendezvous-static":
+            assert "obstacle_position" in a and "obstacle" in a.sizes
+    with xr.open_dataset(tmp_path / "light" / "result.nc", engine="h5netcdf") as light:
+        assert light.identical(ds.drop_vars(["spikes", "omega_s_row0"]).assign_attrs(
+            omitted_variables="spikes, omega_s_row0"))
+
+    def layout(path):
+        with h5py.File(path) as f:
+            seen = {"/": sorted(f.attrs)}
+            f.visititems(lambda n, o: seen.__setitem__(n, (
+                type(o).__name__, str(getattr(o, "dtype", "")), getattr(o, "compression", None),
+                getattr(o, "shuffle", None), getattr(o, "chunks", None), sorted(o.attrs))))
+        return seen
+
+    assert layout(tmp_path / "ours" / "result.nc") == layout(tmp_path / "theirs.nc")
+
+
+def test_contents_without_a_builder_come_from_the_dataset(short, tmp_path):
+    """A RunResult made from a dataset (not a run's builder) writes the same file."""
+    from neuroedge.sim.result import RunResult
+
+    again = RunResult(short.scenario, short.dataset, short.summary, short.records)
+    again.write(tmp_path / "again")
+    with xr.open_dataset(tmp_path / "again" / "result.nc", engine="h5netcdf") as a:
+        assert a.identical(short.dataset)

@@ -131,15 +131,17 @@ def run_cmd(
     scenario_file: Path | None = typer.Option(
         None, "--scenario", help="scenario TOML file (takes the place of SCENARIO)"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
-    figures: bool = typer.Option(True, "--figures/--no-figures", help="write the figures"),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="draw the figures "
+                                 "after the summary (`neuroedge plot` draws them later)"),
     transport: str = typer.Option("inprocess", "--transport", help="inprocess, or zenoh: "
                                   "the cloud in a child process over loopback (lock-step)"),
     realtime: bool = typer.Option(False, "--realtime", help="with --transport zenoh: "
                                   "real-time pacing (one step per dt of wall clock) instead "
                                   "of lock-step"),
 ) -> None:
-    """Run one scenario; print a summary and its verdict; write result.nc, summary.json and
-    figures. Exit code 3 when the verdict is ``diverged`` (after writing the results)."""
+    """Run one scenario; write result.nc and summary.json; print a summary and its verdict;
+    then draw the figures. Exit code 3 when the verdict is ``diverged`` (after writing the
+    results)."""
     from neuroedge.config.scenario import load_scenario, parse_set, set_spelling
     from neuroedge.sim.monitor import EXIT_DIVERGED
     from neuroedge.sim.runner import run
@@ -205,26 +207,78 @@ def run_cmd(
         interrupted("nothing was written (the run had not finished)" + (
             f"; {out} still holds an earlier run's {', '.join(old[:4])}"
             f"{', ...' if len(old) > 4 else ''}" if old else ""))
-    if figures:
-        from neuroedge.report import write_run
-
-        write_finished(lambda: write_run(res, out), out)
-    else:
-        write_finished(lambda: res.write(out), out)
-    new = (out / "result.nc").stat().st_mtime
-    stale = sorted(f.name for f in [*out.glob("fig*.png"), *out.glob("animation.*")]
-                   if f.stat().st_mtime < new)
-    if stale:  # an earlier run's figures beside this run's results
-        console.print(f"[yellow]warning: {out} still holds an earlier run's "
-                      f"{', '.join(stale)}[/yellow]", highlight=False)
     s = res.summary  # the network run (under network.config = 'auto', the cloud's choice)
     print_summary(s, f"{scn.name}: N={s.get('N', scn.network.N)}, seed={scn.network.seed}, "
                   f"link={scn.schedule}, eta={s.get('eta', scn.network.eta):.4g}")
-    console.print(f"wrote {out}/result.nc, {out}/summary.json" + (" and figures" if figures
-                                                                     else ""))
+    write_finished(lambda: res.write(out), out)  # result.nc, then summary.json
+    console.print(f"wrote {out}/result.nc, {out}/summary.json")
     print_verdict(res.summary)
+    if figures:  # after the summary: the run's results are complete and said already
+        draw_figures(res.dataset, out)
+    warn_stale_figures(out)
     if res.summary.get("verdict") == "diverged":
         raise typer.Exit(EXIT_DIVERGED)
+
+
+def draw_figures(ds, out: Path) -> None:
+    """Draw a run's figures into ``out`` (:func:`neuroedge.report.run_figures`), saying so
+    before and after; on Ctrl-C, say which files are complete.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The run.
+    out : Path
+    """
+    from neuroedge.report import run_figures
+
+    console.print("drawing the figures ...")
+    paths = []
+    write_finished(lambda: paths.extend(run_figures(ds, out)), out)
+    console.print(f"wrote {len(paths)} figures to {out}: {', '.join(p.name for p in paths)}")
+
+
+def warn_stale_figures(out: Path) -> None:
+    """Warn about an earlier run's figures left beside this run's ``result.nc``.
+
+    Parameters
+    ----------
+    out : Path
+    """
+    new = (out / "result.nc").stat().st_mtime
+    stale = sorted(f.name for f in [*out.glob("fig*.png"), *out.glob("animation.*")]
+                   if f.stat().st_mtime < new)
+    if stale:
+        console.print(f"[yellow]warning: {out} still holds an earlier run's "
+                      f"{', '.join(stale)}[/yellow]", highlight=False)
+
+
+@app.command("plot")
+def plot_cmd(
+    run_dir: Path = typer.Argument(..., help="folder written by `neuroedge run`"),
+    out: Path | None = typer.Option(None, "--out", help="folder for the figures (default "
+                                    "RUN_DIR)"),
+) -> None:
+    """Draw a written run's figures from its result.nc (what `neuroedge run` draws unless
+    given --no-figures)."""
+    nc = run_dir / "result.nc"
+    if not nc.is_file():
+        raise NeuroedgeError(f"{run_dir} holds no result.nc (a folder written by "
+                             "`neuroedge run`)")
+    out = check_output_dir(out or run_dir)
+    import xarray as xr
+
+    try:
+        ds = xr.open_dataset(nc, engine="h5netcdf").load()
+    except (OSError, ValueError) as exc:
+        raise NeuroedgeError(f"{nc} cannot be read as a run's result: {exc}") from None
+    missing = [v for v in ("x", "x_ref", "u", "u_hat", "taught") if v not in ds]
+    if missing:
+        raise NeuroedgeError(f"{nc} is not a run's result (no {', '.join(missing)})")
+    if "spikes" not in ds or "omega_s_row0" not in ds:
+        raise NeuroedgeError(f"{nc} was written without the per-neuron per-step arrays "
+                             "(spikes, omega_s_row0) that the figures draw")
+    draw_figures(ds, out)
 
 
 def write_finished(write, out: Path) -> None:

@@ -1,38 +1,34 @@
-"""Figures of one run, in the seed's layout, drawn from the run's dataset alone."""
+"""Figures of one run, in the seed's layout, drawn from the run's dataset alone (as NumPy
+arrays: indexing the dataset's variables one by one cost more than drawing them), in the
+report's shared style (:mod:`neuroedge.report.style`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import xarray as xr  # noqa: E402
+from neuroedge.report.style import CLOUD, EDGE, LEGEND, UNTAUGHT, figure, plt, save
 
-from neuroedge.io import save_figure  # noqa: E402
-
-CLOUD = dict(color="tab:blue", lw=1.6, label="cloud")
-EDGE = dict(color="tab:red", lw=1.2, ls="--", label="plant (SNN)")
+if TYPE_CHECKING:
+    import xarray as xr
 
 
-def _save(fig, path: Path) -> Path:
-    return save_figure(fig, path)
+
+def _untaught_spans(ds: xr.Dataset) -> list[tuple[float, float]]:
+    """The (start, end) times of each stretch the edge ran on its own (no teacher)."""
+    t = ds.time.values
+    taught = ds.taught.values.astype(bool)
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    edges = np.flatnonzero(np.diff(np.r_[0, (~taught).astype(np.int8), 0]))
+    return [(t[a], t[b - 1] + dt) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def _shade_untaught(ax, ds: xr.Dataset) -> None:
     """Grey where the edge ran on its own (no teacher); a line at the cut."""
-    t = ds.time.values
-    taught = ds.taught.values.astype(bool)
-    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
-    start = None
-    for i, on in enumerate(np.r_[~taught, False]):
-        if on and start is None:
-            start = i
-        elif not on and start is not None:
-            ax.axvspan(t[start], t[i - 1] + dt, color="0.9", lw=0, zorder=0)
-            start = None
+    for a, b in _untaught_spans(ds):
+        ax.axvspan(a, b, **UNTAUGHT)
     cut = ds.attrs.get("summary.cut_time")
     if cut is not None:
         ax.axvline(float(cut), color="k", ls=":", lw=1)
@@ -55,28 +51,30 @@ def fig_states(ds: xr.Dataset, path: Path, labels=None) -> Path:
     Path
     """
     nx = ds.sizes["state"]
-    fig, axes = plt.subplots(nx, 1, figsize=(7, 1.9 * nx + 0.5), sharex=True, squeeze=False)
+    t, x, x_ref = ds.time.values, ds.x.values, ds.x_ref.values
+    fig, axes = figure(nx, 1, figsize=(7, 1.9 * nx + 0.5), sharex=True, squeeze=False)
     for q, ax in enumerate(axes[:, 0]):
-        ax.plot(ds.time, ds.x_ref[:, q], **CLOUD)
-        ax.plot(ds.time, ds.x[:, q], **EDGE)
+        ax.plot(t, x_ref[:, q], **CLOUD)
+        ax.plot(t, x[:, q], **EDGE)
         ax.set_ylabel(labels[q] if labels else f"$x_{q + 1}$")
         _shade_untaught(ax, ds)
-    axes[0, 0].legend(loc="best", fontsize=8)
+    axes[0, 0].legend(**LEGEND)
     axes[-1, 0].set_xlabel("time (s)")
     axes[0, 0].set_title(f"{ds.attrs['scenario']}: plant states (grey: edge on its own)")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _control_rows(ds: xr.Dataset, sharex: bool):
     """A figure with one row per input: u against u_hat on the left (with the legend), an
     empty axis for the error on the right; returns the figure and its (m, 2) axes."""
     m = ds.sizes["input"]
-    fig, axes = plt.subplots(m, 2, figsize=(12, 2.8 * m + 0.9), sharex=sharex, squeeze=False,
-                             gridspec_kw={"width_ratios": [3, 2]}, constrained_layout=True)
+    t, u, u_hat = ds.time.values, ds.u.values, ds.u_hat.values
+    fig, axes = figure(m, 2, figsize=(12, 2.8 * m + 0.9), sharex=sharex, squeeze=False,
+                       gridspec_kw={"width_ratios": [3, 2]})
     for j in range(m):
-        axes[j, 0].plot(ds.time, ds.u[:, j], **{**CLOUD, "label": "u (cloud)"})
-        axes[j, 0].plot(ds.time, ds.u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
-    axes[0, 0].legend(fontsize=9, loc="best")
+        axes[j, 0].plot(t, u[:, j], **{**CLOUD, "label": "u (cloud)"})
+        axes[j, 0].plot(t, u_hat[:, j], **{**EDGE, "label": r"$\hat u$ (SNN)"})
+    axes[0, 0].legend(**{**LEGEND, "fontsize": 9})
     return fig, axes
 
 
@@ -98,12 +96,13 @@ def fig_control(ds: xr.Dataset, path: Path) -> Path:
     Path
     """
     fig, axes = _control_rows(ds, sharex=True)
+    t, e = ds.time.values, ds.u.values - ds.u_hat.values
     for j in range(ds.sizes["input"]):
         ax = axes[j, 0]
         ax.set_ylabel(f"$u_{j + 1}$")
         _shade_untaught(ax, ds)
         ax2 = axes[j, 1]
-        ax2.plot(ds.time, ds.u[:, j] - ds.u_hat[:, j], color="k", lw=0.8)
+        ax2.plot(t, e[:, j], color="k", lw=0.8)
         ax2.set_ylabel(f"$e_{j + 1} = u_{j + 1} - \\hat u_{j + 1}$")
         _shade_untaught(ax2, ds)
     for ax in axes[-1]:
@@ -112,7 +111,7 @@ def fig_control(ds: xr.Dataset, path: Path) -> Path:
     nca = float(ds.attrs.get("summary.normalized_control_error_applied", float("nan")))
     fig.suptitle(f"{ds.attrs.get('scenario', '')}: control signal, normalized error {nce:.3f} "
                  f"(end of step), {nca:.3f} (causal); grey: edge on its own")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def fig_raster(ds: xr.Dataset, path: Path) -> Path:
@@ -132,21 +131,21 @@ def fig_raster(ds: xr.Dataset, path: Path) -> Path:
     spk = ds.spikes.values
     n_idx, i_idx = np.nonzero(spk)
     t = ds.time.values
-    fig, axes = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True,
-                             gridspec_kw={"height_ratios": [3, 1, 1]})
+    fig, axes = figure(3, 1, figsize=(7, 6.5), sharex=True,
+                       gridspec_kw={"height_ratios": [3, 1, 1]})
     axes[0].scatter(t[n_idx], i_idx, s=2, marker="|", color="k")
     axes[0].set_ylabel("neuron")
     total = int(spk.sum())
     frac = total / spk.size
     axes[0].set_title(f"{total} spikes ({100 * frac:.2f} % of N x steps)")
-    axes[1].plot(t, ds.energy_per_step_pJ, color="tab:orange", lw=0.8)
+    axes[1].plot(t, ds.energy_per_step_pJ.values, color="tab:orange", lw=0.8)
     axes[1].set_ylabel("pJ / step")
-    axes[2].plot(t, ds.energy_cumulative_pJ, color="tab:green")
+    axes[2].plot(t, ds.energy_cumulative_pJ.values, color="tab:green")
     axes[2].set_ylabel("cumulative pJ")
     axes[2].set_xlabel("time (s)")
     for ax in axes:
         _shade_untaught(ax, ds)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def fig_weights(ds: xr.Dataset, path: Path) -> Path:
@@ -163,14 +162,14 @@ def fig_weights(ds: xr.Dataset, path: Path) -> Path:
     -------
     Path
     """
-    fig, ax = plt.subplots(figsize=(7, 3.2))
-    ax.plot(ds.time, ds.omega_s_row0, lw=0.8)
+    fig, ax = figure(figsize=(7, 3.2))
+    ax.plot(ds.time.values, ds.omega_s_row0.values, lw=0.8)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(r"$\Omega_s[0, :]$")
     ax.set_title(f"slow weights of neuron 0 (N = {ds.sizes['neuron']}, "
                  f"eta = {ds.attrs.get('network.eta')})")
     _shade_untaught(ax, ds)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _sphere(ax, c, r, **kw):
@@ -193,7 +192,7 @@ def fig_trajectory3d(ds: xr.Dataset, path: Path) -> Path:
     -------
     Path
     """
-    fig = plt.figure(figsize=(6.5, 5.5))
+    fig = plt.figure(figsize=(6.5, 5.5), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     ax.plot(*ds.x_ref.values[:, :3].T, **CLOUD)
     ax.plot(*ds.x.values[:, :3].T, **EDGE)
@@ -216,10 +215,10 @@ def fig_trajectory3d(ds: xr.Dataset, path: Path) -> Path:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.legend(fontsize=8)
+    ax.legend(**LEGEND)
     ax.set_title(f"{ds.attrs['scenario']}: trajectory"
                  + (" (flat axis stretched)" if stretched else ""))
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _equal_box(ax, pts: np.ndarray) -> bool:
@@ -277,19 +276,20 @@ def fig_control_window(ds: xr.Dataset, path: Path) -> Path:
     Path
     """
     fig, axes = _control_rows(ds, sharex=False)
-    early = ds.time.values <= 5.0
+    t, e = ds.time.values, ds.u.values - ds.u_hat.values
+    early = t <= 5.0
     for j in range(ds.sizes["input"]):
         ax = axes[j, 0]
         _shade_interaction(ax, ds)
         ax.set_ylabel(f"$u_{j + 1}$ (m/s$^2$)")
         ax2 = axes[j, 1]
-        ax2.plot(ds.time[early], (ds.u[:, j] - ds.u_hat[:, j])[early], color="k", lw=0.8)
+        ax2.plot(t[early], e[early, j], color="k", lw=0.8)
         ax2.set_ylabel(f"$e_{j + 1}$ (m/s$^2$)")
     axes[-1, 0].set_xlabel("time (s)")
     axes[-1, 1].set_xlabel("time (s), first 5 s")
     fig.suptitle(f"{ds.attrs.get('scenario', '')}: control inputs (orange: interaction "
                  "window) and the error over the first 5 s")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def run_figures(ds: xr.Dataset, out: Path) -> list[Path]:

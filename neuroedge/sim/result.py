@@ -52,6 +52,21 @@ class RunResult:
             self._dataset, self._build = self._build(), None
         return self._dataset
 
+    def contents(self) -> Contents:
+        """The run's variables, coordinates and attributes as plain arrays (what
+        ``result.nc`` holds), without building the dataset, so without importing xarray.
+
+        Returns
+        -------
+        Contents
+        """
+        if self._dataset is None and isinstance(self._build, DatasetBuilder):
+            return self._build.contents()
+        ds = self.dataset
+        return Contents({k: (v.dims, v.values, dict(v.attrs)) for k, v in ds.data_vars.items()},
+                        {k: (v.dims, v.values, dict(v.attrs)) for k, v in ds.coords.items()},
+                        dict(ds.attrs))
+
     def write(self, out: str | Path, *, compress: bool = True,
               per_neuron_steps: bool = True) -> Path:
         """Write ``result.nc`` and, last, ``summary.json`` (no figures: those are drawn by
@@ -84,9 +99,9 @@ def _attr(v):
 
 
 def dataset_builder(scn, rec, u_eval, x_ref, net, link, summary, extra=None):
-    """A function of no arguments that builds :func:`to_dataset` of the run as it is now: what
-    may change after the run (the network's weights, the link's log, the summary) is copied
-    at once, the rest is built on the call.
+    """A :class:`DatasetBuilder` of the run as it is now: what may change after the run (the
+    network's weights, the link's log, the summary) is copied at once, the rest is built on
+    the call.
 
     Parameters
     ----------
@@ -99,18 +114,42 @@ def dataset_builder(scn, rec, u_eval, x_ref, net, link, summary, extra=None):
 
     Returns
     -------
-    callable
+    DatasetBuilder
     """
     view = NetworkView(net.params, net.Omega_s.copy(), net.D.copy(), net.T.copy())
-    log, summary, extra = link.log.table(), copy.deepcopy(summary), dict(extra or {})
+    return DatasetBuilder((scn, rec, u_eval, x_ref, view, link.log.table(),
+                           copy.deepcopy(summary)), dict(extra or {}))
 
-    def build():
-        ds = to_dataset(scn, rec, u_eval, x_ref, view, log, summary)
-        for name, var in extra.items():
-            ds[name] = var
-        return ds
 
-    return build
+class DatasetBuilder:
+    """The run's contents (:func:`contents`) on request, or as an ``xarray.Dataset`` when
+    called: writing ``result.nc`` needs only the first, and so does not import xarray.
+
+    Parameters
+    ----------
+    args : tuple
+        :func:`contents`'s arguments.
+    extra : dict
+        More variables ``name -> (dims, values)``.
+    """
+
+    def __init__(self, args: tuple, extra: dict):
+        self.args, self.extra = args, extra
+
+    def contents(self) -> Contents:
+        """The run's variables, coordinates and attributes as plain arrays.
+
+        Returns
+        -------
+        Contents
+        """
+        c = contents(*self.args)
+        for name, (dims, values) in self.extra.items():
+            c.data_vars[name] = (dims, np.asarray(values), {})
+        return c
+
+    def __call__(self) -> xr.Dataset:
+        return as_dataset(self.contents())
 
 
 class NetworkView(NamedTuple):
@@ -122,8 +161,51 @@ class NetworkView(NamedTuple):
     T: np.ndarray
 
 
+class Contents(NamedTuple):
+    """A run's labelled contents in plain arrays: what :func:`to_dataset` wraps in an
+    ``xarray.Dataset`` and :func:`write_netcdf` writes. ``data_vars`` and ``coords`` map a
+    name to ``(dims, values, attrs)``."""
+
+    data_vars: dict
+    coords: dict
+    attrs: dict
+
+
 def to_dataset(scn, rec, u_eval, x_ref, net, log, summary) -> xr.Dataset:
     """The run as a labelled dataset, every parameter in its attributes.
+
+    Parameters
+    ----------
+    scn, rec, u_eval, x_ref, net, log, summary
+        As for :func:`contents`.
+
+    Returns
+    -------
+    xarray.Dataset
+    """
+    return as_dataset(contents(scn, rec, u_eval, x_ref, net, log, summary))
+
+
+def as_dataset(c: Contents) -> xr.Dataset:
+    """:class:`Contents` as an ``xarray.Dataset``.
+
+    Parameters
+    ----------
+    c : Contents
+
+    Returns
+    -------
+    xarray.Dataset
+    """
+    import xarray as xr  # here, not at import: xarray (and dask, when installed) take ~0.7 s
+
+    ds = xr.Dataset(c.data_vars, coords=c.coords)
+    ds.attrs.update(c.attrs)
+    return ds
+
+
+def contents(scn, rec, u_eval, x_ref, net, log, summary) -> Contents:
+    """The run's variables, coordinates and attributes, every parameter in its attributes.
 
     Parameters
     ----------
@@ -141,10 +223,8 @@ def to_dataset(scn, rec, u_eval, x_ref, net, log, summary) -> xr.Dataset:
 
     Returns
     -------
-    xarray.Dataset
+    Contents
     """
-    import xarray as xr  # here, not at import: xarray (and dask, when installed) take ~0.7 s
-
     n = rec.t.size
     p = net.params
     e_step = rec.spikes.sum(axis=1) * scn.energy.pJ_per_spike
@@ -152,69 +232,68 @@ def to_dataset(scn, rec, u_eval, x_ref, net, log, summary) -> xr.Dataset:
     up = np.isin(log["kind"], [int(k) for k in UP_KINDS])
     msg_up = np.bincount(log["step"][up], minlength=n)[:n]
     msg_down = np.bincount(log["step"][~up], minlength=n)[:n]
-    ds = xr.Dataset(
-        {
-            "x": (("time", "state"), rec.x[:-1], {"long_name": "plant state"}),
-            "x_ref": (("time", "state"), x_ref[:-1], {"long_name": "cloud reference state"}),
-            "x_final": (("state",), rec.x[-1], {"long_name": "plant state after the last step"}),
-            "x_ref_final": (("state",), x_ref[-1],
-                            {"long_name": "cloud reference state after the last step"}),
-            "u": (("time", "input"), u_eval, {"long_name": "cloud control u"}),
-            "u_hat": (("time", "input"), rec.u_hat,
-                      {"long_name": "edge output u_hat (eq. 1) at the end of each step"}),
-            "u_applied": (("time", "input"), rec.u_applied,
-                          {"long_name": "edge output held on the plant over each step"}),
-            "u_received": (("time", "input"), rec.u_teacher,
-                           {"long_name": "teacher u the edge received (0 where none)"}),
-            "u_plant": (("time", "input"), rec.u_plant,
-                        {"long_name": "u held on the plant (u_applied after the edge shield)"}),
-            "taught": (("time",), rec.taught, {"long_name": "feedback and learning on"}),
-            "received": (("time",), rec.received, {"long_name": "u arrived from the cloud"}),
-            "checks": (("time",), rec.checks,
-                       {"long_name": "the edge checked its error against the cloud's u"}),
-            "k": (("time",), rec.k, {"long_name": "feedback gain k (eq. 9)"}),
-            "spikes": (("time", "neuron"), rec.spikes,
-                       {"long_name": "spikes per neuron and control step", "units": "1"}),
-            "energy_per_step_pJ": (("time",), e_step,
-                                   {"long_name": "spike energy per control step", "units": "pJ"}),
-            "energy_cumulative_pJ": (("time",), np.cumsum(e_step),
-                                     {"long_name": "cumulative spike energy", "units": "pJ"}),
-            "omega_s_row0": (("time", "basis"), rec.omega_row,
-                             {"long_name": "first row of Omega_s (eq. 10)"}),
-            "omega_s": (("neuron", "basis"), net.Omega_s.copy(),
-                        {"long_name": "slow weights Omega_s at the end (eq. 10)"}),
-            "decoder": (("input", "neuron"), net.D, {"long_name": "decoder D (eq. 1)"}),
-            "threshold": (("neuron",), net.T, {"long_name": "thresholds T (eq. 5)"}),
-            "messages_up": (("time",), msg_up.astype(np.int32),
-                            {"long_name": "datagrams sent edge -> cloud per control step",
-                             "units": "1"}),
-            "messages_down": (("time",), msg_down.astype(np.int32),
-                              {"long_name": "datagrams sent cloud -> edge per control step",
-                               "units": "1"}),
-        },
-        coords={
-            "time": ("time", rec.t, {"units": "s", "long_name": "time from the start of the run"}),
-            "neuron": ("neuron", np.arange(p.N), {"long_name": "neuron index"}),
-            "basis": ("basis", np.arange(p.nb), {"long_name": "basis function index"}),
-            "input": ("input", np.arange(rec.u_hat.shape[1]), {"long_name": "plant input index"}),
-            "state": ("state", np.arange(rec.x.shape[1]), {"long_name": "plant state index"}),
-        },
-    )
+    data_vars = {
+        "x": (("time", "state"), rec.x[:-1], {"long_name": "plant state"}),
+        "x_ref": (("time", "state"), x_ref[:-1], {"long_name": "cloud reference state"}),
+        "x_final": (("state",), rec.x[-1], {"long_name": "plant state after the last step"}),
+        "x_ref_final": (("state",), x_ref[-1],
+                        {"long_name": "cloud reference state after the last step"}),
+        "u": (("time", "input"), u_eval, {"long_name": "cloud control u"}),
+        "u_hat": (("time", "input"), rec.u_hat,
+                  {"long_name": "edge output u_hat (eq. 1) at the end of each step"}),
+        "u_applied": (("time", "input"), rec.u_applied,
+                      {"long_name": "edge output held on the plant over each step"}),
+        "u_received": (("time", "input"), rec.u_teacher,
+                       {"long_name": "teacher u the edge received (0 where none)"}),
+        "u_plant": (("time", "input"), rec.u_plant,
+                    {"long_name": "u held on the plant (u_applied after the edge shield)"}),
+        "taught": (("time",), rec.taught, {"long_name": "feedback and learning on"}),
+        "received": (("time",), rec.received, {"long_name": "u arrived from the cloud"}),
+        "checks": (("time",), rec.checks,
+                   {"long_name": "the edge checked its error against the cloud's u"}),
+        "k": (("time",), rec.k, {"long_name": "feedback gain k (eq. 9)"}),
+        "spikes": (("time", "neuron"), rec.spikes,
+                   {"long_name": "spikes per neuron and control step", "units": "1"}),
+        "energy_per_step_pJ": (("time",), e_step,
+                               {"long_name": "spike energy per control step", "units": "pJ"}),
+        "energy_cumulative_pJ": (("time",), np.cumsum(e_step),
+                                 {"long_name": "cumulative spike energy", "units": "pJ"}),
+        "omega_s_row0": (("time", "basis"), rec.omega_row,
+                         {"long_name": "first row of Omega_s (eq. 10)"}),
+        "omega_s": (("neuron", "basis"), net.Omega_s.copy(),
+                    {"long_name": "slow weights Omega_s at the end (eq. 10)"}),
+        "decoder": (("input", "neuron"), net.D, {"long_name": "decoder D (eq. 1)"}),
+        "threshold": (("neuron",), net.T, {"long_name": "thresholds T (eq. 5)"}),
+        "messages_up": (("time",), msg_up.astype(np.int32),
+                        {"long_name": "datagrams sent edge -> cloud per control step",
+                         "units": "1"}),
+        "messages_down": (("time",), msg_down.astype(np.int32),
+                          {"long_name": "datagrams sent cloud -> edge per control step",
+                           "units": "1"}),
+    }
+    coords = {
+        "time": ("time", rec.t, {"units": "s", "long_name": "time from the start of the run"}),
+        "neuron": ("neuron", np.arange(p.N), {"long_name": "neuron index"}),
+        "basis": ("basis", np.arange(p.nb), {"long_name": "basis function index"}),
+        "input": ("input", np.arange(rec.u_hat.shape[1]), {"long_name": "plant input index"}),
+        "state": ("state", np.arange(rec.x.shape[1]), {"long_name": "plant state index"}),
+    }
     from neuroedge import __version__
 
-    ds.attrs["scenario"] = scn.name
-    ds.attrs["neuroedge_version"] = __version__
-    ds.attrs["scenario_toml_json"] = json.dumps(scn.raw, default=float)
+    attrs = {}
+    attrs["scenario"] = scn.name
+    attrs["neuroedge_version"] = __version__
+    attrs["scenario_toml_json"] = json.dumps(scn.raw, default=float)
     # the state the run started from: your own plant's (it may differ from the TOML's x0, e.g.
     # a plant object run again without reset())
-    ds.attrs["x0"] = np.asarray(rec.x[0], dtype=float)
+    attrs["x0"] = np.asarray(rec.x[0], dtype=float)
     for k, v in p.to_dict().items():
-        ds.attrs[f"network.{k}"] = _attr(v)
-    ds.attrs["link.schedule"] = str(scn.schedule)
-    ds.attrs["simulation.cloud"] = summary.get("network_config", {}).get("cloud", scn.cloud)
+        attrs[f"network.{k}"] = _attr(v)
+    attrs["link.schedule"] = str(scn.schedule)
+    attrs["simulation.cloud"] = summary.get("network_config", {}).get("cloud", scn.cloud)
     for k, v in summary.items():
-        ds.attrs[f"summary.{k}"] = _attr(v)
-    return ds
+        attrs[f"summary.{k}"] = _attr(v)
+    return Contents(data_vars, coords, attrs)
 
 
 #: netCDF encoding of every variable of ``result.nc`` (zlib through h5netcdf, byte shuffle:
@@ -222,6 +301,46 @@ def to_dataset(scn, rec, u_eval, x_ref, net, log, summary) -> xr.Dataset:
 COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
 #: the per-neuron (or per-basis) per-step arrays, optional in ``result.nc``
 PER_NEURON_STEP_VARIABLES = ("spikes", "omega_s_row0")
+
+
+def write_netcdf(path: str | Path, c: Contents, *, compress: bool = True) -> None:
+    """Write :class:`Contents` as a netCDF-4 file through h5netcdf, encoded as xarray encodes
+    a dataset (booleans as int8 with a ``dtype = "bool"`` attribute, floats with a NaN
+    ``_FillValue``), so that ``xarray.open_dataset`` reads back the same variables,
+    coordinates and attributes; xarray itself is not imported.
+
+    Parameters
+    ----------
+    path : str or Path
+    c : Contents
+    compress : bool
+        :data:`COMPRESSION` on every variable with at least one dimension.
+    """
+    import h5netcdf
+
+    def named(dims):  # a coordinate's dims may be one name
+        return (dims,) if isinstance(dims, str) else tuple(dims)
+
+    sizes = {}
+    for dims, values, _ in [*c.coords.values(), *c.data_vars.values()]:
+        for dim, size in zip(named(dims), np.shape(values), strict=True):
+            if sizes.setdefault(dim, size) != size:
+                raise NeuroedgeError(f"dimension {dim!r} has sizes {sizes[dim]} and {size}")
+    with h5netcdf.File(path, "w") as f:
+        f.dimensions = sizes
+        for name, (dims, values, attrs) in [*c.coords.items(), *c.data_vars.items()]:
+            values, attrs = np.asarray(values), dict(attrs)
+            if values.dtype == bool:
+                values, attrs["dtype"] = values.astype(np.int8), "bool"
+            kw = {}
+            if values.dtype.kind == "f":
+                kw["fillvalue"] = np.nan
+            if compress and values.ndim > 0 and values.size > 0 and name not in c.coords:
+                kw.update(compression="gzip", compression_opts=COMPRESSION["complevel"],
+                          shuffle=COMPRESSION["shuffle"])
+            var = f.create_variable(name, named(dims), data=values, **kw)
+            var.attrs.update(attrs)
+        f.attrs.update(c.attrs)
 
 
 def write_result(res: RunResult, out: str | Path, extra=None, *, compress: bool = True,
@@ -255,14 +374,12 @@ def write_result(res: RunResult, out: str | Path, extra=None, *, compress: bool 
     summary_path = out / "summary.json"
     if summary_path.exists():
         summary_path.unlink()
-    ds = res.dataset
+    c = res.contents()
     if not per_neuron_steps:
-        drop = [v for v in PER_NEURON_STEP_VARIABLES if v in ds]
-        ds = ds.drop_vars(drop)
-        ds.attrs["omitted_variables"] = ", ".join(drop)
-    enc = ({v: dict(COMPRESSION) for v in ds.data_vars if ds[v].ndim > 0} if compress
-           else None)
-    atomic_write(out / "result.nc", lambda p: ds.to_netcdf(p, engine="h5netcdf", encoding=enc))
+        drop = [v for v in PER_NEURON_STEP_VARIABLES if v in c.data_vars]
+        c = Contents({k: v for k, v in c.data_vars.items() if k not in drop}, c.coords,
+                     {**c.attrs, "omitted_variables": ", ".join(drop)})
+    atomic_write(out / "result.nc", lambda p: write_netcdf(p, c, compress=compress))
     if extra is not None:
         extra(res.dataset, out)
     write_json(summary_path, res.summary)
