@@ -148,7 +148,7 @@ def test_qp_is_set_up_once(monkeypatch):
 
     monkeypatch.setattr(osqp.OSQP, "setup", counting_setup)
     f = CBFSafetyFilter(LQR, [SphereObstacle(CENTER, RADIUS)], A, B, DT, ALPHA1, ALPHA2,
-                        u_max=1.0)
+                        u_max=1.0, solver="osqp")
     qp = f._qp
     x = np.r_[CENTER + [8.0, 1.0, 0.5], -1.0, 0.0, 0.0]
     for k in range(50):
@@ -230,7 +230,8 @@ def test_contradictory_constraints_fall_back(solver):
 
 def test_mocked_solver_failure_status_returns_fallback():
     ob = SphereObstacle(CENTER, RADIUS)
-    f = CBFSafetyFilter(const([-0.5, 0, 0]), [ob], A, B, DT, ALPHA1, ALPHA2, u_max=0.2)
+    f = CBFSafetyFilter(const([-0.5, 0, 0]), [ob], A, B, DT, ALPHA1, ALPHA2, u_max=0.2,
+                        solver="osqp")
 
     class FailingQP:
         def update(self, **kwargs):
@@ -259,7 +260,7 @@ def test_mocked_solver_failure_status_returns_fallback():
 
 def test_solution_violating_constraints_is_rejected():
     f = CBFSafetyFilter(const([-0.5, 0, 0]), [SphereObstacle(CENTER, RADIUS)], A, B, DT,
-                        ALPHA1, ALPHA2)
+                        ALPHA1, ALPHA2, solver="osqp")
 
     class WrongQP:
         def update(self, **kwargs):
@@ -370,7 +371,7 @@ def test_osqp_called_directly_is_osqp_through_its_interface():
     obs = [SphereObstacle(**MOVING)]
     for u_max in (None, 0.004):
         direct, interface = (CBFSafetyFilter(LQR, obs, A, B, DT, ALPHA1, ALPHA2, u_max=u_max,
-                                             margin=0.5) for _ in range(2))
+                                             margin=0.5, solver="osqp") for _ in range(2))
         assert direct._osqp_ext is not None  # osqp 1.x: its compiled solver
         interface._osqp_ext = None  # OSQP.update and OSQP.solve
         xd, ud = direct.rollout(X0, AD, BD, 4000)
@@ -383,7 +384,7 @@ def test_osqp_called_directly_is_osqp_through_its_interface():
 
 
 def test_qp_rollout_stops_on_a_non_finite_state():
-    f = CBFSafetyFilter(LQR, [SphereObstacle(**MOVING)], A, B, DT, ALPHA1, ALPHA2)
+    f = CBFSafetyFilter(LQR, [SphereObstacle(**MOVING)], A, B, DT, ALPHA1, ALPHA2, solver="osqp")
     bad = AD.copy()
     bad[0, 0] = np.inf
     with pytest.raises(NeuroedgeError, match="x contains NaN or inf"):
@@ -518,3 +519,40 @@ def test_potential_field_pushes_radially_inside_influence_only():
         PotentialFieldController(LQR, [ob], gain=1.0, influence_radius=0.0)
     with pytest.raises(NeuroedgeError, match="gain"):
         PotentialFieldController(LQR, [ob], gain=-1.0, influence_radius=1.0)
+
+
+# -------------------------------------------------- auto: the closed form where it applies
+@pytest.mark.parametrize("name", ["rendezvous-static", "rendezvous-moving"])
+def test_closed_form_is_osqp_state_by_state_on_the_obstacle_scenarios(name):
+    """The cloud's reference of each obstacle scenario (36,000 steps of the filtered LQR on
+    the cloud's model), through OSQP and through the compiled closed form: the same states to
+    1e-6 m and 1e-6 m/s, the same u to OSQP's tolerance (eps 1e-9, so 1e-7 here), the filter
+    active at the same steps, no fallback. ``auto`` (the scenarios' solver) is the closed
+    form."""
+    from neuroedge.config.scenario import load_scenario
+    from neuroedge.sim.assembly import assemble
+
+    runs = {}
+    for solver in ("osqp", "closed-form", "auto"):
+        system = assemble(load_scenario(name, {"controller.solver": solver}))
+        f, model = system.policy, system.cloud_model
+        xs, us = f.rollout(system.x0, model.Ad, model.Bd, 36000)
+        runs[solver] = xs, us, np.array(f.active_log), f.qp_failures, f.solver
+    (xo, uo, ao, fo, _), (xc, uc, ac, fc, _) = runs["osqp"], runs["closed-form"]
+    assert fo == fc == 0 and ao.any() and np.array_equal(ao, ac)
+    np.testing.assert_allclose(xc[:, :3], xo[:, :3], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(xc[:, 3:], xo[:, 3:], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(uc, uo, rtol=0, atol=1e-7)
+    xa, ua, _, _, solver = runs["auto"]
+    assert solver == "closed-form" and np.array_equal(xa, xc) and np.array_equal(ua, uc)
+
+
+def test_auto_takes_osqp_for_more_than_one_sphere():
+    one = CBFSafetyFilter(LQR, [SphereObstacle(**STATIC)], A, B, DT, ALPHA1, ALPHA2)
+    two = CBFSafetyFilter(LQR, [SphereObstacle(**STATIC), SphereObstacle(**MOVING)], A, B, DT,
+                          ALPHA1, ALPHA2)
+    assert (one.solver, two.solver) == ("closed-form", "osqp")
+    x = np.array([20.0, 8.0, -2.0, -1.0, -0.5, 0.1])
+    u = CBFSafetyFilter(LQR, [SphereObstacle(**STATIC)], A, B, DT, ALPHA1, ALPHA2,
+                        solver="osqp")(x, 0.0)
+    np.testing.assert_allclose(one(x, 0.0), u, atol=1e-7)

@@ -245,7 +245,8 @@ class CBFSpec:
     margin: Number = param(0.0, "Added to every keep-out radius in the filter (m).", ge=0)
     u_max: Number | None = param(None, "Box bound on each input; None: unbounded.", gt=0)
     solver: Literal[SOLVERS] = param(
-        "osqp", "QP solver; ``closed-form``: the exact solution for one sphere.")
+        "auto", "QP solver; ``closed-form``: the exact solution for one sphere; ``auto``: "
+        "``closed-form`` for one sphere, ``osqp`` for more.")
 
 
 @spec("controller")

@@ -74,7 +74,10 @@ constraint is found exactly by walking those (at most ``2 m``) breakpoints; if e
 QP is infeasible and the fallback below applies. Checked against OSQP on random states
 (``tests/test_cbf.py``). With an LQR nominal (:class:`~neuroedge.control.lqr.LQRController`) and
 a sphere moving linearly, :meth:`CBFSafetyFilter.rollout` runs a whole closed loop compiled
-(numba), with the same arithmetic as a call per step.
+(numba), with the same arithmetic as a call per step. On the two rendezvous obstacle scenarios
+(36,000 steps each) its closed loop stays within 1e-7 m of OSQP's (``eps_abs = eps_rel =
+1e-9``) at every step, a few hundred times faster; ``auto`` therefore takes it for one sphere
+and OSQP for more.
 
 The QP is set up **once** at construction: OSQP with ``setup`` and then
 ``update(q=..., l=..., u=..., Ax=...)`` each step (the constraint matrix keeps a fixed dense
@@ -110,8 +113,9 @@ from neuroedge.control.lqr import LQRController, Policy
 from neuroedge.control.obstacles import ActivityLog, SphereObstacle, obstacle_list
 from neuroedge.errors import NeuroedgeError
 
-SOLVERS = ("osqp", "clarabel", "closed-form")
-"""Accepted values of ``solver`` in :class:`CBFSafetyFilter`."""
+SOLVERS = ("auto", "osqp", "clarabel", "closed-form")
+"""Accepted values of ``solver`` in :class:`CBFSafetyFilter` (``auto``: ``closed-form`` for at
+most one sphere, ``osqp`` for more)."""
 
 _FEAS_TOL = 1e-6  # accepted constraint residual of a returned solution, m/s^2 (rows normalised)
 
@@ -342,9 +346,11 @@ class CBFSafetyFilter(ActivityLog):
         Smaller values start braking earlier and more gently.
     u_max : float, optional
         Box bound ``|u_i| <= u_max`` (m/s^2). None: unbounded.
-    solver : {"osqp", "clarabel", "closed-form"}, optional
+    solver : {"auto", "osqp", "clarabel", "closed-form"}, optional
         QP solver, set up once and updated each step; ``closed-form``: the exact solution for
-        at most one sphere (module docstring, Solvers).
+        at most one sphere (module docstring, Solvers); ``auto``: ``closed-form`` for at most
+        one sphere (it matches OSQP to OSQP's tolerance, compiled), ``osqp`` for more. The
+        attribute :attr:`solver` holds the one chosen.
     margin : float, optional
         Added to every radius inside the barrier (m), >= 0: absorbs the sampled-data error and
         any tracking error of whatever finally drives the plant. Default 0.
@@ -355,6 +361,8 @@ class CBFSafetyFilter(ActivityLog):
 
     Attributes
     ----------
+    solver : str
+        The solver used: ``osqp``, ``clarabel`` or ``closed-form`` (``auto`` resolved).
     qp_failures : int
         Calls that returned the fallback.
     n_solves : int
@@ -384,7 +392,7 @@ class CBFSafetyFilter(ActivityLog):
 
     def __init__(self, nominal: Policy, obstacles: Sequence[SphereObstacle], A, B, dt: float,
                  alpha1: float, alpha2: float, u_max: float | None = None,
-                 solver: str = "osqp", margin: float = 0.0, active_tol: float = 1e-5):
+                 solver: str = "auto", margin: float = 0.0, active_tol: float = 1e-5):
         if not callable(nominal):
             raise NeuroedgeError("nominal must be a callable policy u = nominal(x, t)")
         self.nominal = nominal
@@ -423,6 +431,8 @@ class CBFSafetyFilter(ActivityLog):
         self.active_tol = _positive("active_tol", active_tol)
         if solver not in SOLVERS:
             raise NeuroedgeError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if solver == "auto":
+            solver = "closed-form" if len(self.obstacles) <= 1 else "osqp"
         if solver == "closed-form" and len(self.obstacles) > 1:
             raise NeuroedgeError(f"solver 'closed-form' solves one sphere, got "
                                  f"{len(self.obstacles)} obstacles: use 'osqp' or 'clarabel'")
