@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # 2-core machine took 3x longer with them); a value you set yourself is kept
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: run test lint bench brian2-env clean venv lock docs lowest
+.PHONY: run test lint bench bench-wait brian2-env clean venv lock docs lowest
 
 venv: $(STAMP)
 
@@ -22,6 +22,9 @@ $(STAMP): pyproject.toml requirements.lock
 		"$$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	$(BIN)/python -m pip check  # a dependency missing from the lock fails here
+	@# numba compiles each kernel variant on its first call (seconds each) and caches it on
+	@# disk: compile them all now, so that a user's first run does not
+	$(BIN)/neuroedge warmup > /dev/null
 	touch $(STAMP)
 
 # re-resolve the lock from pyproject.toml's ranges (after changing a dependency)
@@ -62,6 +65,11 @@ bench: $(STAMP) brian2-env
 	$(BIN)/python benchmarks/bench_16_edges.py
 	$(BIN)/python benchmarks/bench_link_cost.py
 	$(BIN)/python benchmarks/bench_shield.py
+	$(BIN)/python benchmarks/bench_wait.py
+
+# what users wait for: whole CLI calls, this tree against a worktree of BASE, side by side
+bench-wait: $(STAMP)
+	$(BIN)/python benchmarks/bench_wait.py
 
 # the lower end of pyproject.toml's ranges: every runtime dependency at its floor, in a venv
 # outside the repo, then the suite (minutes of downloads and CPU; not part of `make test`)

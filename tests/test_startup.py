@@ -54,3 +54,23 @@ def test_public_names_resolve_on_first_use():
 def test_run_still_imports_the_engine():
     """The laziness is of the import, not of the work: a name used imports its module."""
     assert "numba" in _loaded("import neuroedge\nneuroedge.run")["heavy"]
+
+
+def test_warm_up_runs_every_builtin_scenario_and_variant_for_a_few_steps(monkeypatch):
+    """`neuroedge warmup` (make venv) runs every built-in scenario and each listed option
+    (valid scenarios, all of them) for STEPS steps; its kernels are then in numba's cache."""
+    import neuroedge.sim.runner as runner
+    from neuroedge.config.scenario import builtin_names, load_scenario
+    from neuroedge.studies import warmup
+
+    calls = []
+    monkeypatch.setattr(runner, "run", lambda name, overrides: calls.append((name, overrides)))
+    done = warmup.warm_up()
+    assert len(done) == len(calls) == len(builtin_names()) + len(warmup.VARIANTS)
+    assert {n for n, _ in calls} == set(builtin_names())
+    for name, ov in calls:
+        dt = load_scenario(name, ov).dt
+        assert ov["simulation.duration"] == warmup.STEPS * dt
+    shield = [ov for n, ov in calls if ov.get("shield.enabled")]
+    event = [ov for n, ov in calls if ov.get("network.integrator") == "event"]
+    assert shield and event

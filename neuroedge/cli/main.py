@@ -464,6 +464,18 @@ def animate_cmd(
     console.print(f"wrote {path}")
 
 
+@app.command("warmup")
+def warmup_cmd() -> None:
+    """Compile every kernel variant into numba's caches (a few steps of every built-in
+    scenario and option), so that later runs do not compile; `make venv` runs it."""
+    from neuroedge.studies.warmup import warm_up
+
+    runs = warm_up(progress=lambda name, ov, s: console.print(
+        f"  {name}{''.join(f' --set {k}={v}' for k, v in ov.items())}: {s:.1f} s",
+        highlight=False))
+    console.print(f"warmed {len(runs)} runs' kernels in {sum(r[2] for r in runs):.1f} s")
+
+
 @app.command("scenarios")
 def scenarios_cmd(
     schema: bool = typer.Option(False, "--schema",
