@@ -301,3 +301,20 @@ def test_plot_of_a_folder_without_a_run_is_a_one_line_error(tmp_path, capsys):
     capsys.readouterr()
     assert main(["plot", str(light)]) == 2
     assert "without the per-neuron per-step arrays" in capsys.readouterr().err
+
+
+def test_the_obstacle_free_twin_runs_only_on_request(tmp_path):
+    """`neuroedge run` of an obstacle scenario runs its obstacle-free twin (and reports the
+    energy against it) only with --compare-free; the other keys are the same run's."""
+    short = ["--set", "simulation.duration=2", "--no-figures"]
+    assert main(["run", "rendezvous-static", *short, "--out", str(tmp_path / "a")]) == 0
+    assert main(["run", "rendezvous-static", *short, "--compare-free",
+                 "--out", str(tmp_path / "b")]) == 0
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in "ab")
+    twin = {"energy_pJ_free", "spikes_free", "energy_increase_vs_free"}
+    assert not twin & set(a) and twin <= set(b)
+    assert (a["spikes"], a["energy_pJ"]) == (b["spikes"], b["energy_pJ"])
+    import neuroedge as ne
+
+    free = ne.run("rendezvous-static", overrides={"simulation.duration": 2}).summary
+    assert b["energy_increase_vs_free"] == pytest.approx(free["energy_increase_vs_free"])

@@ -17,7 +17,8 @@ SHORT = {"simulation.duration": 30.0}
 @pytest.mark.parametrize("name", ["rendezvous", "rendezvous-static", "rendezvous-moving"])
 def test_cli_short_run(name, tmp_path):
     out = tmp_path / name
-    rc = main(["run", name, "--set", "simulation.duration=25", "--out", str(out)])
+    rc = main(["run", name, "--set", "simulation.duration=25", "--compare-free", "--out",
+               str(out)])
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["steps"] == 2500 and s["N"] == 50

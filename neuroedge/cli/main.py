@@ -133,6 +133,10 @@ def run_cmd(
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="draw the figures "
                                  "after the summary (`neuroedge plot` draws them later)"),
+    compare_free: bool = typer.Option(
+        False, "--compare-free/--no-compare-free", help="with obstacles: also run the "
+        "obstacle-free twin (the same plan, its cloud the nominal LQR) for energy_pJ_free, "
+        "spikes_free and energy_increase_vs_free; about doubles the run's time"),
     transport: str = typer.Option("inprocess", "--transport", help="inprocess, or zenoh: "
                                   "the cloud in a child process over loopback (lock-step)"),
     realtime: bool = typer.Option(False, "--realtime", help="with --transport zenoh: "
@@ -198,9 +202,10 @@ def run_cmd(
 
             with local_cloud(scenario_file or scenario, overrides,
                              realtime=realtime) as link_factory:
-                res = run(scn, link=link_factory, progress=started)
+                res = run(scn, link=link_factory, progress=started,
+                          compare_free=compare_free)
         else:
-            res = run(scn, progress=started)
+            res = run(scn, progress=started, compare_free=compare_free)
     except KeyboardInterrupt:
         old = sorted(f.name for f in (out.glob("*") if out.is_dir() else ())
                      if f.is_file() and not f.name.startswith("."))
