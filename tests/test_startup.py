@@ -74,3 +74,17 @@ def test_warm_up_runs_every_builtin_scenario_and_variant_for_a_few_steps(monkeyp
     shield = [ov for n, ov in calls if ov.get("shield.enabled")]
     event = [ov for n, ov in calls if ov.get("network.integrator") == "event"]
     assert shield and event
+
+
+def test_a_run_without_figures_imports_neither_xarray_nor_matplotlib_nor_osqp(tmp_path):
+    """`neuroedge run` of an obstacle scenario, --no-figures: result.nc is written through
+    h5netcdf, the one-sphere CBF is the closed form; xarray, pandas, matplotlib and OSQP stay
+    out of the process."""
+    out = tmp_path / "o"
+    got = _loaded("from neuroedge.cli.main import main\n"
+                  "rc = main(['run', 'rendezvous-static', '--set', 'simulation.duration=0.5', "
+                  f"'--no-figures', '--out', {str(out)!r}])\nassert rc == 0, rc\n"
+                  "import sys; print(sorted(m for m in ('xarray', 'matplotlib', 'pandas', "
+                  "'osqp') if m in sys.modules))")
+    assert got["out"].splitlines()[-1] == "[]", got
+    assert (out / "result.nc").is_file() and (out / "summary.json").is_file()
