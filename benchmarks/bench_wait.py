@@ -88,13 +88,15 @@ def unpack(commit: str, where: Path) -> Path:
     return where
 
 
-def side_by_side(trees: dict, workflows, scratch: Path, repeats: int | None) -> list[dict]:
-    """Each workflow on each tree, alternating (ABBA), after one untimed call each."""
+def side_by_side(trees: dict, workflows, scratch: Path, repeats: int | None,
+                 warm: tuple = ("base", "ours")) -> list[dict]:
+    """Each workflow on each tree, alternating (ABBA), after one untimed call on each tree
+    named in ``warm``."""
     rows = []
     for label, args, reps in workflows:
         reps = repeats or reps
-        for tree in trees.values():
-            call(tree, args, scratch)  # numba's cache, the OS's file cache
+        for name in warm:
+            call(trees[name], args, scratch)  # numba's cache, the OS's file cache
         samples = {name: [] for name in trees}
         order = list(trees)
         for r in range(reps):
@@ -140,23 +142,33 @@ def main() -> None:
     ap.add_argument("--base", default=BASE, help="the commit measured beside this tree")
     ap.add_argument("--repeats", type=int, default=None, help="timed calls per workflow")
     ap.add_argument("--quick", action="store_true", help="leave out reproduce --quick")
+    ap.add_argument("--only", action="append", default=[],
+                    help="only the workflows whose label contains this (repeatable)")
+    ap.add_argument("--no-first-run", action="store_true",
+                    help="leave out the first run after a fresh warm-up")
+    ap.add_argument("--ours-warm", action="store_true",
+                    help="this tree's numba cache is warm already: no untimed call on it")
     a = ap.parse_args()
-    workflows = [w for w in WORKFLOWS if not (a.quick and w[1][0] == "reproduce")]
+    workflows = [w for w in WORKFLOWS if not (a.quick and w[1][0] == "reproduce")
+                 and (not a.only or any(o in w[0] for o in a.only))]
+    warm = ("base",) if a.ours_warm else ("base", "ours")
     load0 = os.getloadavg()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench-wait-") as tmp:
         scratch = Path(tmp)
         base = unpack(a.base, scratch / "base")
         trees = {"base": base, "ours": ROOT}
-        rows = side_by_side(trees, workflows, scratch, a.repeats)
-        twin = side_by_side({"ours": ROOT}, [(*TWIN, 3)], scratch, a.repeats)[0]
-        first = first_run(ROOT, scratch)
-        print(json.dumps({k: v for k, v in first.items() if not isinstance(v, dict)}))
+        rows = side_by_side(trees, workflows, scratch, a.repeats, warm)
+        twin = (None if a.only else side_by_side({"ours": ROOT}, [(*TWIN, 3)], scratch,
+                                                  a.repeats, ())[0])
+        first = None if a.no_first_run else first_run(ROOT, scratch)
+        if first:
+            print(json.dumps({k: v for k, v in first.items() if not isinstance(v, dict)}))
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
                           capture_output=True, text=True).stdout.strip()
     doc = {"base_commit": a.base, "ours_commit": head, "python": platform.python_version(),
            "cpus": os.cpu_count(), "load_before": load0, "load_after": os.getloadavg(),
-           "bench_wall_s": time.perf_counter() - t0, "workflows": rows,
+           "bench_wall_s": time.perf_counter() - t0, "argv": sys.argv[1:], "workflows": rows,
            "ours_with_twin": twin, "first_run": first}
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(doc, indent=1) + "\n")
