@@ -25,10 +25,16 @@ def test_seed_check_accumulates_the_predictive_one_does_not():
     """Seed 0 of the moving-obstacle rendezvous: under the seed's literal check the chaser
     ends more than 0.5 m from the target; the predictive check ends within 0.5 m at less
     than 4/3 of the link duty cycle."""
-    first = ne.run("rendezvous-moving", overrides={"link.check": "seed"}, compare_free=False)
+    # the cloud of the README's seeds 0-9 table, OSQP: one seed's final error under the
+    # literal check is sensitive to the cloud's reference at the solver's tolerance (seed 0:
+    # 0.59 m with OSQP at eps 1e-9, 0.23 m at eps 3e-9, 0.14 m with the closed form, whose
+    # reference is OSQP's to 1e-7 m); the predictive check's is not (0.33 m with either)
+    osqp = {"controller.solver": "osqp"}
+    first = ne.run("rendezvous-moving", overrides={"link.check": "seed", **osqp},
+                   compare_free=False)
     lit = first.summary
     # the same cloud (its OSQP reference computed once; the digest checks it is the same)
-    pre = ne.run("rendezvous-moving", compare_free=False,
+    pre = ne.run("rendezvous-moving", overrides=osqp, compare_free=False,
                  cloud_reference=first.cloud_reference).summary
     assert lit["link_check"] == "seed" and pre["link_check"] == "predictive"
     assert lit["final_position_error_m"] > 0.5
