@@ -482,7 +482,7 @@ def test_the_zenoh_link_meets_the_same_faults(monkeypatch):
     from neuroedge.link.zenoh_transport import serve
     from neuroedge.sim.link_setup import cloud_endpoint, zenoh_link_factory
 
-    monkeypatch.setenv("NEUROEDGE_LINK_KEY", "00112233445566778899aabbccddeeff")
+    monkeypatch.setenv("NEUROEDGE_LINK_KEY", "00112233445566778899aabbccddeeff" * 2)
     scn = load_scenario("linear-autonomy", {
         "simulation.duration": 2.0, "link.schedule": "teach:1.5", "network.k_anneal": [0.75, 1.5],
         "link.burst_fraction": 0.1, "link.burst_length": 10.0, "link.duplicate": 0.1,

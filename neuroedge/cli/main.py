@@ -232,8 +232,8 @@ def run_cmd(
 
 
 def draw_figures(ds, out: Path) -> None:
-    """Draw a run's figures into ``out`` (:func:`neuroedge.report.run_figures`), saying so
-    before and after; on Ctrl-C, say which files are complete.
+    """Draw a run's figures into ``out`` (:func:`neuroedge.report.run_figures`), announcing the
+    drawing and its end; on Ctrl-C, say which files are complete.
 
     Parameters
     ----------
