@@ -120,8 +120,9 @@ def stiff_feedback(params, dt: float) -> str | None:
             f"network.substeps >= {need} or a smaller network.k")
 
 
-#: a run shorter than this share of its closed loop's slowest time constant is warned (the
-#: plant moves less than about a tenth of the way there)
+#: a run shorter than this share of its closed loop's slowest time scale (``1 / |lambda|`` of
+#: its slowest mode, the oscillation counted) is warned: the plant moves less than about a
+#: tenth of the way there
 SHORT_RUN = 0.1
 #: a rehearsal beyond this many control steps, and ``REHEARSAL_RATIO`` x the run's, is warned
 REHEARSAL_WARN_STEPS = 1_000_000
@@ -151,10 +152,15 @@ def cost_warnings(scn: Scenario, system, tp) -> list[str]:
     n, m = np.shape(c.Bd)
     with np.errstate(all="ignore"):
         K = policy_gain(system.policy, n, m, np.ones(n))
-        mag = np.abs(np.linalg.eigvals(c.Ad - c.Bd @ K)) if n else np.zeros(0)
-    mag = mag[np.isfinite(mag) & (mag > 0) & (mag < 1)]
-    if mag.size:
-        tau = -scn.dt / math.log(float(mag.max()))  # the slowest mode of the sampled loop
+        z = np.linalg.eigvals(c.Ad - c.Bd @ K) if n else np.zeros(0, complex)
+        # each mode's continuous rate log(z) / dt: its modulus counts the oscillation too (an
+        # undamped or lightly damped mode moves the plant within a period, however slowly it
+        # decays); unstable modes and pure integrators (z = 1) set no time scale here
+        z = z[np.isfinite(z) & (np.abs(z) > 0) & (np.abs(z) <= 1.0 + 1e-12)]
+        rate = np.abs(np.log(z.astype(complex)))
+    rate = rate[rate > 1e-12] if n else rate
+    if rate.size:
+        tau = scn.dt / float(rate.min())  # the slowest mode of the sampled loop
         if scn.duration < SHORT_RUN * tau:
             out.append(f"simulation.duration = {scn.duration:g} s is {scn.duration / tau:.2g} x "
                        f"the closed loop's slowest time constant ({tau:.4g} s): the plant hardly "
