@@ -197,6 +197,14 @@ def test_scenario_option_takes_the_place_of_the_positional(tmp_path, capsys):
     out = tmp_path / "g"
     assert main(["run", "--scenario", str(good), *SHORT, "--no-figures", "--out", str(out)]) == 0
     assert json.loads((out / "summary.json").read_text())["scenario"] == "good"
+    err = capsys.readouterr().err.strip().split("\n")  # a deprecated spelling: it warns
+    assert err == ["neuroedge: warning: --scenario FILE is deprecated and will be removed: give "
+                   "the file as SCENARIO (neuroedge run FILE)"], err
+    out2 = tmp_path / "g2"  # the positional: the same run, no warning
+    assert main(["run", str(good), *SHORT, "--no-figures", "--out", str(out2)]) == 0
+    assert capsys.readouterr().err == ""
+    assert (json.loads((out2 / "summary.json").read_text())["normalized_control_error"]
+            == json.loads((out / "summary.json").read_text())["normalized_control_error"])
 
 
 def test_run_without_a_scenario_is_an_error(tmp_path, capsys):
@@ -318,3 +326,119 @@ def test_the_obstacle_free_twin_runs_only_on_request(tmp_path):
 
     free = ne.run("rendezvous-static", overrides={"simulation.duration": 2}).summary
     assert b["energy_increase_vs_free"] == pytest.approx(free["energy_increase_vs_free"])
+
+
+# ------------------------------------------------------------------ one command-line grammar
+
+def _help(argv, capsys) -> str:
+    assert main([*argv, "--help"]) == 0
+    return capsys.readouterr().out
+
+
+def _command_tree():
+    """Every command of ``neuroedge`` (groups included), as (path, click command, context)."""
+    import typer
+
+    from neuroedge.cli.main import app
+
+    def walk(cmd, path, parent=None):
+        ctx = cmd.context_class(cmd, info_name=path.split()[-1], parent=parent)
+        yield path, cmd, ctx
+        for name in getattr(cmd, "list_commands", lambda ctx: [])(ctx):
+            yield from walk(cmd.get_command(ctx, name), f"{path} {name}", ctx)
+
+    return list(walk(typer.main.get_command(app), "neuroedge"))
+
+
+@pytest.mark.parametrize("argv, shown", [
+    (["run"], ["--transport <inprocess|zenoh>", "--reading <text|figures>", "--N <int range>",
+               "x>=1"]),
+    (["sweep"], ["--backend <loky|dask|ray>", "--reading <text|figures>"]),
+    (["faults"], ["--backend <loky|dask|ray>", "--reading <text|figures>", "x>=1"]),
+    (["autonomy"], ["--schedule <teach|cut>", "--design <list[live|rehearsal|probe]>", "x>=1"]),
+    (["animate"], ["--format <gif|mp4>", "x>=2"]),
+    (["edge", "run"], ["--reading <text|figures>"]),
+])
+def test_help_shows_the_choices_and_bounds(argv, shown, capsys):
+    text = " ".join(_help(argv, capsys).split())
+    for want in shown:
+        assert want in text, (argv, want)
+
+
+@pytest.mark.parametrize("argv, want", [
+    (["run", "linear", "--transport", "zmq"],
+     "unknown transport 'zmq' for --transport; choose one of inprocess, zenoh"),
+    (["run", "linear", "--reading=fig"],
+     "unknown reading 'fig' for --reading; choose one of text, figures"),
+    (["sweep", "linear", "--N", "5", "--backend", "mpi"],
+     "unknown backend 'mpi' for --backend; choose one of loky, dask, ray"),
+    (["faults", "linear", "--backend", "spark"], "unknown backend 'spark' for --backend"),
+    (["autonomy", "linear", "--cut", "3", "--design", "live", "--design", "dream"],
+     "unknown design 'dream' for --design; choose one of live, rehearsal, probe"),
+    (["autonomy", "linear", "--cut", "3", "--schedule", "always"],
+     "unknown schedule 'always' for --schedule; choose one of teach, cut"),
+    (["animate", "somewhere", "--format", "avi"], "unknown format 'avi' for --format"),
+    (["run", "linear", "--N", "0"], "--N must be >= 1, got 0"),
+    (["run", "linear", "--N", "ten"], "--N expects an integer >= 1, got 'ten'"),
+    (["faults", "linear", "--seeds", "0"], "--seeds must be >= 1, got 0"),
+    (["suite", "--seeds", "-1"], "--seeds must be >= 1, got -1"),
+    (["readings", "--seeds", "3"], "--seeds must be >= 5, got 3"),
+    (["animate", "somewhere", "--fps", "0"], "--fps must be >= 1, got 0"),
+    (["cloud", "serve", "linear", "--listen", "tcp/127.0.0.1:1", "--edges", "0"],
+     "--edges must be >= 1, got 0"),
+])
+def test_a_bad_choice_or_count_is_one_line_naming_the_option_and_exit_2(argv, want, tmp_path,
+                                                                         capsys):
+    rc = main([*argv, *(["--out", str(tmp_path / "o")] if argv[0] not in
+                        ("animate", "cloud") else [])])
+    err = capsys.readouterr().err.strip("\n").split("\n")
+    assert rc == 2 and len(err) == 1, err
+    assert err[0] == f"neuroedge: error: {want}" or (err[0].startswith("neuroedge: error: ")
+                                                     and want in err[0]), err
+    assert not (tmp_path / "o").exists()  # refused before anything ran
+
+
+def test_no_command_help_holds_raw_markup():
+    n = 0
+    for path, cmd, ctx in _command_tree():
+        text = cmd.get_help(ctx)
+        n += 1
+        for raw in ("``", ":func:`", ":class:`", ":meth:`", ":data:`", ":mod:`", ":attr:`",
+                    "\f", "Parameters\n"):
+            assert raw not in text, (path, raw)
+    assert n > 15  # every command and group was walked
+
+
+def test_plain_strips_rst_markup():
+    from neuroedge.cli import plain
+
+    assert plain("as ``neuroedge run`` does; :func:`~neuroedge.sim.run` and "
+                 ":data:`neuroedge.sim.verdict.EXIT_CODES`, `plot`") == (
+        "as neuroedge run does; run and neuroedge.sim.verdict.EXIT_CODES, `plot`")
+
+
+def test_top_level_help_groups_the_commands_in_order(capsys):
+    text = _help([], capsys)
+    heads = ["Running scenarios:", "Studies:", "The link:", "Inspecting and rendering:"]
+    at = [text.index(h) for h in heads]
+    assert at == sorted(at)
+    sections = dict(zip(heads, [text[a:b] for a, b in zip(at, [*at[1:], len(text)])]))
+    for head, names in (("Running scenarios:", ["run", "sweep", "faults", "warmup"]),
+                        ("Studies:", ["reproduce", "autonomy", "compare", "zoo", "suite",
+                                      "readings"]),
+                        ("The link:", ["cloud", "edge", "keygen", "attack"]),
+                        ("Inspecting and rendering:", ["scenarios", "plot", "animate"])):
+        listed = [line.split()[0] for line in sections[head].splitlines()[1:] if line.strip()]
+        assert listed == names, (head, listed)
+    listed = {p.split()[1] for p, _, _ in _command_tree() if len(p.split()) == 2}
+    assert listed == {n for h in heads for n in sections[h].split() if n in listed}
+
+
+@pytest.mark.parametrize("argv", [["sweep", "linear"], ["faults", "linear"],
+                                  ["autonomy", "linear", "--cut", "3"]])
+def test_the_scenario_running_commands_share_jobs_seeds_set_figures_out(argv, capsys):
+    text = _help(argv[:1], capsys)
+    for opt in ("--seeds", "--set", "--figures", "--no-figures", "--out"):
+        assert opt in text, (argv[0], opt)
+    if argv[0] != "autonomy":  # its study runs in this process
+        assert "--jobs" in text

@@ -92,7 +92,8 @@ def register(app: typer.Typer) -> None:
 
     @app.command("suite")
     def suite_cmd(
-        seeds: int = typer.Option(3, "--seeds", help="network seeds 0..K-1 per cell"),
+        seeds: int = typer.Option(3, "--seeds", min=1, help="number of seeds per cell: "
+                                  "network.seed 0 .. SEEDS-1"),
         plant: list[str] = typer.Option([], "--plant", help="only these suite plants"),
         condition: list[str] = typer.Option([], "--condition", help="only these conditions"),
         out: Path = typer.Option(Path("results/suite"), "--out", help="output folder"),
@@ -105,8 +106,6 @@ def register(app: typer.Typer) -> None:
 
         from neuroedge.studies.suite import share_ok, suite_study, suite_table
 
-        if seeds < 1:
-            raise NeuroedgeError(f"--seeds must be >= 1, got {seeds}")
         out = check_output_dir(out)  # before anything runs
         with Progress(console=console, transient=True) as bar:
             task = bar.add_task("suite", total=None)

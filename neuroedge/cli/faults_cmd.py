@@ -13,7 +13,16 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import READING_HELP, SET_HELP, exit_for
+from neuroedge.cli import (
+    FIGURES_HELP,
+    JOBS_HELP,
+    READING_HELP,
+    SEEDS_HELP,
+    SET_HELP,
+    Backend,
+    Reading,
+    exit_for,
+)
 from neuroedge.sim.verdict import FAIL_ON_HELP, parse_fail_on
 
 console = Console(emoji=False)  # a burst 0.6:100:1 is not an emoji
@@ -51,13 +60,15 @@ def faults_cmd(
         "steps (default 3; --set link.reorder_steps=N) and overtaken, e.g. 0,0.1"),
     zip_: bool = typer.Option(False, "--zip", help="setting i takes the i-th value of every "
                               "option of several values (instead of every combination)"),
-    seeds: int = typer.Option(10, "--seeds", help="number of seeds (network.seed 0 .. K-1)"),
+    seeds: int = typer.Option(10, "--seeds", min=1, help=SEEDS_HELP),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
-    reading: str = typer.Option("text", "--reading", help=READING_HELP),
-    jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
-    backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
+    reading: Reading = typer.Option(Reading.text, "--reading", help=READING_HELP),
+    jobs: int = typer.Option(1, "--jobs", help=JOBS_HELP),
+    backend: Backend = typer.Option(Backend.loky, "--backend", help="where the runs go: "
+                                    "loky (local processes), dask or ray"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default "
                                     "results/faults-NAME); rerun to resume"),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help=FIGURES_HELP),
     fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
 ) -> None:
     """Run SCENARIO under every combination of the faults (with --zip: the settings side by
@@ -66,7 +77,6 @@ def faults_cmd(
     that of the worst verdict among the runs (docs/verdicts.md)."""
     from neuroedge.config.readings import reading_overrides
     from neuroedge.config.scenario import load_scenario, parse_set
-    from neuroedge.report.faults_figures import fault_figures
     from neuroedge.studies.faults import (
         against_clean,
         faults,
@@ -78,7 +88,7 @@ def faults_cmd(
 
     parse_fail_on(fail_on)
     base = load_scenario(scenario)
-    overrides = {**reading_overrides(reading, base), **parse_set(set_)}
+    overrides = {**reading_overrides(str(reading), base), **parse_set(set_)}
     scn = base.with_overrides(overrides) if overrides else base
     lat = _floats(latency, "--latency")
     if any(v != int(v) or v < 0 for v in lat):
@@ -93,7 +103,7 @@ def faults_cmd(
     rows = faults(base, loss=_floats(loss, "--loss"), latency_steps=[int(v) for v in lat],
                   outage=windows, silence=fractions, silence_at=silence_at, burst=bursts,
                   duplicate=dup, reorder=reo, combine="zip" if zip_ else "product",
-                  seeds=seeds, overrides=overrides, jobs=jobs, backend=backend, out=out)
+                  seeds=seeds, overrides=overrides, jobs=jobs, backend=str(backend), out=out)
     write_faults(rows, out, scn.name, parameters={
         "scenario_toml_json": json.dumps(scn.raw, default=float), "overrides": overrides,
         "loss": _floats(loss, "--loss"), "latency_steps": [int(v) for v in lat],
@@ -101,7 +111,11 @@ def faults_cmd(
         "silence_at": silence_at, "burst": ["none" if b is None else list(b) for b in bursts],
         "duplicate": dup, "reorder": reo, "combine": "zip" if zip_ else "product",
         "seeds": seeds})
-    figs = fault_figures(rows, out, scn.name)
+    figs = []
+    if figures:
+        from neuroedge.report.faults_figures import fault_figures
+
+        figs = fault_figures(rows, out, scn.name)
     metric = ("normalized_control_error_after_cut"
               if any("normalized_control_error_after_cut" in r for r in rows)
               else "normalized_control_error")
@@ -117,7 +131,8 @@ def faults_cmd(
         console.print(f"[yellow]warning: {lab}: {len(seeds_hit)} run(s) did not run (seeds "
                       f"{', '.join(str(s) for s in seeds_hit)}): {msg}[/yellow]",
                       highlight=False)
-    console.print(f"wrote {out / 'faults.json'}, {out / 'faults.nc'} and {len(figs)} figures")
+    console.print(f"wrote {out / 'faults.json'}, {out / 'faults.nc'} and "
+                  + (f"{len(figs)} figures" if figures else "no figures (--no-figures)"))
     exit_for([r.get("verdict", "") for r in rows], fail_on)
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from neuroedge.cli import READING_HELP, SET_HELP, exit_for
+from neuroedge.cli import READING_HELP, SET_HELP, Reading, exit_for
 from neuroedge.link.zenoh_transport import free_port  # noqa: F401 - re-exported
 from neuroedge.sim.verdict import FAIL_ON_HELP
 
@@ -31,7 +31,7 @@ def _scenario(scenario: str, set_: list[str], key_file: Path | None, reading: st
     from neuroedge.config.readings import reading_overrides
     from neuroedge.config.scenario import load_scenario, parse_set
 
-    overrides = {**reading_overrides(reading, load_scenario(scenario)), **parse_set(set_)}
+    overrides = {**reading_overrides(str(reading), load_scenario(scenario)), **parse_set(set_)}
     if key_file is not None:
         overrides["link.key_file"] = str(key_file)
     return load_scenario(scenario, overrides)
@@ -44,9 +44,9 @@ def cloud_serve(
     key_file: Path | None = typer.Option(None, "--key-file", help="the edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
-    reading: str = typer.Option("text", "--reading", help=READING_HELP),
+    reading: Reading = typer.Option(Reading.text, "--reading", help=READING_HELP),
     idle: float = typer.Option(60.0, "--idle", help="exit after this long without a frame (s)"),
-    edges: int = typer.Option(1, "--edges", help="serve edges 0 .. EDGES-1 at once, edge i "
+    edges: int = typer.Option(1, "--edges", min=1, help="serve edges 0 .. EDGES-1 at once, edge i "
                               "with network.seed = i and its key in KEY_DIR/edge-i.key"),
     key_dir: Path | None = typer.Option(None, "--key-dir", help="folder of the edges' keys "
                                         "(with --edges)"),
@@ -149,7 +149,7 @@ def edge_run(
     key_file: Path | None = typer.Option(None, "--key-file", help="this edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
-    reading: str = typer.Option("text", "--reading", help=READING_HELP),
+    reading: Reading = typer.Option(Reading.text, "--reading", help=READING_HELP),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
     realtime: bool = typer.Option(False, "--realtime", help="real-time pacing: one control "
                                   "step per dt of wall clock (100 Hz at dt = 10 ms), never "

@@ -10,12 +10,46 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import READING_HELP, SET_HELP, exit_for
+from neuroedge.cli import (
+    FIGURES_HELP,
+    JOBS_HELP,
+    READING_HELP,
+    SEEDS_HELP,
+    SET_HELP,
+    DeprecatedOption,
+    Design,
+    GroupedCommands,
+    Reading,
+    Schedule,
+    Transport,
+    VideoFormat,
+    exit_for,
+    tidy_help,
+)
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import check_output_dir, write_json
 from neuroedge.sim.verdict import EXIT_BAD_INPUT, EXIT_INTERRUPTED, FAIL_ON_HELP
 
+RUNNING, STUDIES, LINK, INSPECTING = ("Running scenarios", "Studies", "The link",
+                                      "Inspecting and rendering")
+
+
+class _Commands(GroupedCommands):
+    panels = (RUNNING, STUDIES, LINK, INSPECTING)
+    order = ("run", "sweep", "faults", "warmup",  # running scenarios
+             "reproduce", "autonomy", "compare", "zoo", "suite", "readings",  # studies
+             "cloud", "edge", "keygen", "attack",  # the link
+             "scenarios", "plot", "animate")  # inspecting and rendering
+    #: the heading of each command in ``neuroedge --help``
+    panel_of = {**dict.fromkeys(("run", "sweep", "faults", "warmup"), RUNNING),
+                **dict.fromkeys(("reproduce", "autonomy", "compare", "zoo", "suite",
+                                 "readings"), STUDIES),
+                **dict.fromkeys(("cloud", "edge", "keygen", "attack"), LINK),
+                **dict.fromkeys(("scenarios", "plot", "animate"), INSPECTING)}
+
+
 app = typer.Typer(
+    cls=_Commands,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -116,7 +150,7 @@ def print_summary(summary: dict, title: str) -> None:
 def run_cmd(
     scenario: str | None = typer.Argument(
         None, help="built-in scenario name (e.g. linear) or TOML file"),
-    N: int | None = typer.Option(None, "--N", help="number of neurons"),
+    N: int | None = typer.Option(None, "--N", min=1, help="number of neurons"),
     seed: int | None = typer.Option(None, "--seed", help="random seed of the network"),
     eta: float | None = typer.Option(
         None, "--eta", help="network.eta, the live run's learning rate (0: no learning in the "
@@ -127,18 +161,19 @@ def run_cmd(
     link: str | None = typer.Option(None, "--link",
                                      help="schedule: seed, always, cut:T, teach:T or handover:T"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
-    reading: str = typer.Option("text", "--reading", help=READING_HELP),
+    reading: Reading = typer.Option(Reading.text, "--reading", help=READING_HELP),
     scenario_file: Path | None = typer.Option(
-        None, "--scenario", help="scenario TOML file (takes the place of SCENARIO)"),
+        None, "--scenario", hidden=True, help="deprecated: give the file as SCENARIO"),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
-    figures: bool = typer.Option(True, "--figures/--no-figures", help="draw the figures "
-                                 "after the summary (`neuroedge plot` draws them later)"),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help=FIGURES_HELP[:-1] +
+                                 "; `neuroedge plot` draws them later)"),
     compare_free: bool = typer.Option(
         False, "--compare-free/--no-compare-free", help="with obstacles: also run the "
         "obstacle-free twin (the same plan, its cloud the nominal LQR) for energy_pJ_free, "
         "spikes_free and energy_increase_vs_free; about doubles the run's time"),
-    transport: str = typer.Option("inprocess", "--transport", help="inprocess, or zenoh: "
-                                  "the cloud in a child process over loopback (lock-step)"),
+    transport: Transport = typer.Option(
+        Transport.inprocess, "--transport", help="inprocess, or zenoh: the cloud in a child "
+        "process over loopback (lock-step)"),
     realtime: bool = typer.Option(False, "--realtime", help="with --transport zenoh: "
                                   "real-time pacing (one step per dt of wall clock) instead "
                                   "of lock-step"),
@@ -176,22 +211,24 @@ def run_cmd(
             raise NeuroedgeError(f"{flag} and --set {given} both set {key}: give one")
         overrides[key] = value
     if scenario is None and scenario_file is None:
-        raise NeuroedgeError("give a SCENARIO name or --scenario FILE")
+        raise NeuroedgeError("give a SCENARIO: a built-in scenario name or a TOML file")
     if scenario is not None and scenario_file is not None:
         raise NeuroedgeError(f"give a SCENARIO name or --scenario FILE, not both (got "
                              f"{scenario!r} and {str(scenario_file)!r})")
     from neuroedge.config.readings import reading_overrides
 
     name = scenario_file if scenario_file is not None else scenario
-    overrides = {**reading_overrides(reading, load_scenario(name)), **overrides}
+    overrides = {**reading_overrides(str(reading), load_scenario(name)), **overrides}
     scn = load_scenario(name, overrides)
+    if scenario_file is not None:  # once the file is read (bad input stays one line)
+        warnings.warn(DeprecatedOption("--scenario FILE is deprecated and will be removed: "
+                                       "give the file as SCENARIO (neuroedge run FILE)"),
+                      stacklevel=2)
     flag = "--no-plasticity" if no_plasticity else ("--eta" if eta is not None else None)
     if flag and scn.network_config == "auto":  # the cloud's choice replaced it, bit for bit
         raise NeuroedgeError(f"{flag} sets network.eta, which the cloud chooses under "
                              "network.config = 'auto': add --set network.config=manual")
     out = check_output_dir(out or Path("results") / scn.name)
-    if transport not in ("inprocess", "zenoh"):
-        raise NeuroedgeError(f"--transport must be inprocess or zenoh, got {transport!r}")
     if realtime and transport != "zenoh":
         raise NeuroedgeError("--realtime needs --transport zenoh (in-process runs are "
                              "lock-step)")
@@ -354,10 +391,10 @@ def autonomy_cmd(
         ..., help="a base scenario with a -autonomy companion: linear, rendezvous, "
         "rendezvous-static or rendezvous-moving"),
     cut: float = typer.Option(..., "--cut", help="time (s) at which the link is cut"),
-    design: list[str] = typer.Option([], "--design",
+    design: list[Design] = typer.Option([], "--design",
                                      help="live, rehearsal, probe (repeatable; default all)"),
-    seeds: int = typer.Option(10, "--seeds", help="seeds 0..K-1"),
-    schedule: str = typer.Option("teach", "--schedule",
+    seeds: int = typer.Option(10, "--seeds", min=1, help=SEEDS_HELP),
+    schedule: Schedule = typer.Option(Schedule.teach, "--schedule",
                                  help="before the cut: teach (every step) or cut (seed checks)"),
     nengo: bool = typer.Option(True, "--nengo/--no-nengo", help="include Nengo PES if installed"),
     shield: bool | None = typer.Option(
@@ -366,7 +403,9 @@ def autonomy_cmd(
     set_: list[str] = typer.Option(
         [], "--set", help="override a scenario key: the task's (plant, controller, obstacles, "
         "simulation, link faults) for every row, the others for the state network"),
-    out: Path | None = typer.Option(None, "--out", help="output folder"),
+    out: Path | None = typer.Option(None, "--out", help="output folder (default "
+                                    "results/autonomy-NAME)"),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help=FIGURES_HELP),
 ) -> None:
     """Cut the link at T; compare a cloud-only plant, the seed's network, the state network
     with each teaching design (and with the edge shield when there are obstacles) and Nengo
@@ -375,12 +414,10 @@ def autonomy_cmd(
     from rich.progress import Progress
 
     from neuroedge.config.scenario import parse_set
-    from neuroedge.report.autonomy_figures import figure as autonomy_figure
     from neuroedge.studies import autonomy as au
 
-    designs = tuple(design) or ("live", "rehearsal", "probe")
-    if seeds < 1:
-        raise NeuroedgeError(f"--seeds must be >= 1, got {seeds}")
+    designs = tuple(str(d) for d in design) or ("live", "rehearsal", "probe")
+    schedule = str(schedule)
     out = check_output_dir(out or Path("results") / f"autonomy-{scenario}")
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task("autonomy", total=None)
@@ -390,7 +427,10 @@ def autonomy_cmd(
             progress=lambda d, n, what: bar.update(task, completed=d, total=n,
                                                    description=what))
     out.mkdir(parents=True, exist_ok=True)
-    autonomy_figure(examples, cut, out / "autonomy.png")
+    if figures:
+        from neuroedge.report.autonomy_figures import figure as autonomy_figure
+
+        autonomy_figure(examples, cut, out / "autonomy.png")
     rows = au.table(records)
     table = Table(title=f"{scenario}: link cut at {cut:g} s, {seeds} seeds (median / worst)")
     cols = [("normalized_control_error_after_cut", "ctrl err after cut", "{:.3f}"),
@@ -423,7 +463,8 @@ def autonomy_cmd(
         "scenario": scenario, "cut_s": cut, "designs": list(designs), "seeds": seeds,
         "schedule": schedule, "nengo": nengo, "shield": shield, "overrides": parse_set(set_),
         "records": records, "table": rows})
-    console.print(f"wrote {out}/autonomy.json and {out}/autonomy.png")
+    console.print(f"wrote {out}/autonomy.json" + (f" and {out}/autonomy.png" if figures
+                                                   else " (no figure: --no-figures)"))
 
 
 @app.command("reproduce")
@@ -460,8 +501,9 @@ def reproduce_cmd(
 def readings_cmd(
     out: Path = typer.Option(Path("results/readings"), "--out",
                              help="output folder; rerun to resume"),
-    jobs: int = typer.Option(1, "--jobs", help="worker processes (-1: one per CPU)"),
-    seeds: int = typer.Option(5, "--seeds", help="seeds of every claim about N (>= 5)"),
+    jobs: int = typer.Option(1, "--jobs", help=JOBS_HELP),
+    seeds: int = typer.Option(5, "--seeds", min=5,
+                              help="seeds of every claim about N: network.seed 0 .. SEEDS-1"),
     wide: bool = typer.Option(False, "--wide", help="after the 16 readings of the three axes "
                               "behind the figures and the decoder, score those one axis away "
                               "from the best (delta spikes, one spike per sub-step, the "
@@ -502,9 +544,10 @@ def readings_cmd(
 def animate_cmd(
     run_dir: Path = typer.Argument(..., help="folder written by `neuroedge run`"),
     out: Path | None = typer.Option(None, "--out", help="output file"),
-    frames: int = typer.Option(120, "--frames", help="number of frames"),
-    fps: int = typer.Option(15, "--fps", help="frames per second"),
-    fmt: str = typer.Option("gif", "--format", help="gif (Pillow) or mp4 (imageio-ffmpeg)"),
+    frames: int = typer.Option(120, "--frames", min=2, help="number of frames"),
+    fps: int = typer.Option(15, "--fps", min=1, help="frames per second"),
+    fmt: VideoFormat = typer.Option(VideoFormat.gif, "--format",
+                            help="gif (Pillow) or mp4 (imageio-ffmpeg)"),
 ) -> None:
     """Render a run as the seed's supplementary video: 3-D motion, raster, energy."""
     from rich.progress import Progress
@@ -513,7 +556,7 @@ def animate_cmd(
 
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task("rendering", total=frames)
-        path = animate(run_dir, out, frames=frames, fps=fps, fmt=fmt,
+        path = animate(run_dir, out, frames=frames, fps=fps, fmt=str(fmt),
                        progress=lambda d, n: bar.update(task, completed=d, total=n))
     console.print(f"wrote {path}")
 
@@ -577,6 +620,9 @@ _register_link(app)
 from neuroedge.cli.compare_cmd import register as _register_compare  # noqa: E402
 
 _register_compare(app)
+for _info in [*app.registered_commands, *app.registered_groups]:  # the headings of --help
+    _info.rich_help_panel = _Commands.panel_of.get(_info.name, _info.rich_help_panel)
+tidy_help(app)  # plain text in --help and in the generated CLI reference
 
 
 def main(argv: list[str] | None = None) -> int:

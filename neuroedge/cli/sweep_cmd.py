@@ -16,7 +16,15 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import READING_HELP, SET_HELP, exit_for
+from neuroedge.cli import (
+    FIGURES_HELP,
+    JOBS_HELP,
+    READING_HELP,
+    SET_HELP,
+    Backend,
+    Reading,
+    exit_for,
+)
 from neuroedge.errors import NeuroedgeError
 from neuroedge.sim.verdict import FAIL_ON_HELP, parse_fail_on
 
@@ -61,15 +69,17 @@ def sweep_cmd(
     scenario: str = typer.Argument(..., help="built-in scenario name (e.g. linear) or TOML file"),
     N: str = typer.Option(..., "--N", help="network sizes: START:STOP:STEP, a list 5,10,30 "
                                           "or one integer"),
-    seeds: int = typer.Option(..., "--seeds", help="number of seeds (0 .. SEEDS-1)"),
+    seeds: int = typer.Option(10, "--seeds", help="number of seeds: network.seed 0 .. "
+                              "SEEDS-1 (at least 1)"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
-    reading: str = typer.Option("text", "--reading", help=READING_HELP),
-    jobs: int = typer.Option(1, "--jobs", help="parallel workers (-1: one per CPU)"),
-    backend: str = typer.Option("loky", "--backend", help="loky, dask or ray"),
+    reading: Reading = typer.Option(Reading.text, "--reading", help=READING_HELP),
+    jobs: int = typer.Option(1, "--jobs", help=JOBS_HELP),
+    backend: Backend = typer.Option(Backend.loky, "--backend", help="where the runs go: "
+                                    "loky (local processes), dask or ray"),
     out: Path | None = typer.Option(
         None, "--out", help="output folder (default results/sweep-NAME); rerun to resume"),
     figures: bool = typer.Option(True, "--figures/--no-figures",
-                                 help="write figures 5b and 5c"),
+                                 help=FIGURES_HELP[:-1] + "; figures 5b and 5c)"),
     fail_on: str = typer.Option("", "--fail-on", help=FAIL_ON_HELP),
 ) -> None:
     """Run SCENARIO for every N and seed; print medians; write sweep.nc and figures 5b, 5c.
@@ -85,11 +95,11 @@ def sweep_cmd(
     grid = parse_grid(N)
     parse_fail_on(fail_on)
     parse_seeds(seeds)
-    check_backend(backend)
+    backend = check_backend(str(backend))
     from neuroedge.config.readings import reading_overrides
 
     scn = load_scenario(scenario)
-    overrides = {**reading_overrides(reading, scn), **overrides}
+    overrides = {**reading_overrides(str(reading), scn), **overrides}
     out = check_output_dir(out or Path("results") / f"sweep-{scn.name}")
     # redrawn as runs finish, not by a refresh thread: a process with no other thread can fork
     # its sweep workers (studies.sweep.backends.can_fork), which then need not import again

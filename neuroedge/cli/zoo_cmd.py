@@ -12,7 +12,6 @@ from rich.console import Console
 from rich.table import Table
 
 from neuroedge.cli import exit_for
-from neuroedge.errors import NeuroedgeError
 from neuroedge.io import check_output_dir, write_json
 from neuroedge.sim.verdict import FAIL_ON_HELP, parse_fail_on
 
@@ -66,7 +65,8 @@ def register(app: typer.Typer) -> None:
 
     @app.command("zoo")
     def zoo_cmd(
-        seeds: int = typer.Option(3, "--seeds", help="network seeds 0..K-1 per plant"),
+        seeds: int = typer.Option(3, "--seeds", min=1, help="number of seeds per plant: "
+                                  "network.seed 0 .. SEEDS-1"),
         plant: list[str] = typer.Option([], "--plant", help="only these zoo plants"),
         out: Path = typer.Option(Path("results/zoo"), "--out", help="output folder"),
         set_: list[str] = typer.Option(
@@ -82,8 +82,6 @@ def register(app: typer.Typer) -> None:
         from neuroedge.config.scenario import parse_set
         from neuroedge.studies.zoo import zoo_study, zoo_table
 
-        if seeds < 1:
-            raise NeuroedgeError(f"--seeds must be >= 1, got {seeds}")
         parse_fail_on(fail_on)
         out = check_output_dir(out)  # before anything runs
         overrides = parse_set(set_)
