@@ -121,7 +121,7 @@ BAD = {
     "unknown-schedule": (["--link", "sometimes"], "sometimes"),
     "unknown-option": (["--bogus"], "--bogus"),
     "bad-int": (["--N", "many"], "--N"),
-    "bad-N": (["--N", "0"], "network.N"),
+    "bad-N": (["--N", "0"], "--N must be >= 1, got 0"),
     "set-syntax": (["--set", "network.N"], "KEY=VALUE"),
     "bad-loss": (["--set", "link.loss=2"], "link.loss"),
 }
@@ -422,7 +422,8 @@ def test_top_level_help_groups_the_commands_in_order(capsys):
     heads = ["Running scenarios:", "Studies:", "The link:", "Inspecting and rendering:"]
     at = [text.index(h) for h in heads]
     assert at == sorted(at)
-    sections = dict(zip(heads, [text[a:b] for a, b in zip(at, [*at[1:], len(text)])]))
+    ends = [*at[1:], len(text)]
+    sections = {h: text[a:b] for h, a, b in zip(heads, at, ends, strict=True)}
     for head, names in (("Running scenarios:", ["run", "sweep", "faults", "warmup"]),
                         ("Studies:", ["reproduce", "autonomy", "compare", "zoo", "suite",
                                       "readings"]),

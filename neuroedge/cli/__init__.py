@@ -12,6 +12,8 @@ SET_HELP = "override a scenario key: KEY=VALUE (VALUE none: the key's default)"
 READING_HELP = ("text (the seed as written; default) or figures (the reading that reproduces "
                 "the seed's figures: the teacher every step, the plant holding the end-of-step "
                 "u_hat; see docs/readings.md); --set wins over it")
+#: every scenario-running command's SCENARIO help
+SCENARIO_HELP = "a built-in scenario's name (neuroedge scenarios lists them) or a TOML file"
 #: every scenario-running command's ``--seeds`` help (the network seeds 0 .. K-1)
 SEEDS_HELP = "number of seeds: network.seed 0 .. SEEDS-1"
 #: every scenario-running command's ``--jobs`` help

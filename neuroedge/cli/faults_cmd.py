@@ -17,6 +17,7 @@ from neuroedge.cli import (
     FIGURES_HELP,
     JOBS_HELP,
     READING_HELP,
+    SCENARIO_HELP,
     SEEDS_HELP,
     SET_HELP,
     Backend,
@@ -40,7 +41,7 @@ def _floats(text: str, what: str) -> list[float]:
 
 
 def faults_cmd(
-    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     loss: str = typer.Option("0", "--loss", help="loss probabilities, e.g. 0,0.1,0.3,0.5"),
     latency: str = typer.Option("0", "--latency",
                                 help="cloud -> edge latencies in control steps, e.g. 0,5,50"),

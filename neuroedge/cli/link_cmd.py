@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from neuroedge.cli import READING_HELP, SET_HELP, Reading, exit_for
+from neuroedge.cli import READING_HELP, SCENARIO_HELP, SET_HELP, Reading, exit_for
 from neuroedge.link.zenoh_transport import free_port  # noqa: F401 - re-exported
 from neuroedge.sim.verdict import FAIL_ON_HELP
 
@@ -39,7 +39,7 @@ def _scenario(scenario: str, set_: list[str], key_file: Path | None, reading: st
 
 @cloud_app.command("serve")
 def cloud_serve(
-    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     listen: str = typer.Option(..., "--listen", help="endpoint, e.g. tcp/127.0.0.1:7447"),
     key_file: Path | None = typer.Option(None, "--key-file", help="the edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
@@ -144,7 +144,7 @@ def _serve_many(scenario, listen, set_, edges, key_dir, idle, report, reading="t
 
 @edge_app.command("run")
 def edge_run(
-    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     connect: str = typer.Option(..., "--connect", help="the cloud's endpoint"),
     key_file: Path | None = typer.Option(None, "--key-file", help="this edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
@@ -318,7 +318,7 @@ def register(app: typer.Typer) -> None:
 
 
 def attack_cmd(
-    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     attacks: str = typer.Option(",".join(("forgery", "replay", "malformed", "flood",
                                           "impersonation")), "--attacks",
                                 help="the attacks to run, separated by commas"),

@@ -14,6 +14,7 @@ from neuroedge.cli import (
     FIGURES_HELP,
     JOBS_HELP,
     READING_HELP,
+    SCENARIO_HELP,
     SEEDS_HELP,
     SET_HELP,
     DeprecatedOption,
@@ -148,8 +149,7 @@ def print_summary(summary: dict, title: str) -> None:
 
 @app.command("run")
 def run_cmd(
-    scenario: str | None = typer.Argument(
-        None, help="built-in scenario name (e.g. linear) or TOML file"),
+    scenario: str | None = typer.Argument(None, metavar="SCENARIO", help=SCENARIO_HELP),
     N: int | None = typer.Option(None, "--N", min=1, help="number of neurons"),
     seed: int | None = typer.Option(None, "--seed", help="random seed of the network"),
     eta: float | None = typer.Option(
@@ -388,8 +388,8 @@ def print_verdict(summary: dict) -> None:
 @app.command("autonomy")
 def autonomy_cmd(
     scenario: str = typer.Argument(
-        ..., help="a base scenario with a -autonomy companion: linear, rendezvous, "
-        "rendezvous-static or rendezvous-moving"),
+        ..., metavar="SCENARIO", help="a base scenario with a -autonomy companion: linear, "
+        "rendezvous, rendezvous-static or rendezvous-moving"),
     cut: float = typer.Option(..., "--cut", help="time (s) at which the link is cut"),
     design: list[Design] = typer.Option([], "--design",
                                      help="live, rehearsal, probe (repeatable; default all)"),

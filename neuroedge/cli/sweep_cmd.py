@@ -20,6 +20,7 @@ from neuroedge.cli import (
     FIGURES_HELP,
     JOBS_HELP,
     READING_HELP,
+    SCENARIO_HELP,
     SET_HELP,
     Backend,
     Reading,
@@ -66,7 +67,7 @@ def print_sweep_table(ds, title: str) -> None:
 
 
 def sweep_cmd(
-    scenario: str = typer.Argument(..., help="built-in scenario name (e.g. linear) or TOML file"),
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     N: str = typer.Option(..., "--N", help="network sizes: START:STOP:STEP, a list 5,10,30 "
                                           "or one integer"),
     seeds: int = typer.Option(10, "--seeds", help="number of seeds: network.seed 0 .. "

@@ -351,7 +351,7 @@ def check_controller(table: dict, dims: tuple[int, int] | None = None):
             f"keys: {', '.join(sorted(spec_cls.field_names()))})"
             + (f"; it is a key of kind {' and '.join(repr(k) for k in others)}, kept by --set "
                f"(it merges into the scenario's table): to change the kind, copy the scenario "
-               f"file, edit its [controller] and run it with --scenario FILE"
+               f"file, edit its [controller] and run it (neuroedge run FILE)"
                if others else ""))
     ctl = spec_cls(**table)
     if dims is not None:
