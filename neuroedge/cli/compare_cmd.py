@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from neuroedge.cli import Command
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import check_output_dir, write_json
 
@@ -55,7 +56,7 @@ def register(app: typer.Typer) -> None:
     app : typer.Typer
     """
 
-    @app.command("compare")
+    @app.command("compare", cls=Command)
     def compare_cmd(
         scenario: list[str] = typer.Argument(
             None, help="built-in scenario names or TOML files (default: linear, "
@@ -90,7 +91,7 @@ def register(app: typer.Typer) -> None:
         write_json(out / "compare.json", res)
         console.print(f"wrote {out}/compare.json")
 
-    @app.command("suite")
+    @app.command("suite", cls=Command)
     def suite_cmd(
         seeds: int = typer.Option(3, "--seeds", min=1, help="number of seeds per cell: "
                                   "network.seed 0 .. SEEDS-1"),

@@ -21,6 +21,7 @@ from neuroedge.cli import (
     SEEDS_HELP,
     SET_HELP,
     Backend,
+    Command,
     Reading,
     exit_for,
 )
@@ -187,4 +188,4 @@ def register(app: typer.Typer) -> None:
     ----------
     app : typer.Typer
     """
-    app.command("faults")(faults_cmd)
+    app.command("faults", cls=Command)(faults_cmd)

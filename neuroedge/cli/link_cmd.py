@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from neuroedge.cli import READING_HELP, SCENARIO_HELP, SET_HELP, Reading, exit_for
+from neuroedge.cli import READING_HELP, SCENARIO_HELP, SET_HELP, Command, Reading, exit_for
 from neuroedge.link.zenoh_transport import free_port  # noqa: F401 - re-exported
 from neuroedge.sim.verdict import FAIL_ON_HELP
 
@@ -37,7 +37,7 @@ def _scenario(scenario: str, set_: list[str], key_file: Path | None, reading: st
     return load_scenario(scenario, overrides)
 
 
-@cloud_app.command("serve")
+@cloud_app.command("serve", cls=Command)
 def cloud_serve(
     scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     listen: str = typer.Option(..., "--listen", help="endpoint, e.g. tcp/127.0.0.1:7447"),
@@ -142,7 +142,7 @@ def _serve_many(scenario, listen, set_, edges, key_dir, idle, report, reading="t
           f"{out['cpu_s']:.2f} s CPU over {out['wall_s']:.2f} s", flush=True)
 
 
-@edge_app.command("run")
+@edge_app.command("run", cls=Command)
 def edge_run(
     scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     connect: str = typer.Option(..., "--connect", help="the cloud's endpoint"),
@@ -313,8 +313,8 @@ def register(app: typer.Typer) -> None:
     """
     app.add_typer(cloud_app, name="cloud")
     app.add_typer(edge_app, name="edge")
-    app.command("keygen")(keygen)
-    app.command("attack")(attack_cmd)
+    app.command("keygen", cls=Command)(keygen)
+    app.command("attack", cls=Command)(attack_cmd)
 
 
 def attack_cmd(

@@ -23,6 +23,7 @@ from neuroedge.cli import (
     SCENARIO_HELP,
     SET_HELP,
     Backend,
+    Command,
     Reading,
     exit_for,
 )
@@ -209,5 +210,5 @@ def register(app: typer.Typer) -> typer.Typer:
     typer.Typer
         The same app.
     """
-    app.command("sweep")(sweep_cmd)
+    app.command("sweep", cls=Command)(sweep_cmd)
     return app

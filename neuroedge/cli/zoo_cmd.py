@@ -11,7 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from neuroedge.cli import exit_for
+from neuroedge.cli import Command, exit_for
 from neuroedge.io import check_output_dir, write_json
 from neuroedge.sim.verdict import FAIL_ON_HELP, parse_fail_on
 
@@ -63,7 +63,7 @@ def register(app: typer.Typer) -> None:
     app : typer.Typer
     """
 
-    @app.command("zoo")
+    @app.command("zoo", cls=Command)
     def zoo_cmd(
         seeds: int = typer.Option(3, "--seeds", min=1, help="number of seeds per plant: "
                                   "network.seed 0 .. SEEDS-1"),
