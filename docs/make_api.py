@@ -209,8 +209,12 @@ def cli_page() -> str:
                 out += [f"| `{_cell(name)}` | {_cell(text)} |" for name, text in recs]
                 out.append("")
         if hasattr(cmd, "list_commands"):
-            subs = cmd.list_commands(ctx)
-            out += ["Commands: " + ", ".join(f"`{path} {s}`" for s in subs) + ".", ""]
+            panels: dict[str, list[str]] = {}  # the headings of `--help`, in its order
+            for s in cmd.list_commands(ctx):
+                panel = getattr(cmd.get_command(ctx, s), "rich_help_panel", None) or "Commands"
+                panels.setdefault(panel, []).append(s)
+            for panel, subs in panels.items():
+                out += [f"{panel}: " + ", ".join(f"`{path} {s}`" for s in subs) + ".", ""]
     return "\n".join(out).rstrip() + "\n"
 
 
