@@ -127,12 +127,13 @@ class Command(TyperCommand):
             raise err from None
 
 
-_ROLE = re.compile(r":(?:func|class|meth|data|mod|attr|obj|exc):`~?([^`]+)`")
+_ROLE = re.compile(r":(?:func|class|meth|data|mod|attr|obj|exc):`(~?)([^`]+)`")
 
 
 def plain(text: str | None) -> str | None:
-    """Help text without reStructuredText markup: ````x```` becomes ``x``, a role such as
-    ``:func:`~a.b.f``` becomes ``a.b.f`` (``f`` with the ``~``).
+    """Help text without reStructuredText markup: a double-backquoted literal loses its
+    backquotes; a cross-reference role (``:func:``, ``:data:``, ...) becomes the name it
+    names, its last part only when the name starts with ``~``.
 
     Parameters
     ----------
@@ -144,9 +145,8 @@ def plain(text: str | None) -> str | None:
     """
     if not text:
         return text
-    text = re.sub(r":(?:func|class|meth|data|mod|attr|obj|exc):`~([^`]+)`",
-                  lambda m: m.group(1).rsplit(".", 1)[-1], text)
-    text = _ROLE.sub(lambda m: m.group(1), text)
+    text = _ROLE.sub(lambda m: m.group(2).rsplit(".", 1)[-1] if m.group(1) else m.group(2),
+                     text)
     return re.sub(r"``([^`]+)``", r"\1", text)
 
 
