@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from neuroedge.cli import READING_HELP, SET_HELP, exit_for
+from neuroedge.cli import READING_HELP, SCENARIO_HELP, SET_HELP, Command, Reading, exit_for
 from neuroedge.link.zenoh_transport import free_port  # noqa: F401 - re-exported
 from neuroedge.sim.verdict import FAIL_ON_HELP
 
@@ -31,22 +31,22 @@ def _scenario(scenario: str, set_: list[str], key_file: Path | None, reading: st
     from neuroedge.config.readings import reading_overrides
     from neuroedge.config.scenario import load_scenario, parse_set
 
-    overrides = {**reading_overrides(reading, load_scenario(scenario)), **parse_set(set_)}
+    overrides = {**reading_overrides(str(reading), load_scenario(scenario)), **parse_set(set_)}
     if key_file is not None:
         overrides["link.key_file"] = str(key_file)
     return load_scenario(scenario, overrides)
 
 
-@cloud_app.command("serve")
+@cloud_app.command("serve", cls=Command)
 def cloud_serve(
-    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     listen: str = typer.Option(..., "--listen", help="endpoint, e.g. tcp/127.0.0.1:7447"),
     key_file: Path | None = typer.Option(None, "--key-file", help="the edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
-    reading: str = typer.Option("text", "--reading", help=READING_HELP),
+    reading: Reading = typer.Option(Reading.text, "--reading", help=READING_HELP),
     idle: float = typer.Option(60.0, "--idle", help="exit after this long without a frame (s)"),
-    edges: int = typer.Option(1, "--edges", help="serve edges 0 .. EDGES-1 at once, edge i "
+    edges: int = typer.Option(1, "--edges", min=1, help="serve edges 0 .. EDGES-1 at once, edge i "
                               "with network.seed = i and its key in KEY_DIR/edge-i.key"),
     key_dir: Path | None = typer.Option(None, "--key-dir", help="folder of the edges' keys "
                                         "(with --edges)"),
@@ -142,14 +142,14 @@ def _serve_many(scenario, listen, set_, edges, key_dir, idle, report, reading="t
           f"{out['cpu_s']:.2f} s CPU over {out['wall_s']:.2f} s", flush=True)
 
 
-@edge_app.command("run")
+@edge_app.command("run", cls=Command)
 def edge_run(
-    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     connect: str = typer.Option(..., "--connect", help="the cloud's endpoint"),
     key_file: Path | None = typer.Option(None, "--key-file", help="this edge's key (hex); "
                                          "else NEUROEDGE_LINK_KEY"),
     set_: list[str] = typer.Option([], "--set", help=SET_HELP),
-    reading: str = typer.Option("text", "--reading", help=READING_HELP),
+    reading: Reading = typer.Option(Reading.text, "--reading", help=READING_HELP),
     out: Path | None = typer.Option(None, "--out", help="output folder (default results/NAME)"),
     realtime: bool = typer.Option(False, "--realtime", help="real-time pacing: one control "
                                   "step per dt of wall clock (100 Hz at dt = 10 ms), never "
@@ -313,12 +313,12 @@ def register(app: typer.Typer) -> None:
     """
     app.add_typer(cloud_app, name="cloud")
     app.add_typer(edge_app, name="edge")
-    app.command("keygen")(keygen)
-    app.command("attack")(attack_cmd)
+    app.command("keygen", cls=Command)(keygen)
+    app.command("attack", cls=Command)(attack_cmd)
 
 
 def attack_cmd(
-    scenario: str = typer.Argument(..., help="built-in scenario name or TOML file"),
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help=SCENARIO_HELP),
     attacks: str = typer.Option(",".join(("forgery", "replay", "malformed", "flood",
                                           "impersonation")), "--attacks",
                                 help="the attacks to run, separated by commas"),
