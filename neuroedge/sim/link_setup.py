@@ -18,12 +18,14 @@ from neuroedge.sim.verdict import scale_for
 from neuroedge.snn.network import BASIS_INPUTS, DECODERS, SPIKE_RULES
 
 __all__ = ["LinkWarning", "check_link_settings", "cloud_endpoint", "cloud_side", "decode_config",
-           "encode_config", "link_problems", "link_setup", "open_step", "zenoh_link_factory"]
+           "encode_config", "fallback_gain", "link_problems", "link_setup", "open_step",
+           "zenoh_link_factory"]
 
 # The CONFIG payload (docs/protocol.md, "CONFIG"): every number the cloud chose, one float each
 # (integers exactly, a choice by its index in the list given), in this order. ``"nx"``: one
 # float per plant state. The teaching table's rehearsal keys follow only when its design is
-# "rehearsal".
+# "rehearsal". Under ``safety.safe_mode = "linear"`` the fallback's gain K (m x nx, row by
+# row) follows the teaching table (:func:`fallback_gain`).
 #: how long before t = 0 the session opens without a rehearsal download (``link.open_s``
 #: unset): a hand-configured edge needs only the handshake there; a configured one also its
 #: CONFIG, and at loss 0.3 each way a HELLO -> WELCOME -> CONFIG exchange gets through about
@@ -49,15 +51,18 @@ def _layout(teaching_design: str):
             + [("teaching", k, t) for k, t in _TEACHING_LAYOUT + extra])
 
 
-def encode_config(cfg: dict, nx: int) -> np.ndarray:
+def encode_config(cfg: dict, nx: int, gain=None) -> np.ndarray:
     """The CONFIG payload of the cloud's chosen configuration (``network`` and ``teaching``
-    tables of :func:`neuroedge.control.autoconfig.autoconfigure`).
+    tables of :func:`neuroedge.control.autoconfig.autoconfigure`), and the linear
+    fallback's gain when there is one.
 
     Parameters
     ----------
     cfg : dict
     nx : int
         Plant states.
+    gain : array_like (m, nx), optional
+        The fallback's gain (:func:`fallback_gain`), appended row by row.
 
     Returns
     -------
@@ -86,10 +91,16 @@ def encode_config(cfg: dict, nx: int) -> np.ndarray:
             out.append(float(int(v)))
         else:
             out.append(float(v))
+    if gain is not None:
+        g = np.asarray(gain, dtype=float)
+        if g.ndim != 2 or g.shape[1] != nx or not np.all(np.isfinite(g)):
+            raise NeuroedgeError(f"CONFIG: the fallback gain must be finite, of shape (m, {nx}), "
+                                 f"got shape {g.shape}")
+        out.extend(float(v) for v in g.reshape(-1))
     return np.asarray(out, dtype=float)
 
 
-def decode_config(p, nx: int) -> dict:
+def decode_config(p, nx: int, m: int | None = None) -> dict:
     """The configuration carried by a CONFIG payload (the inverse of :func:`encode_config`),
     or a one-line error if the payload does not fit the layout.
 
@@ -99,11 +110,14 @@ def decode_config(p, nx: int) -> dict:
         The payload.
     nx : int
         Plant states.
+    m : int, optional
+        Plant inputs: the payload then ends with the linear fallback's gain (m x nx floats).
 
     Returns
     -------
     dict
-        ``{"network": {...}, "teaching": {...}}``.
+        ``{"network": {...}, "teaching": {...}}``, and ``"fallback": {"gain": K}`` (K an
+        (m, nx) array) when ``m`` is given.
     """
     p = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
     out: dict = {"network": {}, "teaching": {}}
@@ -133,6 +147,12 @@ def decode_config(p, nx: int) -> dict:
         else:
             v = vals[0]
         out[table][key] = v
+    if m is not None:
+        if len(p) - i != m * nx:
+            raise NeuroedgeError(f"CONFIG payload has {len(p) - i} floats after the layout, "
+                                 f"not the fallback gain's {m * nx}")
+        out["fallback"] = {"gain": np.asarray(p[i:], dtype=float).reshape(m, nx)}
+        i = len(p)
     if i != len(p):
         raise NeuroedgeError(f"CONFIG payload has {len(p) - i} floats beyond the layout")
     return out
@@ -308,7 +328,8 @@ def cloud_side(scn: Scenario, system):
     from neuroedge.snn import EdgeNetwork
 
     cfg = system.network_config
-    config = encode_config(cfg, system.plant.n_states) if cfg is not None else None
+    config = encode_config(cfg, system.plant.n_states, fallback_gain(scn, system)) if (
+        cfg is not None) else None
     if scn.schedule.kind != "handover":
         return config, None, None
     cloud = system.cloud
@@ -324,6 +345,34 @@ def cloud_side(scn: Scenario, system):
         return check.from_upload(template, upload, int(step))
 
     return config, readiness, check
+
+
+def fallback_gain(scn: Scenario, system) -> np.ndarray | None:
+    """The linear fallback's gain the cloud sends at set-up (``safety.safe_mode = "linear"``;
+    else None): ``K = -du/dx`` of the cloud's policy at the origin
+    (:func:`neuroedge.control.autoconfig.policy_gain`, steps of 1e-4 of the verdict's scale of
+    each state); for the cloud's LQR it is the LQR gain. The edge's fallback is ``u = -K x``.
+
+    Parameters
+    ----------
+    scn : Scenario
+    system : System
+
+    Returns
+    -------
+    ndarray (m, nx) or None
+    """
+    if scn.safety.safe_mode != "linear":
+        return None
+    from neuroedge.control.autoconfig import policy_gain
+
+    nx, m = system.plant.n_states, system.n_inputs
+    with np.errstate(all="ignore"):
+        K = policy_gain(system.policy, nx, m, scale_for(scn, system))
+    if not np.all(np.isfinite(K)):
+        raise NeuroedgeError("safety.safe_mode = 'linear': the cloud's policy has no finite "
+                             "gain at the origin (its derivative there is not finite)")
+    return K
 
 
 def cloud_endpoint(scn: Scenario, key: bytes | None = None):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from neuroedge.energy.models import lqr_ops
 from neuroedge.errors import SimulationError
 from neuroedge.link.base import Link
 from neuroedge.link.schedule import Schedule
@@ -17,7 +18,7 @@ from neuroedge.sim.monitor import Monitor, first_nonfinite
 from neuroedge.sim.records import Records, allocate
 from neuroedge.snn.network import EdgeNetwork
 
-__all__ = ["Records", "allocate", "closed_loop"]
+__all__ = ["Records", "allocate", "closed_loop", "fallback_summary"]
 
 SPECULATE_STEPS = 4096
 """Longest autonomous span the compiled kernel runs ahead of the monitor's reviews (it
@@ -31,7 +32,7 @@ def closed_loop(
     net: EdgeNetwork, plant, link: Link, schedule: Schedule, *, n_steps: int, dt: float,
     e_th: np.ndarray, cloud_mode: str, k_anneal=None, progress=None, u_probe=None,
     monitor: Monitor | None = None, safe_mode: str = "zero", stop=None,
-    sensing=None, readiness=None,
+    sensing=None, readiness=None, fallback_gain=None,
 ) -> Records:
     """Run the edge network on ``plant`` for ``n_steps`` control steps.
 
@@ -63,7 +64,10 @@ def closed_loop(
         the state whenever the edge drives the plant with no check scheduled (after the cut);
         on an event the edge asks the cloud back while the link is up, else it enters
         ``safe_mode``. Under the seed's schedule its periodic checks are the monitor.
-    safe_mode : {"zero", "hold"}
+    safe_mode : {"zero", "hold", "linear"}
+        ``zero`` and ``hold`` last to the run's end; ``linear`` is the fallback ``u = -K x``
+        (``fallback_gain``), which hands control back to the network at the first review of
+        the monitor that passes (:meth:`~neuroedge.sim.monitor.Monitor.passes`).
     stop : callable, optional
         ``stop(x_block, n0) -> index or None``: the simulator's end of a failed run (the
         first state, counted from ``n0``, that is non-finite or too far from the cloud's
@@ -76,6 +80,8 @@ def closed_loop(
     readiness : ReadinessCheck, optional
         Schedule ``handover:T``: the edge uploads ``readiness.upload(net, x)`` (READOUT); the
         cloud answers whether its readiness check on that upload passed (READY).
+    fallback_gain : ndarray (m, nx), optional
+        The linear fallback's gain K (``safe_mode = "linear"``), sent by the cloud at set-up.
 
     Returns
     -------
@@ -115,13 +121,7 @@ def closed_loop(
                 if u is not None:
                     rec.u_teacher[n] = u
                     rec.taught[n] = rec.received[n] = 1
-            if sensing is not None:
-                sensing.sense(n, rec.x[n])
-                if n_feat:
-                    rec.obs[n, :nx] = rec.x[n]
-                    sensing.features(n * dt, rec.x[n], rec.obs[n, nx:])
-            net.run(n, n + 1, lti=False, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
-                    taught=rec.taught, k_step=rec.k, rec=kv, eta=eta)
+            network_step(n, eta)
             u_in = rec.u_applied[n] if (u_probe is None or not rec.taught[n]) else (
                 rec.u_applied[n] + u_probe[n])
             if sensing is not None:
@@ -129,6 +129,16 @@ def closed_loop(
             rec.u_plant[n] = u_in
             rec.x[n + 1] = stepped(plant, u_in, nx)
         after_block(n0, n1, teach)
+
+    def network_step(n: int, eta: float | None = None) -> None:
+        """The edge's sensing and one step of its network on the state ``rec.x[n]``."""
+        if sensing is not None:
+            sensing.sense(n, rec.x[n])
+            if n_feat:
+                rec.obs[n, :nx] = rec.x[n]
+                sensing.features(n * dt, rec.x[n], rec.obs[n, nx:])
+        net.run(n, n + 1, lti=False, Ad=Ad, Bd=Bd, u_teacher=rec.u_teacher,
+                taught=rec.taught, k_step=rec.k, rec=kv, eta=eta)
 
     def ask_link(n0: int, n1: int, teach: bool) -> None:
         """The link's part of a block (model mode): the streamed u of a taught block, else the
@@ -170,7 +180,8 @@ def closed_loop(
     def run_auto(n0: int, n1: int) -> int:
         """Autonomous steps [n0, n1) under the monitor. Returns the step reached: < n1 when
         the monitor asked the cloud back (link up); on an event with the link down the edge
-        enters its safe mode for the rest of the run."""
+        enters its safe mode: ``zero`` and ``hold`` for the rest of the run, the ``linear``
+        fallback until a review of the monitor passes again (the network then drives on)."""
         if monitor is None or not monitor.params.monitor:
             run_block(n0, n1, False)
             return n1
@@ -185,6 +196,9 @@ def closed_loop(
                     monitor.acted("cloud")
                     return c1
                 monitor.acted(f"safe-mode:{safe_mode}")
+                if fallback_gain is not None:
+                    c0, span = run_fallback(c1), every
+                    continue
                 run_safe(c1)
                 return n_steps
             c0 = c1
@@ -244,6 +258,36 @@ def closed_loop(
                 rec.u_plant[n] = u_in
                 rec.x[n + 1] = stepped(plant, u_in, nx)
             check_stop(c0, c1)
+
+    def run_fallback(n0: int) -> int:
+        """The linear fallback ``u = -K x`` from step n0, the network running on beside it
+        (its output not applied), with the monitor's review every ``monitor_every`` steps:
+        the step at which a review passed (the network drives from there), or the run's end."""
+        if rec.safe_from is None:
+            rec.safe_from = n0
+        if lti:
+            plant.state = rec.x[n0].copy()
+        every = monitor.params.monitor_every
+        c0 = n0
+        while c0 < n_steps:
+            c1 = min(c0 + every, n_steps)
+            for n in range(c0, c1):
+                rec.x[n] = plant.state
+                network_step(n)
+                u = -(fallback_gain @ rec.x[n])
+                rec.u_applied[n] = u
+                u_in = u if sensing is None else sensing.filter(n * dt, rec.x[n], u)
+                rec.u_plant[n] = u_in
+                rec.x[n + 1] = stepped(plant, u_in, nx)
+            rec.fallback.append((c0, c1))
+            check_stop(c0, c1)
+            passed = monitor.passes(rec.x[c0 + 1:c1 + 1], c0 + 1, dt)
+            c0 = c1
+            if passed:
+                break
+        if monitor.events:
+            monitor.events[-1]["fallback_until_s"] = c0 * dt if c0 < n_steps else None
+        return c0
 
     # the periodic check (link.check, see neuroedge.link.schedule.CHECKS)
     predictive = schedule.check == "predictive"
@@ -425,6 +469,41 @@ def closed_loop(
     if progress is not None:
         progress(n_steps, n_steps)
     return rec
+
+
+def fallback_summary(rec: Records, gain: np.ndarray, energy_model) -> dict:
+    """What the linear fallback did in a run: its gain, its interventions and its compute,
+    counted as a conventional edge's (fp32, :func:`neuroedge.energy.models.lqr_ops`: one
+    ``u = -K x``, ``m nx`` MACs, per step it drove the plant).
+
+    Parameters
+    ----------
+    rec : Records
+        The records of the steps run.
+    gain : ndarray (m, nx)
+    energy_model : EnergyModel
+
+    Returns
+    -------
+    dict
+        ``fallback_gain``, ``fallback_entries`` (times the monitor handed the plant to it),
+        ``fallback_steps``, ``fallback_returns`` (times it handed control back to the
+        network), ``fallback_macs``, ``fallback_energy_pJ``.
+    """
+    m, nx = gain.shape
+    spans: list[list[int]] = []  # contiguous blocks make one intervention
+    for a, b in rec.fallback:
+        if spans and spans[-1][1] == a:
+            spans[-1][1] = b
+        else:
+            spans.append([a, b])
+    steps = sum(b - a for a, b in spans)
+    ops = lqr_ops(m, nx)
+    return {"fallback_gain": gain.tolist(), "fallback_entries": len(spans),
+            "fallback_steps": int(steps),
+            "fallback_returns": sum(b < rec.n_run for _, b in spans),
+            "fallback_macs": int(steps * ops.mac),
+            "fallback_energy_pJ": float(steps * ops.energy_pJ(energy_model))}
 
 
 class _RunEnded(Exception):

@@ -14,8 +14,11 @@ steps and raises an event when
   no teacher).
 
 On an event the edge asks the cloud back if the link is up (teaching resumes), else it enters
-the scenario's safe mode: ``zero`` (u = 0; passively safe for the CW plant and any open-loop
-stable plant) or ``hold`` (the last u the edge applied is held).
+the scenario's safe mode: ``linear`` (the default: the linear state feedback ``u = -K x`` whose
+gain the cloud sent at set-up; the network runs on beside it, and gets control back at the
+first review of the monitor that passes again, :meth:`Monitor.passes`), ``zero`` (u = 0 to the
+run's end; passively safe for the CW plant and any open-loop stable plant) or ``hold`` (the
+last u the edge applied, held to the run's end).
 
 The run's verdict is :mod:`neuroedge.sim.verdict`'s (its rules: ``docs/verdicts.md``).
 """
@@ -158,6 +161,26 @@ class Monitor:
             return self._event(n, dt, "left-envelope", float(ratio[c]))
         self._zmin = float(zmin[c])
         return self._event(n, dt, "growing", float(zlast[c] / max(float(zmin[c]), 1e-300)))
+
+    def passes(self, x: np.ndarray, n0: int, dt: float) -> bool:
+        """Whether :meth:`review` of the states ``x`` (k, nx) raises no event, without
+        recording one: the linear fallback's test for handing control back to the network
+        (the same rules and the same running minimum of ``|z|`` as the autonomous reviews).
+
+        Parameters
+        ----------
+        x : ndarray, shape (k, nx)
+        n0 : int
+        dt : float
+
+        Returns
+        -------
+        bool
+        """
+        seen = len(self.events)
+        passed = self.review(x, n0, dt) is None
+        del self.events[seen:]
+        return passed
 
     def _event(self, n: int, dt: float, reason: str, value: float):
         self.events.append({"step": int(n), "t": n * dt, "reason": reason,

@@ -70,6 +70,8 @@ class Records:
     obs: np.ndarray | None = None  # (n+1, nx + nf) the basis' observation (learned avoidance)
     n_end: int = -1  # steps actually run (< n when the run ended early: diverged)
     safe_from: int | None = None  # first step in the edge's safe mode
+    # the linear fallback's blocks of steps [start, end) (safety.safe_mode = "linear")
+    fallback: list = field(default_factory=list)
     handover_at: int | None = None  # step at which the edge went on its own (handover or cut)
     # the readiness checks as the edge saw them: (step, passed), passed None if no answer came
     ready_checks: list = field(default_factory=list)
@@ -101,6 +103,7 @@ class Records:
             omega_row=self.omega_row[:n], u_plant=self.u_plant[:n],
             obs=None if self.obs is None else self.obs[:n + 1], n_end=n,
             safe_from=self.safe_from, handover_at=self.handover_at,
+            fallback=[(a, min(b, n)) for a, b in self.fallback if a < n],
             ready_checks=[c for c in self.ready_checks if c[0] <= n])
 
     def kernel_view(self) -> dict:

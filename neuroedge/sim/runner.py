@@ -29,11 +29,12 @@ from neuroedge.sim.link_setup import (
     check_link_settings,
     cloud_side,
     decode_config,
+    fallback_gain,
     link_problems,
     link_setup,
     open_step,
 )
-from neuroedge.sim.loop import closed_loop
+from neuroedge.sim.loop import closed_loop, fallback_summary
 from neuroedge.sim.metrics import normalized_error, summarize
 from neuroedge.sim.monitor import Monitor
 from neuroedge.sim.records import check_memory
@@ -337,6 +338,7 @@ def run(
     # beyond u, the cloud sends the configuration it chose (CONFIG) and answers readiness
     # checks on the edge's uploads (READOUT -> READY)
     cloud.link_config, cloud.readiness, check = cloud_side(scn, system)
+    gain = fallback_gain(scn, system)  # a hand-configured edge is given it at set-up
     make_link = link or (lambda c, f, s: InProcessLink(c, f, seed=s))
     lk = make_link(cloud, scn.faults, scn.network.seed)
     if start_step is not None:
@@ -349,7 +351,9 @@ def run(
             raise NeuroedgeError("the edge received no configuration (CONFIG) from the cloud "
                                  "before t = 0: it cannot run (link.loss or outages too high "
                                  "at the start)")
-        decoded = decode_config(got, plant.n_states)
+        decoded = decode_config(got, plant.n_states, None if gain is None else m)
+        if gain is not None:  # the edge's fallback gain: the one CONFIG carried
+            gain = decoded.pop("fallback")["gain"]
         net_params, tp_edge = params_from_config(decoded)
         net_params = with_edge_keys(net_params, scn)
         if sensing is not None and sensing.n_features:
@@ -405,6 +409,7 @@ def run(
             net, plant, lk, scn.schedule, n_steps=n_steps, dt=dt, e_th=e_th,
             cloud_mode=cloud_mode, k_anneal=net_params.k_anneal, progress=progress,
             u_probe=probe, monitor=monitor, safe_mode=safety.safe_mode, stop=stop,
+            fallback_gain=gain,
             sensing=sensing, readiness=check,
         )
     finally:
@@ -481,6 +486,8 @@ def run(
              f"{'is' if len(ignored) == 1 else 'are'} not used (the network run: N = "
              f"{net_params.N}, eta = {net_params.eta:.4g}); set network.config = 'manual' "
              "to choose them yourself", ConfigWarning)
+    if gain is not None:
+        summary.update(fallback_summary(rec, gain, scn.energy))
     if sensing is not None:
         if sensing.shield is not None:
             summary.update(sensing.shield.summary(scn.energy))

@@ -494,7 +494,9 @@ def assess(*, finite: bool, dev_max: float, dev_target: float, params,
                        "not-ready: the run ended before any readiness check passed (the edge "
                        "never drove the plant on its own)")
     if safe_mode_entered:
-        reasons.append("safe mode: the monitor put the edge in its safe mode")
+        reasons.append("safe mode: the monitor handed the plant to the linear fallback" if
+                       params.safe_mode == "linear" else
+                       "safe mode: the monitor put the edge in its safe mode")
     if dev_target > params.max_deviation_rel:
         reasons.append(f"off the cloud's path: max deviation {dev_target:.4g} x the verdict "
                        f"scale > {params.max_deviation_rel:g}")
