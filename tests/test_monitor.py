@@ -143,7 +143,7 @@ def test_cli_prints_the_verdict_and_exits_3_after_writing(tmp_path, capsys):
     out = tmp_path / "r"
     rc = main(["run", "linear-autonomy", "--link", "teach:0.5", "--set",
                "plant.A=[[0.0, 1.0], [2.0, 0.0]]", "--set", "simulation.duration=5.0",
-               "--no-figures", "--out", str(out)])
+               "--set", "safety.safe_mode=zero", "--no-figures", "--out", str(out)])
     assert rc == EXIT_DIVERGED == 3
     text = capsys.readouterr().out
     assert "verdict: diverged" in text

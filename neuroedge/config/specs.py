@@ -418,7 +418,7 @@ class SafetyParams:
     """The scenario's ``[safety]`` table: the edge monitor and the verdict's targets."""
 
     safe_mode: Literal[SAFE_MODES] = param(
-        "zero", "What the edge applies after a monitor event when the link is down: "
+        "linear", "What the edge applies after a monitor event when the link is down: "
         "``linear``, the state feedback ``u = -K x`` with the gain of the cloud's policy at the "
         "origin (sent at set-up), until a review of the monitor passes again; ``zero``, u = 0 "
         "to the run's end; ``hold``, the last u held to the run's end.")
