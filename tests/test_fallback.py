@@ -9,6 +9,7 @@ import pytest
 import scipy.linalg
 from kicked_pendulum import A, B, recovered, run_kicked
 
+import neuroedge as ne
 from neuroedge.config.scenario import load_scenario
 from neuroedge.config.specs import SafetyParams
 from neuroedge.errors import NeuroedgeError
@@ -93,3 +94,32 @@ def test_zero_and_hold_lose_the_kicked_pendulum(mode):
 def test_the_kicked_pendulum_recovers_in_further_seeds():
     for seed in (1, 2):
         assert recovered(run_kicked(seed)), seed
+
+
+def test_a_hand_configured_edge_gets_the_same_gain_without_config():
+    """``network.config = "manual"`` (no CONFIG message): the edge is given the gain at
+    set-up. A monitor made hair-trigger raises an event right after the cut; the fallback
+    drives with the workbench's LQR gain (SciPy reference) and hands control back."""
+    res = ne.run("linear-autonomy", overrides={"safety.growth_factor": 1.0001,
+                                               "safety.growth_floor": 1e-9})
+    s, rec = res.summary, res.records
+    wa, wb = np.array([[0.0, 1.0], [-2.0, 0.0]]), np.array([[0.0], [1.0]])
+    P = scipy.linalg.solve_continuous_are(wa, wb, np.eye(2), np.eye(1))
+    K = wb.T @ P
+    np.testing.assert_allclose(s["fallback_gain"], K, rtol=1e-6)
+    assert s["fallback_entries"] >= 1 and s["fallback_returns"] >= 1
+    a, b = rec.fallback[0]
+    np.testing.assert_allclose(rec.u_applied[a:b], -(rec.x[a:b] @ K.T), rtol=1e-12)
+
+
+def test_the_zoo_cartpole_is_held_by_the_fallback_where_zero_loses_it():
+    """The zoo's cart-pole, ``handover:8`` of 20 s, seed 1: the monitor fires after the cut;
+    ``zero`` lets the pole fall, the fallback keeps it up and hands control back."""
+    from neuroedge.studies.zoo import run_plant
+
+    ov = {"simulation.duration": 20.0, "link.schedule": "handover:8"}
+    lin = run_plant("cartpole", 1, ov)
+    zero = run_plant("cartpole", 1, dict(ov, **{"safety.safe_mode": "zero"}))
+    assert zero["verdict"] == "diverged"
+    assert lin["verdict"] != "diverged"
+    assert any("linear fallback" in r for r in lin["verdict_reasons"])
