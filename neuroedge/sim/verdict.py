@@ -757,7 +757,8 @@ cause with the numbers that decided it; empty for `ok`). This page is generated 
   * *off the cloud's path*: the largest deviation after the handover or cut (over the run
     when there is neither) exceeds `safety.max_deviation_rel` = {p.max_deviation_rel:g} times
     the verdict scale of some state;
-  * *safe mode*: the monitor put the edge in its safe mode;
+  * *safe mode*: the monitor put the edge in its safe mode (under `safety.safe_mode =
+    "linear"`: handed the plant to the linear fallback, even if it handed it back later);
   * *negligible output*: after the handover or cut, the edge's rms output is below
     {NEGLIGIBLE_OUTPUT:g} times the cloud's rms u over the same steps (when that u is at least
     {STILL_ACTIVE:g} times the cloud's largest |u|, i.e. there was something left to do);
