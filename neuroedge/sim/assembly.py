@@ -567,7 +567,10 @@ def auto_params(scn: Scenario, cloud_model, policy, x0, model_only: bool = False
     # up (simulation.cloud = "measured").
     cloud = ("measured" if cfg["derived"]["open_loop_unstable"] or model_only
              else scn.cloud)
-    record = {"mode": "auto", "cloud": cloud, **cfg, "setup_floats": config_floats(cfg),
+    # the CONFIG message also carries the linear fallback's gain (m x nx floats)
+    n_gain = np.size(cloud_model.B) if scn.safety.safe_mode == "linear" else 0
+    record = {"mode": "auto", "cloud": cloud, **cfg,
+              "setup_floats": config_floats(cfg) + int(n_gain),
               "ignored_network_keys": sorted(given)}
     if scn.raw.get("teaching"):
         record["ignored_teaching_keys"] = sorted(scn.raw["teaching"])

@@ -46,6 +46,8 @@ class Records:
         Steps actually run (< n when the run ended early: diverged).
     safe_from : int or None
         First step in the edge's safe mode.
+    fallback : list of (int, int)
+        The blocks of steps ``[start, end)`` the linear fallback drove the plant.
     ready_at : int or None
         Step of the first readiness check that passed.
     handover_at : int or None
