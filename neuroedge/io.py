@@ -104,23 +104,37 @@ def _finite_or_null(v):
     return v
 
 
-def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
-    """Save a matplotlib figure atomically and close it.
+def save_figure(fig, path: str | Path, dpi: int = 120, vector: bool = True,
+                tight: bool = True) -> Path:
+    """Save a matplotlib figure atomically and close it; a PNG gets an SVG beside it.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
     path : str or Path
     dpi : int
+        Of a raster format.
+    vector : bool
+        Also write ``path`` with the suffix ``.svg`` when ``path`` is a PNG (the vector
+        figure a page links beside the raster one).
+    tight : bool
+        Crop to the drawn area (``bbox_inches="tight"``); off for a figure laid out by
+        matplotlib's constrained layout, which fits itself.
 
     Returns
     -------
     Path
+        ``path``.
     """
     import matplotlib.pyplot as plt
 
+    kw = {"bbox_inches": "tight"} if tight else {}
+    path = Path(path)
     try:
-        return atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, bbox_inches="tight"))
+        atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, **kw))
+        if vector and path.suffix.lower() == ".png":
+            atomic_write(path.with_suffix(".svg"), lambda p: fig.savefig(p, format="svg", **kw))
+        return path
     finally:
         plt.close(fig)
 

@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from neuroedge.io import save_figure as _save  # noqa: E402
+from neuroedge.report.axes import LEGEND_OUT, honest_ylim  # noqa: E402
 
 COLORS = ["tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 
@@ -50,8 +51,8 @@ def fig3_states_over_N(runs: dict, path: Path) -> Path:
         ax.set_ylabel(f"$x_{q + 1}$")
         axd.set_ylabel(f"$\\Delta x_{q + 1}$")
         axd.axhline(0, color="0.6", lw=0.6)
-    axes[0, 0].legend(fontsize=9)
-    axes[1, 0].legend(fontsize=9)
+    axes[0, 0].legend(**LEGEND_OUT)
+    axes[1, 0].legend(**LEGEND_OUT)
     axes[-1, 0].set_xlabel("time (s)")
     axes[0, 0].set_title("Fig. 3: plant states under the SNN's u_hat against the cloud; below "
                          f"each, the difference from N = {n_big}")
@@ -97,8 +98,8 @@ def fig4_control_over_N(runs: dict, path: Path) -> Path:
     axd.set_xlabel("time (s)")
     for a in (axe, axd):
         a.axhline(0, color="0.6", lw=0.6)
-        a.legend(fontsize=9)
-    ax.legend(fontsize=9)
+        a.legend(**LEGEND_OUT)
+    ax.legend(**LEGEND_OUT)
     ax.set_title("Fig. 4: control signal reproduced by the SNN; the error per N; the "
                  f"difference from N = {n_big}")
     return _save(fig, Path(path))
@@ -175,10 +176,11 @@ def fig5b_with_seed(ds, path: Path, metric: str = "normalized_control_error",
     ax.axvline(SEED_BOUNDARY, color="0.5", lw=0.8, ls=":")
     if np.nanmin(v) > 0 and np.nanmax(v) > 5 * np.nanmin(v):
         ax.set_yscale("log")
+    honest_ylim(ax, np.concatenate([np.ravel(v), [target]]))
     ax.set_xlabel("N (neurons)")
     ax.set_ylabel(metric.replace("_", " "))
     ax.set_title(f"{ds.attrs.get('scenario', '')} Fig. 5b" + (f", {title}" if title else ""),
                  fontsize=9)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(**LEGEND_OUT)
     fig.tight_layout()
     return _save(fig, path)

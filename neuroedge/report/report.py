@@ -46,40 +46,139 @@ VERDICT_COLOR = {"reproduced": "#d8f0d8", "differs": "#f8e0c0",
                  "not reproducible as stated": "#f4c8c8"}
 
 
-def fmt(v) -> str:
-    """A number or flag for a table: thousands separators for ints, 4 significant digits.
+def fmt(v, digits: int = 4) -> str:
+    """A number or flag for a table, in one format: ``digits`` significant digits, thousands
+    separators, no exponent between 0.001 and 10^15 (``34,080`` beside ``-0.05082``).
 
     Parameters
     ----------
     v : object
+    digits : int
+        Significant digits of a float.
 
     Returns
     -------
     str
     """
+    import math
+    import numbers
+
     if isinstance(v, bool) or v is None:
         return str(v)
-    if isinstance(v, int):
-        return f"{v:,}"
-    if isinstance(v, float):
-        if v != v:
-            return "nan"
-        return f"{v:.4g}"
+    if isinstance(v, numbers.Integral):
+        return f"{int(v):,}"
+    if isinstance(v, numbers.Real):
+        v = float(v)
+        if not math.isfinite(v):
+            return str(v)
+        if v == 0:
+            return "0"
+        r = float(f"{v:.{digits}g}")  # rounded to its significant digits
+        a = abs(r)
+        if a < 1e-3 or a >= 1e15:
+            m, e = f"{r:.{digits - 1}e}".split("e")
+            return f"{m.rstrip('0').rstrip('.')}e{int(e)}"
+        decimals = max(0, digits - 1 - math.floor(math.log10(a)))
+        t = f"{r:,.{decimals}f}"
+        return t.rstrip("0").rstrip(".") if "." in t else t
     if isinstance(v, list | tuple):
-        return "[" + ", ".join(fmt(x) for x in v) + "]"
+        return "[" + ", ".join(fmt(x, digits) for x in v) + "]"
     return str(v)
 
 
+#: table headers for the identifiers the studies' tables use, where the rule of
+#: :func:`label` does not read well
+LABELS = {"N": "N", "dt": "time step (s)", "pct": "%", "pJ": "pJ", "rmse": "RMSE",
+          "mse": "MSE", "u": "u", "x0": "x0"}
+#: unit suffixes of identifiers
+_UNITS = {"s": "s", "ms": "ms", "us": "µs", "pct": "%", "pJ": "pJ", "uJ": "µJ", "m": "m",
+          "x": "x", "bytes": "bytes", "frac": "fraction"}
+#: words of identifiers spelled out
+_WORDS = {"diff": "difference", "med": "median", "max": "max.", "min": "min.", "n": "number of",
+          "eta0": "with eta = 0", "norm": "normalized", "err": "error", "ref": "reference"}
+
+
+def label(col: str) -> str:
+    """A human column label for a table column: ``handover_at_s_median`` becomes
+    ``handover at, median (s)``; a label that already has a space is kept.
+
+    Parameters
+    ----------
+    col : str
+
+    Returns
+    -------
+    str
+    """
+    if " " in col:
+        return col
+    if col in LABELS:
+        return LABELS[col]
+    words = col.split("_")
+    unit, stat = None, None
+    if len(words) > 1 and words[-1] in ("median", "mean", "max", "min", "p50", "p99"):
+        stat = words.pop()
+    if len(words) > 1 and words[-1] in _UNITS:
+        unit = _UNITS[words.pop()]
+    text = " ".join(_WORDS.get(w, w) for w in words)
+    if stat:
+        text += f", {stat}"
+    return text + (f" ({unit})" if unit else "")
+
+
+#: the claims tables' columns (keys of a row) and their headers: both readings side by side
 COLS = ("claim", "seed_value", "tolerance", "measured_value", "verdict", "spread_text",
-        "figures_measured_value", "figures_verdict", "figures_spread_text", "link_duty_cycle",
-        "normalized_control_error", "normalized_control_error_applied",
-        "normalized_control_error_eta0", "cause_class", "cause")
-HEAD = ("claim", "seed", "tolerance", "ours, text reading", "verdict, text",
+        "figures_measured_value", "figures_verdict", "figures_spread_text", "cause_class",
+        "cause")
+HEAD = ("claim", "the paper", "tolerance", "ours, text reading", "verdict, text",
         "seeds: median [range], text", "ours, figures reading", "verdict, figures",
-        "seeds: median [range], figures", "link duty cycle (text)",
-        "norm. error (end of step)", "norm. error (causal: the u the plant held)",
-        "norm. error, eta = 0", "class of the cause (differs under both)",
+        "seeds: median [range], figures", "class of the cause (differs under both)",
         "how measured; cause of the difference")
+#: what every claim's run also measures; one value per run, so shown once per run in the
+#: header of its figure's section
+CONTEXT = (("link_duty_cycle", "link duty cycle (text)"),
+           ("normalized_control_error", "norm. error (end of step)"),
+           ("normalized_control_error_applied", "norm. error (causal: the u the plant held)"),
+           ("normalized_control_error_eta0", "norm. error, eta = 0"))
+#: the claims' groups, in the page's order: ``key -> title``
+GROUPS = {
+    "fig3": "Fig. 3: the workbench's states for N = 5, 15, 30",
+    "fig4": "Fig. 4: the workbench's control signal for N = 5, 15, 30",
+    "fig5": "Fig. 5: spikes, error and energy against N",
+    "fig6": "Fig. 6: the slow weights for N = 10 and 50",
+    "fig8": "Figs. 8-11: rendezvous without an obstacle",
+    "fig12": "Figs. 12-15: rendezvous with a static obstacle",
+    "fig16": "Figs. 16-19: rendezvous with a moving obstacle",
+    "text": "Energy and the text's other numbers",
+}
+
+
+def group_of(name: str) -> str:
+    """The key of :data:`GROUPS` a claim or a figure caption belongs to.
+
+    Parameters
+    ----------
+    name : str
+        A claim (``Fig. 5b: ...``, ``rendezvous-static: ...``) or a figure's caption.
+
+    Returns
+    -------
+    str
+    """
+    import re
+
+    if "energy increase" in name or "% of conventional" in name or "K_c" in name:
+        return "text"
+    for prefix, key in (("rendezvous-static", "fig12"), ("rendezvous-moving", "fig16"),
+                        ("Video: moving", "fig16"), ("rendezvous", "fig8")):
+        if name.startswith(prefix):
+            return key
+    m = re.match(r"Fig\. (\d+)", name)
+    if m and f"fig{m.group(1)}" in GROUPS:
+        return f"fig{m.group(1)}"
+    if name.startswith("workbench N = 30"):  # the N = 30 run of Fig. 5a
+        return "fig5"
+    return "text"
 
 
 def spread_text(sp) -> str:
@@ -172,15 +271,87 @@ def summary_paragraph(claims: list[dict]) -> str:
            "(the seed: -96 %)." if red else ""))
 
 
+def _run_of(c: dict) -> str | None:
+    """The run a claim names (``rendezvous-static``, ``workbench``), or None."""
+    name = c["claim"].split(":")[0]
+    return (name if name.startswith("rendezvous") else
+            "workbench" if name.startswith(("workbench", "Fig.")) else None)
+
+
+def _ctx_text(h: str, v) -> str:
+    return f"{h} {100 * v:.1f} %" if h.startswith("link duty") else f"{h} {fmt(v)}"
+
+
+def context_lines(claims: list[dict]) -> list[str]:
+    """The context values of a group's claims, once per run (:data:`CONTEXT`): one line per
+    run, or per distinct set of values of a run, naming the claims when a run has several.
+    A claim that names no run takes the name of the run with its values.
+
+    Parameters
+    ----------
+    claims : list of dict
+
+    Returns
+    -------
+    list of str
+    """
+    seen: dict = {}
+    for c in claims:
+        vals = tuple(c.get(k) for k, _ in CONTEXT)
+        if all(v is None for v in vals):
+            continue
+        seen.setdefault(vals, []).append(c)
+    lines = []
+    named = [(vals, _run_of(cs[0])) for vals, cs in seen.items()]
+    for vals, cs in seen.items():
+        run = _run_of(cs[0]) or "the run of the claims below"
+        what = "; ".join(_ctx_text(h, v) for (_, h), v in zip(CONTEXT, vals, strict=True)
+                         if v is not None)
+        who = ""
+        if sum(r == run for _, r in named) > 1 or _run_of(cs[0]) is None:
+            who = f" (for: {'; '.join(c['claim'] for c in cs)})"
+        lines.append(f"{run}{who}: {what}")
+    return lines
+
+
+def _figure_md(cap: str, path: str) -> list[str]:
+    svg = Path(path).with_suffix(".svg")
+    return [f"![{cap}]({path})", "", f"*{cap}*"
+            + (f" ([SVG]({svg.as_posix()}))" if path.endswith(".png") else ""), ""]
+
+
+def _figure_html(cap: str, path: str, out: Path) -> str:
+    vec = ""
+    if path.endswith(".png") and (out / path).with_suffix(".svg").is_file():
+        vec = f' <a href="{html.escape(Path(path).with_suffix(".svg").as_posix())}">SVG</a>'
+    return (f'<figure><img src="{html.escape(path)}" alt="{html.escape(cap)}">'
+            f"<figcaption>{html.escape(cap)}{vec}</figcaption></figure>")
+
+
+def _table_md(columns, heads, rows) -> list[str]:
+    md = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    md += ["| " + " | ".join(fmt(r.get(c, "")).replace("|", "\\|").replace("\n", " ")
+                             for c in columns) + " |" for r in rows]
+    return md + [""]
+
+
+def _table_html(columns, heads, rows, cls: str = "", color=None) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in heads)
+    body = []
+    for r in rows:
+        style = f' style="background:{color(r)}"' if color else ""
+        body.append(f"<tr{style}>" + "".join(f"<td>{html.escape(fmt(r.get(c, '')))}</td>"
+                                             for c in columns) + "</tr>")
+    c = f' class="{cls}"' if cls else ""
+    return f"<table{c}><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
 def _section_md(sec: Section, out: Path) -> list[str]:
     md = [f"## {sec.title}", "", sec.text, ""]
     if sec.columns:
-        md += ["| " + " | ".join(sec.columns) + " |", "|" + "---|" * len(sec.columns)]
-        md += ["| " + " | ".join(fmt(r.get(c, "")).replace("|", "\\|") for c in sec.columns)
-               + " |" for r in sec.rows]
-        md.append("")
+        md += _table_md(sec.columns, [label(c) for c in sec.columns], sec.rows)
     for cap, p in sec.figures.items():
-        md += [f"![{cap}]({os.path.relpath(Path(p), out)})", "", f"*{cap}*", ""]
+        md += _figure_md(cap, os.path.relpath(Path(p), out))
     if sec.command:
         md += [f"Reproduce: `{sec.command}`", ""]
     return md
@@ -189,35 +360,54 @@ def _section_md(sec: Section, out: Path) -> list[str]:
 def _section_html(sec: Section, out: Path) -> str:
     parts = [f"<h2>{html.escape(sec.title)}</h2>", f"<p>{html.escape(sec.text)}</p>"]
     if sec.columns:
-        head = "".join(f"<th>{html.escape(c)}</th>" for c in sec.columns)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(fmt(r.get(c, '')))}</td>"
-                                         for c in sec.columns) + "</tr>" for r in sec.rows)
-        parts.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
-    for cap, p in sec.figures.items():
-        rel = html.escape(os.path.relpath(Path(p), out))
-        parts.append(f'<figure><img src="{rel}" alt="{html.escape(cap)}">'
-                     f"<figcaption>{html.escape(cap)}</figcaption></figure>")
+        parts.append(_table_html(sec.columns, [label(c) for c in sec.columns], sec.rows))
+    figs = [_figure_html(cap, os.path.relpath(Path(p), out), out)
+            for cap, p in sec.figures.items()]
+    if figs:
+        parts.append(f'<div class="figs">{"".join(figs)}</div>')
     if sec.command:
         parts.append(f"<p>Reproduce: <code>{html.escape(sec.command)}</code></p>")
     return "\n".join(parts)
 
 
+STYLE = """<style>
+body { font-family: sans-serif; margin: 2em; max-width: 1500px; }
+table { border-collapse: collapse; font-size: 13px; margin: 0.5em 0 1.5em; }
+td, th { border: 1px solid #bbb; padding: 4px 6px; vertical-align: top; }
+th { background: #eee; }
+.figs { display: flex; flex-wrap: wrap; gap: 1em; }
+figure { margin: 0.5em 0; flex: 1 1 640px; max-width: 900px; }
+img { max-width: 100%; }
+.context { font-size: 13px; color: #333; }
+nav { margin: 0.5em 0 1.5em; }
+</style>"""
+
+
+def _page(title: str, nav: str, body: str) -> str:
+    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">\n'
+            f"<title>{html.escape(title)}</title>\n{STYLE}</head><body>\n"
+            f"<h1>{html.escape(title)}</h1>\n<nav>{nav}</nav>\n{body}\n</body></html>\n")
+
+
 def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
                  sections: list[Section] | None = None) -> tuple[Path, Path]:
-    """Write ``report.md`` and ``report.html`` into ``out`` (figures linked relatively).
+    """Write the science page (``report.md``, ``report.html``: the summary, the paper's claims
+    grouped by figure, each group's table below its figures, the paper's inconsistencies) and
+    the engineering page (``engineering.md``, ``engineering.html``: the capability
+    sections), linked from each other, into ``out`` (figures linked relatively).
 
     Parameters
     ----------
     out : Path
         The report's folder.
     claims : list of dict
-        The seed's claims beside our measurements.
+        The paper's claims beside our measurements.
     figures : dict
-        ``caption -> path`` of the seed's figures.
+        ``caption -> path`` of the paper's figures.
     meta : dict
         ``quick``, ``sweep_grid``, ``sweep_seeds``, ``timings_s``.
     sections : list of Section, optional
-        The capability sections, after the claims.
+        The capability sections: the engineering page.
 
     Returns
     -------
@@ -226,7 +416,8 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
     """
     sections = sections or []
     out = Path(out)
-    rel = {k: os.path.relpath(Path(v), out) for k, v in figures.items()}
+    rel = {k: os.path.relpath(Path(v), out) for k, v in figures.items()
+           if str(v).endswith((".png", ".gif"))}
     counts = {v: sum(c["verdict"] == v for c in claims) for v in VERDICT_COLOR}
     fcounts = {v: sum(c.get("figures_verdict") == v for c in claims) for v in VERDICT_COLOR}
     mode = "quick" if meta.get("quick") else "full"
@@ -239,13 +430,13 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
         + ", ".join(f"{n} {v}" for v, n in counts.items())
         + (("; figures reading: " + ", ".join(f"{n} {v}" for v, n in fcounts.items()))
            if lead else "")
-        + ". The runs use the seed's schedule with its literal periodic check (link.check = "
+        + ". The runs use the paper's schedule with its literal periodic check (link.check = "
         "'seed'). "
         + (f"The figures reading is the overlay {readings.get('figures')} on every scenario "
            "(neuroedge run SCENARIO --reading figures). " if readings else "")
         + "A claim is reproduced only within the tolerance shown in its row; a claim about N "
-        "is the median over the seeds, with its range. Every row also "
-        "shows the link duty cycle (fraction of control steps at which the edge needed the "
+        "is the median over the seeds, with its range. Each section's header gives, once per "
+        "run, the link duty cycle (fraction of control steps at which the edge needed the "
         "cloud's u), both errors (u_hat at the end of each step, after its feedback sub-steps "
         "toward that step's u, and the causal one: the u the plant held over the step) and "
         "the same run with the plasticity off (eta = 0), so that what the learning "
@@ -257,58 +448,67 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
                   f"{prov.get('neuroedge_version', '?')}"
                   + (f" at commit {prov['commit']}" if prov.get("commit") else "")
                   + f" on {prov.get('machine', '?')} with {prov.get('cpus', '?')} CPUs.")
-    # markdown
-    rows_ = [_row(c) for c in claims]
-    md = ["# neuroedge: the seed's claims beside our measurements", ""]
+    command = "neuroedge reproduce" + (" --quick" if meta.get("quick") else "")
+    rows = [_row(c) for c in claims]
+    groups = {k: ([r for r in rows if group_of(r["claim"]) == k],
+                  {t: p for t, p in rel.items() if group_of(t) == k}) for k in GROUPS}
+    title = "neuroedge: the paper's claims beside our measurements"
+    etitle = "neuroedge: engineering beyond the paper"
+
+    # -- science page, markdown
+    md = [f"# {title}", ""]
     if lead:
         md += [lead, ""]
-    md += [intro, "", "| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]
-    for c in rows_:
-        md.append("| " + " | ".join(fmt(c.get(k, "")).replace("|", "\\|") for k in COLS) + " |")
-    md += ["", "## The seed's internal inconsistencies", ""]
+    md += [intro, "", "Engineering (verdicts, faults, safety, speed, bad input, attacks, "
+           "comparison): [engineering.md](engineering.md).", ""]
+    for k, (rs, figs) in groups.items():
+        if not rs and not figs:
+            continue
+        md += [f"## {GROUPS[k]}", ""]
+        md += [f"- {ln}" for ln in context_lines(rs)] + ([""] if context_lines(rs) else [])
+        for cap, p in figs.items():
+            md += _figure_md(cap, p)
+        if rs:
+            md += _table_md(COLS, HEAD, rs)
+    md += ["## The paper's internal inconsistencies", ""]
     md += [f"- {x}" for x in INCONSISTENCIES]
-    for sec in sections:
-        md += [""] + _section_md(sec, out)
-    md += ["", "## Figures", ""]
-    for title, path in rel.items():
-        if path.endswith((".png", ".gif")):
-            md += [f"### {title}", "", f"![{title}]({path})", ""]
-    md += ["Reproduce: `neuroedge reproduce" + (" --quick" if meta.get("quick") else "") +
-           "`.", ""]
+    md += ["", f"Reproduce: `{command}`.", ""]
     write_text(out / "report.md", "\n".join(md))
-    # html
-    rows = []
-    for c in rows_:
-        tds = "".join(f"<td>{html.escape(fmt(c.get(k, '')))}</td>" for k in COLS)
-        color = VERDICT_COLOR.get(c["verdict"], "#fff")
-        rows.append(f'<tr style="background:{color}">{tds}</tr>')
-    figs = "".join(
-        f"<figure><img src=\"{html.escape(p)}\" alt=\"{html.escape(t)}\">"
-        f"<figcaption>{html.escape(t)}</figcaption></figure>"
-        for t, p in rel.items() if p.endswith((".png", ".gif")))
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8">
-<title>neuroedge reproduction report</title>
-<style>
-body {{ font-family: sans-serif; margin: 2em; max-width: 1400px; }}
-table {{ border-collapse: collapse; font-size: 13px; }}
-td, th {{ border: 1px solid #bbb; padding: 4px 6px; vertical-align: top; }}
-th {{ background: #eee; }}
-figure {{ display: inline-block; margin: 1em; max-width: 1000px; vertical-align: top; }}
-img {{ max-width: 100%; }}
-</style></head><body>
-<h1>neuroedge: the seed's claims beside our measurements</h1>
-{f"<p><b>{html.escape(lead)}</b></p>" if lead else ""}
-<p>{html.escape(intro)}</p>
-<table><thead><tr>{''.join(f'<th>{html.escape(h)}</th>' for h in HEAD)}</tr></thead>
-<tbody>{''.join(rows)}</tbody></table>
-<h2>The seed's internal inconsistencies</h2>
-<ul>{''.join(f"<li>{html.escape(x)}</li>" for x in INCONSISTENCIES)}</ul>
-{''.join(_section_html(sec, out) for sec in sections)}
-<h2>Figures of the seed</h2>
-{figs}
-<p>Reproduce: <code>neuroedge reproduce{' --quick' if meta.get('quick') else ''}</code></p>
-</body></html>
-"""
-    write_text(out / "report.html", page)
+
+    # -- science page, html
+    body = [f"<p><b>{html.escape(lead)}</b></p>" if lead else "",
+            f"<p>{html.escape(intro)}</p>"]
+    for k, (rs, figs) in groups.items():
+        if not rs and not figs:
+            continue
+        body.append(f'<h2 id="{k}">{html.escape(GROUPS[k])}</h2>')
+        ctx = context_lines(rs)
+        if ctx:
+            body.append('<ul class="context">' + "".join(f"<li>{html.escape(x)}</li>"
+                                                          for x in ctx) + "</ul>")
+        if figs:
+            body.append('<div class="figs">' + "".join(_figure_html(c, p, out)
+                                                      for c, p in figs.items()) + "</div>")
+        if rs:
+            body.append(_table_html(COLS, HEAD, rs, cls="claims",
+                                    color=lambda r: VERDICT_COLOR.get(r["verdict"], "#fff")))
+    body += ["<h2>The paper's internal inconsistencies</h2>",
+             f"<ul>{''.join(f'<li>{html.escape(x)}</li>' for x in INCONSISTENCIES)}</ul>",
+             f"<p>Reproduce: <code>{html.escape(command)}</code></p>"]
+    toc = " · ".join(f'<a href="#{k}">{html.escape(GROUPS[k].split(":")[0])}</a>'
+                     for k, (rs, figs) in groups.items() if rs or figs)
+    nav = ('<a href="engineering.html">Engineering page</a> (verdicts, faults, safety, speed, '
+           f"bad input, attacks, comparison) · {toc}")
+    write_text(out / "report.html", _page(title, nav, "\n".join(body)))
+
+    # -- engineering page
+    emd = [f"# {etitle}", "", "The paper's claims: [report.md](report.md).", ""]
+    for sec in sections:
+        emd += _section_md(sec, out) + [""]
+    emd += [f"Reproduce: `{command}`.", ""]
+    write_text(out / "engineering.md", "\n".join(emd))
+    enav = '<a href="report.html">Science page</a> (the paper\'s claims, by figure)'
+    write_text(out / "engineering.html",
+               _page(etitle, enav, "\n".join(_section_html(s, out) for s in sections)
+                     + f"\n<p>Reproduce: <code>{html.escape(command)}</code></p>"))
     return out / "report.md", out / "report.html"

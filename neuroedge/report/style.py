@@ -14,9 +14,11 @@ import matplotlib
 matplotlib.use("Agg")  # files only, no window: before pyplot is imported
 import matplotlib.pyplot as plt  # noqa: E402
 
-from neuroedge.io import atomic_write  # noqa: E402
+from neuroedge.io import save_figure  # noqa: E402
+from neuroedge.report.axes import LEGEND_OUT, honest_ylim  # noqa: E402
 
-__all__ = ["CLOUD", "DPI", "EDGE", "LEGEND", "UNTAUGHT", "figure", "plt", "save"]
+__all__ = ["CLOUD", "DPI", "EDGE", "LEGEND", "LEGEND_OUT", "UNTAUGHT", "figure", "honest_ylim",
+           "plt", "save"]
 
 #: the cloud's reference (its states, its u)
 CLOUD = dict(color="tab:blue", lw=1.6, label="cloud")
@@ -49,7 +51,8 @@ def figure(*args, **kwargs):
 
 
 def save(fig, path: str | Path) -> Path:
-    """Save ``fig`` as a PNG atomically (:func:`neuroedge.io.atomic_write`) and close it.
+    """Save ``fig`` as a PNG, with an SVG beside it, atomically
+    (:func:`neuroedge.io.save_figure`) and close it.
 
     Parameters
     ----------
@@ -60,7 +63,5 @@ def save(fig, path: str | Path) -> Path:
     -------
     Path
     """
-    try:
-        return atomic_write(path, lambda p: fig.savefig(p, dpi=DPI, format="png"))
-    finally:
-        plt.close(fig)
+    return save_figure(fig, path, dpi=DPI, tight=False)
+

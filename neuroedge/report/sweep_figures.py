@@ -28,6 +28,7 @@ import xarray as xr
 
 from neuroedge.errors import NeuroedgeError
 from neuroedge.io import save_figure
+from neuroedge.report.axes import LEGEND_OUT, honest_ylim
 
 ERROR = "normalized_control_error"
 MSE = "control_mse"
@@ -275,12 +276,13 @@ def fig_error_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
         v = ds[metric].values
         if np.nanmin(v) > 0 and np.nanmax(v) > 5 * np.nanmin(v):
             ax.set_yscale("log")  # single failing seeds span decades
-        else:  # a narrow range: plain ticks, offset notation off
+        else:  # a narrow range: plain ticks, offset notation off, and 0 on the axis
             ax.ticklabel_format(axis="y", style="plain", useOffset=False)
+            honest_ylim(ax, v)
         if metric == ERROR:
             ax.axhline(plateau(ds, ERROR), color=color, lw=0.8, ls="-.", alpha=0.6,
                        label="plateau (median, largest third of N)")
-    axes[0].legend(loc="best", fontsize=7, framealpha=0.85)
+    axes[0].legend(**LEGEND_OUT)
     axes[0].set_title(f"{ds.attrs.get('scenario', '')}: control error vs N; region 2: median "
                       f"within 10 % of the plateau from N = {boundary} on", fontsize=9)
     axes[1].set_xlabel("N (neurons)")
@@ -322,7 +324,8 @@ def fig_energy_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
                 bbox=dict(boxstyle="round", fc="white", ec="0.7"))
     ax.set_xlabel("N (neurons)")
     ax.set_ylabel("energy_pJ: spikes x pJ per spike")
-    ax.legend(loc="upper left", fontsize=7)
+    honest_ylim(ax, ds[ENERGY].values)
+    ax.legend(**LEGEND_OUT)
     ax.set_title(f"{ds.attrs.get('scenario', '')}: energy vs N", fontsize=9)
     fig.tight_layout()
     return save_figure(fig, path)
