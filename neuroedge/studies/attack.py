@@ -286,3 +286,71 @@ def _holds(row: dict, base: dict) -> bool:
     c, c0 = row.get("min_clearance_m"), base.get("min_clearance_m")
     clear = c is None or c0 is None or c >= 0 or c0 < 0
     return row["verdict"] == base["verdict"] and close and clear
+
+
+#: the committed result of :data:`ATTACK_COMMAND` that the front page shows (a live zenoh pair
+#: per attack takes about half a minute in all: too long for ``make run``)
+ATTACK_RESULT = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / \
+    "attack_linear.json"
+ATTACK_COMMAND = "neuroedge attack linear --set \"link.schedule='teach:5'\""
+
+
+def attack_rows(rows: list[dict]) -> list[dict]:
+    """The front page's table of an attack result: attack, samples sent each way, counted by
+    side and reason, verdict, error after the cut, min. clearance, holds.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`attack`'s rows.
+
+    Returns
+    -------
+    list of dict
+    """
+    return [{"attack": r["attack"],
+             "frames sent (up / down)": f"{r.get('sent_up', 0):,} / {r.get('sent_down', 0):,}",
+             "counted by reason": ", ".join(f"{k} {v:,}" for k, v in
+                                            sorted((r.get("counted") or {}).items())) or "-",
+             "verdict": r.get("verdict") or f"crashed: {r.get('crashed')}",
+             "error after the cut": r.get("error_after_cut"),
+             "min. keep-out clearance (m)": r.get("min_clearance_m")
+             if r.get("min_clearance_m") is not None else "-",
+             "holds": "yes" if r.get("holds") else "NO"} for r in rows]
+
+
+def _attack_section(out: Path, quick: bool):
+    """The engineering page's attack section, from the committed :data:`ATTACK_RESULT`."""
+    import json
+
+    from neuroedge.studies.frontpage import Section
+
+    cmd = ATTACK_COMMAND + " --out results/attack-linear"
+    if not ATTACK_RESULT.is_file():
+        return Section(title="Attacks on the link", failed=True, command=cmd,
+                       text=f"No committed attack result ({ATTACK_RESULT.name}) in this "
+                       "installation: run the command below.")
+    res = json.loads(ATTACK_RESULT.read_text())
+    rows = attack_rows(res["rows"])
+    held = sum(r["holds"] == "yes" for r in rows[1:])
+    return Section(
+        title="Attacks on the link",
+        text=(f"From the committed result of `{res['command']}` (commit "
+              f"{res.get('commit', '?')[:10]}, {res.get('measured_utc', '?')}; not re-run by "
+              "make run: one live zenoh pair per attack takes about half a minute). A zenoh "
+              "router on the path of a live lock-step pair forwards everything and injects "
+              "what an outsider without the key can send: forged, replayed, malformed, "
+              "flooded and impersonated samples, both ways, in the teaching window; the first "
+              "row is the same pair with the router silent. An attack holds when nothing "
+              "crashed, every sample that reached a side was counted, and the verdict and the "
+              f"error after the cut are the fault-free pair's. {held} of {len(rows) - 1} "
+              "attacks hold. The verdict is degraded in every row because it is the "
+              "fault-free run's: the workbench edge, on its own after the cut at 5 s, does "
+              "not follow the cloud (error after the cut near 1); the attacks do not change "
+              "it. This scenario has no keep-out zone, so the clearance column is empty."),
+        columns=list(rows[0]) if rows else [], rows=rows, command=res["command"])
+
+
+from neuroedge.studies.frontpage import register  # noqa: E402 - frontpage imports no study
+
+register("attack", order=35)(_attack_section)

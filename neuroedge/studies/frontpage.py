@@ -98,7 +98,7 @@ def _load_builtin_sections() -> None:
 
 
 #: studies whose import registers a front-page section (add yours here)
-BUILTIN_SECTION_MODULES: list[str] = ["neuroedge.studies.keepout",
+BUILTIN_SECTION_MODULES: list[str] = ["neuroedge.studies.keepout", "neuroedge.studies.attack",
                                       "neuroedge.studies.zoo",
                                       "neuroedge.studies.compare",
                                       "neuroedge.studies.suite",
