@@ -52,8 +52,8 @@ class _Page(HTMLParser):
         if tag == "img":
             self.imgs.append(dict(attrs)["src"])
         if tag == "table":
-            self.tables += 1
-        if tag == "tr" and self.tables == 1:  # the claims table (sections have their own)
+            self.claims_table = dict(attrs).get("class") == "claims"
+        if tag == "tr" and getattr(self, "claims_table", False):  # the claims tables
             self.rows += 1
         if tag not in ("img", "meta", "br"):
             self.stack.append(tag)
@@ -96,26 +96,89 @@ def test_report_html_is_well_formed_and_every_image_exists(report):
     page.feed((report / "report.html").read_text())
     assert not page.stack  # every element closed
     claims = json.loads((report / "claims.json").read_text())
-    assert page.rows >= len(claims) + 1  # the header and one row per claim (and sections)
+    assert page.rows >= len(claims) + 1  # a header per figure's table and one row per claim
     assert len(page.imgs) >= 10
     for src in page.imgs:
         assert (report / src).is_file(), src
     md = (report / "report.md").read_text()
     for c in claims:
         assert c["claim"] in md
-    # both errors in the claims table, end of step and causal, each row with its own numbers
-    from neuroedge.report.report import fmt
+    # both errors, end of step and causal, once per run in the header of each figure's section
+    # that has a claim of that run, and every claim in the table of its figure's section
+    from neuroedge.report.report import GROUPS, fmt, group_of
 
     html_text = (report / "report.html").read_text()
     for head in ("norm. error (end of step)", "norm. error (causal: the u the plant held)"):
         assert head in md and head in html_text
-    rows = {ln.split(" | ")[0].lstrip("| "): ln for ln in md.splitlines() if ln.startswith("| ")}
+    sections = {part.splitlines()[0]: part for part in md.split("\n## ")[1:]}
     for c in claims:
-        cells = rows[c["claim"]].split(" | ")
-        assert fmt(c["normalized_control_error"]) in cells
-        assert fmt(c["normalized_control_error_applied"]) in cells
+        sec = sections[GROUPS[group_of(c["claim"])]]
+        rows = [ln for ln in sec.splitlines() if ln.startswith("| ")]
+        assert any(ln.startswith(f"| {c['claim']} |") for ln in rows), c["claim"]
+        head = "\n".join(ln for ln in sec.splitlines() if ln.startswith("- "))
+        assert f"(end of step) {fmt(c['normalized_control_error'])}" in head, c["claim"]
+        assert f"plant held) {fmt(c['normalized_control_error_applied'])}" in head
     for link in [ln.split("](")[1].rstrip(")") for ln in md.splitlines() if "](" in ln]:
         assert (report / link).is_file(), link
+
+
+CHROMIUM = "/usr/bin/chromium"
+#: appended to a copy of a page: on load, the images that did not load, on the body
+_IMG_PROBE = ('<script>window.addEventListener("load", () => {const bad = [...document.images]'
+              '.filter(i => !i.complete || i.naturalWidth === 0).map(i => i.getAttribute("src"));'
+              'document.body.setAttribute("data-bad", JSON.stringify(bad));'
+              'document.body.setAttribute("data-n", String(document.images.length));});'
+              "</script></body>")
+
+
+def _chromium(tmp: Path, *args) -> str:
+    import subprocess
+
+    res = subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--no-first-run", f"--user-data-dir={tmp / 'chromium-profile'}",
+         "--virtual-time-budget=10000", *args],
+        capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return res.stdout
+
+
+@pytest.mark.xdist_group("reproduce")  # one worker runs the report once
+@pytest.mark.skipif(not Path(CHROMIUM).is_file(), reason="no chromium")
+def test_both_pages_render_in_chromium_and_every_image_loads(report, tmp_path):
+    """The science and the engineering page, each linking the other, rendered by a browser:
+    every <img> they reference is a file that decodes and that the browser loaded."""
+    import re
+
+    from PIL import Image
+
+    for name, other in (("report.html", "engineering.html"), ("engineering.html", "report.html")):
+        text = (report / name).read_text()
+        assert f'href="{other}"' in text
+        page = _Page()
+        page.feed(text)
+        assert not page.stack
+        for src in page.imgs:
+            with Image.open(report / src) as im:  # a file, and an image
+                im.verify()
+            if src.endswith(".png"):  # the vector figure beside it
+                assert (report / src).with_suffix(".svg").is_file(), src
+        probe = report / f"_probe-{name}"
+        probe.write_text(text.replace("</body>", _IMG_PROBE))
+        try:
+            dom = _chromium(tmp_path, "--dump-dom", probe.as_uri())
+        finally:
+            probe.unlink()
+        body = re.search(r"<body[^>]*>", dom).group(0)
+        assert f'data-n="{len(page.imgs)}"' in body, body
+        assert 'data-bad="[]"' in body, body
+        shot = tmp_path / f"{name}.png"
+        _chromium(tmp_path, f"--screenshot={shot}", "--window-size=1500,4000",
+                  (report / name).as_uri())
+        with Image.open(shot) as im:  # the page drew something: not one flat colour
+            lo, hi = im.convert("L").getextrema()
+            assert hi - lo > 100, name
 
 
 @pytest.mark.xdist_group("reproduce")  # one worker runs the report once

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -165,8 +166,6 @@ def group_of(name: str) -> str:
     -------
     str
     """
-    import re
-
     if "energy increase" in name or "% of conventional" in name or "K_c" in name:
         return "text"
     for prefix, key in (("rendezvous-static", "fig12"), ("rendezvous-moving", "fig16"),
@@ -328,9 +327,31 @@ def _figure_html(cap: str, path: str, out: Path) -> str:
             f"<figcaption>{html.escape(cap)}{vec}</figcaption></figure>")
 
 
+#: a raw settings string, ``key=value,key=value``
+_SETTINGS = re.compile(r"^[\w.]+=[^,=]*(,[\w.]+=[^,=]*)+$")
+
+
+def cell(v) -> str:
+    """A table cell: :func:`fmt`, and a raw settings string ``loss=0,latency_steps=0`` spaced
+    as ``loss = 0, latency_steps = 0``.
+
+    Parameters
+    ----------
+    v : object
+
+    Returns
+    -------
+    str
+    """
+    t = fmt(v)
+    if isinstance(v, str) and _SETTINGS.match(v):
+        t = ", ".join(" = ".join(kv.split("=", 1)) for kv in v.split(","))
+    return t
+
+
 def _table_md(columns, heads, rows) -> list[str]:
     md = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
-    md += ["| " + " | ".join(fmt(r.get(c, "")).replace("|", "\\|").replace("\n", " ")
+    md += ["| " + " | ".join(cell(r.get(c, "")).replace("|", "\\|").replace("\n", " ")
                              for c in columns) + " |" for r in rows]
     return md + [""]
 
@@ -340,7 +361,7 @@ def _table_html(columns, heads, rows, cls: str = "", color=None) -> str:
     body = []
     for r in rows:
         style = f' style="background:{color(r)}"' if color else ""
-        body.append(f"<tr{style}>" + "".join(f"<td>{html.escape(fmt(r.get(c, '')))}</td>"
+        body.append(f"<tr{style}>" + "".join(f"<td>{html.escape(cell(r.get(c, '')))}</td>"
                                              for c in columns) + "</tr>")
     c = f' class="{cls}"' if cls else ""
     return f"<table{c}><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
