@@ -32,7 +32,7 @@ def honest_ylim(ax, values, min_span: float = 0.1) -> None:
     mag = max(abs(lo), abs(hi))
     if mag == 0 or (hi - lo) >= min_span * mag:
         return
-    if lo >= 0:
-        ax.set_ylim(0, hi * 1.08)
+    if lo >= 0:  # headroom for the labels a figure puts along the top
+        ax.set_ylim(0, hi * 1.15)
     elif hi <= 0:
-        ax.set_ylim(lo * 1.08, 0)
+        ax.set_ylim(lo * 1.15, 0)

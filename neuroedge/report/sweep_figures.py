@@ -270,9 +270,9 @@ def fig_error_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
         _band(ax, ds, metric, color, "median")
         _regions(ax, boundary, Ns)
         ax.set_ylabel(ylabel)
-        ax.text(0.98, 0.80, _reduction_text(ds, metric, n0, n30) + " (median)",
-                transform=ax.transAxes, ha="right", va="top", fontsize=8,
-                bbox=dict(boxstyle="round", fc="white", ec="0.7"))
+        ax.text(1.02, 0.0, _reduction_text(ds, metric, n0, n30) + " (median)",
+                transform=ax.transAxes, ha="left", va="bottom", fontsize=8,
+                bbox=dict(boxstyle="round", fc="white", ec="0.7"))  # beside the data
         v = ds[metric].values
         if np.nanmin(v) > 0 and np.nanmax(v) > 5 * np.nanmin(v):
             ax.set_yscale("log")  # single failing seeds span decades
@@ -319,9 +319,9 @@ def fig_energy_vs_N(ds: xr.Dataset, path: str | Path) -> Path:
         _regions(ax, region_boundary(ds, ERROR), Ns)
     n50, n30 = nearest_N(ds, 50), nearest_N(ds, SEED_BOUNDARY_N)
     if n50 != n30:
-        ax.text(0.98, 0.08, _reduction_text(ds, ENERGY, n50, n30) + " (median)",
-                transform=ax.transAxes, ha="right", va="bottom", fontsize=8,
-                bbox=dict(boxstyle="round", fc="white", ec="0.7"))
+        ax.text(1.02, 0.0, _reduction_text(ds, ENERGY, n50, n30) + " (median)",
+                transform=ax.transAxes, ha="left", va="bottom", fontsize=8,
+                bbox=dict(boxstyle="round", fc="white", ec="0.7"))  # beside the data
     ax.set_xlabel("N (neurons)")
     ax.set_ylabel("energy_pJ: spikes x pJ per spike")
     honest_ylim(ax, ds[ENERGY].values)
