@@ -104,6 +104,22 @@ def _finite_or_null(v):
     return v
 
 
+#: an axes drawing more points than this has its lines and collections embedded in an SVG as
+#: an image (its axes, ticks and text stay vector): a 20,000-step run's weights would be MBs
+SVG_MAX_POINTS = 50_000
+
+
+def _rasterize_dense(fig) -> None:
+    """Mark the data of every axes of ``fig`` with more than :data:`SVG_MAX_POINTS` points
+    for rasterizing in a vector format."""
+    for ax in fig.axes:
+        n = sum(len(ln.get_xydata()) for ln in ax.lines)
+        n += sum(len(c.get_offsets()) for c in ax.collections)
+        if n > SVG_MAX_POINTS:
+            for a in (*ax.lines, *ax.collections):
+                a.set_rasterized(True)
+
+
 def save_figure(fig, path: str | Path, dpi: int = 120, vector: bool = True,
                 tight: bool = True) -> Path:
     """Save a matplotlib figure atomically and close it; a PNG gets an SVG beside it.
@@ -133,7 +149,9 @@ def save_figure(fig, path: str | Path, dpi: int = 120, vector: bool = True,
     try:
         atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, **kw))
         if vector and path.suffix.lower() == ".png":
-            atomic_write(path.with_suffix(".svg"), lambda p: fig.savefig(p, format="svg", **kw))
+            _rasterize_dense(fig)
+            atomic_write(path.with_suffix(".svg"),
+                         lambda p: fig.savefig(p, format="svg", dpi=dpi, **kw))
         return path
     finally:
         plt.close(fig)

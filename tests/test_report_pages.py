@@ -114,3 +114,25 @@ def test_science_and_engineering_pages_link_each_other(tmp_path):
     assert 'href="figs/f.svg"' in sci
     assert "34,080" in sci and "3.408e+04" not in sci
     assert (tmp_path / "engineering.md").read_text().count("## Speed") == 1
+
+
+def test_svg_beside_png_is_vector_but_embeds_dense_data_as_an_image(tmp_path):
+    import numpy as np
+
+    from neuroedge.io import SVG_MAX_POINTS, save_figure
+    from neuroedge.report.style import plt
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1, 2], [0, 1, 0])
+    svg = save_figure(fig, tmp_path / "sparse.png").with_suffix(".svg").read_text()
+    assert "<path" in svg and "<image" not in svg  # lines as paths
+    fig, ax = plt.subplots()
+    t = np.linspace(0, 1, SVG_MAX_POINTS // 10 + 1)
+    for k in range(10):
+        ax.plot(t, np.sin(t + k))
+    svg = save_figure(fig, tmp_path / "dense.png").with_suffix(".svg").read_text()
+    assert "<image" in svg  # the data: an image (the axes stay vector)
+    assert len(svg) < 2_000_000
+    assert not (tmp_path / "x.svg").exists()
+    save_figure(plt.subplots()[0], tmp_path / "x.png", vector=False)
+    assert not (tmp_path / "x.svg").exists()
