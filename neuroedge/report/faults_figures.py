@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroedge.io import save_figure
+
 #: metric -> axis label
 METRICS = {
     "normalized_control_error_after_cut": "normalized control error after the cut",
@@ -87,7 +89,5 @@ def fault_figures(rows: list[dict], out: str | Path, scenario: str) -> list[Path
                 ax.legend(fontsize=7)
             fig.tight_layout()
             p = out / f"faults_{metric}_vs_{axis}.png"
-            fig.savefig(p, dpi=110)
-            plt.close(fig)
-            written.append(p)
+            written.append(save_figure(fig, p, dpi=110, tight=False))  # PNG and SVG
     return written
