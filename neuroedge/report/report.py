@@ -481,7 +481,7 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
     if lead:
         md += [lead, ""]
     md += [intro, "", "Engineering (verdicts, faults, safety, speed, bad input, attacks, "
-           "comparison): [engineering.md](engineering.md).", ""]
+           "comparison): [engineering.md](engineering.md)", ""]
     for k, (rs, figs) in groups.items():
         if not rs and not figs:
             continue
@@ -523,7 +523,7 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
     write_text(out / "report.html", _page(title, nav, "\n".join(body)))
 
     # -- engineering page
-    emd = [f"# {etitle}", "", "The paper's claims: [report.md](report.md).", ""]
+    emd = [f"# {etitle}", "", "The paper's claims, by figure: [report.md](report.md)", ""]
     for sec in sections:
         emd += _section_md(sec, out) + [""]
     emd += [f"Reproduce: `{command}`.", ""]
