@@ -113,6 +113,8 @@ def _rasterize_dense(fig) -> None:
     """Mark the data of every axes of ``fig`` with more than :data:`SVG_MAX_POINTS` points
     for rasterizing in a vector format."""
     for ax in fig.axes:
+        if ax.name == "3d":  # matplotlib cannot rasterize 3-D artists
+            continue
         n = sum(len(ln.get_xydata()) for ln in ax.lines)
         n += sum(len(c.get_offsets()) for c in ax.collections)
         if n > SVG_MAX_POINTS:
