@@ -3,6 +3,7 @@ crash never leaves a half-written file that looks complete."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -106,7 +107,27 @@ def _finite_or_null(v):
 
 #: an axes drawing more points than this has its lines and collections embedded in an SVG as
 #: an image (its axes, ticks and text stay vector): a 20,000-step run's weights would be MBs
-SVG_MAX_POINTS = 50_000
+SVG_MAX_POINTS = 10_000
+#: whether :func:`save_figure` writes the SVG beside a PNG when its caller does not say
+#: (:func:`vector_figures` switches it for a block)
+VECTOR_FIGURES = True
+
+
+@contextlib.contextmanager
+def vector_figures(enabled: bool):
+    """Within the block, :func:`save_figure` writes the SVG beside a PNG only if ``enabled``
+    (for figures that no page shows: they cost as much again as the PNG).
+
+    Parameters
+    ----------
+    enabled : bool
+    """
+    global VECTOR_FIGURES
+    before, VECTOR_FIGURES = VECTOR_FIGURES, bool(enabled)
+    try:
+        yield
+    finally:
+        VECTOR_FIGURES = before
 
 
 def _rasterize_dense(fig) -> None:
@@ -122,7 +143,7 @@ def _rasterize_dense(fig) -> None:
                 a.set_rasterized(True)
 
 
-def save_figure(fig, path: str | Path, dpi: int = 120, vector: bool = True,
+def save_figure(fig, path: str | Path, dpi: int = 120, vector: bool | None = None,
                 tight: bool = True) -> Path:
     """Save a matplotlib figure atomically and close it; a PNG gets an SVG beside it.
 
@@ -132,9 +153,9 @@ def save_figure(fig, path: str | Path, dpi: int = 120, vector: bool = True,
     path : str or Path
     dpi : int
         Of a raster format.
-    vector : bool
+    vector : bool, optional
         Also write ``path`` with the suffix ``.svg`` when ``path`` is a PNG (the vector
-        figure a page links beside the raster one).
+        figure a page links beside the raster one); None: :data:`VECTOR_FIGURES`.
     tight : bool
         Crop to the drawn area (``bbox_inches="tight"``); off for a figure laid out by
         matplotlib's constrained layout, which fits itself.
@@ -150,7 +171,7 @@ def save_figure(fig, path: str | Path, dpi: int = 120, vector: bool = True,
     path = Path(path)
     try:
         atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, **kw))
-        if vector and path.suffix.lower() == ".png":
+        if (VECTOR_FIGURES if vector is None else vector) and path.suffix.lower() == ".png":
             _rasterize_dense(fig)
             atomic_write(path.with_suffix(".svg"),
                          lambda p: fig.savefig(p, format="svg", dpi=dpi, **kw))

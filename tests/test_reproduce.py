@@ -162,8 +162,10 @@ def test_both_pages_render_in_chromium_and_every_image_loads(report, tmp_path):
         for src in page.imgs:
             with Image.open(report / src) as im:  # a file, and an image
                 im.verify()
-            if src.endswith(".png"):  # the vector figure beside it
+            if src.startswith(("workbench/", "rendezvous/seed/")):  # the vector figure beside
                 assert (report / src).with_suffix(".svg").is_file(), src
+        for svg in re.findall(r'href="([^"]+\.svg)"', text):  # every SVG linked exists
+            assert (report / svg).is_file(), svg
         probe = report / f"_probe-{name}"
         probe.write_text(text.replace("</body>", _IMG_PROBE))
         try:

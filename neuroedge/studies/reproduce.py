@@ -21,7 +21,7 @@ import numpy as np
 from neuroedge.config.readings import reading_overrides
 from neuroedge.config.scenario import load_scenario
 from neuroedge.errors import NeuroedgeError
-from neuroedge.io import write_json
+from neuroedge.io import vector_figures, write_json
 from neuroedge.report import write_run
 from neuroedge.sim import run
 from neuroedge.sim.assembly import assemble
@@ -345,8 +345,11 @@ def _rendezvous_job(name: str, label: str, out: Path, free_summary: dict | None,
     hands on its cloud reference, which the other plans of its scenario have the same)."""
     r = run(name, overrides=_plan_overrides(name, label), compare_free=label != "seed-eta0",
             free_summary=free_summary, cloud_reference=cloud_reference)
-    if label in ("seed", "figures"):
+    if label == "seed":
         write_run(r, out / name / label)
+    elif label == "figures":  # the report shows its control window only: PNGs suffice
+        with vector_figures(False):
+            write_run(r, out / name / label)
     elif label == "always":
         r.write(out / name / label)
     return (r.summary, (r.dataset if label in ("seed", "figures") else None),
@@ -583,8 +586,9 @@ def workbench_runs(reading="text", *, grid=QUICK_GRID, seeds: int = WB_SEEDS,
         ov = {**base, "network.N": 30, **WB_PLANS[label]}
         r = run("linear", overrides=ov)
         r0 = run("linear", overrides={**ov, "network.eta": 0.0})
-        if out is not None:
-            write_run(r, Path(out) / f"N30-{label}")
+        if out is not None:  # the report shows the raster of the run on its own schedule
+            with vector_figures(label == "seed"):
+                write_run(r, Path(out) / f"N30-{label}")
         wr[label] = (r.summary, r0.summary)
     sweeps = {}
     for label in plans:
