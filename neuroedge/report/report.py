@@ -313,10 +313,11 @@ def context_lines(claims: list[dict]) -> list[str]:
     return lines
 
 
-def _figure_md(cap: str, path: str) -> list[str]:
+def _figure_md(cap: str, path: str, out: Path) -> list[str]:
     svg = Path(path).with_suffix(".svg")
-    return [f"![{cap}]({path})", "", f"*{cap}*"
-            + (f" ([SVG]({svg.as_posix()}))" if path.endswith(".png") else ""), ""]
+    vec = path.endswith(".png") and (out / svg).is_file()
+    return [f"![{cap}]({path})", "", f"*{cap}*" + (f" ([SVG]({svg.as_posix()}))" if vec else ""),
+            ""]
 
 
 def _figure_html(cap: str, path: str, out: Path) -> str:
@@ -372,7 +373,7 @@ def _section_md(sec: Section, out: Path) -> list[str]:
     if sec.columns:
         md += _table_md(sec.columns, [label(c) for c in sec.columns], sec.rows)
     for cap, p in sec.figures.items():
-        md += _figure_md(cap, os.path.relpath(Path(p), out))
+        md += _figure_md(cap, os.path.relpath(Path(p), out), out)
     if sec.command:
         md += [f"Reproduce: `{sec.command}`", ""]
     return md
@@ -488,7 +489,7 @@ def write_report(out: Path, claims: list[dict], figures: dict, meta: dict,
         md += [f"## {GROUPS[k]}", ""]
         md += [f"- {ln}" for ln in context_lines(rs)] + ([""] if context_lines(rs) else [])
         for cap, p in figs.items():
-            md += _figure_md(cap, p)
+            md += _figure_md(cap, p, out)
         if rs:
             md += _table_md(COLS, HEAD, rs)
     md += ["## The paper's internal inconsistencies", ""]
