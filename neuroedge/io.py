@@ -121,6 +121,11 @@ def vector_figures(enabled: bool):
     Parameters
     ----------
     enabled : bool
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        The block's context (it yields nothing).
     """
     global VECTOR_FIGURES
     before, VECTOR_FIGURES = VECTOR_FIGURES, bool(enabled)
