@@ -3,6 +3,7 @@ crash never leaves a half-written file that looks complete."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -104,23 +105,82 @@ def _finite_or_null(v):
     return v
 
 
-def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
-    """Save a matplotlib figure atomically and close it.
+#: an axes drawing more points than this has its lines and collections embedded in an SVG as
+#: an image (its axes, ticks and text stay vector): a 20,000-step run's weights would be MBs
+SVG_MAX_POINTS = 10_000
+#: whether :func:`save_figure` writes the SVG beside a PNG when its caller does not say
+#: (:func:`vector_figures` switches it for a block)
+VECTOR_FIGURES = True
+
+
+@contextlib.contextmanager
+def vector_figures(enabled: bool):
+    """Within the block, :func:`save_figure` writes the SVG beside a PNG only if ``enabled``
+    (for figures that no page shows: they cost as much again as the PNG).
+
+    Parameters
+    ----------
+    enabled : bool
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        The block's context (it yields nothing).
+    """
+    global VECTOR_FIGURES
+    before, VECTOR_FIGURES = VECTOR_FIGURES, bool(enabled)
+    try:
+        yield
+    finally:
+        VECTOR_FIGURES = before
+
+
+def _rasterize_dense(fig) -> None:
+    """Mark the data of every axes of ``fig`` with more than :data:`SVG_MAX_POINTS` points
+    for rasterizing in a vector format."""
+    for ax in fig.axes:
+        if ax.name == "3d":  # matplotlib cannot rasterize 3-D artists
+            continue
+        n = sum(len(ln.get_xydata()) for ln in ax.lines)
+        n += sum(len(c.get_offsets()) for c in ax.collections)
+        if n > SVG_MAX_POINTS:
+            for a in (*ax.lines, *ax.collections):
+                a.set_rasterized(True)
+
+
+def save_figure(fig, path: str | Path, dpi: int = 120, vector: bool | None = None,
+                tight: bool = True) -> Path:
+    """Save a matplotlib figure atomically and close it; a PNG gets an SVG beside it.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
     path : str or Path
     dpi : int
+        Of a raster format.
+    vector : bool, optional
+        Also write ``path`` with the suffix ``.svg`` when ``path`` is a PNG (the vector
+        figure a page links beside the raster one); None: :data:`VECTOR_FIGURES`.
+    tight : bool
+        Crop to the drawn area (``bbox_inches="tight"``); off for a figure laid out by
+        matplotlib's constrained layout, which fits itself.
 
     Returns
     -------
     Path
+        ``path``.
     """
     import matplotlib.pyplot as plt
 
+    kw = {"bbox_inches": "tight"} if tight else {}
+    path = Path(path)
     try:
-        return atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, bbox_inches="tight"))
+        atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, **kw))
+        if (VECTOR_FIGURES if vector is None else vector) and path.suffix.lower() == ".png":
+            _rasterize_dense(fig)
+            atomic_write(path.with_suffix(".svg"),
+                         lambda p: fig.savefig(p, format="svg", dpi=dpi, **kw))
+        return path
     finally:
         plt.close(fig)
 
