@@ -470,20 +470,21 @@ def autonomy_cmd(
 @app.command("reproduce")
 def reproduce_cmd(
     out: Path = typer.Option(Path("results/reproduce"), "--out", help="output folder"),
-    quick: bool = typer.Option(False, "--quick", help="fewer sizes and seeds (under a minute)"),
+    quick: bool = typer.Option(False, "--quick", help="fewer sizes and seeds (7 sizes x 5 seeds)"),
     jobs: int = typer.Option(2, "--jobs", help="worker processes for the rendezvous runs and the "
                             "video (1: everything in this process; -1: one per CPU)"),
 ) -> None:
-    """Every experiment of the seed; report.html, report.md and claims.json beside it.
+    """Every experiment of the paper: report.html (the science page), engineering.html (verdicts,
+    faults, safety, speed), their .md twins and claims.json.
 
-    The full run (two N-sweeps of 20 sizes x 10 seeds, 9 rendezvous runs, a 150-frame
-    video) takes about 2 minutes on 2 cores; --quick under one.
+    The full run: two N-sweeps of 20 sizes x 10 seeds under each of the two readings, the
+    rendezvous runs and a 150-frame video; --quick runs fewer sizes and seeds.
     """
     from neuroedge.studies.reproduce import reproduce
 
     check_output_dir(out)
-    console.print(f"neuroedge reproduce{' --quick' if quick else ''}: expected duration "
-                  f"{'under a minute' if quick else 'about 2 minutes'} on 2 cores")
+    console.print(f"neuroedge reproduce{' --quick' if quick else ''}: the paper's experiments "
+                  "under both readings; progress below")
     res = reproduce(out, quick=quick, jobs=jobs, progress=console.print)
     table = Table(title="the seed's claims beside ours, under the text and the figures reading")
     for col in ("claim", "seed", "text", "verdict", "figures", "verdict"):
@@ -494,7 +495,8 @@ def reproduce_cmd(
         table.add_row(c["claim"], fmt(c["seed_value"]), fmt(c["measured_value"]), c["verdict"],
                       fmt(c.get("figures_measured_value")), str(c.get("figures_verdict")))
     console.print(table)
-    console.print(f"wrote {out}/report.html, {out}/report.md, {out}/claims.json")
+    console.print(f"wrote {out}/report.html (the paper's claims), {out}/engineering.html "
+                  f"(verdicts, faults, safety, speed), their .md twins and {out}/claims.json")
 
 
 @app.command("readings")
