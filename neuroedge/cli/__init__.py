@@ -117,6 +117,19 @@ class Command(TyperCommand):
     option, the value and what it may be (exit code 2, as every bad input)."""
 
     def parse_args(self, ctx, args):
+        """Parse the command line as click does, turning a bad value into one line.
+
+        Parameters
+        ----------
+        ctx : click.Context
+        args : list of str
+            The command's arguments.
+
+        Returns
+        -------
+        list of str
+            What click leaves unparsed.
+        """
         given = list(args)
         try:
             return super().parse_args(ctx, args)
@@ -215,6 +228,16 @@ class GroupedCommands(TyperGroup):
         return getattr(cmd, "rich_help_panel", None) or "Commands"
 
     def list_commands(self, ctx):
+        """The commands' names, by heading, then in :attr:`order`.
+
+        Parameters
+        ----------
+        ctx : click.Context
+
+        Returns
+        -------
+        list of str
+        """
         names = list(super().list_commands(ctx))
         rank = {p: i for i, p in enumerate(self.panels)}
         pos = {n: i for i, n in enumerate(self.order)}
@@ -222,6 +245,13 @@ class GroupedCommands(TyperGroup):
                                             pos.get(n, len(pos))))
 
     def format_commands(self, ctx, formatter) -> None:
+        """Write the commands under their headings into the help.
+
+        Parameters
+        ----------
+        ctx : click.Context
+        formatter : click.HelpFormatter
+        """
         groups: dict[str, list] = {}
         for name in self.list_commands(ctx):
             cmd = self.get_command(ctx, name)
