@@ -20,7 +20,6 @@ SUMMARY_KEYS = {
 CUT_KEYS = {"normalized_control_error_after_cut", "state_deviation_max_after_cut"}
 FIGURES = ["fig3_states.png", "fig4_control.png", "fig5a_raster_energy.png", "fig6_weights.png"]
 #: each PNG with its vector twin beside it
-VECTORS = [f.replace(".png", ".svg") for f in FIGURES]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SHORT = ["--set", "simulation.duration=1.0"]
 
@@ -48,9 +47,9 @@ def test_run_writes_dataset_summary_and_figures(tmp_path, capsys):
     for name in FIGURES:
         data = (out / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 5000
-    # nothing left behind by the atomic writes
+    # nothing left behind by the atomic writes, and PNG only (the report writes the SVGs)
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["result.nc", "summary.json", *FIGURES, *VECTORS])
+        ["result.nc", "summary.json", *FIGURES])
 
 
 @pytest.mark.parametrize("schedule", ["cut:0.5", "teach:0.5"])
@@ -291,7 +290,7 @@ def test_run_prints_its_summary_before_drawing_the_figures_and_plot_draws_them_l
         assert data.startswith(PNG_MAGIC) and len(data) > 5000
     elsewhere = tmp_path / "figs"
     assert main(["plot", str(bare), "--out", str(elsewhere)]) == 0
-    assert sorted(p.name for p in elsewhere.iterdir()) == sorted(FIGURES + VECTORS)
+    assert sorted(p.name for p in elsewhere.iterdir()) == sorted(FIGURES)
 
 
 def test_plot_of_a_folder_without_a_run_is_a_one_line_error(tmp_path, capsys):

@@ -269,8 +269,10 @@ def run_cmd(
 
 
 def draw_figures(ds, out: Path) -> None:
-    """Draw a run's figures into ``out`` (:func:`neuroedge.report.run_figures`), announcing the
-    drawing and its end; on Ctrl-C, say which files are complete.
+    """Draw a run's figures into ``out`` (:func:`neuroedge.report.run_figures`) as PNG,
+    announcing the drawing and its end; on Ctrl-C, say which files are complete. (The SVG
+    beside each PNG doubles the drawing time; the report of ``neuroedge reproduce`` writes
+    them for the figures its pages show.)
 
     Parameters
     ----------
@@ -278,11 +280,13 @@ def draw_figures(ds, out: Path) -> None:
         The run.
     out : Path
     """
+    from neuroedge.io import vector_figures
     from neuroedge.report import run_figures
 
     console.print("drawing the figures ...")
     paths = []
-    write_finished(lambda: paths.extend(run_figures(ds, out)), out)
+    with vector_figures(False):
+        write_finished(lambda: paths.extend(run_figures(ds, out)), out)
     console.print(f"wrote {len(paths)} figures to {out}: {', '.join(p.name for p in paths)}")
 
 
