@@ -52,3 +52,24 @@ class Plant(Protocol):
         -------
         ndarray, shape (n,)
         """
+
+
+def rk4_step(f, x: np.ndarray, h: float) -> np.ndarray:
+    """One classical Runge-Kutta step of ``dx/dt = f(x)`` over ``h`` (the input held).
+
+    Parameters
+    ----------
+    f : callable
+        ``f(x) -> dx/dt``.
+    x : ndarray
+    h : float
+
+    Returns
+    -------
+    ndarray
+    """
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)

@@ -36,6 +36,7 @@ from collections import deque
 import numpy as np
 
 from neuroedge.errors import NeuroedgeError
+from neuroedge.plants.base import rk4_step
 from neuroedge.plants.lti import LTIPlant, as_vector
 from neuroedge.plants.zoo import DT, ZooPlant
 
@@ -75,12 +76,8 @@ class ODEPlant:
             The new state.
         """
         u = np.asarray(u, dtype=float).reshape(self.n_inputs)
-        x, h, f, p = self.state, self.dt, self.f, self.params
-        k1 = f(x, u, p)
-        k2 = f(x + 0.5 * h * k1, u, p)
-        k3 = f(x + 0.5 * h * k2, u, p)
-        k4 = f(x + h * k3, u, p)
-        self.state = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        f, p = self.f, self.params
+        self.state = rk4_step(lambda x: f(x, u, p), self.state, self.dt)
         return self.state
 
     def reset(self, x0=None) -> np.ndarray:

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from neuroedge.errors import NeuroedgeError
+from neuroedge.plants.base import rk4_step
 from neuroedge.plants.cw import CWPlant
 from neuroedge.plants.lti import LTIPlant, as_vector
 
@@ -106,12 +107,7 @@ class InvertedPendulum:
             The new state.
         """
         u = float(np.asarray(u, dtype=float).reshape(-1)[0])
-        x, h = self.state, self.dt
-        k1 = self._f(x, u)
-        k2 = self._f(x + 0.5 * h * k1, u)
-        k3 = self._f(x + 0.5 * h * k2, u)
-        k4 = self._f(x + h * k3, u)
-        self.state = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.state = rk4_step(lambda x: self._f(x, u), self.state, self.dt)
         return self.state
 
     def reset(self, x0=None) -> np.ndarray:
